@@ -1,0 +1,1 @@
+"""Built-in solver and post-processor plugins, one module each, registered by entry point."""

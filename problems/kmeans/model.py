@@ -1,0 +1,188 @@
+"""Balanced k-means as a binary program (thesis 7.2.3, eq. 7.2–7.6 and 7.14)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial.distance import pdist, squareform
+
+from qvision.errors import ValidationError
+from qvision.problem import Problem
+from qvision.program import BinaryProgram
+
+from .enumeration import BalancedPartitions
+
+__all__ = ["BalancedKMeans", "Clustering", "validate_points", "validate_sizes"]
+
+
+def validate_points(points, field: str = "points") -> np.ndarray:
+    """Points as a finite ``(n_points, n_features)`` float array, or a clear error."""
+    try:
+        array = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValidationError(field, "is not a numeric array",
+                              "pass an (n_points, n_features) array of numbers") from None
+    if array.ndim != 2:
+        raise ValidationError(field, f"has {array.ndim} dimension(s), expected 2",
+                              "pass an (n_points, n_features) array; use x.reshape(-1, 1) "
+                              "for one feature")
+    if array.shape[0] == 0 or array.shape[1] == 0:
+        raise ValidationError(field, f"has shape {array.shape}",
+                              "pass at least one point with at least one feature")
+    bad = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
+    if bad.size:
+        raise ValidationError(field, f"has NaN or infinite values in rows {bad[:10].tolist()}",
+                              "remove or impute those points")
+    return array
+
+
+def validate_sizes(sizes, num_points: int, field: str = "sizes") -> tuple[int, ...]:
+    """Cluster sizes as positive integers summing to ``num_points``, or a clear error."""
+    if np.isscalar(sizes):
+        raise ValidationError(field, f"is the single number {sizes!r}",
+                              "give one size per cluster, e.g. sizes=(4, 4, 4)")
+    raw = np.asarray(sizes, dtype=np.float64).reshape(-1)
+    if raw.size == 0:
+        raise ValidationError(field, "names zero clusters", "give at least one cluster size")
+    if not np.all(np.isfinite(raw)) or np.any(raw != np.round(raw)) or np.any(raw < 1):
+        raise ValidationError(field, f"{list(sizes)} holds a value that is not a positive "
+                              "integer", "every cluster needs a whole number of points, at least 1")
+    out = tuple(int(s) for s in raw)
+    if sum(out) != num_points:
+        raise ValidationError(field, f"sum to {sum(out)} but there are {num_points} points",
+                              "make the cluster sizes add up to the number of points")
+    return out
+
+
+@dataclass(frozen=True)
+class Clustering:
+    """A decoded clustering.
+
+    Attributes
+    ----------
+    labels : (n_points,) int array
+        Cluster of every point, ``0..K-1``; ``-1`` for a point that the sample assigns to no
+        cluster or to several (only infeasible samples have those).
+    num_clusters : int
+    """
+
+    labels: np.ndarray
+    num_clusters: int
+
+    @property
+    def clusters(self) -> list[np.ndarray]:
+        """Indices of the points in each cluster."""
+        return [np.flatnonzero(self.labels == k) for k in range(self.num_clusters)]
+
+    @property
+    def sizes(self) -> tuple[int, ...]:
+        return tuple(int(np.sum(self.labels == k)) for k in range(self.num_clusters))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"labels": self.labels.tolist(), "sizes": list(self.sizes)}
+
+
+class BalancedKMeans(Problem):
+    """Balanced k-means clustering: every cluster ``k`` holds exactly ``sizes[k]`` points.
+
+    Variables are the one-hot entries ``Z[k, i]`` (point ``i`` in cluster ``k``), labelled
+    ``(k, i)`` and ordered row-major (``vec(Z)``, index ``k·I + i``). The objective is
+    eq. 7.14, ``Σ_k (1/s_k) Σ_i Σ_j Z_ki Z_kj ‖x_i − x_j‖²`` with ``i`` and ``j`` each over
+    all points; it equals ``2 Σ_k Σ_{i∈k} ‖x_i − x̄_k‖²``, four times the Gaussian energy of
+    eq. 7.11. The rows are ``point[i]: Σ_k Z_ki = 1`` and ``cluster[k]: Σ_i Z_ki = s_k``.
+
+    Parameters
+    ----------
+    points : (n_points, n_features) array
+    sizes : sequence of int
+        Target size of each cluster; must sum to ``n_points``.
+    """
+
+    kind = "balanced-kmeans"
+
+    def __init__(self, points, sizes):
+        self.points = validate_points(points)
+        self.sizes = validate_sizes(sizes, len(self.points))
+
+    @property
+    def num_points(self) -> int:
+        return len(self.points)
+
+    @property
+    def num_clusters(self) -> int:
+        return len(self.sizes)
+
+    def distances(self) -> np.ndarray:
+        """Squared Euclidean distances between all pairs of points."""
+        return squareform(pdist(self.points, "sqeuclidean"))
+
+    def compile(self) -> BinaryProgram:
+        n, k = self.num_points, self.num_clusters
+        iu, ju = np.triu_indices(n, 1)
+        pair_cost = pdist(self.points, "sqeuclidean")  # condensed order == triu_indices order
+        weights = 2.0 / np.asarray(self.sizes, dtype=np.float64)  # i<j and j>i both counted
+        offsets = (np.arange(k) * n)[:, None]
+        quadratic = sp.csr_matrix(
+            ((weights[:, None] * pair_cost[None, :]).ravel(),
+             ((offsets + iu).ravel(), (offsets + ju).ravel())), shape=(n * k, n * k))
+        columns = np.arange(n * k)
+        point_rows = sp.csr_matrix((np.ones(n * k), (columns % n, columns)), shape=(n, n * k))
+        cluster_rows = sp.csr_matrix((np.ones(n * k), (columns // n, columns)), shape=(k, n * k))
+        return BinaryProgram(
+            [(c, i) for c in range(k) for i in range(n)],
+            quadratic,
+            eq_matrix=sp.vstack([point_rows, cluster_rows], format="csr"),
+            eq_rhs=np.concatenate([np.ones(n), self.sizes]),
+            eq_names=[f"point[{i}]" for i in range(n)] + [f"cluster[{c}]" for c in range(k)],
+            feasible_space=BalancedPartitions(self.sizes),
+            feasible_point=self._baseline_sample,
+        )
+
+    def _baseline_sample(self) -> np.ndarray:
+        from .baseline import balanced_kmeans
+
+        return self.encode(balanced_kmeans(self.points, self.sizes, seed=0).labels)
+
+    def encode(self, labels) -> np.ndarray:
+        """The one-hot sample of a label vector (inverse of :meth:`decode`)."""
+        labels = np.asarray(labels, dtype=np.int64).reshape(-1)
+        if labels.shape != (self.num_points,) or labels.min() < 0 or labels.max() >= self.num_clusters:
+            raise ValidationError("labels", f"must be {self.num_points} integers in "
+                                  f"0..{self.num_clusters - 1}", "give one cluster per point")
+        z = np.zeros((self.num_clusters, self.num_points), dtype=np.uint8)
+        z[labels, np.arange(self.num_points)] = 1
+        return z.reshape(-1)
+
+    def decode(self, sample) -> Clustering:
+        z = np.asarray(sample).reshape(self.num_clusters, self.num_points)
+        labels = np.argmax(z, axis=0).astype(np.int64)
+        labels[z.sum(axis=0) != 1] = -1
+        return Clustering(labels, self.num_clusters)
+
+    def objective_of(self, labels) -> float:
+        """Eq. 7.14 evaluated directly from cluster means (``2 Σ_k Σ_{i∈k} ‖x_i − x̄_k‖²``)."""
+        labels = np.asarray(labels)
+        total = 0.0
+        for c in range(self.num_clusters):
+            members = self.points[labels == c]
+            if len(members):
+                total += 2.0 * float(((members - members.mean(axis=0)) ** 2).sum())
+        return total
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"points": self.points.tolist(), "sizes": list(self.sizes)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "BalancedKMeans":
+        missing = {"points", "sizes"} - set(data)
+        if missing:
+            raise ValidationError("data", f"lacks {sorted(missing)}",
+                                  "a balanced-kmeans problem needs points and sizes")
+        return cls(data["points"], data["sizes"])
+
+    def __repr__(self) -> str:
+        return (f"BalancedKMeans({self.num_points} points in {self.points.shape[1]} dimensions, "
+                f"sizes={self.sizes})")

@@ -1,0 +1,102 @@
+"""Errors raised by qvision.
+
+Every error names what went wrong and what to do about it. Input errors subclass
+``ValueError`` (or ``KeyError`` for unknown names) so that callers who do not know qvision
+can still catch them with the built-in types.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+__all__ = [
+    "QvisionError",
+    "ValidationError",
+    "UnknownNameError",
+    "UnknownSolverError",
+    "UnknownParameterError",
+    "UnsupportedProblemError",
+    "MissingDependencyError",
+    "StateBudgetError",
+]
+
+
+class QvisionError(Exception):
+    """Base class of every error qvision raises on purpose."""
+
+
+class ValidationError(QvisionError, ValueError):
+    """A model input is malformed.
+
+    Parameters
+    ----------
+    field : str
+        The name of the offending input, as the user passed it.
+    problem : str
+        What is wrong with it.
+    fix : str
+        What the user can do.
+    """
+
+    def __init__(self, field: str, problem: str, fix: str):
+        self.field = field
+        self.problem = problem
+        self.fix = fix
+        super().__init__(f"{field}: {problem}; {fix}")
+
+
+class UnknownNameError(QvisionError, KeyError):
+    """A name (solver, parameter, problem kind, ...) that nothing is registered under."""
+
+    def __init__(self, what: str, name: str, valid: Iterable[str], hint: str = ""):
+        self.what = what
+        self.name = name
+        self.valid = sorted(valid)
+        listing = ", ".join(self.valid) if self.valid else "(none registered)"
+        message = f"unknown {what} {name!r}; valid {what}s: {listing}"
+        if hint:
+            message += f". {hint}"
+        self.message = message
+        super().__init__(message)
+
+    def __str__(self) -> str:  # KeyError would otherwise print the repr of the message
+        return self.message
+
+
+class UnknownSolverError(UnknownNameError):
+    """``solve(..., solver=NAME)`` named no registered solver."""
+
+    def __init__(self, name: str, valid: Iterable[str]):
+        super().__init__(
+            "solver", name, valid,
+            "Run `qvision solvers` to see each solver's availability, or install the plugin "
+            "that provides it.",
+        )
+
+
+class UnknownParameterError(UnknownNameError):
+    """A keyword argument that the chosen solver or post-processor does not take."""
+
+    def __init__(self, owner: str, name: str, valid: Iterable[str]):
+        super().__init__(f"parameter of {owner}", name, valid)
+
+
+class UnsupportedProblemError(QvisionError, ValueError):
+    """A solver was given a problem type it cannot handle."""
+
+
+class MissingDependencyError(QvisionError, ImportError):
+    """An optional dependency is not installed."""
+
+    def __init__(self, what: str, module: str, extra: str = ""):
+        self.module = module
+        self.extra = extra
+        command = f"pip install 'qvision[{extra}]'" if extra else f"pip install {module}"
+        super().__init__(
+            f"{what} needs the Python module {module!r}, which is not installed; "
+            f"install it with `{command}`"
+        )
+
+
+class StateBudgetError(QvisionError, ValueError):
+    """An exact enumeration would visit more states than allowed."""

@@ -1,0 +1,82 @@
+"""The contract every problem family fulfils, and reading problems back from JSON."""
+
+from __future__ import annotations
+
+import abc
+import json
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .errors import ValidationError
+from .jsonable import jsonable
+from .program import BinaryProgram
+
+__all__ = ["Problem", "load", "FORMAT"]
+
+FORMAT = "qvision-problem"
+
+
+class Problem(abc.ABC):
+    """A typed, validated combinatorial problem.
+
+    Subclasses validate their inputs in ``__init__`` (raising
+    :class:`~qvision.errors.ValidationError`), build a :class:`BinaryProgram` in
+    :meth:`compile` and turn a sample back into a domain answer in :meth:`decode`.
+    ``kind`` names the family in JSON files and in the problem registry.
+    """
+
+    kind: ClassVar[str]
+
+    @abc.abstractmethod
+    def compile(self) -> BinaryProgram:
+        """Build the binary program of this problem."""
+
+    @abc.abstractmethod
+    def decode(self, sample: np.ndarray) -> Any:
+        """Turn one sample (program variable order) into the domain answer."""
+
+    @abc.abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """The problem's inputs as JSON-serialisable data."""
+
+    @classmethod
+    @abc.abstractmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Problem":
+        """Rebuild a problem from :meth:`to_dict` output."""
+
+    def answer_to_dict(self, answer: Any) -> Any:
+        """A decoded answer as JSON-serialisable data (for the CLI)."""
+        to_dict = getattr(answer, "to_dict", None)
+        return jsonable(to_dict() if callable(to_dict) else answer)
+
+    def to_json(self, path: str | Path | None = None) -> str:
+        """Serialise the problem; write it to ``path`` when given. Read back with :func:`load`."""
+        text = json.dumps({"format": FORMAT, "version": 1, "kind": self.kind,
+                           "data": jsonable(self.to_dict())}, indent=1)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+
+def load(source: str | Path) -> Problem:
+    """Read a problem saved with :meth:`Problem.to_json`, from a path or a JSON string."""
+    from .registry import get_problem_class
+
+    text = str(source)
+    if not text.lstrip().startswith("{"):
+        path = Path(source)
+        if not path.exists():
+            raise ValidationError("path", f"{path} does not exist",
+                                  "give the file written by problem.to_json(path)")
+        text = path.read_text()
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValidationError("problem file", f"is not valid JSON ({err})",
+                              "write it with problem.to_json(path)") from None
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        raise ValidationError("problem file", f"lacks \"format\": \"{FORMAT}\"",
+                              "write it with problem.to_json(path)")
+    return get_problem_class(document.get("kind", "")).from_dict(document.get("data", {}))

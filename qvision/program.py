@@ -1,0 +1,401 @@
+"""The one intermediate form: a binary program with a sparse quadratic objective.
+
+A :class:`BinaryProgram` is what every problem compiles to and what every solver reads.
+Its objective is ``zᵀQz + bᵀz + c`` over binary ``z``; its constraints are named equality
+rows ``Gz = d``, inequality rows ``Az <= e`` and pairwise exclusions ``z_i z_j = 0``.
+Samplers see it through :meth:`BinaryProgram.to_bqm`, with the quadratic penalty of
+DESIGN.md::
+
+    energy(z) = objective(z) + Σ_i λ_i (G_i z − d_i)² + Σ_e λ_e z_i z_j
+
+Everything that takes samples takes a matrix of them (one sample per row) and is one
+sparse matrix product, never a Python loop over samples or variables.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
+from typing import Protocol, Union
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import ValidationError
+
+__all__ = ["BinaryProgram", "FeasibleSpace", "Multipliers"]
+
+Multipliers = Union[float, Sequence[float], np.ndarray, Mapping[str, float], None]
+
+
+class FeasibleSpace(Protocol):
+    """An enumerable description of a program's feasible set, supplied by a problem.
+
+    The exhaustive solver uses it to visit only feasible assignments instead of all
+    ``2**n`` states. Where the problem has a symmetry (for example relabelling clusters of
+    equal size), the space may list one representative per orbit; ``symmetry`` is then the
+    number of feasible assignments each representative stands for.
+    """
+
+    symmetry: int
+
+    def count(self) -> int:
+        """Number of states that :meth:`chunks` yields."""
+
+    def chunks(self, chunk_size: int) -> Iterator[np.ndarray]:
+        """Yield ``(m, n)`` binary matrices of feasible states, ``m <= chunk_size``."""
+
+
+def _as_csr(matrix, shape: tuple[int, int], field: str) -> sp.csr_matrix:
+    if matrix is None:
+        return sp.csr_matrix(shape, dtype=np.float64)
+    out = sp.csr_matrix(matrix, dtype=np.float64)
+    if out.shape != shape:
+        raise ValidationError(field, f"has shape {out.shape}, expected {shape}",
+                              "give one column per variable")
+    if out.nnz and not np.all(np.isfinite(out.data)):
+        raise ValidationError(field, "contains NaN or infinite entries", "use finite numbers")
+    return out
+
+
+def _as_vector(values, length: int, field: str) -> np.ndarray:
+    if values is None:
+        return np.zeros(length)
+    out = np.asarray(values, dtype=np.float64).reshape(-1)
+    if out.shape != (length,):
+        raise ValidationError(field, f"has {out.size} entries, expected {length}",
+                              "give one entry per variable or row")
+    if not np.all(np.isfinite(out)):
+        raise ValidationError(field, "contains NaN or infinite entries", "use finite numbers")
+    return out
+
+
+def _names(names, count: int, prefix: str, field: str) -> list[str]:
+    if names is None:
+        return [f"{prefix}{i}" for i in range(count)]
+    names = [str(n) for n in names]
+    if len(names) != count:
+        raise ValidationError(field, f"has {len(names)} names for {count} rows",
+                              "give exactly one name per row")
+    return names
+
+
+class BinaryProgram:
+    """A binary quadratic program with named linear constraints.
+
+    Parameters
+    ----------
+    variables : sequence of hashable
+        One label per binary variable, in column order.
+    quadratic : sparse or dense (n, n) array, optional
+        ``Q`` of ``zᵀQz``. Any orientation is accepted: the program folds it into a
+        strictly upper-triangular coupling matrix plus the diagonal, which for binary
+        variables is linear (``z_i² = z_i``).
+    linear : (n,) array, optional
+        ``b``.
+    offset : float, optional
+        ``c``.
+    eq_matrix, eq_rhs : (r, n) array and (r,) array, optional
+        Equality rows ``G z = d``.
+    eq_names : sequence of str, optional
+        One name per equality row (defaults to ``eq0, eq1, ...``).
+    ineq_matrix, ineq_rhs, ineq_names : optional
+        Inequality rows ``A z <= e``.
+    exclusions : (q, 2) integer array, optional
+        Pairs of variable indices that must not both be 1 (``z_i z_j = 0``).
+    exclusion_names : sequence of str, optional
+    feasible_space : FeasibleSpace, optional
+        Enumerable feasible set, for exact solvers.
+    feasible_point : callable or (n,) array, optional
+        Any one feasible assignment (or a function computing one on demand). It tightens
+        the default penalty multiplier, see :meth:`default_multiplier`.
+    """
+
+    def __init__(
+        self,
+        variables: Sequence[Hashable],
+        quadratic=None,
+        linear=None,
+        offset: float = 0.0,
+        *,
+        eq_matrix=None,
+        eq_rhs=None,
+        eq_names: Sequence[str] | None = None,
+        ineq_matrix=None,
+        ineq_rhs=None,
+        ineq_names: Sequence[str] | None = None,
+        exclusions=None,
+        exclusion_names: Sequence[str] | None = None,
+        feasible_space: FeasibleSpace | None = None,
+        feasible_point: Callable[[], np.ndarray] | np.ndarray | None = None,
+    ):
+        self.variables = list(variables)
+        n = len(self.variables)
+        if len(set(self.variables)) != n:
+            raise ValidationError("variables", "contains repeated labels",
+                                  "give every variable a distinct label")
+        self._index = {v: i for i, v in enumerate(self.variables)}
+
+        q = _as_csr(quadratic, (n, n), "quadratic")
+        diagonal = q.diagonal()
+        # Fold Q into strictly upper-triangular couplings: z_i z_j (i<j) gets Q_ij + Q_ji.
+        self.couplings = sp.triu(q + q.T, k=1, format="csr")
+        self.couplings.eliminate_zeros()
+        self.linear = _as_vector(linear, n, "linear") + diagonal
+        self.offset = float(offset)
+        if not np.isfinite(self.offset):
+            raise ValidationError("offset", "is not finite", "use a finite number")
+
+        rows = 0 if eq_matrix is None else sp.csr_matrix(eq_matrix).shape[0]
+        self.eq_matrix = _as_csr(eq_matrix, (rows, n), "eq_matrix")
+        self.eq_rhs = _as_vector(eq_rhs, rows, "eq_rhs")
+        self.eq_names = _names(eq_names, rows, "eq", "eq_names")
+
+        rows = 0 if ineq_matrix is None else sp.csr_matrix(ineq_matrix).shape[0]
+        self.ineq_matrix = _as_csr(ineq_matrix, (rows, n), "ineq_matrix")
+        self.ineq_rhs = _as_vector(ineq_rhs, rows, "ineq_rhs")
+        self.ineq_names = _names(ineq_names, rows, "ineq", "ineq_names")
+
+        pairs = np.zeros((0, 2), dtype=np.int64) if exclusions is None else np.asarray(exclusions)
+        pairs = pairs.astype(np.int64).reshape(-1, 2)
+        if pairs.size and (pairs.min() < 0 or pairs.max() >= n or np.any(pairs[:, 0] == pairs[:, 1])):
+            raise ValidationError("exclusions", "holds a pair outside 0..n-1 or a variable paired "
+                                  "with itself", "give pairs of two distinct variable indices")
+        self.exclusions = np.sort(pairs, axis=1)
+        self.exclusion_names = _names(exclusion_names, len(pairs), "excl", "exclusion_names")
+
+        names = self.eq_names + self.ineq_names + self.exclusion_names
+        if len(set(names)) != len(names):
+            raise ValidationError("constraint names", "are not unique",
+                                  "give every constraint row a distinct name")
+
+        self.feasible_space = feasible_space
+        self._feasible_point = feasible_point
+        self._eq_matrix_t = self.eq_matrix.T.tocsr()
+
+    # ------------------------------------------------------------------ sizes and names
+    @property
+    def num_variables(self) -> int:
+        return len(self.variables)
+
+    @property
+    def penalty_rows(self) -> list[str]:
+        """Names of the rows that carry a multiplier: equality rows, then exclusions."""
+        return self.eq_names + self.exclusion_names
+
+    @property
+    def constraint_names(self) -> list[str]:
+        """Names of every constraint row, in the column order of :meth:`violations`."""
+        return self.eq_names + self.ineq_names + self.exclusion_names
+
+    def index(self, label: Hashable) -> int:
+        """Column of the variable ``label``."""
+        return self._index[label]
+
+    # ------------------------------------------------------------------ evaluation
+    def as_samples(self, samples) -> np.ndarray:
+        """Check and convert samples to a ``(m, n)`` float matrix of zeros and ones."""
+        z = np.asarray(samples, dtype=np.float64)
+        if z.ndim == 1:
+            z = z[None, :]
+        if z.ndim != 2 or z.shape[1] != self.num_variables:
+            raise ValidationError("samples", f"have shape {np.shape(samples)}, expected "
+                                  f"(m, {self.num_variables})", "give one column per variable")
+        if not np.all((z == 0) | (z == 1)):
+            raise ValidationError("samples", "contain values other than 0 and 1",
+                                  "pass binary samples (spin samples: (s + 1) / 2)")
+        return z
+
+    def objective(self, samples) -> np.ndarray:
+        """``zᵀQz + bᵀz + c`` for every row of ``samples``."""
+        z = self.as_samples(samples)
+        return np.einsum("ij,ij->i", z @ self.couplings, z) + z @ self.linear + self.offset
+
+    def residuals(self, samples) -> np.ndarray:
+        """``G z − d`` for every sample, shape ``(m, r)``."""
+        z = self.as_samples(samples)
+        return z @ self._eq_matrix_t - self.eq_rhs
+
+    def violations(self, samples) -> np.ndarray:
+        """Amount by which each sample violates each row, shape ``(m, rows)``.
+
+        Columns follow :attr:`constraint_names`: ``|G z − d|`` for equality rows,
+        ``max(0, A z − e)`` for inequality rows and ``z_i z_j`` for exclusions.
+        """
+        z = self.as_samples(samples)
+        eq = np.abs(z @ self._eq_matrix_t - self.eq_rhs)
+        ineq = np.maximum(0.0, z @ self.ineq_matrix.T - self.ineq_rhs)
+        excl = z[:, self.exclusions[:, 0]] * z[:, self.exclusions[:, 1]]
+        return np.hstack([eq, ineq, excl])
+
+    def is_feasible(self, samples, atol: float = 1e-9) -> np.ndarray:
+        """Boolean mask of the samples that satisfy every constraint row."""
+        return np.all(self.violations(samples) <= atol, axis=1)
+
+    def multiplier_vector(self, multipliers: Multipliers = None) -> np.ndarray:
+        """One multiplier per penalty row (see :attr:`penalty_rows`).
+
+        ``multipliers`` may be a scalar (the same for every row), a sequence with one value
+        per penalty row, or a mapping from row name to value. ``None`` takes
+        :meth:`default_multiplier`.
+        """
+        count = len(self.penalty_rows)
+        if multipliers is None:
+            return np.full(count, self.default_multiplier())
+        if isinstance(multipliers, Mapping):
+            unknown = set(multipliers) - set(self.penalty_rows)
+            missing = [n for n in self.penalty_rows if n not in multipliers]
+            if unknown or missing:
+                raise ValidationError(
+                    "multipliers", f"mapping names unknown rows {sorted(unknown)[:5]} or "
+                    f"misses rows {missing[:5]}", "give one value for every penalty row")
+            values = np.array([multipliers[n] for n in self.penalty_rows], dtype=np.float64)
+        else:
+            values = np.asarray(multipliers, dtype=np.float64).reshape(-1)
+            if values.size == 1:
+                values = np.full(count, float(values[0]))
+            elif values.size != count:
+                raise ValidationError("multipliers", f"has {values.size} values for {count} "
+                                      "penalty rows", "give a scalar or one value per row")
+        if not np.all(np.isfinite(values)) or np.any(values < 0):
+            raise ValidationError("multipliers", "must be finite and non-negative",
+                                  "a penalty multiplier below zero rewards violations")
+        return values
+
+    def penalty(self, samples, multipliers: Multipliers = None) -> np.ndarray:
+        """``Σ_i λ_i (G_i z − d_i)² + Σ_e λ_e z_i z_j`` for every sample."""
+        z = self.as_samples(samples)
+        lam = self.multiplier_vector(multipliers)
+        r = len(self.eq_names)
+        res = z @ self._eq_matrix_t - self.eq_rhs
+        excl = z[:, self.exclusions[:, 0]] * z[:, self.exclusions[:, 1]]
+        return res**2 @ lam[:r] + excl @ lam[r:]
+
+    def energy(self, samples, multipliers: Multipliers = None) -> np.ndarray:
+        """Penalised energy, exactly what :meth:`to_bqm` assigns to each sample."""
+        return self.objective(samples) + self.penalty(samples, multipliers)
+
+    # ------------------------------------------------------------------ multipliers
+    def objective_bounds(self) -> tuple[float, float]:
+        """Cheap lower and upper bounds of the objective over all ``2**n`` states."""
+        c = self.couplings.data
+        b = self.linear
+        low = self.offset + b[b < 0].sum() + c[c < 0].sum()
+        high = self.offset + b[b > 0].sum() + c[c > 0].sum()
+        return float(low), float(high)
+
+    def feasible_point(self) -> np.ndarray | None:
+        """A known feasible assignment, or ``None`` when the problem supplied none."""
+        point = self._feasible_point
+        if callable(point):
+            point = self._feasible_point = np.asarray(point(), dtype=np.float64)
+        return None if point is None else np.asarray(point, dtype=np.float64)
+
+    def default_multiplier(self) -> float:
+        """A multiplier that provably makes the feasible optimum the ground state.
+
+        With integer constraint coefficients and right-hand sides, an infeasible ``z``
+        violates some row by at least 1, so its penalty is at least ``λ`` and its energy at
+        least ``L + λ``, where ``L`` is a lower bound of the objective over all states. Any
+        feasible ``z_f`` has energy ``objective(z_f)``, an upper bound of the feasible
+        optimum. Hence every ``λ > objective(z_f) − L`` puts every infeasible state above
+        the feasible optimum. ``z_f`` is the problem's :meth:`feasible_point` when it gives
+        one; otherwise ``objective(z_f)`` is replaced by the upper bound of
+        :meth:`objective_bounds`, which is looser. The returned value adds a relative
+        margin of 1e-6.
+
+        Raises
+        ------
+        ValidationError
+            If a row has non-integer coefficients, where the argument does not hold.
+        """
+        integral = np.concatenate([self.eq_matrix.data, self.eq_rhs])
+        if integral.size and not np.allclose(integral, np.round(integral)):
+            raise ValidationError(
+                "multipliers", "have no provable default because a constraint row has "
+                "non-integer coefficients", "pass multipliers= explicitly")
+        low, high = self.objective_bounds()
+        point = self.feasible_point()
+        if point is not None:
+            high = float(self.objective(point)[0])
+        gap = max(high - low, 0.0)
+        return gap * (1 + 1e-6) + 1e-9
+
+    # ------------------------------------------------------------------ conversions
+    def to_bqm(self, multipliers: Multipliers = None):
+        """The penalised program as a :class:`dimod.BinaryQuadraticModel`.
+
+        Its energy is :meth:`energy`. The objective's couplings and the constraint matrix
+        are compiled once; each call only forms ``Gᵀ diag(λ) G`` and adds it, so a loop
+        over multipliers (Lagrangian tuning) costs a few sparse products per step.
+        """
+        import dimod
+
+        if len(self.ineq_names):
+            raise ValidationError(
+                "ineq_matrix", f"has {len(self.ineq_names)} inequality rows, which a BQM "
+                "cannot hold without slack variables",
+                "solve the program with a constrained solver (gurobi, scip), or use to_cqm()")
+        lam = self.multiplier_vector(multipliers)
+        r = len(self.eq_names)
+        lam_eq, lam_excl = lam[:r], lam[r:]
+        # Σ λ_i (G_i z − d_i)² = zᵀ Gᵀ Λ G z − 2 (Gᵀ Λ d)ᵀ z + dᵀ Λ d
+        penalty = (self._eq_matrix_t @ sp.diags(lam_eq) @ self.eq_matrix).tocsr()
+        linear = self.linear + penalty.diagonal() - 2.0 * (self._eq_matrix_t @ (lam_eq * self.eq_rhs))
+        offset = self.offset + float(lam_eq @ self.eq_rhs**2)
+        quad = self.couplings + 2.0 * sp.triu(penalty, k=1)
+        if len(lam_excl):
+            n = self.num_variables
+            quad = quad + sp.csr_matrix(
+                (lam_excl, (self.exclusions[:, 0], self.exclusions[:, 1])), shape=(n, n))
+        quad = quad.tocoo()
+        return dimod.BinaryQuadraticModel.from_numpy_vectors(
+            linear, (quad.row, quad.col, quad.data), offset, dimod.BINARY,
+            variable_order=self.variables)
+
+    def to_cqm(self):
+        """The program as a :class:`dimod.ConstrainedQuadraticModel` (no penalties)."""
+        import dimod
+
+        cqm = dimod.ConstrainedQuadraticModel()
+        cqm.set_objective(self.objective_bqm())
+        for matrix, rhs, names, sense in ((self.eq_matrix, self.eq_rhs, self.eq_names, "=="),
+                                          (self.ineq_matrix, self.ineq_rhs, self.ineq_names, "<=")):
+            for row, name in enumerate(names):
+                lo, hi = matrix.indptr[row], matrix.indptr[row + 1]
+                terms = [(self.variables[j], float(a))
+                         for j, a in zip(matrix.indices[lo:hi], matrix.data[lo:hi])]
+                cqm.add_constraint_from_iterable(terms, sense, rhs=float(rhs[row]), label=name)
+        for (i, j), name in zip(self.exclusions, self.exclusion_names):
+            cqm.add_constraint_from_iterable(
+                [(self.variables[i], self.variables[j], 1.0)], "==", rhs=0.0, label=name)
+        return cqm
+
+    def objective_bqm(self):
+        """The objective alone (no penalty) as a :class:`dimod.BinaryQuadraticModel`."""
+        import dimod
+
+        quad = self.couplings.tocoo()
+        return dimod.BinaryQuadraticModel.from_numpy_vectors(
+            self.linear, (quad.row, quad.col, quad.data), self.offset, dimod.BINARY,
+            variable_order=self.variables)
+
+    def reorder(self, samples, labels: Sequence[Hashable]) -> np.ndarray:
+        """Columns of ``samples`` (labelled by ``labels``) rearranged into program order.
+
+        Labels that are not program variables (slack or auxiliary variables a sampler
+        added) are dropped; a program variable missing from ``labels`` is an error.
+        """
+        samples = np.asarray(samples)
+        position = {v: k for k, v in enumerate(labels)}
+        try:
+            columns = np.fromiter((position[v] for v in self.variables), dtype=np.int64,
+                                  count=self.num_variables)
+        except KeyError as missing:
+            raise ValidationError("samples", f"lack variable {missing.args[0]!r}",
+                                  "sample every variable of the program") from None
+        return samples[:, columns]
+
+    def __repr__(self) -> str:
+        return (f"BinaryProgram({self.num_variables} variables, {self.couplings.nnz} couplings, "
+                f"{len(self.eq_names)} equality rows, {len(self.ineq_names)} inequality rows, "
+                f"{len(self.exclusion_names)} exclusions)")
