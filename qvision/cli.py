@@ -1,0 +1,106 @@
+"""The ``qvision`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from .errors import QvisionError, ValidationError
+from .jsonable import jsonable
+
+__all__ = ["main", "parse_params"]
+
+
+def parse_params(pairs: Sequence[str]) -> dict:
+    """``["num_reads=200", "emulate=pegasus"]`` -> ``{"num_reads": 200, "emulate": "pegasus"}``.
+
+    Values are read as JSON where they parse (numbers, booleans, lists), else as strings.
+    """
+    params = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise ValidationError("--param", f"{pair!r} is not key=value",
+                                  "write parameters as --param name=value")
+        try:
+            params[key] = json.loads(value)
+        except json.JSONDecodeError:
+            params[key] = value
+    return params
+
+
+def _cmd_solvers(args) -> int:
+    from .registry import get_solver, solvers
+
+    rows = []
+    for name in solvers():
+        cls = get_solver(name)
+        ok, why = cls.availability()
+        rows.append((name, cls.consumes, "available" if ok else f"unavailable: {why}", cls.summary))
+    width = max((len(r[0]) for r in rows), default=4)
+    print(f"{'solver':<{width}}  {'consumes':<8}  status")
+    for name, consumes, status, summary in rows:
+        print(f"{name:<{width}}  {consumes:<8}  {status}  — {summary}")
+    return 0
+
+
+def _cmd_solve(args) -> int:
+    from .problem import load
+    from .solve import solve
+
+    problem = load(args.file)
+    post = [p for p in (args.post or "").split(",") if p]
+    solution = solve(problem, solver=args.solver, post=post, **parse_params(args.param or []))
+    output = {
+        "problem": problem.kind,
+        "solver": args.solver,
+        "feasible": solution.feasible,
+        "objective": solution.objective,
+        "answer": None if solution.best is None else problem.answer_to_dict(solution.best),
+        "message": solution.message,
+        "info": solution.info,
+    }
+    print(json.dumps(jsonable(output), indent=1))
+    return 0 if solution.feasible else 3
+
+
+def _cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    run_demo(seed=args.seed, num_reads=args.num_reads)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="qvision", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    commands.add_parser("solvers", help="list registered solvers and whether they can run here")
+
+    solve = commands.add_parser("solve", help="solve a problem saved with problem.to_json()")
+    solve.add_argument("file", help="problem JSON file")
+    solve.add_argument("--solver", default="exhaustive", help="solver name (see `qvision solvers`)")
+    solve.add_argument("--param", action="append", metavar="KEY=VALUE",
+                       help="solver parameter; repeat for several")
+    solve.add_argument("--post", help="comma-separated post-processors")
+
+    demo = commands.add_parser("demo", help="cluster a 15-point IRIS subset with exhaustive and neal")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--num-reads", type=int, default=500)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    handler = {"solvers": _cmd_solvers, "solve": _cmd_solve, "demo": _cmd_demo}[args.command]
+    try:
+        return handler(args)
+    except QvisionError as error:
+        print(f"qvision: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

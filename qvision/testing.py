@@ -1,0 +1,137 @@
+"""A conformance kit for solver plugins.
+
+Known-answer problems whose optimum is computed here by brute force, straight from the
+formulas (never through a qvision solver), and checks that a solver finds that optimum and
+returns a self-consistent :class:`~qvision.Result`. A plugin's test suite can run::
+
+    from qvision.testing import check_solver
+
+    def test_my_solver_conforms():
+        check_solver("my-solver", {"time_limit": 10})
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .program import BinaryProgram
+from .result import Result
+
+__all__ = ["KnownAnswer", "known_answer_problems", "brute_force_minimum", "check_result",
+           "check_solver"]
+
+
+@dataclass(frozen=True)
+class KnownAnswer:
+    """A problem (or bare program) with its optimum objective value."""
+
+    name: str
+    problem: Any
+    optimum: float
+    tolerance: float = 1e-6
+
+
+def brute_force_minimum(objective: Callable[[np.ndarray], np.ndarray],
+                        feasible: Callable[[np.ndarray], np.ndarray], n: int) -> float:
+    """Minimum of ``objective`` over the feasible states among all ``2**n`` (n <= 20)."""
+    states = ((np.arange(1 << n)[:, None] >> np.arange(n)) & 1).astype(float)
+    mask = feasible(states)
+    return float(objective(states[mask]).min())
+
+
+def _kmeans_case(points_per_cluster=(3, 3), seed: int = 3) -> KnownAnswer:
+    from .problems.kmeans import generate_clusters
+
+    task = generate_clusters(points_per_cluster, dim=2, seed=seed)
+    problem = task.problem()
+    k, n = problem.num_clusters, problem.num_points
+    best = np.inf
+    # Every labelling with the right sizes, scored by the cluster-mean form of eq. 7.14.
+    for labels in itertools.product(range(k), repeat=n):
+        if tuple(np.bincount(labels, minlength=k)) == problem.sizes:
+            best = min(best, problem.objective_of(np.array(labels)))
+    return KnownAnswer(f"balanced-kmeans-{n}x{k}", problem, best)
+
+
+def _generic_case(seed: int = 7) -> KnownAnswer:
+    rng = np.random.default_rng(seed)
+    n = 8
+    q = rng.normal(size=(n, n))
+    b = rng.normal(size=n)
+    g = np.ones((1, n))
+    pairs = np.array([[0, 1], [2, 5]])
+    program = BinaryProgram(range(n), q, b, 0.5, eq_matrix=g, eq_rhs=[3], eq_names=["three"],
+                            exclusions=pairs)
+
+    def objective(z):
+        return np.einsum("mi,ij,mj->m", z, q, z) + z @ b + 0.5
+
+    def feasible(z):
+        return (z.sum(axis=1) == 3) & (z[:, 0] * z[:, 1] == 0) & (z[:, 2] * z[:, 5] == 0)
+
+    return KnownAnswer("program-equality-exclusions", program,
+                       brute_force_minimum(objective, feasible, n))
+
+
+def _qubo_case(seed: int = 11) -> KnownAnswer:
+    rng = np.random.default_rng(seed)
+    n = 10
+    q = np.triu(rng.normal(size=(n, n)))
+    program = BinaryProgram([f"x{i}" for i in range(n)], q)
+
+    def objective(z):
+        return np.einsum("mi,ij,mj->m", z, q, z)
+
+    return KnownAnswer("unconstrained-qubo", program,
+                       brute_force_minimum(objective, lambda z: np.ones(len(z), bool), n))
+
+
+def known_answer_problems() -> list[KnownAnswer]:
+    """The kit's problems: balanced k-means, a constrained program, a plain QUBO."""
+    return [_kmeans_case(), _kmeans_case((2, 2, 2), seed=5), _generic_case(), _qubo_case()]
+
+
+def check_result(result: Result, program: BinaryProgram) -> None:
+    """Assert that a Result agrees with its program and survives a SampleSet round trip."""
+    assert result.samples.shape == (result.num_samples, program.num_variables), "samples shape"
+    assert result.variables == program.variables, "variables out of program order"
+    np.testing.assert_allclose(result.objectives, program.objective(result.samples),
+                               rtol=1e-9, atol=1e-9, err_msg="objectives disagree with program")
+    assert np.array_equal(result.feasible, program.is_feasible(result.samples)), "feasibility"
+    assert np.all(result.num_occurrences >= 1), "occurrence counts must be positive"
+    for key in ("solver", "status", "wall_time"):
+        assert key in result.info, f"info lacks {key!r}"
+    back = Result.from_sampleset(result.to_sampleset(), program)
+    assert np.array_equal(back.samples, result.samples), "SampleSet round trip changed samples"
+    np.testing.assert_allclose(back.energies, result.energies, err_msg="round trip energies")
+
+
+def check_solver(name: str, params: Mapping[str, Any] | None = None, *,
+                 cases: list[KnownAnswer] | None = None) -> list[str]:
+    """Run solver ``name`` on every known-answer problem it accepts and assert it conforms.
+
+    Returns the names of the cases that were run; a case whose problem type the solver
+    does not take (``consumes = "problem"`` solvers) is skipped.
+    """
+    from .registry import get_solver
+    from .solve import solve
+
+    cls = get_solver(name)
+    ran = []
+    for case in cases or known_answer_problems():
+        program_only = isinstance(case.problem, BinaryProgram)
+        if cls.consumes == "problem" and (program_only or not isinstance(case.problem, cls.problem_types)):
+            continue
+        solution = solve(case.problem, solver=name, **dict(params or {}))
+        check_result(solution.result, solution.program)
+        assert solution.feasible, f"{name} returned no feasible sample on {case.name}"
+        assert abs(solution.objective - case.optimum) <= case.tolerance * max(1.0, abs(case.optimum)), (
+            f"{name} on {case.name}: objective {solution.objective} != optimum {case.optimum}")
+        ran.append(case.name)
+    assert ran, f"solver {name!r} accepted none of the known-answer problems"
+    return ran

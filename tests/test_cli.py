@@ -1,0 +1,73 @@
+"""The command line, run as a user would run it."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import qvision
+from qvision.cli import main, parse_params
+from qvision.problems import generate_clusters
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "qvision.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_solve_round_trip_equals_the_python_api(tmp_path):
+    problem = generate_clusters((4, 4, 4), seed=8).problem()
+    path = tmp_path / "problem.json"
+    problem.to_json(path)
+    for solver, params in [("exhaustive", []), ("neal", ["--param", "num_reads=200",
+                                                         "--param", "seed=5"])]:
+        done = run_cli("solve", str(path), "--solver", solver, *params)
+        assert done.returncode == 0, done.stderr
+        output = json.loads(done.stdout)
+        api = qvision.solve(problem, solver=solver,
+                            **({"num_reads": 200, "seed": 5} if params else {}))
+        assert output["answer"]["labels"] == api.best.labels.tolist()
+        assert output["objective"] == pytest.approx(api.objective)
+        assert output["info"]["solver"] == solver
+
+
+def test_solvers_lists_every_registered_solver():
+    done = run_cli("solvers")
+    assert done.returncode == 0
+    for name in qvision.solvers():
+        assert name in done.stdout
+    assert "available" in done.stdout
+
+
+def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
+    problem = generate_clusters((2, 2), seed=0).problem()
+    path = tmp_path / "p.json"
+    problem.to_json(path)
+    assert main(["solve", str(path), "--solver", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown solver 'nope'" in err and "exhaustive" in err and "Traceback" not in err
+    assert main(["solve", str(path), "--param", "bogus=1"]) == 2
+    assert "bogus" in capsys.readouterr().err
+
+
+def test_parse_params_reads_json_values():
+    assert parse_params(["a=1", "b=0.5", "c=pegasus", "d=[1,2]", "e=true"]) == {
+        "a": 1, "b": 0.5, "c": "pegasus", "d": [1, 2], "e": True}
+    with pytest.raises(qvision.ValidationError, match="--param"):
+        parse_params(["novalue"])
+
+
+def test_demo_agrees_with_an_independent_exact_solution():
+    from qvision.demo import iris_subset, run_demo
+
+    lines = []
+    rows = run_demo(num_reads=100, echo=lines.append)
+    points, species = iris_subset()
+    assert len(points) == 15 and np.array_equal(np.bincount(species), [5, 5, 5])
+    problem = qvision.problems.BalancedKMeans(points, (5, 5, 5))
+    assert rows["exhaustive"]["objective"] == pytest.approx(
+        problem.objective_of(rows["exhaustive"]["labels"]))
+    assert rows["neal"]["objective"] >= rows["exhaustive"]["objective"] - 1e-9
+    assert any("126,126" in line for line in lines)

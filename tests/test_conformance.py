@@ -1,0 +1,53 @@
+"""Every built-in solver through the qvision.testing conformance kit."""
+
+import numpy as np
+import pytest
+
+import qvision
+from qvision.testing import check_solver, known_answer_problems
+
+SOLVER_PARAMS = {
+    "exhaustive": {},
+    "neal": {"num_reads": 100, "seed": 0},
+    "balanced-kmeans": {"n_init": 10, "seed": 0},
+}
+
+
+@pytest.mark.parametrize("name", sorted(SOLVER_PARAMS))
+def test_built_in_solver_conforms(name):
+    ran = check_solver(name, SOLVER_PARAMS[name])
+    assert ran
+
+
+def test_every_built_in_solver_is_covered():
+    assert set(SOLVER_PARAMS) >= set(qvision.solvers())
+
+
+def test_kit_optima_agree_with_the_exhaustive_solver():
+    for case in known_answer_problems():
+        assert qvision.solve(case.problem, solver="exhaustive").objective == pytest.approx(
+            case.optimum)
+
+
+def test_kit_catches_a_wrong_solver():
+    class Wrong(qvision.Solver):
+        name = "wrong-for-test"
+        consumes = "program"
+
+        def run(self, program, problem=None, *, seed: int = 0):
+            rng = np.random.default_rng(seed)
+            return qvision.Result.from_samples(
+                program, rng.integers(0, 2, size=(3, program.num_variables)))
+
+    class Plugin:
+        @qvision.hookimpl
+        def register_solvers(self, register):
+            register(Wrong)
+
+    plugin = Plugin()
+    qvision.register_plugin(plugin)
+    try:
+        with pytest.raises(AssertionError):
+            check_solver("wrong-for-test")
+    finally:
+        qvision.registry.unregister_plugin(plugin)
