@@ -7,7 +7,7 @@
 (3, 3)
 """
 
-from .errors import (MissingDependencyError, QvisionError, StateBudgetError, UnknownNameError,
+from .errors import (LicenceError, MissingDependencyError, SolverUnavailableError, QvisionError, StateBudgetError, UnknownNameError,
                      UnknownParameterError, UnknownSolverError, UnsupportedProblemError,
                      ValidationError)
 from .hookspecs import hookimpl
@@ -28,5 +28,5 @@ __all__ = [
     "get_postprocessor", "register_plugin", "hookimpl",
     "QvisionError", "ValidationError", "UnknownNameError", "UnknownSolverError",
     "UnknownParameterError", "UnsupportedProblemError", "MissingDependencyError",
-    "StateBudgetError", "__version__",
+    "StateBudgetError", "LicenceError", "SolverUnavailableError", "__version__",
 ]

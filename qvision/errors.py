@@ -18,6 +18,8 @@ __all__ = [
     "UnsupportedProblemError",
     "MissingDependencyError",
     "StateBudgetError",
+    "LicenceError",
+    "SolverUnavailableError",
 ]
 
 
@@ -100,3 +102,11 @@ class MissingDependencyError(QvisionError, ImportError):
 
 class StateBudgetError(QvisionError, ValueError):
     """An exact enumeration would visit more states than allowed."""
+
+
+class LicenceError(QvisionError, RuntimeError):
+    """A solver's licence does not allow this model."""
+
+
+class SolverUnavailableError(QvisionError, RuntimeError):
+    """A solver backend (a QPU, a cloud service) cannot be reached or is not configured."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.metadata
+import warnings
 from functools import cache
 
 import pluggy
@@ -10,19 +11,42 @@ import pluggy
 from . import hookspecs
 from .errors import QvisionError, UnknownNameError, UnknownSolverError
 
-__all__ = ["plugin_manager", "register_plugin", "solvers", "postprocessors", "problem_kinds",
+__all__ = ["plugin_manager", "plugin_errors", "register_plugin", "unregister_plugin", "solvers", "postprocessors", "problem_kinds",
            "get_solver", "get_postprocessor", "get_problem_class"]
 
 ENTRY_POINT_GROUP = "qvision"
 
 
+_load_errors: dict[str, str] = {}
+
+
 @cache
 def plugin_manager() -> pluggy.PluginManager:
-    """The process-wide plugin manager, with every ``qvision`` entry point loaded."""
+    """The process-wide plugin manager, with every ``qvision`` entry point loaded.
+
+    An entry point that fails to import is skipped with a warning (see
+    :func:`plugin_errors`), so one broken plugin does not take the others down.
+    """
     manager = pluggy.PluginManager("qvision")
     manager.add_hookspecs(hookspecs)
-    manager.load_setuptools_entrypoints(ENTRY_POINT_GROUP)
+    for entry_point in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if manager.get_plugin(entry_point.name) is not None:
+            continue
+        try:
+            plugin = entry_point.load()
+        except Exception as error:  # noqa: BLE001 - any failure of foreign code
+            _load_errors[entry_point.name] = f"{entry_point.value}: {type(error).__name__}: {error}"
+            warnings.warn(f"qvision plugin {entry_point.name!r} failed to load "
+                          f"({_load_errors[entry_point.name]}); it is skipped", stacklevel=2)
+            continue
+        manager.register(plugin, name=entry_point.name)
     return manager
+
+
+def plugin_errors() -> dict[str, str]:
+    """Entry points that failed to load, with the reason."""
+    plugin_manager()
+    return dict(_load_errors)
 
 
 def register_plugin(plugin, name: str | None = None) -> None:

@@ -1,0 +1,252 @@
+"""``dwave``: a D-Wave annealer through minor embedding — real, or emulated here.
+
+With a configured token the sampler is ``DWaveSampler``. With ``emulate="pegasus"`` or
+``"zephyr"`` it is a :class:`dimod.StructureComposite` over that topology (sized like a
+current QPU unless told otherwise) with a simulated-annealing child. Both run the same
+path: a minorminer embedding (found once per problem structure and cached), a
+``FixedEmbeddingComposite`` with chain strength, unembedding with majority vote, and the
+chain statistics reported in ``info``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from qvision.errors import QvisionError, SolverUnavailableError, ValidationError
+from qvision.hookspecs import hookimpl
+from qvision.program import BinaryProgram
+from qvision.result import Result
+from qvision.solver import Solver
+
+# Advantage systems are Pegasus P16; Advantage2 systems are Zephyr Z12 (t = 4).
+DEFAULT_TOPOLOGY_SIZE = {"pegasus": 16, "zephyr": 12}
+
+_memory_cache: dict[str, list[list]] = {}
+
+
+class EmbeddingError(QvisionError, RuntimeError):
+    """minorminer found no embedding of the problem into the target graph."""
+
+
+def _topology_graph(kind: str, size: int):
+    try:
+        import dwave.graphs as graphs
+    except ImportError:  # older Ocean releases ship the same generators in dwave_networkx
+        import dwave_networkx as graphs
+    if kind == "pegasus":
+        return graphs.pegasus_graph(size)
+    if kind == "zephyr":
+        return graphs.zephyr_graph(size)
+    raise ValidationError("emulate", f"is {kind!r}", "use 'pegasus' or 'zephyr'")
+
+
+def configured_token() -> str | None:
+    """A D-Wave API token from ``DWAVE_API_TOKEN`` or the dwave-cloud-client config."""
+    token = os.environ.get("DWAVE_API_TOKEN")
+    if token:
+        return token
+    try:
+        from dwave.cloud.config import load_config
+
+        return load_config().get("token")
+    except Exception:  # noqa: BLE001 - a missing or malformed config means no token
+        return None
+
+
+def cache_dir() -> Path:
+    """Where embeddings are stored between runs (``QVISION_CACHE_DIR`` overrides)."""
+    root = os.environ.get("QVISION_CACHE_DIR") or Path.home() / ".cache" / "qvision"
+    return Path(root) / "embeddings"
+
+
+def structure_key(bqm, variables: list, target: str) -> str:
+    """Digest of the BQM's interaction graph (in program variable order) and the target."""
+    index = {v: i for i, v in enumerate(variables)}
+    edges = np.array(sorted(tuple(sorted((index[u], index[v]))) for u, v in bqm.quadratic),
+                     dtype=np.int64).reshape(-1, 2)
+    digest = hashlib.sha256(f"{len(variables)}|{target}|".encode() + edges.tobytes())
+    return digest.hexdigest()[:32]
+
+
+def _chains_to_embedding(chains, variables: list) -> dict:
+    if isinstance(chains, dict):
+        return {v: list(chains[v]) for v in variables}
+    if len(chains) != len(variables):
+        raise ValidationError("embedding", f"has {len(chains)} chains for {len(variables)} "
+                              "variables", "give one chain of qubits per program variable")
+    return {v: list(c) for v, c in zip(variables, chains)}
+
+
+def _find_embedding(bqm, variables, target_edges, key, *, seed, timeout, use_cache):
+    """Embedding from the caches, or a fresh minorminer one (then cached)."""
+    import minorminer
+
+    path = cache_dir() / f"{key}.json"
+    if use_cache and key in _memory_cache:
+        return _chains_to_embedding(_memory_cache[key], variables), 0.0, "memory"
+    if use_cache and path.exists():
+        chains = json.loads(path.read_text())
+        _memory_cache[key] = chains
+        return _chains_to_embedding(chains, variables), 0.0, "disk"
+    start = time.perf_counter()
+    params = {"timeout": timeout}
+    if seed is not None:
+        params["random_seed"] = int(seed)
+    found = minorminer.find_embedding(list(bqm.quadratic), target_edges, **params)
+    elapsed = time.perf_counter() - start
+    if len(found) < len(variables) and bqm.quadratic:
+        raise EmbeddingError(
+            f"minorminer found no embedding of {len(variables)} variables with "
+            f"{len(bqm.quadratic)} couplings within {timeout} s; raise embedding_timeout, "
+            "choose a larger topology_size, or shrink the problem")
+    # Variables without couplings still need a qubit: give each an unused one.
+    used = {q for chain in found.values() for q in chain}
+    free = iter(sorted({q for e in target_edges for q in e} - used))
+    chains = [list(found[v]) if v in found else [next(free)] for v in variables]
+    if use_cache:
+        _memory_cache[key] = chains
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(chains))
+        except OSError:
+            pass  # an unwritable cache only costs a later re-embedding
+    return _chains_to_embedding(chains, variables), elapsed, "none"
+
+
+class DWaveSolver(Solver):
+    """Quantum annealing of the penalised BQM through minor embedding."""
+
+    name = "dwave"
+    consumes = "bqm"
+    summary = "D-Wave QPU (token) or emulated Pegasus/Zephyr QPU through minor embedding"
+    required_modules = ("dwave.system", "minorminer")
+    extra = "dwave"
+
+    def run(self, program: BinaryProgram, problem=None, *, num_reads: int = 100,
+            annealing_time: float | None = None, chain_strength="uniform_torque_compensation",
+            embedding=None, emulate: str | None = None, topology_size: int | None = None,
+            num_sweeps: int = 1000, embedding_timeout: float = 60.0,
+            cache_embeddings: bool = True, seed: int | None = None, multipliers=None) -> Result:
+        """Sample on a QPU or its emulation.
+
+        Parameters
+        ----------
+        num_reads : int
+        annealing_time : float, optional
+            Microseconds per anneal on a QPU (the emulator records but ignores it).
+        chain_strength : "uniform_torque_compensation" or float
+        embedding : dict or list of chains, optional
+            A fixed embedding: ``{variable: [qubits]}`` or one chain per program variable.
+        emulate : {"pegasus", "zephyr"}, optional
+            Run on an emulated QPU of that topology instead of a real one.
+        topology_size : int, optional
+            Pegasus ``m`` / Zephyr ``m`` of the emulated graph (16 / 12 by default).
+        num_sweeps : int
+            Sweeps of the emulator's simulated-annealing child.
+        embedding_timeout : float
+            Seconds minorminer may search.
+        cache_embeddings : bool
+            Reuse embeddings per problem structure (memory and ``cache_dir()``).
+        seed : int, optional
+            Seeds minorminer and the emulator.
+        multipliers : optional
+            Penalty multipliers of the BQM.
+        """
+        from dwave.system import FixedEmbeddingComposite
+
+        bqm = program.to_bqm(multipliers)
+        child, target, child_params = self._child(emulate, topology_size, num_sweeps, seed,
+                                                  annealing_time)
+        target_edges = list(child.edgelist)
+        if embedding is None:
+            key = structure_key(bqm, program.variables, target)
+            chains, embedding_time, cached = _find_embedding(
+                bqm, program.variables, target_edges, key, seed=seed,
+                timeout=embedding_timeout, use_cache=cache_embeddings)
+        else:
+            chains, embedding_time, cached = _chains_to_embedding(embedding, program.variables), 0.0, "given"
+        strength = self._chain_strength(chain_strength)
+        sampler = FixedEmbeddingComposite(child, chains)
+        sampleset = sampler.sample(bqm, num_reads=num_reads, chain_strength=strength,
+                                   return_embedding=True, chain_break_fraction=True,
+                                   **child_params)
+        lengths = np.array([len(c) for c in chains.values()])
+        context = sampleset.info.get("embedding_context", {})
+        breaks = sampleset.record.chain_break_fraction
+        info = {
+            "status": "sampled",
+            "target": target,
+            "emulated": emulate is not None,
+            "logical_variables": len(chains),
+            "physical_qubits": int(lengths.sum()),
+            "max_chain_length": int(lengths.max()),
+            "mean_chain_length": float(lengths.mean()),
+            "chain_break_fraction": float(np.average(breaks, weights=sampleset.record.num_occurrences)),
+            "chain_strength": float(context.get("chain_strength", np.nan)),
+            "embedding_time": embedding_time,
+            "embedding_cached": cached,
+            "annealing_time": annealing_time,
+        }
+        if emulate is None and "timing" in sampleset.info:
+            info["qpu_timing"] = dict(sampleset.info["timing"])
+        info["embedding"] = [chains[v] for v in program.variables]
+        return Result.from_sampleset(_strip_embedding(sampleset), program, info=info)
+
+    @staticmethod
+    def _chain_strength(chain_strength):
+        if chain_strength == "uniform_torque_compensation":
+            from dwave.embedding.chain_strength import uniform_torque_compensation
+
+            return uniform_torque_compensation
+        try:
+            return float(chain_strength)
+        except (TypeError, ValueError):
+            raise ValidationError("chain_strength", f"is {chain_strength!r}",
+                                  "use 'uniform_torque_compensation' or a number") from None
+
+    @staticmethod
+    def _child(emulate, topology_size, num_sweeps, seed, annealing_time):
+        """The structured sampler to embed into, its description and its parameters."""
+        import dimod
+
+        if emulate is not None:
+            from dwave.samplers import SimulatedAnnealingSampler
+
+            kind = str(emulate).lower()
+            size = int(topology_size or DEFAULT_TOPOLOGY_SIZE.get(kind, 0))
+            graph = _topology_graph(kind, size)
+            child = dimod.StructureComposite(SimulatedAnnealingSampler(), list(graph.nodes),
+                                             list(graph.edges))
+            return child, f"{kind}({size}) emulated", {"num_sweeps": num_sweeps, "seed": seed}
+        if configured_token() is None:
+            raise SolverUnavailableError(
+                "dwave: no D-Wave API token is configured. Run `dwave config create` or set "
+                "DWAVE_API_TOKEN to use a QPU, or pass emulate='pegasus' (or 'zephyr') to run "
+                "the same embedding path on an emulated QPU here.")
+        from dwave.system import DWaveSampler
+
+        try:
+            child = DWaveSampler()
+        except Exception as error:  # noqa: BLE001 - cloud-client errors vary by version
+            raise SolverUnavailableError(
+                f"dwave: the QPU could not be reached ({type(error).__name__}: {error}); check "
+                "the network, the token and the solver name, or pass emulate='pegasus'") from None
+        params = {} if annealing_time is None else {"annealing_time": annealing_time}
+        return child, str(child.solver.name), params
+
+
+def _strip_embedding(sampleset):
+    """The embedding context holds the embedding itself; info keeps it in program order."""
+    sampleset.info.pop("embedding_context", None)
+    return sampleset
+
+
+@hookimpl
+def register_solvers(register):
+    register(DWaveSolver)

@@ -1,0 +1,134 @@
+"""``scip``: the constrained program in SCIP (pyscipopt), no size limit.
+
+SCIP's objective must be linear, so the quadratic objective is carried one of two ways:
+
+``epigraph`` (default)
+    minimise ``t`` subject to ``t >= zᵀSz + lᵀz``, one quadratic constraint. The model stays
+    as large as the objective, SCIP's nonlinear handlers see the quadratic form (and detect
+    convexity, which is what ``regularisation`` provides), and it reformulates the binary
+    products itself where that pays.
+``linearised``
+    one continuous ``y_ij`` per coupling with the exact binary product constraints
+    (``y >= z_i + z_j − 1`` for a positive weight, ``y <= z_i``, ``y <= z_j`` for a
+    negative one): a MILP. Regularisation has no effect here, since diagonal terms are
+    linear on binaries.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qvision.errors import ValidationError
+from qvision.hookspecs import hookimpl
+from qvision.miqp import exclusion_rows, miqp_result, regularise
+from qvision.program import BinaryProgram
+from qvision.result import Result
+from qvision.solver import Solver
+
+FORMULATIONS = ("epigraph", "linearised")
+
+_STATUS = {"optimal": "optimal", "timelimit": "time_limit", "infeasible": "infeasible",
+           "unbounded": "unbounded", "inforunbd": "infeasible_or_unbounded",
+           "gaplimit": "gap_limit", "userinterrupt": "interrupted", "nodelimit": "node_limit",
+           "sollimit": "solution_limit", "bestsollimit": "solution_limit"}
+
+
+def _rows(model, x, matrix, rhs, sense):
+    from pyscipopt import quicksum
+
+    for r in range(matrix.shape[0]):
+        lo, hi = matrix.indptr[r], matrix.indptr[r + 1]
+        lhs = quicksum(float(a) * x[j] for j, a in zip(matrix.indices[lo:hi], matrix.data[lo:hi]))
+        model.addCons(lhs == float(rhs[r]) if sense == "==" else lhs <= float(rhs[r]))
+
+
+class ScipSolver(Solver):
+    """SCIP on the constrained program."""
+
+    name = "scip"
+    consumes = "program"
+    summary = "SCIP MIQP/MILP on the constrained program, no size limit (pyscipopt)"
+    required_modules = ("pyscipopt",)
+    extra = "scip"
+
+    def run(self, program: BinaryProgram, problem=None, *, time_limit: float | None = None,
+            mip_gap: float = 0.0, threads: int | None = None, seed: int | None = None,
+            regularisation: str = "none", formulation: str = "epigraph") -> Result:
+        """Solve to proven optimality or a limit.
+
+        Parameters
+        ----------
+        time_limit : float, optional
+            Seconds; the status is ``time_limit`` when it is reached.
+        mip_gap : float
+            Relative gap at which the solve stops (``limits/gap``).
+        threads : int, optional
+            ``parallel/maxnthreads``; more than one uses SCIP's concurrent solve.
+        seed : int, optional
+            ``randomization/randomseedshift``.
+        regularisation : {"none", "seed", "shift", "qcr"}
+            See :mod:`qvision.miqp`; effective with the epigraph formulation.
+        formulation : {"epigraph", "linearised"}
+            How the quadratic objective is carried (module docstring).
+        """
+        from pyscipopt import Model, quicksum
+
+        if formulation not in FORMULATIONS:
+            raise ValidationError("formulation", f"is {formulation!r}",
+                                  f"use one of {', '.join(FORMULATIONS)}")
+        form = regularise(program, regularisation)
+        model = Model()
+        model.hideOutput()
+        x = [model.addVar(vtype="B", name=f"z{j}") for j in range(program.num_variables)]
+        _rows(model, x, program.eq_matrix, program.eq_rhs, "==")
+        _rows(model, x, program.ineq_matrix, program.ineq_rhs, "<=")
+        _rows(model, x, exclusion_rows(program), np.ones(len(program.exclusions)), "<=")
+
+        upper = form.quadratic.tocoo()
+        off = upper.row < upper.col
+        rows, cols, weights = upper.row[off], upper.col[off], 2.0 * upper.data[off]
+        diag = form.quadratic.diagonal()
+        if formulation == "epigraph":
+            epigraph = model.addVar(lb=None, ub=None, name="objective")
+            quadratic = quicksum(float(w) * x[i] * x[j] for i, j, w in zip(rows, cols, weights))
+            quadratic += quicksum(float(d) * x[i] * x[i] for i, d in enumerate(diag) if d)
+            linear = quicksum(float(b) * x[i] for i, b in enumerate(form.linear) if b)
+            model.addCons(epigraph >= quadratic + linear)
+            model.setObjective(epigraph, "minimize")
+        else:
+            terms = []
+            for i, j, w in zip(rows.tolist(), cols.tolist(), weights.tolist()):
+                y = model.addVar(lb=0.0, ub=1.0)
+                if w > 0:
+                    model.addCons(y >= x[i] + x[j] - 1)
+                else:
+                    model.addCons(y <= x[i])
+                    model.addCons(y <= x[j])
+                terms.append(w * y)
+            linear = form.linear + diag
+            terms.extend(float(b) * x[i] for i, b in enumerate(linear) if b)
+            model.setObjective(quicksum(terms), "minimize")
+        model.addObjoffset(form.offset)
+
+        if time_limit is not None:
+            model.setParam("limits/time", float(time_limit))
+        model.setParam("limits/gap", float(mip_gap))
+        if seed is not None:
+            model.setParam("randomization/randomseedshift", int(seed))
+        if threads is not None and threads > 1:
+            model.setParam("parallel/maxnthreads", int(threads))
+            model.solveConcurrent()
+        else:
+            model.optimize()
+
+        solutions = [[model.getSolVal(sol, v) for v in x] for sol in model.getSols()]
+        status = _STATUS.get(model.getStatus(), model.getStatus())
+        return miqp_result(program, form, solutions, status=status,
+                           bound=float(model.getDualbound()), runtime=float(model.getSolvingTime()),
+                           time_limit=time_limit, nodes=int(model.getNNodes()),
+                           formulation=formulation)
+
+
+@hookimpl
+def register_solvers(register):
+    register(ScipSolver)

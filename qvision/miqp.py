@@ -1,0 +1,235 @@
+"""What MIQP solver plugins share: Hessian regularisation and the solver report.
+
+Branch and bound on a quadratic binary program wants a convex continuous relaxation, which
+the objective ``zᵀSz + lᵀz + c`` (``S`` symmetric) rarely has. Four treatments are offered
+(thesis 6.3.1 and its generalisations); each changes the objective only by a constant on the
+feasible binary set, so the optimum is unchanged and the constant is reported:
+
+``none``
+    The objective as it is (a nonconvex MIQP).
+``seed``
+    The thesis' diagonal ``E`` (eq. 6.18–6.20), generalised: for every equality row with
+    unit coefficients ``Σ_{j∈R} z_j = d``, adding ``e Σ_{j∈R} z_j²`` adds ``e·d`` on the
+    feasible set. One ``e`` for all such rows, the smallest that makes the Hessian positive
+    semidefinite where any ``e`` can.
+``shift``
+    ``z_i² = z_i`` for binaries, so adding ``δ`` to the diagonal and subtracting it from the
+    linear term changes nothing on binaries; ``δ = −λ_min(S)`` makes the relaxation convex.
+``qcr``
+    The quadratic convex reformulation of Billionnet and Elloumi: the per-variable shift
+    ``u`` (``S + diag(u)``, linear ``l − u``) that gives the tightest convex relaxation, read
+    off the dual of the semidefinite relaxation (solved with cvxpy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import MissingDependencyError, ValidationError
+from .program import BinaryProgram
+
+__all__ = ["REGULARISATIONS", "ConvexForm", "regularise", "min_eigenvalue", "relative_gap"]
+
+REGULARISATIONS = ("none", "seed", "shift", "qcr")
+
+# Eigenvalues this far below zero still count as PSD; shifts add it as a safety margin.
+_PSD_TOLERANCE = 1e-8
+
+
+@dataclass(frozen=True)
+class ConvexForm:
+    """An objective ``zᵀ S z + lᵀ z + offset`` equal to the program's objective plus
+    ``constant`` on every feasible binary ``z``."""
+
+    quadratic: sp.csr_matrix
+    linear: np.ndarray
+    offset: float
+    constant: float
+    method: str
+    min_eigenvalue_before: float
+    min_eigenvalue_after: float
+    detail: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def convex(self) -> bool:
+        return self.min_eigenvalue_after >= -_PSD_TOLERANCE
+
+    def objective(self, samples) -> np.ndarray:
+        z = np.atleast_2d(np.asarray(samples, dtype=np.float64))
+        return np.einsum("ij,ij->i", z @ self.quadratic, z) + z @ self.linear + self.offset
+
+    def report(self) -> dict[str, Any]:
+        """What ``info["regularisation"]`` holds."""
+        return {"method": self.method, "constant": self.constant, "convex": self.convex,
+                "min_eigenvalue_before": self.min_eigenvalue_before,
+                "min_eigenvalue_after": self.min_eigenvalue_after, **self.detail}
+
+
+def min_eigenvalue(matrix: sp.spmatrix) -> float:
+    """Smallest eigenvalue of a symmetric matrix (dense below 2500 rows, else Lanczos)."""
+    n = matrix.shape[0]
+    if n == 0:
+        return 0.0
+    if n <= 2500:
+        return float(np.linalg.eigvalsh(matrix.toarray())[0])
+    from scipy.sparse.linalg import eigsh
+
+    return float(eigsh(matrix.asfptype(), k=1, which="SA", return_eigenvectors=False)[0])
+
+
+def relative_gap(incumbent: float | None, bound: float | None) -> float | None:
+    """``(incumbent − bound) / |incumbent|``, the convention of Gurobi and SCIP."""
+    if incumbent is None or bound is None or not np.isfinite(bound):
+        return None
+    return float(max(incumbent - bound, 0.0) / max(abs(incumbent), 1e-10))
+
+
+def regularise(program: BinaryProgram, method: str = "none") -> ConvexForm:
+    """The program's objective, convexified by ``method`` (see the module docstring)."""
+    if method not in REGULARISATIONS:
+        raise ValidationError("regularisation", f"is {method!r}",
+                              f"use one of {', '.join(REGULARISATIONS)}")
+    s = ((program.couplings + program.couplings.T) * 0.5).tocsr()
+    before = min_eigenvalue(s)
+    linear = program.linear.copy()
+    if method == "none":
+        return ConvexForm(s, linear, program.offset, 0.0, method, before, before)
+    if method == "shift":
+        delta = max(0.0, -before) + (_PSD_TOLERANCE if before < 0 else 0.0)
+        shifted = (s + delta * sp.identity(s.shape[0], format="csr")).tocsr()
+        return ConvexForm(shifted, linear - delta, program.offset, 0.0, method, before,
+                          before + delta, {"delta": delta})
+    if method == "seed":
+        return _seed(program, s, linear, before)
+    return _qcr(program, s, linear, before)
+
+
+def _unit_rows(program: BinaryProgram) -> np.ndarray:
+    g = program.eq_matrix
+    unit = np.ones(g.shape[0], dtype=bool)
+    row_of = np.repeat(np.arange(g.shape[0]), np.diff(g.indptr))
+    unit[row_of[g.data != 1.0]] = False
+    return unit & (np.diff(g.indptr) > 0)
+
+
+def _seed(program, s, linear, before) -> ConvexForm:
+    unit = _unit_rows(program)
+    counts = np.asarray(program.eq_matrix[unit].sum(axis=0)).reshape(-1)
+    covered = counts > 0
+    detail = {"unit_rows": int(unit.sum()), "uncovered_variables": int((~covered).sum())}
+
+    def shifted(e: float) -> sp.csr_matrix:
+        return (s + sp.diags(e * counts)).tocsr()
+
+    if before >= 0:
+        e = 0.0
+    elif covered.all():
+        # Smallest e with S + e·C ⪰ 0, C = diag(counts): e = −λ_min(C^-½ S C^-½).
+        scale = sp.diags(1.0 / np.sqrt(counts))
+        e = max(0.0, -min_eigenvalue((scale @ s @ scale).tocsr())) * (1 + 1e-9) + _PSD_TOLERANCE
+    else:
+        e = _smallest_convexifying(shifted, hi=max(1.0, -before))
+    if e is None:  # no e convexifies: take the one that convexifies the covered block
+        block = s[covered][:, covered]
+        scale = sp.diags(1.0 / np.sqrt(counts[covered]))
+        e = max(0.0, -min_eigenvalue((scale @ block @ scale).tocsr()))
+    quadratic = shifted(e)
+    constant = float(e * program.eq_rhs[unit].sum())
+    detail["e"] = e
+    return ConvexForm(quadratic, linear, program.offset, constant, "seed", before,
+                      min_eigenvalue(quadratic), detail)
+
+
+def _smallest_convexifying(shifted, hi: float, growth: int = 40) -> float | None:
+    """Bisection for the smallest e with λ_min(shifted(e)) ≥ 0, or None if none ≤ hi·2^growth."""
+    for _ in range(growth):
+        if min_eigenvalue(shifted(hi)) >= -_PSD_TOLERANCE:
+            break
+        hi *= 2.0
+    else:
+        return None
+    lo = 0.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if min_eigenvalue(shifted(mid)) >= -_PSD_TOLERANCE else (mid, hi)
+    return hi
+
+
+def _qcr(program: BinaryProgram, s, linear, before) -> ConvexForm:
+    try:
+        import cvxpy as cp
+    except ImportError:
+        raise MissingDependencyError("regularisation 'qcr'", "cvxpy", "scip") from None
+    n = program.num_variables
+    lifted = cp.Variable((n + 1, n + 1), PSD=True)  # [[1, xᵀ], [x, X]]
+    x, xx = lifted[0, 1:], lifted[1:, 1:]
+    diagonal = cp.diag(xx) == x
+    constraints = [lifted[0, 0] == 1, diagonal]
+    if program.eq_matrix.shape[0]:
+        constraints.append(program.eq_matrix @ x == program.eq_rhs)
+    if program.ineq_matrix.shape[0]:
+        constraints.append(program.ineq_matrix @ x <= program.ineq_rhs)
+    sdp = cp.Problem(cp.Minimize(cp.trace(s @ xx) + linear @ x), constraints)
+    solver = "CLARABEL" if "CLARABEL" in cp.installed_solvers() else "SCS"
+    sdp.solve(solver=solver)
+    if diagonal.dual_value is None:
+        raise ValidationError("regularisation", f"'qcr' found no SDP solution ({sdp.status})",
+                              "use regularisation='shift' or 'seed'")
+    u = np.asarray(diagonal.dual_value, dtype=np.float64).reshape(-1)
+    quadratic = (s + sp.diags(u)).tocsr()
+    after = min_eigenvalue(quadratic)
+    correction = max(0.0, -after) + _PSD_TOLERANCE  # the SDP solver's inexactness
+    u = u + correction
+    quadratic = (s + sp.diags(u)).tocsr()
+    detail = {"sdp_bound": float(sdp.value) + program.offset, "sdp_solver": solver,
+              "sdp_status": sdp.status}
+    return ConvexForm(quadratic, linear - u, program.offset, 0.0, "qcr", before,
+                      after + correction, detail)
+
+
+def exclusion_rows(program: BinaryProgram) -> sp.csr_matrix:
+    """Exclusions ``z_i z_j = 0`` as linear rows ``z_i + z_j <= 1`` (equivalent on binaries)."""
+    q = len(program.exclusions)
+    return sp.csr_matrix((np.ones(2 * q), (np.repeat(np.arange(q), 2), program.exclusions.ravel())),
+                         shape=(q, program.num_variables))
+
+
+def quadratic_variable_count(form: ConvexForm) -> int:
+    """How many variables appear in a quadratic term (what size-limited licences count)."""
+    coo = form.quadratic.tocoo()
+    off = coo.row != coo.col
+    return int(np.unique(np.concatenate([coo.row[off], coo.col[off]])).size)
+
+
+def miqp_result(program: BinaryProgram, form: ConvexForm, solutions: list[np.ndarray], *,
+                status: str, bound: float | None, runtime: float, time_limit: float | None,
+                **extra):
+    """The Result of an MIQP solve, with every fact reported in original-objective terms.
+
+    ``bound`` is the solver's bound on the regularised objective; subtracting the
+    regularisation's constant makes it a bound on the original objective.
+    """
+    from .result import Result
+
+    samples = np.array(solutions, dtype=np.float64).reshape(-1, program.num_variables)
+    samples = np.round(samples)  # solvers return binaries within their integrality tolerance
+    result = Result.from_samples(program, samples)
+    best = result.best_index
+    incumbent = None if best is None else float(result.objectives[best])
+    bound = None if bound is None or not np.isfinite(bound) else float(bound) - form.constant
+    gap = relative_gap(incumbent, bound)
+    if status == "time_limit":
+        message = (f"time limit of {time_limit} s reached"
+                   + ("" if gap is None else f" with gap {gap:.3%}")
+                   + "; raise time_limit, or accept the incumbent as unproven")
+    elif status == "optimal":
+        message = "proven optimal"
+    else:
+        message = f"solver stopped with status {status!r}"
+    result.info.update(status=status, incumbent=incumbent, bound=bound, gap=gap,
+                       runtime=runtime, regularisation=form.report(), message=message, **extra)
+    return result

@@ -1,0 +1,86 @@
+"""The dwave plugin on an emulated QPU: the embedding path and its statistics."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import qvision
+from qvision.problems import generate_clusters
+
+pytest.importorskip("dwave.system")
+pytest.importorskip("minorminer")
+
+
+@pytest.fixture(autouse=True)
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("QVISION_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("DWAVE_API_TOKEN", raising=False)
+    monkeypatch.setenv("DWAVE_CONFIG_FILE", str(tmp_path / "none.conf"))
+    from qvision.plugins import dwave
+
+    dwave._memory_cache.clear()
+    return tmp_path
+
+
+def test_cli_emulated_pegasus_reports_embedding_and_finds_the_optimum(tmp_path):
+    problem = generate_clusters((5, 5), seed=42).problem()
+    path = tmp_path / "p.json"
+    problem.to_json(path)
+    done = subprocess.run([sys.executable, "-m", "qvision.cli", "solve", str(path), "--solver",
+                           "dwave", "--param", "emulate=pegasus", "--param", "seed=3"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    info = json.loads(done.stdout)["info"]
+    chains = info["embedding"]
+    assert info["logical_variables"] == 20
+    assert info["physical_qubits"] == sum(len(c) for c in chains) >= 20
+    assert info["max_chain_length"] == max(len(c) for c in chains)
+    assert info["mean_chain_length"] == pytest.approx(np.mean([len(c) for c in chains]))
+    assert 0 <= info["chain_break_fraction"] <= 1
+    assert json.loads(done.stdout)["objective"] == pytest.approx(
+        qvision.solve(problem, solver="exhaustive").objective)
+
+
+def test_embedding_is_valid_and_cached_per_structure():
+    import dwave.graphs
+
+    target = dwave.graphs.pegasus_graph(16)
+    first = qvision.solve(generate_clusters((4, 4), seed=0).problem(), solver="dwave",
+                          emulate="pegasus", num_reads=20, seed=0)
+    chains = first.info["embedding"]
+    # Chains are disjoint, connected in the target, and cover every coupling of the BQM.
+    flat = [q for c in chains for q in c]
+    assert len(flat) == len(set(flat))
+    for chain in chains:
+        assert target.subgraph(chain).number_of_edges() >= len(chain) - 1
+    bqm = first.program.to_bqm()
+    index = {v: i for i, v in enumerate(first.program.variables)}
+    for u, v in bqm.quadratic:
+        assert any(target.has_edge(a, b) for a in chains[index[u]] for b in chains[index[v]])
+    assert first.info["embedding_cached"] == "none"
+    # Same structure, other points: the embedding is reused.
+    second = qvision.solve(generate_clusters((4, 4), seed=1).problem(), solver="dwave",
+                           emulate="pegasus", num_reads=20, seed=0)
+    assert second.info["embedding_cached"] == "memory" and second.info["embedding"] == chains
+
+
+def test_zephyr_with_a_fixed_embedding_and_numeric_chain_strength():
+    problem = generate_clusters((3, 3), seed=2).problem()
+    first = qvision.solve(problem, solver="dwave", emulate="zephyr", num_reads=50, seed=1)
+    assert first.info["target"] == "zephyr(12) emulated"
+    fixed = qvision.solve(problem, solver="dwave", emulate="zephyr", num_reads=50, seed=1,
+                          embedding=first.info["embedding"], chain_strength=30.0)
+    assert fixed.info["embedding_cached"] == "given"
+    assert fixed.info["chain_strength"] == 30.0
+    np.testing.assert_allclose(fixed.result.energies,
+                               fixed.program.energy(fixed.result.samples))
+
+
+def test_without_token_or_emulation_the_error_says_what_to_do():
+    problem = generate_clusters((2, 2), seed=0).problem()
+    with pytest.raises(qvision.SolverUnavailableError, match="emulate='pegasus'") as error:
+        qvision.solve(problem, solver="dwave")
+    assert "DWAVE_API_TOKEN" in str(error.value)
