@@ -10,11 +10,18 @@ SOLVER_PARAMS = {
     "exhaustive": {},
     "neal": {"num_reads": 100, "seed": 0},
     "balanced-kmeans": {"n_init": 10, "seed": 0},
+    "gurobi": {"seed": 0},
+    "scip": {},
+    "dwave": {"emulate": "pegasus", "seed": 0, "num_reads": 200},
 }
 
 
 @pytest.mark.parametrize("name", sorted(SOLVER_PARAMS))
-def test_built_in_solver_conforms(name):
+def test_built_in_solver_conforms(name, tmp_path, monkeypatch):
+    cls = qvision.get_solver(name)
+    if not cls.is_available():
+        pytest.skip(cls.availability()[1])
+    monkeypatch.setenv("QVISION_CACHE_DIR", str(tmp_path))
     ran = check_solver(name, SOLVER_PARAMS[name])
     assert ran
 

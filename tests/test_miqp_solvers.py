@@ -5,7 +5,6 @@ import pytest
 
 import qvision
 from qvision.problems import generate_clusters
-from qvision.testing import check_solver
 
 REGULARISATIONS = ["none", "seed", "shift", "qcr"]
 
@@ -92,14 +91,3 @@ def test_solvers_handle_exclusions_and_inequalities():
         sol = qvision.solve(program, solver=solver)
         assert sol.objective == pytest.approx(optimum)
         assert program.is_feasible(sol.best_sample).all()
-
-
-@pytest.mark.parametrize("name, params", [("gurobi", {"seed": 0}), ("scip", {}),
-                                          ("dwave", {"emulate": "pegasus", "seed": 0,
-                                                     "num_reads": 200})])
-def test_optional_solvers_pass_the_conformance_kit(name, params, tmp_path, monkeypatch):
-    cls = qvision.get_solver(name)
-    if not cls.is_available():
-        pytest.skip(cls.availability()[1])
-    monkeypatch.setenv("QVISION_CACHE_DIR", str(tmp_path))
-    assert check_solver(name, params)
