@@ -66,6 +66,21 @@ def _cmd_solve(args) -> int:
     return 0 if solution.feasible else 3
 
 
+def _cmd_bench(args) -> int:
+    from .bench import load_spec, run_bench
+    from .bench_report import write_reports
+
+    spec = load_spec(args.spec, output=args.output)
+    rows = run_bench(spec, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh)
+    x = spec.x or next(iter(spec.problems[0].get("grid") or {"seed": 0}))
+    report = write_reports(rows, spec.output, x, plots=not args.no_plots)
+    print(report["table"])
+    print(f"\nrows: {spec.output}  ({len(rows)} recorded)")
+    for name, path in report["paths"].items():
+        print(f"{name}: {path}")
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -86,6 +101,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help="solver parameter; repeat for several")
     solve.add_argument("--post", help="comma-separated post-processors")
 
+    bench = commands.add_parser("bench", help="run a solver comparison from a TOML spec")
+    bench.add_argument("spec", help="benchmark spec (TOML)")
+    bench.add_argument("--workers", type=int, default=None,
+                       help="local worker processes (default: all cores; 0 runs in-process)")
+    bench.add_argument("--scheduler", default=None,
+                       help="Dask scheduler address, or 'local' for a new LocalCluster")
+    bench.add_argument("--output", default=None, help="rows file (default: from the spec)")
+    bench.add_argument("--fresh", action="store_true", help="discard recorded rows first")
+    bench.add_argument("--no-plots", action="store_true")
+
     demo = commands.add_parser("demo", help="cluster a 15-point IRIS subset with exhaustive and neal")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--num-reads", type=int, default=500)
@@ -94,7 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    handler = {"solvers": _cmd_solvers, "solve": _cmd_solve, "demo": _cmd_demo}[args.command]
+    handler = {"solvers": _cmd_solvers, "solve": _cmd_solve, "bench": _cmd_bench,
+               "demo": _cmd_demo}[args.command]
     try:
         return handler(args)
     except QvisionError as error:

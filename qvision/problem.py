@@ -46,6 +46,11 @@ class Problem(abc.ABC):
     def from_dict(cls, data: dict[str, Any]) -> "Problem":
         """Rebuild a problem from :meth:`to_dict` output."""
 
+    @classmethod
+    def generate(cls, *, seed: int | None = None, **params: Any) -> "Problem":
+        """A random instance of this family (used by ``qvision bench`` problem grids)."""
+        raise NotImplementedError(f"problem kind {cls.kind!r} has no instance generator")
+
     def answer_to_dict(self, answer: Any) -> Any:
         """A decoded answer as JSON-serialisable data (for the CLI)."""
         to_dict = getattr(answer, "to_dict", None)

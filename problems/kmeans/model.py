@@ -172,6 +172,18 @@ class BalancedKMeans(Problem):
                 total += 2.0 * float(((members - members.mean(axis=0)) ** 2).sum())
         return total
 
+    @classmethod
+    def generate(cls, *, points: int = 15, clusters: int = 3, dim: int = 2, d_min: float = 2.0,
+                 d_max: float = 4.0, seed: int | None = None) -> "BalancedKMeans":
+        """A synthetic task of thesis 7.4.2 with cluster sizes as equal as possible."""
+        from .synthetic import generate_clusters
+
+        if clusters < 1 or points < clusters:
+            raise ValidationError("points/clusters", f"{points} points cannot fill {clusters} "
+                                  "clusters", "use at least one point per cluster")
+        sizes = [points // clusters + (k < points % clusters) for k in range(clusters)]
+        return generate_clusters(sizes, dim, d_min=d_min, d_max=d_max, seed=seed).problem()
+
     def to_dict(self) -> dict[str, Any]:
         return {"points": self.points.tolist(), "sizes": list(self.sizes)}
 
