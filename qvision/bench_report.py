@@ -63,6 +63,7 @@ def summarise(rows: list[dict[str, Any]], x: str) -> list[dict[str, Any]]:
             "gap": _mean(r.get("gap_to_best") for r in ok),
             "solved": _mean(float(r["gap_to_best"] is not None and r["gap_to_best"] <= SOLVED_GAP)
                             for r in ok),
+            "proven": _mean(float(bool(r.get("exact"))) for r in ok),
             "p_optimum": _mean(r.get("p_optimum") for r in ok),
             "feasible_fraction": _mean(r.get("feasible_fraction") for r in ok),
         })
@@ -77,11 +78,12 @@ def _fmt(value, spec=".3g"):
 
 def format_table(summary: list[dict[str, Any]], x: str) -> str:
     """The summary as a Markdown table."""
-    lines = [f"| solver | {x} | instances | errors | time (s) | gap to best | solved | "
-             "p(optimum) | feasible |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [f"| solver | {x} | instances | errors | time (s) | gap to best | solved | proven "
+             "optimal | p(optimum) | feasible |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for s in summary:
         lines.append(f"| {s['label']} | {s[x]} | {s['instances']} | {s['errors']} | "
                      f"{_fmt(s['wall_time'])} | {_fmt(s['gap'])} | {_fmt(s['solved'], '.0%')} | "
+                     f"{_fmt(s['proven'], '.0%')} | "
                      f"{_fmt(s['p_optimum'], '.3f')} | {_fmt(s['feasible_fraction'], '.2f')} |")
     return "\n".join(lines)
 

@@ -108,6 +108,10 @@ class BinaryProgram:
     feasible_point : callable or (n,) array, optional
         Any one feasible assignment (or a function computing one on demand). It tightens
         the default penalty multiplier, see :meth:`default_multiplier`.
+    multiplier_bound : callable, optional
+        A problem-specific proof: returns a multiplier above which the feasible optimum is
+        the ground state. :meth:`default_multiplier` takes the smaller of it and the
+        generic bound.
     """
 
     def __init__(
@@ -127,6 +131,7 @@ class BinaryProgram:
         exclusion_names: Sequence[str] | None = None,
         feasible_space: FeasibleSpace | None = None,
         feasible_point: Callable[[], np.ndarray] | np.ndarray | None = None,
+        multiplier_bound: Callable[[], float] | None = None,
     ):
         self.variables = list(variables)
         n = len(self.variables)
@@ -170,6 +175,7 @@ class BinaryProgram:
 
         self.feasible_space = feasible_space
         self._feasible_point = feasible_point
+        self._multiplier_bound = multiplier_bound
         self._eq_matrix_t = self.eq_matrix.T.tocsr()
 
     # ------------------------------------------------------------------ sizes and names
@@ -300,8 +306,9 @@ class BinaryProgram:
         optimum. Hence every ``λ > objective(z_f) − L`` puts every infeasible state above
         the feasible optimum. ``z_f`` is the problem's :meth:`feasible_point` when it gives
         one; otherwise ``objective(z_f)`` is replaced by the upper bound of
-        :meth:`objective_bounds`, which is looser. The returned value adds a relative
-        margin of 1e-6.
+        :meth:`objective_bounds`, which is looser. A problem may supply its own, tighter
+        proof (``multiplier_bound``); the smaller of the two is used. The returned value adds
+        a relative margin of 1e-6.
 
         Raises
         ------
@@ -317,8 +324,10 @@ class BinaryProgram:
         point = self.feasible_point()
         if point is not None:
             high = float(self.objective(point)[0])
-        gap = max(high - low, 0.0)
-        return gap * (1 + 1e-6) + 1e-9
+        bound = max(high - low, 0.0)
+        if self._multiplier_bound is not None:
+            bound = min(bound, float(self._multiplier_bound()))
+        return bound * (1 + 1e-6) + 1e-9
 
     # ------------------------------------------------------------------ conversions
     def to_bqm(self, multipliers: Multipliers = None):

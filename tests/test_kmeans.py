@@ -126,3 +126,34 @@ def test_clustering_scores_are_relabelling_invariant(rng):
     swapped[[0, 1]] = swapped[[1, 0]]
     if truth[0] != truth[1]:
         assert clustering_scores(swapped, truth)["accuracy"] == 0.0
+
+
+@pytest.mark.parametrize("sizes, seed", [((2, 2), 0), ((3, 3), 1), ((2, 2, 2), 2), ((1, 2, 3), 3),
+                                         ((4, 3), 4), ((2, 2, 1), 5), ((3, 3), 6), ((2, 3), 7)])
+def test_kmeans_multiplier_bound_makes_the_feasible_optimum_the_ground_state(sizes, seed):
+    from conftest import all_states
+
+    rng = np.random.default_rng(seed)
+    # Wild scales and a clumped layout stress the bound more than benign Gaussian blobs.
+    points = rng.normal(size=(sum(sizes), 2)) * rng.uniform(0.1, 10, size=(1, 2))
+    points[0] += 8.0
+    problem = BalancedKMeans(points, sizes)
+    program = problem.compile()
+    z = all_states(program.num_variables)
+    feasible = program.is_feasible(z)
+    optimum = program.objective(z[feasible]).min()
+    bound = problem.multiplier_bound()
+    energy = program.energy(z, bound * (1 + 1e-9))
+    assert energy[~feasible].min() > optimum - 1e-9
+    # The default is the smaller of this and the generic bound; both are provable.
+    default = program.default_multiplier()
+    assert default <= bound * (1 + 1e-5)
+    assert program.energy(z, default)[~feasible].min() > optimum
+
+
+def test_kmeans_bound_is_far_tighter_than_the_generic_one_on_larger_tasks():
+    problem = generate_clusters((20, 20, 20), seed=0).problem()
+    program = problem.compile()
+    generic = program.objective(problem._baseline_sample())[0]
+    assert problem.multiplier_bound() < generic / 3
+    assert program.default_multiplier() == pytest.approx(problem.multiplier_bound(), rel=1e-5)

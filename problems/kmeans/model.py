@@ -139,7 +139,30 @@ class BalancedKMeans(Problem):
             eq_names=[f"point[{i}]" for i in range(n)] + [f"cluster[{c}]" for c in range(k)],
             feasible_space=BalancedPartitions(self.sizes),
             feasible_point=self._baseline_sample,
+            multiplier_bound=self.multiplier_bound,
         )
+
+    def multiplier_bound(self) -> float:
+        """``λ* = max_k max_j (1/s_k) · (sum of the s_k − 1 largest ‖x_j − x_l‖², l ≠ j)``.
+
+        Every ``λ > λ*`` (the same for all rows) makes the feasible optimum the ground state.
+        Proof sketch: the objective's couplings ``w = 2‖x_j − x_l‖²/s_k`` are non-negative.
+        Every infeasible state has a feasible-ward move — dropping a surplus assignment;
+        adding an unassigned point to an under-full cluster; moving a point from an
+        over-full cluster (or a doubly assigned one) into an under-full or exactly-full
+        cluster it also holds — that lowers the penalty by at least ``2λ``, removes
+        assignments at no objective cost, and adds at most one point to a cluster that then
+        holds at most ``s_k − 1`` others, raising the objective by at most ``2λ*``. So every
+        infeasible state has a neighbour of strictly lower energy, and the lowest-energy
+        state is feasible. Tested against brute force in ``tests/test_kmeans.py``.
+        """
+        d = self.distances()
+        bound = 0.0
+        for size in set(self.sizes):
+            if size > 1:
+                top = -np.sort(-d, axis=1)[:, : size - 1]  # the diagonal zero sorts last
+                bound = max(bound, float(top.sum(axis=1).max()) / size)
+        return bound
 
     def _baseline_sample(self) -> np.ndarray:
         from .baseline import balanced_kmeans
