@@ -28,6 +28,7 @@ name = "neal"
 params = {{ num_reads = {reads}, seed = 0 }}
 [[solvers]]
 name = "balanced-kmeans"
+params = {{ seed = 0 }}
 """
 
 
