@@ -4,11 +4,14 @@ from qvision.hookspecs import hookimpl
 
 from .kmeans import (BalancedKMeans, Clustering, ClusteringTask, balanced_kmeans,
                      clustering_scores, generate_clusters)
+from .mot import FrameAssignmentMOT, Tracking, synthetic_scenario
 
 __all__ = ["BalancedKMeans", "Clustering", "ClusteringTask", "balanced_kmeans",
-           "clustering_scores", "generate_clusters"]
+           "clustering_scores", "generate_clusters", "FrameAssignmentMOT", "Tracking",
+           "synthetic_scenario"]
 
 
 @hookimpl
 def register_problems(register):
     register(BalancedKMeans)
+    register(FrameAssignmentMOT)

@@ -1,0 +1,56 @@
+"""Enumeration of the frame-assignment feasible set: per-frame partial injections."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+
+__all__ = ["FrameAssignments", "frame_options"]
+
+
+def frame_options(num_detections: int, num_tracks: int) -> np.ndarray:
+    """Every feasible assignment of one frame as track labels per detection.
+
+    Rows are ``(num_detections,)`` labels: a real track ``0..T-1`` or ``T`` (false
+    positive), no real track used twice. Tracks left without a detection hold the dummy
+    detection. Count: ``Σ_k C(D, k) · T!/(T-k)!``.
+    """
+    rows = []
+    for labels in itertools.product(range(num_tracks + 1), repeat=num_detections):
+        real = [t for t in labels if t < num_tracks]
+        if len(real) == len(set(real)):
+            rows.append(labels)
+    return np.array(rows, dtype=np.int64).reshape(-1, num_detections)
+
+
+class FrameAssignments:
+    """The feasible set of a :class:`FrameAssignmentMOT` program, frame options crossed.
+
+    Parameters
+    ----------
+    encode : callable
+        Maps a ``(m, N)`` matrix of per-detection labels (all frames) to samples.
+    detections_per_frame : sequence of int
+    num_tracks : int
+    """
+
+    symmetry = 1  # relabelling tracks is a symmetry too, but it is not factored out here
+
+    def __init__(self, encode, detections_per_frame: Sequence[int], num_tracks: int):
+        self.encode = encode
+        self.options = [frame_options(d, num_tracks) for d in detections_per_frame]
+
+    def count(self) -> int:
+        return math.prod(len(o) for o in self.options)
+
+    def chunks(self, chunk_size: int = 1 << 16) -> Iterator[np.ndarray]:
+        sizes = [len(o) for o in self.options]
+        total = self.count()
+        for lo in range(0, total, chunk_size):
+            flat = np.arange(lo, min(lo + chunk_size, total), dtype=np.int64)
+            picks = np.unravel_index(flat, sizes)
+            labels = np.hstack([opt[p] for opt, p in zip(self.options, picks)])
+            yield self.encode(labels)
