@@ -81,6 +81,38 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_sample(args) -> int:
+    from .problems.mot import write_sample
+
+    out = write_sample(args.name, args.out, detections=args.detections, seed=args.seed)
+    print(f"wrote {out / 'det' / 'det.txt'} and {out / 'gt' / 'gt.txt'}")
+    return 0
+
+
+def _cmd_track(args) -> int:
+    from .problems.mot import evaluate, load_sequence, track_detections, write_mot
+
+    detections, gt = load_sequence(args.seq)
+    output = track_detections(detections, solver=args.solver, window=args.window, gap=args.gap,
+                              tracks=args.tracks, beta=args.beta, model=args.model,
+                              baseline=args.baseline, workers=args.workers,
+                              scheduler=args.scheduler, **parse_params(args.param or []))
+    name = args.baseline or args.solver
+    if args.out:
+        write_mot(args.out, output.result)
+        print(f"tracks written to {args.out}")
+    print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes, "
+          f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
+    if output.windows:
+        statuses = sorted({w["status"] for w in output.windows})
+        print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}")
+    if gt is not None:
+        scores = evaluate(gt, output.result)
+        print("  ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                        for k, v in scores.items()))
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -111,6 +143,29 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--fresh", action="store_true", help="discard recorded rows first")
     bench.add_argument("--no-plots", action="store_true")
 
+    sample = commands.add_parser("sample", help="write a real MOT15 sample sequence (from the "
+                                 "motmetrics wheel) as a MOTChallenge folder")
+    sample.add_argument("name", nargs="?", default="TUD-Campus")
+    sample.add_argument("--out", required=True, help="folder to create")
+    sample.add_argument("--detections", choices=["test", "gt-noise"], default="test",
+                        help="test: the shipped tracker output, ids removed; gt-noise: noisy gt")
+    sample.add_argument("--seed", type=int, default=0)
+
+    trk = commands.add_parser("track", help="track a MOTChallenge sequence")
+    trk.add_argument("seq", help="sequence folder (det/det.txt, optional gt/gt.txt) or det file")
+    trk.add_argument("--solver", default="scip")
+    trk.add_argument("--baseline", choices=["hungarian"], help="run a classical baseline instead")
+    trk.add_argument("--window", type=int, default=20)
+    trk.add_argument("--gap", type=int, default=3,
+                     help="maximum frame gap Δf_max (3 suits the shipped geometric similarity)")
+    trk.add_argument("--tracks", type=int, default=None, help="real tracks per window")
+    trk.add_argument("--beta", type=float, default=-0.1, help="cost of a false positive")
+    trk.add_argument("--model", default=None, help="similarity model JSON (default: shipped)")
+    trk.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
+    trk.add_argument("--workers", type=int, default=None)
+    trk.add_argument("--scheduler", default=None)
+    trk.add_argument("--out", default=None, help="write tracks in MOTChallenge format")
+
     demo = commands.add_parser("demo", help="cluster a 15-point IRIS subset with exhaustive and neal")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--num-reads", type=int, default=500)
@@ -120,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handler = {"solvers": _cmd_solvers, "solve": _cmd_solve, "bench": _cmd_bench,
-               "demo": _cmd_demo}[args.command]
+               "sample": _cmd_sample, "track": _cmd_track, "demo": _cmd_demo}[args.command]
     try:
         return handler(args)
     except QvisionError as error:

@@ -14,7 +14,24 @@ from qvision.program import BinaryProgram
 
 from .enumeration import FrameAssignments
 
-__all__ = ["FrameAssignmentMOT", "Tracking", "validate_similarity"]
+__all__ = ["FrameAssignmentMOT", "Tracking", "validate_similarity", "split_interrupted"]
+
+
+def split_interrupted(labels, frames, max_gap: int) -> np.ndarray:
+    """Relabel tracks so that a track interrupted for more than ``max_gap`` frames becomes
+    two; tracks are numbered by their first detection. ``-1`` (false positive) stays."""
+    labels = np.asarray(labels, dtype=np.int64)
+    frames = np.asarray(frames)
+    out = np.full(len(labels), -1, dtype=np.int64)
+    pieces = []
+    for t in np.unique(labels[labels >= 0]):
+        dets = np.flatnonzero(labels == t)
+        breaks = np.flatnonzero(np.diff(frames[dets]) > max_gap) + 1
+        pieces.extend(np.split(dets, breaks))
+    pieces.sort(key=lambda piece: piece[0])
+    for k, piece in enumerate(pieces):
+        out[piece] = k
+    return out
 
 
 @dataclass(frozen=True)
@@ -274,23 +291,12 @@ class FrameAssignmentMOT(Problem):
 
     def tracking_from_labels(self, labels) -> Tracking:
         """Group per-detection labels into tracks, splitting gaps longer than ``max_gap``."""
-        labels = np.asarray(labels)
+        final = split_interrupted(labels, self.frame_of, self.max_gap)
         local = np.arange(self.num_detections) - self.first[self.frame_of]
-        out: list[list[tuple[int, int]]] = []
-        for t in np.unique(labels[labels >= 0]):
-            dets = np.flatnonzero(labels == t)
-            frames = self.frame_of[dets]
-            breaks = np.flatnonzero(np.diff(frames) > self.max_gap) + 1
-            for piece in np.split(dets, breaks):
-                out.append([(int(self.frame_of[d]), int(local[d])) for d in piece])
-        out.sort(key=lambda track: track[0])
-        fps = [(int(self.frame_of[d]), int(local[d])) for d in np.flatnonzero(labels < 0)]
-        # Relabel detections by the (split) track they ended up in.
-        final = np.full(self.num_detections, -1, dtype=np.int64)
-        for k, track in enumerate(out):
-            for f, d in track:
-                final[self.first[f] + d] = k
-        return Tracking(out, fps, final)
+        tracks = [[(int(self.frame_of[d]), int(local[d])) for d in np.flatnonzero(final == k)]
+                  for k in range(int(final.max(initial=-1)) + 1)]
+        fps = [(int(self.frame_of[d]), int(local[d])) for d in np.flatnonzero(final < 0)]
+        return Tracking(tracks, fps, final)
 
     def objective_of(self, tracking: Tracking) -> float:
         """Eq. 6.3–6.6 plus ``β`` per false positive, evaluated directly from tracks."""

@@ -1,0 +1,136 @@
+"""Pair features of detections and the learned similarity that maps them to [-1, 1]."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qvision.errors import ValidationError
+
+from .motchallenge import MOTData
+
+__all__ = ["FEATURES", "candidate_pairs", "box_iou", "pair_features", "SimilarityModel",
+           "default_model", "DEFAULT_MODEL_PATH"]
+
+FEATURES = ("iou", "centre_distance", "height_ratio", "frame_gap", "confidence")
+DEFAULT_MODEL_PATH = Path(__file__).with_name("data") / "similarity_tud_campus.json"
+
+
+def candidate_pairs(frames: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarray]:
+    """All detection pairs ``a < b`` with ``0 < frame_b − frame_a <= max_gap`` (frames sorted)."""
+    frames = np.asarray(frames)
+    start = np.searchsorted(frames, frames, side="right")          # first of a later frame
+    stop = np.searchsorted(frames, frames + max_gap, side="right")
+    counts = stop - start
+    a = np.repeat(np.arange(len(frames)), counts)
+    offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    return a, np.repeat(start, counts) + offsets
+
+
+def box_iou(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """IoU of corresponding (left, top, width, height) boxes, or of all pairs for 2-D inputs
+    of different lengths via broadcasting (``first[:, None]`` against ``second[None]``)."""
+    lo = np.maximum(first[..., :2], second[..., :2])
+    hi = np.minimum(first[..., :2] + first[..., 2:], second[..., :2] + second[..., 2:])
+    inter = np.prod(np.clip(hi - lo, 0, None), axis=-1)
+    union = np.prod(first[..., 2:], axis=-1) + np.prod(second[..., 2:], axis=-1) - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+def pair_features(data: MOTData, a: np.ndarray, b: np.ndarray, gap_scale: int) -> np.ndarray:
+    """``(m, 5)`` features of pairs: IoU, centre distance over mean height, height ratio,
+    frame gap over ``gap_scale``, and the lower confidence (an unknown ``-1`` counts as 1)."""
+    ba, bb = data.boxes[a], data.boxes[b]
+    centre = lambda box: box[:, :2] + box[:, 2:] / 2  # noqa: E731
+    height = (ba[:, 3] + bb[:, 3]) / 2
+    distance = np.linalg.norm(centre(ba) - centre(bb), axis=1) / np.maximum(height, 1e-6)
+    ratio = np.minimum(ba[:, 3], bb[:, 3]) / np.maximum(np.maximum(ba[:, 3], bb[:, 3]), 1e-6)
+    gap = (data.frames[b] - data.frames[a]) / gap_scale
+    known = np.where(data.conf < 0, 1.0, data.conf)  # -1 marks an unknown confidence
+    conf = np.clip(np.minimum(known[a], known[b]), 0, 1)
+    return np.column_stack([box_iou(ba, bb), distance, ratio, gap, conf])
+
+
+def _expand(features: np.ndarray) -> np.ndarray:
+    """Features with their pairwise products (a quadratic logistic model)."""
+    i, j = np.triu_indices(features.shape[1])
+    return np.hstack([features, features[:, i] * features[:, j]])
+
+
+@dataclass
+class SimilarityModel:
+    """Logistic regression on pair features; ``score = 2·p(same object) − 1``."""
+
+    mean: list[float]
+    scale: list[float]
+    coef: list[float]
+    intercept: float
+    max_gap: int
+    trained_on: list[str] = field(default_factory=list)
+    features: tuple[str, ...] = FEATURES
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+    def score(self, features: np.ndarray) -> np.ndarray:
+        x = (_expand(np.asarray(features, dtype=float)) - self.mean) / self.scale
+        return 2.0 / (1.0 + np.exp(-(x @ np.asarray(self.coef) + self.intercept))) - 1.0
+
+    def similarity(self, data: MOTData, max_gap: int | None = None) -> np.ndarray:
+        """``(m, 3)`` rows ``(a, b, score)`` for every pair within ``max_gap`` frames.
+
+        The frame-gap feature is scaled by the gap the model was trained with, whatever
+        ``max_gap`` is asked for here.
+        """
+        a, b = candidate_pairs(data.frames, max_gap or self.max_gap)
+        scores = self.score(pair_features(data, a, b, self.max_gap)) if len(a) else np.zeros(0)
+        return np.column_stack([a, b, scores])
+
+    @classmethod
+    def train(cls, sequences: dict[str, MOTData], max_gap: int = 10, *, C: float = 1.0,
+              seed: int = 0) -> "SimilarityModel":
+        """Fit on labelled detections (ids >= 0 are objects; -1 never matches)."""
+        from sklearn.linear_model import LogisticRegression
+
+        xs, ys = [], []
+        for data in sequences.values():
+            a, b = candidate_pairs(data.frames, max_gap)
+            xs.append(_expand(pair_features(data, a, b, max_gap)))
+            ys.append((data.ids[a] == data.ids[b]) & (data.ids[a] >= 0))
+        x, y = np.vstack(xs), np.concatenate(ys)
+        if y.all() or not y.any():
+            raise ValidationError("sequences", "give pairs of only one class",
+                                  "train on sequences with several objects and ids")
+        mean, scale = x.mean(axis=0), x.std(axis=0) + 1e-9
+        fit = LogisticRegression(C=C, class_weight="balanced", max_iter=5000,
+                                 random_state=seed).fit((x - mean) / scale, y)
+        accuracy = float(fit.score((x - mean) / scale, y))
+        return cls(mean.tolist(), scale.tolist(), fit.coef_[0].tolist(), float(fit.intercept_[0]),
+                   int(max_gap), sorted(sequences), FEATURES,
+                   {"train_pairs": int(len(y)), "positive_pairs": int(y.sum()),
+                    "train_accuracy": accuracy})
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.write_text(json.dumps(asdict(self), indent=1))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "SimilarityModel":
+        path = Path(path)
+        if not path.exists():
+            raise ValidationError("model", f"{path} does not exist",
+                                  "train one with SimilarityModel.train(...).save(path)")
+        data = json.loads(path.read_text())
+        data["features"] = tuple(data.get("features", FEATURES))
+        if data["features"] != FEATURES:
+            raise ValidationError("model", f"uses features {data['features']}",
+                                  f"this qvision computes {FEATURES}; retrain the model")
+        return cls(**data)
+
+
+def default_model() -> SimilarityModel:
+    """The shipped model, trained on TUD-Campus alone (see ``benchmarks/train_similarity.py``)."""
+    return SimilarityModel.load(DEFAULT_MODEL_PATH)

@@ -1,0 +1,89 @@
+"""Detections in, tracks and metrics out: what ``qvision track`` runs."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qvision.errors import ValidationError
+
+from .baseline import hungarian_tracker
+from .features import SimilarityModel, default_model
+from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
+from .tracking import track
+
+__all__ = ["TrackOutput", "track_detections", "write_sample"]
+
+BASELINES = ("hungarian",)
+
+
+@dataclass
+class TrackOutput:
+    """Tracks as MOTChallenge rows (false positives removed) and how they were made."""
+
+    result: MOTData
+    seconds: float
+    num_frames: int
+    windows: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def seconds_per_frame(self) -> float:
+        return self.seconds / max(self.num_frames, 1)
+
+
+def track_detections(detections: MOTData, *, solver: str = "scip", window: int = 20,
+                     gap: int = 10, tracks: int | None = None, beta: float = -0.1,
+                     model: SimilarityModel | str | Path | None = None,
+                     baseline: str | None = None, workers: int | None = None,
+                     scheduler: str | None = None, progress: bool = True,
+                     **solver_params) -> TrackOutput:
+    """Track detections with the QUBO tracker (or a baseline) and return MOT rows."""
+    start = time.perf_counter()
+    windows: list[dict[str, Any]] = []
+    if baseline is not None:
+        if baseline not in BASELINES:
+            raise ValidationError("baseline", f"is {baseline!r}", f"use one of {', '.join(BASELINES)}")
+        labels = hungarian_tracker(detections, max_age=gap)
+    else:
+        if not isinstance(model, SimilarityModel):
+            model = default_model() if model is None else SimilarityModel.load(model)
+        similarity = model.similarity(detections, gap)
+        outcome = track(detections.frames, similarity, solver=solver, window=window, gap=gap,
+                        tracks=tracks, beta=beta, workers=workers, scheduler=scheduler,
+                        progress=progress, **solver_params)
+        labels, windows = outcome.labels, outcome.windows
+    seconds = time.perf_counter() - start
+    kept = labels >= 0
+    result = MOTData(detections.frames[kept], labels[kept] + 1, detections.boxes[kept],
+                     detections.conf[kept])
+    lo, hi = detections.frame_range
+    return TrackOutput(result, seconds, hi - lo + 1, windows)
+
+
+def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: int = 0,
+                 drop_rate: float = 0.1, jitter: float = 0.05,
+                 false_positives: float = 0.05) -> Path:
+    """Lay out a motmetrics sample as a MOTChallenge folder (``det/det.txt``, ``gt/gt.txt``).
+
+    ``detections="test"`` takes the shipped tracker output with its ids removed;
+    ``"gt-noise"`` makes detections from the ground truth with seeded noise.
+    """
+    files = sample_sequence(name)
+    gt = read_mot(files["gt"])
+    if detections == "test":
+        if "test" not in files:
+            raise ValidationError("detections", f"{name} ships no test.txt", "use gt-noise")
+        dets = strip_ids(read_mot(files["test"]))
+    elif detections == "gt-noise":
+        dets = noisy_detections(gt, drop_rate=drop_rate, jitter=jitter,
+                                false_positives=false_positives, seed=seed)
+    else:
+        raise ValidationError("detections", f"is {detections!r}", "use 'test' or 'gt-noise'")
+    out = Path(out)
+    write_mot(out / "det" / "det.txt", dets)
+    write_mot(out / "gt" / "gt.txt", gt)
+    return out

@@ -1,0 +1,91 @@
+"""Matching the tracks of two overlapping windows (thesis 6.3.2, eq. 6.21)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from qvision.errors import ValidationError
+from qvision.problem import Problem
+from qvision.program import BinaryProgram
+
+__all__ = ["TrackStitching", "Matching"]
+
+
+@dataclass(frozen=True)
+class Matching:
+    """Which track of the later window continues which track of the earlier one."""
+
+    pairs: dict[int, int]  # later-window track -> earlier-window track
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"pairs": {str(k): v for k, v in self.pairs.items()}}
+
+
+class TrackStitching(Problem):
+    """Eq. 6.21: match tracks ``i`` (earlier window) and ``j`` (later window) to maximise the
+    detections they share in the overlap, ``Σ x_ij m_ij`` with ``Σ_i x_ij <= 1`` and
+    ``Σ_j x_ij <= 1``; ``m_ij`` is the number of shared detections, or ``no_overlap`` (a
+    small negative value) where they share none.
+
+    Parameters
+    ----------
+    earlier, later : (S,) int arrays
+        Track of each shared detection in the earlier and the later window (``-1``: none).
+        Only tracks holding at least one shared detection take part.
+    no_overlap : float
+    """
+
+    kind = "track-stitching"
+
+    def __init__(self, earlier, later, *, no_overlap: float = -0.01):
+        self.earlier = np.asarray(earlier, dtype=np.int64).reshape(-1)
+        self.later = np.asarray(later, dtype=np.int64).reshape(-1)
+        if self.earlier.shape != self.later.shape:
+            raise ValidationError("earlier/later", f"have {len(self.earlier)} and "
+                                  f"{len(self.later)} entries", "label the same shared detections")
+        if not no_overlap < 0:
+            raise ValidationError("no_overlap", f"is {no_overlap}", "use a small negative value")
+        self.no_overlap = float(no_overlap)
+        self.tracks_a = np.unique(self.earlier[self.earlier >= 0])
+        self.tracks_b = np.unique(self.later[self.later >= 0])
+        both = (self.earlier >= 0) & (self.later >= 0)
+        shared = np.zeros((len(self.tracks_a), len(self.tracks_b)))
+        np.add.at(shared, (np.searchsorted(self.tracks_a, self.earlier[both]),
+                           np.searchsorted(self.tracks_b, self.later[both])), 1)
+        self.shared = np.where(shared > 0, shared, self.no_overlap)
+
+    def match(self) -> Matching:
+        """The optimum by :func:`scipy.optimize.linear_sum_assignment`."""
+        if not self.shared.size:
+            return Matching({})
+        rows, cols = linear_sum_assignment(-self.shared)
+        keep = self.shared[rows, cols] > 0
+        return Matching({int(self.tracks_b[c]): int(self.tracks_a[r])
+                         for r, c in zip(rows[keep], cols[keep])})
+
+    def compile(self) -> BinaryProgram:
+        na, nb = self.shared.shape
+        labels = [(int(a), int(b)) for a in self.tracks_a for b in self.tracks_b]
+        index = np.arange(na * nb).reshape(na, nb)
+        # Σ_j x_ij <= 1 and Σ_i x_ij <= 1 are, for binaries, pairwise exclusions.
+        pairs = [(r[i], r[j]) for r in index for i in range(nb) for j in range(i + 1, nb)]
+        pairs += [(c[i], c[j]) for c in index.T for i in range(na) for j in range(i + 1, na)]
+        return BinaryProgram(labels, linear=-self.shared.ravel(), exclusions=np.array(pairs).reshape(-1, 2))
+
+    def decode(self, sample) -> Matching:
+        z = np.asarray(sample).reshape(self.shared.shape)
+        rows, cols = np.nonzero(z)
+        return Matching({int(self.tracks_b[c]): int(self.tracks_a[r]) for r, c in zip(rows, cols)
+                         if self.shared[r, c] > 0})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"earlier": self.earlier.tolist(), "later": self.later.tolist(),
+                "no_overlap": self.no_overlap}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "TrackStitching":
+        return cls(data["earlier"], data["later"], no_overlap=data.get("no_overlap", -0.01))

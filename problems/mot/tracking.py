@@ -1,0 +1,154 @@
+"""Tracking whole sequences: windows solved independently, neighbours stitched (6.3.2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from qvision.errors import ValidationError
+
+from .model import FrameAssignmentMOT, split_interrupted
+from .stitching import TrackStitching
+
+__all__ = ["SequenceTracking", "plan_windows", "track"]
+
+
+@dataclass
+class SequenceTracking:
+    """Global tracks of a sequence.
+
+    Attributes
+    ----------
+    labels : (N,) int array — global track of every detection, ``-1`` for a false positive.
+    windows : list of dict — per window: frames, detections, tracks, objective, status, time.
+    """
+
+    labels: np.ndarray
+    windows: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def num_tracks(self) -> int:
+        return int(self.labels.max() + 1) if len(self.labels) and self.labels.max() >= 0 else 0
+
+
+def plan_windows(num_frames: int, window: int, overlap: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` frame ranges of ``window`` frames, neighbours sharing ``overlap``."""
+    if window <= overlap:
+        raise ValidationError("window", f"{window} frames do not exceed the overlap {overlap}",
+                              "use a window longer than the frame gap")
+    starts = list(range(0, max(num_frames - overlap, 1), window - overlap))
+    return [(s, min(s + window, num_frames)) for s in starts]
+
+
+def _as_triples(similarity, n: int) -> np.ndarray:
+    if sp.issparse(similarity):
+        coo = sp.triu(sp.coo_matrix(similarity), 1).tocoo()
+        return np.column_stack([coo.row, coo.col, coo.data])
+    return np.asarray(similarity, dtype=float).reshape(-1, 3)
+
+
+def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
+    """Build and solve one window's problem (a top-level function, so pools can send it)."""
+    import time
+
+    from qvision.solve import solve
+
+    problem = FrameAssignmentMOT(job["counts"], job["similarity"], job["tracks"],
+                                 max_gap=job["gap"], beta=job["beta"],
+                                 allow_any_scores=job["allow_any_scores"])
+    start = time.perf_counter()
+    solution = solve(problem, solver=job["solver"], **job["params"])
+    if solution.best is None:
+        labels = np.full(problem.num_detections, -1)
+    else:
+        labels = solution.best.labels
+    return {"index": job["index"], "labels": labels, "objective": solution.objective,
+            "status": solution.info.get("status"), "time": time.perf_counter() - start,
+            "variables": solution.program.num_variables}
+
+
+def track(frames, similarity, *, solver: str = "scip", window: int = 20, gap: int = 10,
+          tracks: int | None = None, beta: float = -0.1, allow_any_scores: bool = False,
+          workers: int | None = None, scheduler: str | None = None, progress: bool = True,
+          **solver_params) -> SequenceTracking:
+    """Track a sequence in overlapping windows.
+
+    Parameters
+    ----------
+    frames : (N,) int array, or MOTData
+        Frame of every detection, sorted.
+    similarity : (m, 3) array of (a, b, score) or sparse (N, N)
+        Pair scores over global detection indices.
+    solver : str
+        Any registered solver; ``**solver_params`` go to it.
+    window : int
+        Frames per window.
+    gap : int
+        ``Δf_max``; neighbouring windows overlap by this many frames.
+    tracks : int, optional
+        Real tracks per window; default: the densest frame's detections plus one.
+    workers, scheduler
+        Where windows run (see :func:`qvision.executors.executor`); ``workers=0`` in-process.
+    """
+    from tqdm import tqdm
+
+    from qvision.executors import executor
+
+    frames = np.asarray(getattr(frames, "frames", frames), dtype=np.int64)
+    if len(frames) and np.any(np.diff(frames) < 0):
+        raise ValidationError("frames", "are not sorted", "sort detections by frame first")
+    n = len(frames)
+    first = int(frames.min()) if n else 0
+    num_frames = int(frames.max()) - first + 1 if n else 0
+    local_frame = frames - first
+    triples = _as_triples(similarity, n)
+    counts_all = np.bincount(local_frame, minlength=num_frames)
+    tracks = tracks or int(counts_all.max(initial=0)) + 1
+
+    jobs = []
+    plan = plan_windows(num_frames, window, gap) if n else []
+    for index, (lo, hi) in enumerate(plan):
+        members = np.flatnonzero((local_frame >= lo) & (local_frame < hi))
+        position = np.full(n, -1)
+        position[members] = np.arange(len(members))
+        a, b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
+        inside = (position[a] >= 0) & (position[b] >= 0)
+        local = np.column_stack([position[a[inside]], position[b[inside]], triples[inside, 2]])
+        jobs.append({"index": index, "members": members, "counts": counts_all[lo:hi],
+                     "similarity": local, "tracks": tracks, "gap": gap, "beta": beta,
+                     "allow_any_scores": allow_any_scores, "solver": solver,
+                     "params": solver_params, "frames": (lo + first, hi - 1 + first)})
+    results: dict[int, dict] = {}
+    bar = tqdm(total=len(jobs), desc=f"windows ({solver})", unit="window", disable=not progress)
+    with executor(workers, scheduler) as pool:
+        for job, outcome in pool.map_unordered(_solve_window, jobs):
+            if isinstance(outcome, BaseException):
+                raise outcome
+            results[job["index"]] = outcome
+            bar.update(1)
+    bar.close()
+
+    labels = np.full(n, -1, dtype=np.int64)
+    next_id = 0
+    owned_until = 0  # frames before this already carry labels from an earlier window
+    windows = []
+    for job in jobs:
+        outcome = results[job["index"]]
+        members, local = job["members"], outcome["labels"]
+        shared = local_frame[members] < owned_until
+        mapping = TrackStitching(labels[members[shared]], local[shared]).match().pairs
+        for t in np.unique(local[local >= 0]):
+            if int(t) not in mapping:
+                mapping[int(t)] = next_id
+                next_id += 1
+        fresh = members[~shared]
+        labels[fresh] = [mapping[int(t)] if t >= 0 else -1 for t in local[~shared]]
+        owned_until = int(local_frame[members].max(initial=-1)) + 1 if len(members) else owned_until
+        windows.append({"frames": job["frames"], "detections": int(len(members)),
+                        "tracks": tracks, "variables": outcome["variables"],
+                        "objective": outcome["objective"], "status": outcome["status"],
+                        "time": outcome["time"], "stitched": int(shared.sum())})
+    return SequenceTracking(split_interrupted(labels, frames, gap), windows)

@@ -1,0 +1,130 @@
+"""Windowed tracking, stitching, MOTChallenge files, the similarity model and the metrics."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import qvision
+from qvision.problems import synthetic_scenario
+from qvision.problems.mot import (MOTData, SimilarityModel, TrackStitching, candidate_pairs,
+                                  default_model, evaluate, hungarian_tracker, noisy_detections,
+                                  plan_windows, read_mot, sample_sequence, strip_ids, track,
+                                  write_mot)
+from sklearn.metrics import adjusted_rand_score
+
+
+def test_stitching_matches_tracks_by_shared_detections():
+    # Six shared detections: earlier tracks 0, 0, 1, 1, 2, -1; later tracks 5, 5, 7, 7, 7, 9.
+    earlier = [0, 0, 1, 1, 2, -1]
+    later = [5, 5, 7, 7, 7, 9]
+    stitching = TrackStitching(earlier, later)
+    assert stitching.match().pairs == {5: 0, 7: 1}
+    # The declared problem compiles and its exact optimum is the same matching.
+    sol = qvision.solve(stitching, solver="exhaustive")
+    assert sol.best.pairs == stitching.match().pairs
+    assert sol.objective == pytest.approx(-4.0)
+
+
+def test_windows_cover_the_sequence_with_the_requested_overlap():
+    plan = plan_windows(50, 20, 3)
+    assert plan[0] == (0, 20) and plan[-1][1] == 50
+    for (a, b), (c, d) in zip(plan, plan[1:]):
+        assert b - c == 3
+    with pytest.raises(qvision.ValidationError, match="window"):
+        plan_windows(50, 3, 3)
+
+
+def test_two_hundred_synthetic_frames_tracked_in_windows_give_the_ground_truth():
+    pytest.importorskip("pyscipopt")
+    scenario = synthetic_scenario(200, 3, sigma=0.2, max_gap=3, seed=0)
+    p = scenario.problem
+    similarity = np.column_stack([p.pair_a, p.pair_b, p.pair_score])
+    result = track(p.frame_of, similarity, solver="scip", window=20, gap=3, tracks=4, workers=2,
+                   progress=False)
+    assert len(result.windows) == len(plan_windows(200, 20, 3))
+    assert all(w["status"] == "optimal" for w in result.windows)
+    assert result.num_tracks == 3
+    assert adjusted_rand_score(scenario.objects, result.labels) == 1.0
+
+
+def test_motchallenge_round_trip(tmp_path):
+    rng = np.random.default_rng(0)
+    data = MOTData(np.sort(rng.integers(1, 20, 30)), rng.integers(-1, 5, 30),
+                   rng.uniform(1, 300, (30, 4)).round(3), rng.uniform(0, 1, 30).round(4))
+    path = write_mot(tmp_path / "x" / "res.txt", data)
+    back = read_mot(path)
+    for field in ("frames", "ids", "boxes", "conf"):
+        np.testing.assert_allclose(getattr(back, field), getattr(data, field), atol=1e-3)
+    (tmp_path / "bad.txt").write_text("1,2,3\n")
+    with pytest.raises(qvision.ValidationError, match="columns"):
+        read_mot(tmp_path / "bad.txt")
+
+
+def test_candidate_pairs_are_every_pair_within_the_gap():
+    frames = np.array([1, 1, 2, 4, 4, 5, 9])
+    a, b = candidate_pairs(frames, 2)
+    brute = {(i, j) for i in range(7) for j in range(i + 1, 7) if 0 < frames[j] - frames[i] <= 2}
+    assert set(zip(a.tolist(), b.tolist())) == brute and len(a) == len(brute)
+
+
+def test_similarity_model_round_trip_and_sense(tmp_path):
+    gt = read_mot(sample_sequence("TUD-Campus")["gt"])
+    model = SimilarityModel.train({"a": noisy_detections(gt, seed=1, keep_ids=True)}, max_gap=5)
+    path = model.save(tmp_path / "m.json")
+    again = SimilarityModel.load(path)
+    triples = model.similarity(gt, 5)
+    np.testing.assert_allclose(again.similarity(gt, 5), triples)
+    a, b = triples[:, 0].astype(int), triples[:, 1].astype(int)
+    same = gt.ids[a] == gt.ids[b]
+    assert triples[same, 2].mean() > 0.3 > -0.3 > triples[~same, 2].mean()
+    assert np.all(np.abs(triples[:, 2]) <= 1)
+
+
+def test_shipped_model_generalises_to_a_held_out_sequence():
+    model = default_model()
+    assert model.trained_on == ["TUD-Campus"]
+    held_out = read_mot(sample_sequence("TUD-Stadtmitte")["gt"])
+    triples = model.similarity(held_out, 3)
+    a, b = triples[:, 0].astype(int), triples[:, 1].astype(int)
+    same = held_out.ids[a] == held_out.ids[b]
+    assert np.mean((triples[:, 2] > 0) == same) > 0.9
+
+
+def test_metrics_of_a_perfect_and_of_a_broken_tracking():
+    gt = read_mot(sample_sequence("TUD-Campus")["gt"])
+    perfect = evaluate(gt, gt)
+    assert perfect["MOTA"] == pytest.approx(1.0) and perfect["IDF1"] == pytest.approx(1.0)
+    assert perfect["HOTA"] == pytest.approx(1.0) and perfect["IDSW"] == 0
+    # Giving every box its own id keeps detection perfect and destroys identity.
+    shattered = MOTData(gt.frames, np.arange(len(gt)), gt.boxes, gt.conf)
+    broken = evaluate(gt, shattered)
+    assert broken["FP"] == 0 and broken["FN"] == 0 and broken["IDF1"] < 0.2
+
+
+def test_hungarian_baseline_follows_clean_ground_truth():
+    gt = read_mot(sample_sequence("TUD-Campus")["gt"])
+    labels = hungarian_tracker(strip_ids(gt))
+    assert adjusted_rand_score(gt.ids, labels) > 0.8
+
+
+def test_cli_track_beats_the_hungarian_baseline_on_tud_campus(tmp_path):
+    pytest.importorskip("pyscipopt")
+    seq = tmp_path / "TUD-Campus"
+    run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
+                                       capture_output=True, text=True, timeout=600)
+    assert run("sample", "TUD-Campus", "--out", str(seq)).returncode == 0
+    assert (read_mot(seq / "det" / "det.txt").ids == -1).all()
+    scores = {}
+    for name, args in [("scip", ["--solver", "scip", "--window", "20", "--gap", "3"]),
+                       ("hungarian", ["--baseline", "hungarian"])]:
+        done = run("track", str(seq), *args, "--out", str(tmp_path / f"{name}.txt"))
+        assert done.returncode == 0, done.stderr
+        line = done.stdout.strip().splitlines()[-1].split()
+        scores[name] = dict(zip(line[::2], map(float, line[1::2])))
+        written = read_mot(tmp_path / f"{name}.txt")
+        gt = read_mot(seq / "gt" / "gt.txt")
+        assert evaluate(gt, written)["IDF1"] == pytest.approx(scores[name]["IDF1"], abs=1e-3)
+    assert scores["scip"]["IDF1"] >= scores["hungarian"]["IDF1"]
+    assert {"HOTA", "MOTA", "IDF1", "IDSW", "FP", "FN"} <= set(scores["scip"])
