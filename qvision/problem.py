@@ -51,6 +51,30 @@ class Problem(abc.ABC):
         """A random instance of this family (used by ``qvision bench`` problem grids)."""
         raise NotImplementedError(f"problem kind {cls.kind!r} has no instance generator")
 
+    # ---- hooks of the probabilistic post-processors; problems with structure override them
+    def canonical(self, samples: np.ndarray) -> np.ndarray:
+        """Keys under which samples that are the same answer (a symmetry) coincide."""
+        return np.asarray(samples)
+
+    def boltzmann_temperature(self, sigma: float) -> float:
+        """``T`` with data energy ``E(X|Z) = objective / T`` (default: ``sigma`` itself)."""
+        return float(sigma)
+
+    def agreement_marginals(self, samples: np.ndarray, probabilities: np.ndarray) -> np.ndarray:
+        """Per item, the posterior probability of agreeing with the first (MAP) sample."""
+        samples = np.asarray(samples)
+        return probabilities @ (samples == samples[0])
+
+    def maxset_start(self, sample: np.ndarray) -> np.ndarray:
+        """The MAP answer as per-item values (``-1`` marks a removed item)."""
+        return np.asarray(sample, dtype=np.int64).copy()
+
+    def maxset_intersect(self, current: np.ndarray, sample: np.ndarray) -> np.ndarray:
+        """Remove the items on which ``sample`` disagrees with ``current``."""
+        out = current.copy()
+        out[(out >= 0) & (np.asarray(sample) != out)] = -1
+        return out
+
     def answer_to_dict(self, answer: Any) -> Any:
         """A decoded answer as JSON-serialisable data (for the CLI)."""
         to_dict = getattr(answer, "to_dict", None)

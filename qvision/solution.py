@@ -66,6 +66,31 @@ class Solution:
         return self.result.info
 
     @property
+    def posterior(self):
+        """The :class:`~qvision.posterior.Posterior` the ``boltzmann`` post-processor made."""
+        return self.extras.get("posterior")
+
+    @property
+    def probability(self) -> float | None:
+        """Posterior probability of :attr:`best` (after ``boltzmann``), else ``None``."""
+        posterior = self.posterior
+        return None if posterior is None or self.best is None else posterior.map_probability
+
+    def alternatives(self):
+        """``(answer, posterior)`` pairs, from the most to the least probable (``boltzmann``)."""
+        from .errors import QvisionError
+        from .posterior import alternatives
+
+        if self.posterior is None:
+            raise QvisionError("no posterior: solve with post=['boltzmann'] first")
+        return alternatives(self.posterior, self.problem)
+
+    @property
+    def maxset(self):
+        """The :class:`~qvision.posterior.Maxset` of the ``maxset`` post-processor."""
+        return self.extras.get("maxset")
+
+    @property
     def message(self) -> str:
         """One line saying what was found."""
         solver = self.result.info.get("solver", "solver")

@@ -185,6 +185,64 @@ class BalancedKMeans(Problem):
         labels[z.sum(axis=0) != 1] = -1
         return Clustering(labels, self.num_clusters)
 
+    # ---- probabilistic post-processing (thesis 7.3.3, Algorithm 1)
+    def labels_of(self, samples) -> np.ndarray:
+        """``(m, I)`` cluster labels of one-hot samples."""
+        z = np.asarray(samples).reshape(-1, self.num_clusters, self.num_points)
+        return np.argmax(z, axis=1)
+
+    def canonical(self, samples) -> np.ndarray:
+        """Labels renumbered, within each group of equal-size clusters, by first appearance."""
+        labels = self.labels_of(samples)
+        out = labels.copy()
+        sizes = np.asarray(self.sizes)
+        for size in np.unique(sizes):
+            group = np.flatnonzero(sizes == size)
+            if len(group) < 2:
+                continue
+            in_group = np.isin(labels, group)
+            # First position of each group cluster in every row; order clusters by it.
+            first = np.where(labels[:, None, :] == group[None, :, None], np.arange(self.num_points),
+                             self.num_points).min(axis=2)
+            rank = np.argsort(np.argsort(first, axis=1), axis=1)
+            lookup = np.full((len(labels), self.num_clusters), -1)
+            lookup[:, group] = group[rank]
+            out = np.where(in_group, np.take_along_axis(lookup, labels, axis=1), out)
+        return out
+
+    def boltzmann_temperature(self, sigma: float) -> float:
+        """Eq. 7.11 with covariance ``σ²I``: ``E = Σ_k Σ_{i∈k} ‖x_i − x̄_k‖² / (2σ²)``, and
+        eq. 7.14's objective is ``2 Σ_k Σ_{i∈k} ‖x_i − x̄_k‖²``, so ``T = 4σ²``."""
+        return 4.0 * float(sigma) ** 2
+
+    def agreement_marginals(self, samples, probabilities) -> np.ndarray:
+        """Per point, the posterior probability that it sits in its MAP cluster."""
+        from .metrics import align_labels
+
+        labels = self.labels_of(samples)
+        aligned = np.stack([align_labels(l, labels[0], self.num_clusters) for l in labels])
+        return probabilities @ (aligned == labels[0])
+
+    def maxset_start(self, sample) -> np.ndarray:
+        return self.labels_of(sample)[0]
+
+    def maxset_intersect(self, current, sample) -> np.ndarray:
+        """Align ``sample`` to ``current`` on the retained points, drop disagreeing points."""
+        from .metrics import align_labels
+
+        keep = current >= 0
+        labels = self.labels_of(sample)[0]
+        overlap = np.zeros((self.num_clusters, self.num_clusters))
+        np.add.at(overlap, (labels[keep], current[keep]), 1)
+        from scipy.optimize import linear_sum_assignment
+
+        rows, cols = linear_sum_assignment(-overlap)
+        mapping = np.empty(self.num_clusters, dtype=np.int64)
+        mapping[rows] = cols
+        out = current.copy()
+        out[keep & (mapping[labels] != current)] = -1
+        return out
+
     def objective_of(self, labels) -> float:
         """Eq. 7.14 evaluated directly from cluster means (``2 Σ_k Σ_{i∈k} ‖x_i − x̄_k‖²``)."""
         labels = np.asarray(labels)
