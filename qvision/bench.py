@@ -14,6 +14,8 @@ parameters::
     name = "neal"
     label = "neal-200"                   # optional; defaults to the name
     params = { num_reads = 200 }
+    post = ["lagrange", "boltzmann"]     # optional post-processors
+    post_params = { lagrange = { base = 0.5 } }
 
 Every (instance × solver) pair becomes one JSON line, appended and flushed the moment it
 finishes. A rerun of the same spec skips the pairs already recorded (a line cut off by a
@@ -61,6 +63,8 @@ class Pair:
     solver: str
     label: str
     solver_params: tuple[tuple[str, Any], ...]
+    post: tuple[str, ...] = ()
+    post_params: str = "{}"  # JSON, so that the pair stays hashable
 
     @property
     def instance_id(self) -> str:
@@ -96,7 +100,9 @@ class BenchSpec:
                         out.append(Pair(entry["kind"], params, int(seed), solver["name"],
                                         solver.get("label", solver["name"]),
                                         tuple(sorted(solver.get("params", {}).items(),
-                                                     key=lambda kv: kv[0]))))
+                                                     key=lambda kv: kv[0])),
+                                        tuple(solver.get("post", ())),
+                                        json.dumps(solver.get("post_params", {}), sort_keys=True)))
         labels = [s.get("label", s["name"]) for s in self.solvers]
         if len(set(labels)) != len(labels):
             raise ValidationError("solvers", "repeat a label", "give each solver entry a distinct label")
@@ -116,7 +122,7 @@ def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
         raise ValidationError("spec", f"{path} does not exist", "give the path of a TOML spec") from None
     except tomllib.TOMLDecodeError as error:
         raise ValidationError("spec", f"{path} is not valid TOML ({error})", "fix the file") from None
-    from .registry import get_problem_class, get_solver
+    from .registry import get_postprocessor, get_problem_class, get_solver
 
     problems, solvers = data.get("problems", []), data.get("solvers", [])
     if not problems or not solvers:
@@ -130,6 +136,8 @@ def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
         if "name" not in entry:
             raise ValidationError("solvers", "entry lacks name", "name a registered solver")
         get_solver(entry["name"]).check_parameters(entry.get("params", {}))
+        for post in entry.get("post", []):
+            get_postprocessor(post).check_parameters(entry.get("post_params", {}).get(post, {}))
     default_output = path.with_suffix(".jsonl")
     chosen = Path(output) if output else (path.parent / data["output"] if "output" in data
                                           else default_output)
@@ -149,7 +157,8 @@ def run_pair(pair: Pair) -> dict[str, Any]:
     start = time.perf_counter()
     try:
         problem = get_problem_class(pair.kind).generate(seed=pair.seed, **dict(pair.instance_params))
-        solution = solve(problem, solver=pair.solver, **dict(pair.solver_params))
+        solution = solve(problem, solver=pair.solver, post=list(pair.post),
+                         post_params=json.loads(pair.post_params), **dict(pair.solver_params))
     except QvisionError as error:
         row.update(status="error", error=f"{type(error).__name__}: {error}",
                    wall_time=time.perf_counter() - start)
@@ -167,6 +176,15 @@ def run_pair(pair: Pair) -> dict[str, Any]:
         feasible_fraction=result.feasible_fraction, num_reads=result.num_reads,
         reads_at_best=reads_at_best, exact=result.info.get("status") == "optimal",
         **{k: result.info[k] for k in INFO_KEYS if k in result.info})
+    if pair.post:
+        row["post"] = list(pair.post)
+    if solution.posterior is not None:
+        row["map_probability"] = solution.probability
+    if solution.maxset is not None:
+        row["maxset_points"] = int(len(solution.maxset.items))
+        row["maxset_probability"] = solution.maxset.probability
+    if "lagrange" in result.info:
+        row["lagrange_iterations"] = result.info["lagrange"]["iterations"]
     return jsonable(row)
 
 

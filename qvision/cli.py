@@ -52,7 +52,15 @@ def _cmd_solve(args) -> int:
 
     problem = load(args.file)
     post = [p for p in (args.post or "").split(",") if p]
-    solution = solve(problem, solver=args.solver, post=post, **parse_params(args.param or []))
+    post_params: dict = {}
+    for key, value in parse_params(args.post_param or []).items():
+        name, dot, param = key.partition(".")
+        if not dot:
+            raise ValidationError("--post-param", f"{key!r} names no post-processor",
+                                  "write --post-param NAME.KEY=VALUE, e.g. maxset.p_min=0.9")
+        post_params.setdefault(name, {})[param] = value
+    solution = solve(problem, solver=args.solver, post=post, post_params=post_params,
+                     **parse_params(args.param or []))
     output = {
         "problem": problem.kind,
         "solver": args.solver,
@@ -62,6 +70,12 @@ def _cmd_solve(args) -> int:
         "message": solution.message,
         "info": solution.info,
     }
+    if solution.posterior is not None:
+        output["probability"] = solution.probability
+        output["alternatives"] = [{"answer": problem.answer_to_dict(a), "probability": p}
+                                  for a, p in list(solution.alternatives())[:10]]
+    if solution.maxset is not None:
+        output["maxset"] = solution.maxset.to_dict()
     print(json.dumps(jsonable(output), indent=1))
     return 0 if solution.feasible else 3
 
@@ -131,7 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--solver", default="exhaustive", help="solver name (see `qvision solvers`)")
     solve.add_argument("--param", action="append", metavar="KEY=VALUE",
                        help="solver parameter; repeat for several")
-    solve.add_argument("--post", help="comma-separated post-processors")
+    solve.add_argument("--post", help="comma-separated post-processors, e.g. boltzmann,maxset")
+    solve.add_argument("--post-param", action="append", metavar="NAME.KEY=VALUE",
+                       help="post-processor parameter, e.g. maxset.p_min=0.9")
 
     bench = commands.add_parser("bench", help="run a solver comparison from a TOML spec")
     bench.add_argument("spec", help="benchmark spec (TOML)")

@@ -122,3 +122,16 @@ def test_bad_specs_are_clear_errors(tmp_path, body, match):
     path.write_text(body)
     with pytest.raises(qvision.QvisionError, match=match):
         load_spec(path)
+
+
+def test_post_processors_run_inside_the_bench(tmp_path):
+    path = tmp_path / "spec.toml"
+    path.write_text('[[problems]]\nkind = "balanced-kmeans"\nseeds = [0]\n'
+                    'grid = { points = [9], clusters = [3] }\n'
+                    '[[solvers]]\nname = "neal"\nparams = { num_reads = 200, seed = 0 }\n'
+                    'post = ["lagrange", "boltzmann", "maxset"]\n'
+                    'post_params = { lagrange = { base = 0.2 }, maxset = { p_min = 0.8 } }\n')
+    row = run_bench(load_spec(path), workers=0, progress=False)[0]
+    assert row["post"] == ["lagrange", "boltzmann", "maxset"]
+    assert 0 < row["map_probability"] <= 1 and row["maxset_probability"] > 0.8
+    assert row["lagrange_iterations"] >= 1

@@ -71,3 +71,20 @@ def test_demo_agrees_with_an_independent_exact_solution():
         problem.objective_of(rows["exhaustive"]["labels"]))
     assert rows["neal"]["objective"] >= rows["exhaustive"]["objective"] - 1e-9
     assert any("126,126" in line for line in lines)
+
+
+def test_solve_with_post_processors_from_the_shell(tmp_path):
+    problem = generate_clusters((3, 3, 3), seed=1).problem()
+    path = tmp_path / "p.json"
+    problem.to_json(path)
+    done = run_cli("solve", str(path), "--solver", "exhaustive", "--param", "num_samples=300",
+                   "--post", "boltzmann,maxset", "--post-param", "maxset.p_min=0.8")
+    assert done.returncode == 0, done.stderr
+    output = json.loads(done.stdout)
+    api = qvision.solve(problem, solver="exhaustive", num_samples=300, post=["boltzmann", "maxset"],
+                        post_params={"maxset": {"p_min": 0.8}})
+    assert output["probability"] == pytest.approx(api.probability)
+    assert output["maxset"]["probability"] == pytest.approx(api.maxset.probability)
+    assert output["maxset"]["probability"] >= 0.8
+    probabilities = [a["probability"] for a in output["alternatives"]]
+    assert probabilities == sorted(probabilities, reverse=True)
