@@ -44,7 +44,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows"]
+__all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row"]
 
 # Keys of Result.info copied into a row when a solver reports them.
 INFO_KEYS = ("bound", "gap", "nodes", "logical_variables", "physical_qubits", "max_chain_length",
@@ -200,7 +200,8 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in complete.decode().splitlines() if line.strip()]
 
 
-def _append(path: Path, row: dict[str, Any]) -> None:
+def append_row(path: Path, row: dict[str, Any]) -> None:
+    """Append one row as a JSON line, flushed to disk before returning."""
     with open(path, "a") as handle:
         handle.write(json.dumps(row) + "\n")
         handle.flush()
@@ -229,7 +230,7 @@ def run_bench(spec: BenchSpec, *, workers: int | None = None, scheduler: str | N
                        "solver": pair.solver, "instance_params": dict(pair.instance_params),
                        "seed": pair.seed, "solver_params": dict(pair.solver_params),
                        "status": "error", "error": f"{type(row).__name__}: {row}"}
-            _append(spec.output, row)
+            append_row(spec.output, row)
             rows.append(row)
             bar.update(1)
     bar.close()

@@ -1,0 +1,246 @@
+"""Reproductions of thesis chapter 7: Table 7.1, Fig. 7.2, Table 7.2, Figs. 7.3 and 7.4.
+
+Run ``python benchmarks/repro_kmeans.py --tasks 100 --write-readme``. Each task's outcome
+is appended to ``benchmarks/results/repro_kmeans.jsonl`` as it finishes, so a rerun resumes;
+tables go to ``benchmarks/README.md`` and figures to ``benchmarks/figures/``.
+
+Solvers, as in 7.4.1: SIM is simulated annealing (``neal``) with 5000 reads of 30 sweeps
+ending at β = 1/4, its multipliers tuned first with ``lagrange`` from a balanced k-means
+solution (7.3.5);
+exhaustive search enumerates every balanced partition; K-means is the balanced k-means
+baseline (up to 1000 iterations). Posteriors come from ``boltzmann`` with σ = 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+import qvision
+from _report import machine, write_section
+from qvision.bench import append_row, read_rows
+from qvision.problems import BalancedKMeans, clustering_scores, generate_clusters
+
+HERE = Path(__file__).parent
+RESULTS = HERE / "results" / "repro_kmeans.jsonl"
+FIGURES = HERE / "figures"
+METRICS = ("accuracy", "completeness", "adjusted_rand", "fowlkes_mallows")
+# The schedule ends at the posterior's own temperature, β = 1 / (4σ²) with σ = 1: with
+# dwave-samplers' default (colder) end, SIM returns little more than the MAP solution.
+SIM = {"num_reads": 5000, "num_sweeps": 30, "beta_range": [0.0025, 0.25]}
+POST = {"post": ["lagrange", "boltzmann"],
+        "post_params": {"lagrange": {"start": "feasible", "base": 0.1, "max_iter": 10}}}
+CONFIGS = [  # (points per cluster, clusters, dimensions, methods)
+    (5, 3, 2, ("SIM", "K-means", "exhaustive")),
+    (10, 3, 2, ("SIM", "K-means")),
+    (15, 3, 2, ("SIM", "K-means")),
+    (5, 2, 2, ("SIM", "K-means", "exhaustive")),
+    (5, 4, 4, ("SIM", "K-means")),
+]
+
+
+def solve_task(points, truth, k, method, seed):
+    """One method on one task: metrics, MAP probability, every solution's posterior."""
+    problem = BalancedKMeans(points, [len(points) // k] * k)
+    if method == "K-means":
+        sol = qvision.solve(problem, solver="balanced-kmeans", seed=seed, max_iter=1000)
+    elif method == "SIM":
+        sol = qvision.solve(problem, solver="neal", seed=seed, **SIM, **POST)
+    else:
+        sol = qvision.solve(problem, solver="exhaustive", num_samples=300, post=["boltzmann"])
+    row = clustering_scores(sol.best.labels, truth)
+    if sol.posterior is not None:
+        post = sol.posterior
+        correct = [bool(clustering_scores(problem.labels_of(s)[0], truth)["accuracy"])
+                   for s in post.samples]
+        row.update(map_probability=post.map_probability,
+                   solutions=[[float(p), c] for p, c in zip(post.probabilities, correct)])
+    return row
+
+
+def run_config(name, make_task, methods, tasks, rows, progress=True):
+    done = {(r["config"], r["method"], r["seed"]) for r in rows}
+    todo = [(seed, m) for seed in range(tasks) for m in methods if (name, m, seed) not in done]
+    for seed, method in tqdm(todo, desc=name, disable=not progress or not todo):
+        points, truth, k = make_task(seed)
+        row = {"config": name, "method": method, "seed": seed,
+               **solve_task(points, truth, k, method, seed)}
+        append_row(RESULTS, row)
+        rows.append(row)
+
+
+def synthetic(per, k, dim):
+    def make(seed):
+        task = generate_clusters((per,) * k, dim, seed=seed)
+        return task.points, task.labels, k
+    return make
+
+
+def iris_task(seed):
+    from sklearn.datasets import load_iris
+
+    iris = load_iris()
+    rng = np.random.default_rng(seed)
+    rows = np.concatenate([rng.choice(np.flatnonzero(iris.target == c), 5, replace=False)
+                           for c in range(3)])
+    features = np.sort(rng.choice(4, size=rng.integers(2, 5), replace=False))
+    return iris.data[np.ix_(rows, features)], iris.target[rows], 3
+
+
+def table(rows, configs, tasks):
+    lines = ["| points / clusters / dims | method | tasks | accuracy | completeness | ARI | FMI |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for name, methods in configs:
+        for method in methods:
+            sel = [r for r in rows if r["config"] == name and r["method"] == method and r["seed"] < tasks]
+            if not sel:
+                continue
+            cells = []
+            for metric in METRICS:
+                values = 100 * np.array([r[metric] for r in sel])
+                cells.append(f"{values.mean():.1f} ± {values.std(ddof=1) / np.sqrt(len(values)):.1f}")
+            lines.append(f"| {name} | {method} | {len(sel)} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def calibration(rows, name, tasks, path):
+    """Reliability diagram of every returned solution's posterior (Fig. 7.2)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    bins = np.linspace(0, 1, 11)
+    summary = {}
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.plot([0, 1], [0, 1], "k--", lw=1)
+    for method in ("exhaustive", "SIM"):
+        sel = [r for r in rows if r["config"] == name and r["method"] == method and r["seed"] < tasks]
+        if not sel:
+            continue
+        pairs = np.array([s for r in sel for s in r["solutions"]], dtype=float)
+        which = np.clip(np.digitize(pairs[:, 0], bins) - 1, 0, 9)
+        mean_p = np.array([pairs[which == b, 0].mean() if np.any(which == b) else np.nan for b in range(10)])
+        freq = np.array([pairs[which == b, 1].mean() if np.any(which == b) else np.nan for b in range(10)])
+        count = np.bincount(which, minlength=10)
+        ece = float(np.nansum(count * np.abs(mean_p - freq)) / count.sum())
+        maps = np.array([r["map_probability"] for r in sel])
+        acc = np.array([r["accuracy"] for r in sel])
+        summary[method] = {"ece": ece, "mean_map_probability": float(maps.mean()),
+                           "map_accuracy": float(acc.mean()), "tasks": len(sel)}
+        ax.plot(mean_p, freq, "o-", label=f"{method} (ECE {ece:.3f})")
+    ax.set(xlabel="predicted posterior", ylabel="fraction correct", title=f"calibration, {name}")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return summary
+
+
+def sparsification(rows, name, tasks, path):
+    """ARI of the remaining tasks as the least probable are removed (Fig. 7.3)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for method in ("exhaustive", "SIM"):
+        sel = [r for r in rows if r["config"] == name and r["method"] == method and r["seed"] < tasks]
+        if not sel:
+            continue
+        ari = np.array([r["adjusted_rand"] for r in sel])
+        for order, style, label in ((np.argsort([r["map_probability"] for r in sel]), "-", method),
+                                    (np.argsort(ari), "--", f"{method} oracle")):
+            kept = [ari[order[i:]].mean() for i in range(len(order) - 1)]
+            ax.plot(np.arange(len(kept)) / len(order), kept, style, label=label)
+    ax.set(xlabel="fraction of tasks removed", ylabel="mean adjusted Rand index",
+           title=f"sparsification, {name}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def maxset_figure(path, seed=3):
+    """Maxsets of one 15-point task, one panel per step of Algorithm 1 (Fig. 7.4)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    task = generate_clusters((5, 5, 5), seed=seed)
+    problem = task.problem()
+    sol = qvision.solve(problem, solver="exhaustive", num_samples=300, post=["boltzmann"])
+    post = sol.posterior
+    current = problem.maxset_start(post.samples[0])
+    steps, p = [(current.copy(), post.probabilities[0])], post.probabilities[0]
+    for i in range(1, min(4, len(post.samples))):
+        current = problem.maxset_intersect(current, post.samples[i])
+        p += post.probabilities[i]
+        steps.append((current.copy(), p))
+    fig, axes = plt.subplots(1, len(steps), figsize=(3.2 * len(steps), 3.2))
+    markers = "os^"
+    for ax, (labels, prob) in zip(np.atleast_1d(axes), steps):
+        for c in range(3):
+            for g in range(3):
+                sel = (task.labels == g) & (labels == c)
+                ax.scatter(*task.points[sel].T, marker=markers[g], color=f"C{c}")
+            removed = (task.labels == c) & (labels < 0)
+            ax.scatter(*task.points[removed].T, marker=markers[c], color="0.75")
+        ax.set_title(f"p = {prob:.2f}, {int((labels >= 0).sum())} points")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--tasks", type=int, default=100, help="tasks per setting (thesis: 1000)")
+    parser.add_argument("--calibration-tasks", type=int, default=300)
+    parser.add_argument("--write-readme", action="store_true")
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore")
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    FIGURES.mkdir(exist_ok=True)
+    rows = read_rows(RESULTS)
+    configs = []
+    for per, k, dim, methods in CONFIGS:
+        name = f"{per * k}/{k}/{dim}"
+        tasks = args.calibration_tasks if name == "15/3/2" else args.tasks
+        run_config(name, synthetic(per, k, dim), methods, tasks, rows)
+        configs.append((name, methods))
+    run_config("IRIS 15/3", iris_task, ("SIM", "K-means", "exhaustive"), args.tasks, rows)
+
+    synthetic_table = table(rows, configs, max(args.tasks, args.calibration_tasks))
+    iris_table = table(rows, [("IRIS 15/3", ("SIM", "K-means", "exhaustive"))], args.tasks)
+    summary = calibration(rows, "15/3/2", args.calibration_tasks, FIGURES / "calibration_15_3_2.png")
+    sparsification(rows, "15/3/2", args.calibration_tasks, FIGURES / "sparsification_15_3_2.png")
+    maxset_figure(FIGURES / "maxsets_15_3_2.png")
+    lines = [f"Machine: {machine()}.", "", "Table 7.1 (synthetic; mean ± standard error, %):", "",
+             synthetic_table, "", "Table 7.2 (IRIS subsets: 5 flowers per species, 2–4 random "
+             "features):", "", iris_table, "", "Calibration on 15/3/2 (Fig. 7.2, "
+             "`figures/calibration_15_3_2.png`; every returned solution binned by posterior):", ""]
+    lines.append("| method | tasks | mean MAP probability | MAP accuracy | ECE |")
+    lines.append("|---|---:|---:|---:|---:|")
+    for method, s in summary.items():
+        lines.append(f"| {method} | {s['tasks']} | {s['mean_map_probability']:.3f} | "
+                     f"{s['map_accuracy']:.3f} | {s['ece']:.3f} |")
+    lines += ["", "Figures: `figures/sparsification_15_3_2.png` (Fig. 7.3), "
+              "`figures/maxsets_15_3_2.png` (Fig. 7.4)."]
+    text = "\n".join(lines)
+    print(text)
+    (HERE / "results" / "repro_kmeans_summary.json").write_text(json.dumps(summary, indent=1))
+    if args.write_readme:
+        write_section("repro-kmeans", text)
+
+
+if __name__ == "__main__":
+    main()
