@@ -51,8 +51,9 @@ def solve_task(points, truth, k, method, seed):
         sol = qvision.solve(problem, solver="balanced-kmeans", seed=seed, max_iter=1000)
     elif method == "SIM":
         sol = qvision.solve(problem, solver="neal", seed=seed, **SIM, **POST)
-    else:
-        sol = qvision.solve(problem, solver="exhaustive", num_samples=300, post=["boltzmann"])
+    else:  # enumerate at the posterior's temperature (4σ²), so boltzmann reuses log A
+        sol = qvision.solve(problem, solver="exhaustive", num_samples=300, temperature=4.0,
+                            post=["boltzmann"])
     row = clustering_scores(sol.best.labels, truth)
     if sol.posterior is not None:
         post = sol.posterior
@@ -63,22 +64,35 @@ def solve_task(points, truth, k, method, seed):
     return row
 
 
-def run_config(name, make_task, methods, tasks, rows, progress=True):
+def make_task(setting, seed):
+    """Points, truth and cluster count of a task: ``("iris",)`` or ``(per, k, dim)``."""
+    if setting[0] == "iris":
+        return iris_task(seed)
+    per, k, dim = setting
+    task = generate_clusters((per,) * k, dim, seed=seed)
+    return task.points, task.labels, k
+
+
+def _job(item):
+    name, setting, method, seed = item
+    points, truth, k = make_task(setting, seed)
+    return {"config": name, "method": method, "seed": seed, **solve_task(points, truth, k, method, seed)}
+
+
+def run_config(name, setting, methods, tasks, rows, workers, progress=True):
+    """Solve the missing (task, method) pairs in parallel; append each row as it finishes."""
+    from qvision.executors import executor
+
     done = {(r["config"], r["method"], r["seed"]) for r in rows}
-    todo = [(seed, m) for seed in range(tasks) for m in methods if (name, m, seed) not in done]
-    for seed, method in tqdm(todo, desc=name, disable=not progress or not todo):
-        points, truth, k = make_task(seed)
-        row = {"config": name, "method": method, "seed": seed,
-               **solve_task(points, truth, k, method, seed)}
-        append_row(RESULTS, row)
-        rows.append(row)
-
-
-def synthetic(per, k, dim):
-    def make(seed):
-        task = generate_clusters((per,) * k, dim, seed=seed)
-        return task.points, task.labels, k
-    return make
+    todo = [(name, setting, m, seed) for seed in range(tasks) for m in methods
+            if (name, m, seed) not in done]
+    with executor(workers) as pool, tqdm(total=len(todo), desc=name, disable=not progress) as bar:
+        for _, row in pool.map_unordered(_job, todo):
+            if isinstance(row, BaseException):
+                raise row
+            append_row(RESULTS, row)
+            rows.append(row)
+            bar.update(1)
 
 
 def iris_task(seed):
@@ -205,6 +219,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--tasks", type=int, default=100, help="tasks per setting (thesis: 1000)")
     parser.add_argument("--calibration-tasks", type=int, default=300)
+    parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--write-readme", action="store_true")
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore")
@@ -215,9 +230,10 @@ def main(argv=None) -> None:
     for per, k, dim, methods in CONFIGS:
         name = f"{per * k}/{k}/{dim}"
         tasks = args.calibration_tasks if name == "15/3/2" else args.tasks
-        run_config(name, synthetic(per, k, dim), methods, tasks, rows)
+        run_config(name, (per, k, dim), methods, tasks, rows, args.workers)
         configs.append((name, methods))
-    run_config("IRIS 15/3", iris_task, ("SIM", "K-means", "exhaustive"), args.tasks, rows)
+    run_config("IRIS 15/3", ("iris",), ("SIM", "K-means", "exhaustive"), args.tasks, rows,
+               args.workers)
 
     synthetic_table = table(rows, configs, max(args.tasks, args.calibration_tasks))
     iris_table = table(rows, [("IRIS 15/3", ("SIM", "K-means", "exhaustive"))], args.tasks)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
+
 from qvision.hookspecs import hookimpl
 from qvision.posterior import boltzmann_posterior
 from qvision.solver import PostProcessor
@@ -40,12 +42,15 @@ class BoltzmannPostProcessor(PostProcessor):
             raise ValidationError("sigma", f"is {sigma}", "use a positive standard deviation")
         log_partition = None
         if exact and solver == "exhaustive":
-            from qvision.plugins.exhaustive import ExhaustiveSolver
-
             temperature = solution.problem.boltzmann_temperature(sigma)
-            params = {k: v for k, v in solver_params.items() if k in ("max_states", "chunk_size")}
-            info = ExhaustiveSolver().run(solution.program, solution.problem, num_samples=1,
-                                          temperature=temperature, **params).info
+            info = solution.info
+            if not np.isclose(info.get("temperature", np.nan), temperature):
+                # The enumeration ran at another temperature: enumerate again at this one.
+                from qvision.plugins.exhaustive import ExhaustiveSolver
+
+                params = {k: v for k, v in solver_params.items() if k in ("max_states", "chunk_size")}
+                info = ExhaustiveSolver().run(solution.program, solution.problem, num_samples=1,
+                                              temperature=temperature, **params).info
             log_partition = info["log_partition_distinct"]
         posterior = boltzmann_posterior(solution.result, solution.problem, sigma=sigma,
                                         log_partition=log_partition)

@@ -141,3 +141,12 @@ def test_post_processor_errors_are_clear():
         qvision.solve(problem, solver="balanced-kmeans", post=["lagrange"])
     with pytest.raises(qvision.UnknownParameterError, match="p_min"):
         qvision.solve(problem, post=["boltzmann", "maxset"], post_params={"maxset": {"pmin": 1}})
+
+
+def test_exhaustive_at_the_posterior_temperature_reuses_its_partition_function():
+    problem = generate_clusters((3, 3, 3), seed=4).problem()
+    again = qvision.solve(problem, solver="exhaustive", num_samples=50, post=["boltzmann"])
+    reused = qvision.solve(problem, solver="exhaustive", num_samples=50, temperature=4.0,
+                           post=["boltzmann"])
+    np.testing.assert_allclose(reused.posterior.probabilities, again.posterior.probabilities)
+    assert reused.posterior.log_partition == pytest.approx(again.posterior.log_partition)
