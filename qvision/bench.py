@@ -30,6 +30,7 @@ import os
 import sys
 import time
 from collections.abc import Iterable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -211,11 +212,33 @@ def append_row(path: Path, row: dict[str, Any]) -> None:
 def run_bench(spec: BenchSpec, *, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, fresh: bool = False) -> list[dict[str, Any]]:
     """Run every pair of ``spec`` not yet in its output file; return all rows."""
+    spec.output.parent.mkdir(parents=True, exist_ok=True)
+    with _exclusive(spec.output):
+        return _run_locked(spec, workers, scheduler, progress, fresh)
+
+
+@contextmanager
+def _exclusive(output: Path):
+    """Hold a lock beside the rows file, so that two runs never append to it at once."""
+    import fcntl
+
+    with open(output.with_name(output.name + ".lock"), "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise QvisionError(f"another qvision bench is writing {output}; wait for it to finish "
+                               "(or stop it) before starting this one") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
     from .executors import executor
 
-    spec.output.parent.mkdir(parents=True, exist_ok=True)
     if fresh and spec.output.exists():
         spec.output.unlink()
     rows = read_rows(spec.output)

@@ -135,3 +135,14 @@ def test_post_processors_run_inside_the_bench(tmp_path):
     assert row["post"] == ["lagrange", "boltzmann", "maxset"]
     assert 0 < row["map_probability"] <= 1 and row["maxset_probability"] > 0.8
     assert row["lagrange_iterations"] >= 1
+
+
+def test_a_second_run_on_the_same_rows_file_is_refused(tmp_path):
+    from qvision.bench import _exclusive
+
+    spec = load_spec(write_spec(tmp_path))
+    spec.output.parent.mkdir(parents=True)
+    with _exclusive(spec.output):
+        with pytest.raises(qvision.QvisionError, match="another qvision bench"):
+            run_bench(spec, workers=0, progress=False)
+    assert len(run_bench(spec, workers=0, progress=False)) == 12
