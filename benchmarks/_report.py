@@ -28,6 +28,16 @@ def machine() -> str:
             f"numpy {numpy.__version__}, scipy {scipy.__version__}, dimod {dimod.__version__}")
 
 
+def pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (benchmarks run headless)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def write_section(name: str, body: str) -> None:
     """Replace the README section between ``<!-- name:start -->`` and ``<!-- name:end -->``."""
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"

@@ -22,7 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 import qvision
-from _report import machine, write_section
+from _report import machine, pyplot, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems import BalancedKMeans, clustering_scores, generate_clusters
 
@@ -124,10 +124,7 @@ def table(rows, configs, tasks):
 
 def calibration(rows, name, tasks, path):
     """Reliability diagram of every returned solution's posterior (Fig. 7.2)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     bins = np.linspace(0, 1, 11)
     summary = {}
@@ -158,10 +155,7 @@ def calibration(rows, name, tasks, path):
 
 def sparsification(rows, name, tasks, path):
     """ARI of the remaining tasks as the least probable are removed (Fig. 7.3)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for method in ("exhaustive", "SIM"):
@@ -183,10 +177,7 @@ def sparsification(rows, name, tasks, path):
 
 def maxset_figure(path, seed=3):
     """Maxsets of one 15-point task, one panel per step of Algorithm 1 (Fig. 7.4)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     task = generate_clusters((5, 5, 5), seed=seed)
     problem = task.problem()

@@ -19,7 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 import qvision
-from _report import machine, write_section
+from _report import machine, pyplot, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems import synthetic_scenario
 
@@ -72,10 +72,7 @@ def run(reads: int, seed: int, progress: bool = True) -> list[dict]:
 
 
 def figures(rows) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, (ax_fixed, ax_tuned) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for sigma in SIGMAS:
