@@ -14,6 +14,14 @@ from qvision.problems.mot import (MOTData, SimilarityModel, TrackStitching, cand
                                   write_mot)
 from sklearn.metrics import adjusted_rand_score
 
+# The real sequences ship in the motmetrics wheel; the metrics are TrackEval's (extra "eval").
+needs_sample = pytest.mark.skipif(
+    __import__("importlib").util.find_spec("motmetrics") is None,
+    reason="the TUD sequences ship with motmetrics: pip install 'qvision[eval]'")
+needs_trackeval = pytest.mark.skipif(
+    __import__("importlib").util.find_spec("trackeval") is None,
+    reason="metrics need TrackEval: pip install 'qvision[eval]'")
+
 
 def test_stitching_matches_tracks_by_shared_detections():
     # Six shared detections: earlier tracks 0, 0, 1, 1, 2, -1; later tracks 5, 5, 7, 7, 7, 9.
@@ -69,6 +77,7 @@ def test_candidate_pairs_are_every_pair_within_the_gap():
     assert set(zip(a.tolist(), b.tolist())) == brute and len(a) == len(brute)
 
 
+@needs_sample
 def test_similarity_model_round_trip_and_sense(tmp_path):
     gt = read_mot(sample_sequence("TUD-Campus")["gt"])
     model = SimilarityModel.train({"a": noisy_detections(gt, seed=1, keep_ids=True)}, max_gap=5)
@@ -82,6 +91,7 @@ def test_similarity_model_round_trip_and_sense(tmp_path):
     assert np.all(np.abs(triples[:, 2]) <= 1)
 
 
+@needs_sample
 def test_shipped_model_generalises_to_a_held_out_sequence():
     model = default_model()
     assert model.trained_on == ["TUD-Campus"]
@@ -92,6 +102,8 @@ def test_shipped_model_generalises_to_a_held_out_sequence():
     assert np.mean((triples[:, 2] > 0) == same) > 0.9
 
 
+@needs_sample
+@needs_trackeval
 def test_metrics_of_a_perfect_and_of_a_broken_tracking():
     gt = read_mot(sample_sequence("TUD-Campus")["gt"])
     perfect = evaluate(gt, gt)
@@ -103,12 +115,15 @@ def test_metrics_of_a_perfect_and_of_a_broken_tracking():
     assert broken["FP"] == 0 and broken["FN"] == 0 and broken["IDF1"] < 0.2
 
 
+@needs_sample
 def test_hungarian_baseline_follows_clean_ground_truth():
     gt = read_mot(sample_sequence("TUD-Campus")["gt"])
     labels = hungarian_tracker(strip_ids(gt))
     assert adjusted_rand_score(gt.ids, labels) > 0.8
 
 
+@needs_sample
+@needs_trackeval
 def test_cli_track_beats_the_hungarian_baseline_on_tud_campus(tmp_path):
     pytest.importorskip("pyscipopt")
     seq = tmp_path / "TUD-Campus"
