@@ -57,8 +57,9 @@ def solve_task(points, truth, k, method, seed):
     row = clustering_scores(sol.best.labels, truth)
     if sol.posterior is not None:
         post = sol.posterior
-        correct = [bool(clustering_scores(problem.labels_of(s)[0], truth)["accuracy"])
-                   for s in post.samples]
+        # A solution is correct when it is the ground truth up to relabelling.
+        truth_key = problem.canonical(problem.encode(truth)[None])[0]
+        correct = np.all(problem.canonical(post.samples) == truth_key, axis=1).tolist()
         row.update(map_probability=post.map_probability,
                    solutions=[[float(p), c] for p, c in zip(post.probabilities, correct)])
     return row

@@ -21,7 +21,7 @@ def test_built_in_solvers_come_through_entry_points():
     groups = {ep.name for ep in importlib.metadata.entry_points(group="qvision")}
     assert {"exhaustive", "neal", "balanced_kmeans", "problems"} <= groups
     assert "balanced-kmeans" in qvision.problem_kinds()
-    assert qvision.postprocessors() == sorted(qvision.postprocessors())
+    assert {"lagrange", "boltzmann", "maxset"} <= set(qvision.postprocessors())
 
 
 def test_unknown_solver_lists_valid_names(problem):
@@ -53,7 +53,7 @@ def test_every_hook_is_documented_and_implemented_by_a_built_in():
         assert getattr(hookspecs, name).__doc__.strip()
         assert list(inspect.signature(getattr(hookspecs, name)).parameters) == ["register"]
     implemented = {name for name in specs if getattr(manager.hook, name).get_hookimpls()}
-    assert {"register_solvers", "register_problems"} <= implemented
+    assert implemented == set(specs)
 
 
 class GreedyZero(qvision.Solver):
