@@ -143,9 +143,13 @@ def calibration(rows, name, tasks, path):
         ece = float(np.nansum(count * np.abs(mean_p - freq)) / count.sum())
         maps = np.array([r["map_probability"] for r in sel])
         acc = np.array([r["accuracy"] for r in sel])
-        summary[method] = {"ece": ece, "mean_map_probability": float(maps.mean()),
-                           "map_accuracy": float(acc.mean()), "tasks": len(sel)}
-        ax.plot(mean_p, freq, "o-", label=f"{method} (ECE {ece:.3f})")
+        map_bin = np.clip(np.digitize(maps, bins) - 1, 0, 9)
+        map_ece = float(sum(np.abs(maps[map_bin == b].mean() - acc[map_bin == b].mean()) * np.sum(map_bin == b)
+                            for b in range(10) if np.any(map_bin == b)) / len(maps))
+        summary[method] = {"ece": ece, "map_ece": map_ece, "mean_map_probability": float(maps.mean()),
+                           "map_accuracy": float(acc.mean()), "tasks": len(sel),
+                           "solutions": int(len(pairs))}
+        ax.plot(mean_p, freq, "o-", label=f"{method} (ECE {ece:.4f})")
     ax.set(xlabel="predicted posterior", ylabel="fraction correct", title=f"calibration, {name}")
     ax.legend()
     fig.tight_layout()
@@ -236,11 +240,12 @@ def main(argv=None) -> None:
              synthetic_table, "", "Table 7.2 (IRIS subsets: 5 flowers per species, 2–4 random "
              "features):", "", iris_table, "", "Calibration on 15/3/2 (Fig. 7.2, "
              "`figures/calibration_15_3_2.png`; every returned solution binned by posterior):", ""]
-    lines.append("| method | tasks | mean MAP probability | MAP accuracy | ECE |")
-    lines.append("|---|---:|---:|---:|---:|")
+    lines.append("| method | tasks | solutions binned | mean MAP probability | MAP accuracy | "
+                 "ECE, all solutions | ECE, MAP solutions |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|")
     for method, s in summary.items():
-        lines.append(f"| {method} | {s['tasks']} | {s['mean_map_probability']:.3f} | "
-                     f"{s['map_accuracy']:.3f} | {s['ece']:.3f} |")
+        lines.append(f"| {method} | {s['tasks']} | {s['solutions']:,} | {s['mean_map_probability']:.3f} | "
+                     f"{s['map_accuracy']:.3f} | {s['ece']:.4f} | {s['map_ece']:.3f} |")
     lines += ["", "Figures: `figures/sparsification_15_3_2.png` (Fig. 7.3), "
               "`figures/maxsets_15_3_2.png` (Fig. 7.4)."]
     text = "\n".join(lines)
