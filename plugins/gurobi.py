@@ -6,8 +6,7 @@ import numpy as np
 
 from qvision.errors import LicenceError
 from qvision.hookspecs import hookimpl
-from qvision.miqp import (REGULARISATIONS, exclusion_rows, miqp_result, quadratic_variable_count,
-                          regularise)
+from qvision.miqp import exclusion_rows, miqp_result, quadratic_variable_count, regularise
 from qvision.program import BinaryProgram
 from qvision.result import Result
 from qvision.solver import Solver

@@ -8,7 +8,7 @@ import pytest
 from scipy.special import logsumexp
 
 import qvision
-from qvision.problems import BalancedKMeans, generate_clusters, synthetic_scenario
+from qvision.problems import generate_clusters, synthetic_scenario
 from qvision.problems.kmeans import align_labels
 
 

@@ -228,14 +228,12 @@ class BalancedKMeans(Problem):
 
     def maxset_intersect(self, current, sample) -> np.ndarray:
         """Align ``sample`` to ``current`` on the retained points, drop disagreeing points."""
-        from .metrics import align_labels
+        from scipy.optimize import linear_sum_assignment
 
         keep = current >= 0
         labels = self.labels_of(sample)[0]
         overlap = np.zeros((self.num_clusters, self.num_clusters))
         np.add.at(overlap, (labels[keep], current[keep]), 1)
-        from scipy.optimize import linear_sum_assignment
-
         rows, cols = linear_sum_assignment(-overlap)
         mapping = np.empty(self.num_clusters, dtype=np.int64)
         mapping[rows] = cols

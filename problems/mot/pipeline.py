@@ -7,8 +7,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from qvision.errors import ValidationError
 
 from .baseline import hungarian_tracker
