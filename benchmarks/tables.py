@@ -34,3 +34,5 @@ if __name__ == "__main__":
     section("solvers.toml", "`qvision bench benchmarks/solvers.toml --workers 2` (two pairs at "
             "a time, so times include some contention).")
     section("regularisation.toml", "`qvision bench benchmarks/regularisation.toml --workers 1`.")
+    section("regularisation_mot.toml",
+            "`qvision bench benchmarks/regularisation_mot.toml --workers 1`.")
