@@ -76,6 +76,13 @@ class Pair:
     def key(self) -> tuple[str, str]:
         return self.instance_id, self.label
 
+    def row_head(self) -> dict[str, Any]:
+        """The fields that identify this pair in every row, result or error."""
+        return {"instance": self.instance_id, "kind": self.kind,
+                "instance_params": dict(self.instance_params), "seed": self.seed,
+                "solver": self.solver, "label": self.label,
+                "solver_params": dict(self.solver_params)}
+
 
 @dataclass
 class BenchSpec:
@@ -151,10 +158,7 @@ def run_pair(pair: Pair) -> dict[str, Any]:
     from .registry import get_problem_class
     from .solve import solve
 
-    row: dict[str, Any] = {"instance": pair.instance_id, "kind": pair.kind,
-                           "instance_params": dict(pair.instance_params), "seed": pair.seed,
-                           "solver": pair.solver, "label": pair.label,
-                           "solver_params": dict(pair.solver_params)}
+    row = pair.row_head()
     start = time.perf_counter()
     try:
         problem = get_problem_class(pair.kind).generate(seed=pair.seed, **dict(pair.instance_params))
@@ -249,10 +253,8 @@ def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[di
     with executor(workers, scheduler) as pool:
         for pair, row in pool.map_unordered(run_pair, todo):
             if isinstance(row, BaseException):  # not a qvision error: keep it, go on
-                row = {"instance": pair.instance_id, "kind": pair.kind, "label": pair.label,
-                       "solver": pair.solver, "instance_params": dict(pair.instance_params),
-                       "seed": pair.seed, "solver_params": dict(pair.solver_params),
-                       "status": "error", "error": f"{type(row).__name__}: {row}"}
+                row = {**pair.row_head(), "status": "error",
+                       "error": f"{type(row).__name__}: {row}"}
             append_row(spec.output, row)
             rows.append(row)
             bar.update(1)

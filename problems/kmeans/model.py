@@ -228,17 +228,13 @@ class BalancedKMeans(Problem):
 
     def maxset_intersect(self, current, sample) -> np.ndarray:
         """Align ``sample`` to ``current`` on the retained points, drop disagreeing points."""
-        from scipy.optimize import linear_sum_assignment
+        from .metrics import align_labels
 
-        keep = current >= 0
+        kept = np.flatnonzero(current >= 0)
         labels = self.labels_of(sample)[0]
-        overlap = np.zeros((self.num_clusters, self.num_clusters))
-        np.add.at(overlap, (labels[keep], current[keep]), 1)
-        rows, cols = linear_sum_assignment(-overlap)
-        mapping = np.empty(self.num_clusters, dtype=np.int64)
-        mapping[rows] = cols
+        aligned = align_labels(labels[kept], current[kept], self.num_clusters)
         out = current.copy()
-        out[keep & (mapping[labels] != current)] = -1
+        out[kept[aligned != current[kept]]] = -1
         return out
 
     def objective_of(self, labels) -> float:

@@ -133,7 +133,7 @@ def noisy_detections(gt: MOTData, *, drop_rate: float = 0.1, jitter: float = 0.0
     gt = gt.subset(gt.conf > 0)
     keep = rng.random(len(gt)) >= drop_rate
     kept = gt.subset(keep)
-    size = np.repeat(kept.boxes[:, 2:], 2, axis=0).reshape(-1, 4)
+    size = np.tile(kept.boxes[:, 2:], 2)  # (w, h, w, h): corners and sizes scale alike
     boxes = kept.boxes + rng.normal(0, jitter, size=kept.boxes.shape) * size
     boxes[:, 2:] = np.maximum(boxes[:, 2:], 1.0)
     n_fp = rng.binomial(len(gt), false_positives) if len(gt) else 0

@@ -110,11 +110,11 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20, gap: in
 
     jobs = []
     plan = plan_windows(num_frames, window, gap) if n else []
+    a, b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
     for index, (lo, hi) in enumerate(plan):
         members = np.flatnonzero((local_frame >= lo) & (local_frame < hi))
         position = np.full(n, -1)
         position[members] = np.arange(len(members))
-        a, b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
         inside = (position[a] >= 0) & (position[b] >= 0)
         local = np.column_stack([position[a[inside]], position[b[inside]], triples[inside, 2]])
         jobs.append({"index": index, "members": members, "counts": counts_all[lo:hi],
