@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from _report import machine, write_section
-from qvision.problems import BalancedKMeans, generate_clusters
+from qvision.problems.kmeans import BalancedKMeans, generate_clusters
 
 LAMBDA = 4.0
 

@@ -24,7 +24,7 @@ from tqdm import tqdm
 import qvision
 from _report import machine, pyplot, write_section
 from qvision.bench import append_row, read_rows
-from qvision.problems import BalancedKMeans, clustering_scores, generate_clusters
+from qvision.problems.kmeans import BalancedKMeans, clustering_scores, generate_clusters
 
 HERE = Path(__file__).parent
 RESULTS = HERE / "results" / "repro_kmeans.jsonl"
@@ -188,10 +188,10 @@ def maxset_figure(path, seed=3):
     problem = task.problem()
     sol = qvision.solve(problem, solver="exhaustive", num_samples=300, post=["boltzmann"])
     post = sol.posterior
-    current = problem.maxset_start(post.samples[0])
+    current = problem.item_answer(post.samples[0])
     steps, p = [(current.copy(), post.probabilities[0])], post.probabilities[0]
     for i in range(1, min(4, len(post.samples))):
-        current = problem.maxset_intersect(current, post.samples[i])
+        current = problem.intersect_answers(current, post.samples[i])
         p += post.probabilities[i]
         steps.append((current.copy(), p))
     fig, axes = plt.subplots(1, len(steps), figsize=(3.2 * len(steps), 3.2))

@@ -21,7 +21,7 @@ from tqdm import tqdm
 import qvision
 from _report import machine, pyplot, write_section
 from qvision.bench import append_row, read_rows
-from qvision.problems import synthetic_scenario
+from qvision.problems.mot import synthetic_scenario
 
 HERE = Path(__file__).parent
 RESULTS = HERE / "results" / "repro_mot.jsonl"

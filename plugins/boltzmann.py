@@ -2,13 +2,43 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from typing import Any
 
 import numpy as np
+from scipy.special import logsumexp
 
+from qvision.errors import ValidationError
 from qvision.hookspecs import hookimpl
-from qvision.posterior import boltzmann_posterior
+from qvision.params import Bool, Float
+from qvision.posterior import Posterior
+from qvision.result import Result
 from qvision.solver import PostProcessor
+
+
+def boltzmann_posterior(result: Result, problem, *, sigma: float = 1.0,
+                        log_partition: float | None = None) -> Posterior:
+    """Reweight the distinct feasible samples of ``result`` by ``exp(−E(X|Z))``.
+
+    ``E`` is the problem's data energy: ``objective / problem.posterior_temperature(sigma)``
+    (for balanced k-means the Gaussian negative log-likelihood of eq. 7.11). Solutions that
+    ``problem.canonical`` maps to the same key (a relabelling of clusters) are one solution.
+    ``log_partition`` (from an exact enumeration at the same temperature) replaces the sum
+    over the sampled solutions.
+    """
+    rows = np.flatnonzero(result.feasible)
+    samples = result.samples[rows]
+    keys = problem.canonical(samples)
+    _, first = np.unique(keys, axis=0, return_index=True)
+    samples, objectives = samples[first], result.objectives[rows][first]
+    energies = objectives / problem.posterior_temperature(sigma)
+    order = np.argsort(energies, kind="stable")
+    samples, objectives, energies = samples[order], objectives[order], energies[order]
+    exact = log_partition is not None
+    log_a = float(log_partition) if exact else float(logsumexp(-energies)) if len(energies) else 0.0
+    probabilities = np.exp(-energies - log_a)
+    marginals = problem.agreement_marginals(samples, probabilities) if len(samples) else np.zeros(0)
+    return Posterior(samples, objectives, energies, probabilities, log_a, exact, marginals,
+                     {"sigma": sigma, "distinct_solutions": int(len(samples))})
 
 
 class BoltzmannPostProcessor(PostProcessor):
@@ -16,45 +46,49 @@ class BoltzmannPostProcessor(PostProcessor):
 
     ``E`` is the problem's data energy, not the penalised QUBO energy nor the sampler's
     temperature: for balanced k-means the Gaussian negative log-likelihood of eq. 7.11
-    with standard deviation ``sigma``. With ``exhaustive`` the partition function is exact
-    (a fresh enumeration at the matching temperature); otherwise it sums over the sampled
-    feasible solutions.
+    with standard deviation ``sigma``. When the solver's Result carries an exact partition
+    function (a declared capability, e.g. of ``exhaustive``), the normaliser is exact;
+    otherwise it sums over the sampled feasible solutions.
     """
 
     name = "boltzmann"
     summary = "posterior over distinct feasible solutions, per-item marginals"
+    parameters = {
+        "sigma": Float(1.0, low=0, low_open=True,
+                       doc="standard deviation of the data model (else the temperature)"),
+        "exact": Bool(True, doc="use the exact partition function when the result has one"),
+    }
 
-    def run(self, solution, solver, solver_params, *, sigma: float = 1.0, exact: bool = True):
-        """Reweight.
-
-        Parameters
-        ----------
-        sigma : float
-            Standard deviation of the data model (for problems without one, the temperature).
-        exact : bool
-            Use the exact partition function when the solver was ``exhaustive``.
-        """
-        from qvision.errors import ValidationError
-
+    def run(self, solution, resolve, *, sigma: float, exact: bool):
         if solution.problem is None:
             raise ValidationError("problem", "is a bare program", "boltzmann needs a declared problem")
-        if not sigma > 0:
-            raise ValidationError("sigma", f"is {sigma}", "use a positive standard deviation")
+        partition = solution.result.partition
         log_partition = None
-        if exact and solver == "exhaustive":
-            temperature = solution.problem.boltzmann_temperature(sigma)
-            info = solution.info
-            if not np.isclose(info.get("temperature", np.nan), temperature):
-                # The enumeration ran at another temperature: enumerate again at this one.
-                from qvision.plugins.exhaustive import ExhaustiveSolver
-
-                params = {k: v for k, v in solver_params.items() if k in ("max_states", "chunk_size")}
-                info = ExhaustiveSolver().run(solution.program, solution.problem, num_samples=1,
-                                              temperature=temperature, **params).info
-            log_partition = info["log_partition_distinct"]
+        if exact and partition is not None:
+            temperature = solution.problem.posterior_temperature(sigma)
+            log_partition = partition.log_partition(temperature, distinct=True)
         posterior = boltzmann_posterior(solution.result, solution.problem, sigma=sigma,
                                         log_partition=log_partition)
-        return replace(solution, extras={**solution.extras, "posterior": posterior})
+        return solution.with_extra(self.name, posterior)
+
+    @classmethod
+    def accessors(cls):
+        return {
+            "posterior": lambda solution, posterior: posterior,
+            "probability": lambda solution, posterior: (
+                None if solution.best is None else posterior.map_probability),
+            "alternatives": lambda solution, posterior: (
+                lambda: posterior.alternatives(solution.problem)),
+        }
+
+    @classmethod
+    def report(cls, posterior: Posterior, solution) -> dict[str, Any]:
+        problem = solution.problem
+        return {"map_probability": posterior.map_probability, "exact": posterior.exact,
+                "log_partition": posterior.log_partition,
+                "distinct_solutions": int(len(posterior.samples)),
+                "alternatives": [{"answer": problem.answer_to_dict(answer), "probability": p}
+                                 for answer, p in list(posterior.alternatives(problem))[:10]]}
 
 
 @hookimpl

@@ -20,8 +20,7 @@ import numpy as np
 
 from qvision.errors import QvisionError, SolverUnavailableError, ValidationError
 from qvision.hookspecs import hookimpl
-from qvision.program import BinaryProgram
-from qvision.result import Result
+from qvision.params import Bool, Choice, Float, Int, OneOf, Typed
 from qvision.solver import Solver
 
 # Advantage systems are Pegasus P16; Advantage2 systems are Zephyr Z12 (t = 4).
@@ -41,9 +40,7 @@ def _topology_graph(kind: str, size: int):
         import dwave_networkx as graphs
     if kind == "pegasus":
         return graphs.pegasus_graph(size)
-    if kind == "zephyr":
-        return graphs.zephyr_graph(size)
-    raise ValidationError("emulate", f"is {kind!r}", "use 'pegasus' or 'zephyr'")
+    return graphs.zephyr_graph(size)
 
 
 def configured_token() -> str | None:
@@ -128,58 +125,53 @@ class DWaveSolver(Solver):
     required_modules = ("dwave.system", "minorminer")
     extra = "dwave"
 
-    def run(self, program: BinaryProgram, problem=None, *, num_reads: int = 100,
-            annealing_time: float | None = None, chain_strength="uniform_torque_compensation",
-            embedding=None, emulate: str | None = None, topology_size: int | None = None,
-            num_sweeps: int = 1000, embedding_timeout: float = 60.0,
-            cache_embeddings: bool = True, seed: int | None = None, multipliers=None) -> Result:
-        """Sample on a QPU or its emulation.
+    parameters = {
+        "num_reads": Int(100, low=1, doc="anneals"),
+        "annealing_time": Float(None, low=0, low_open=True,
+                                doc="microseconds per anneal on a QPU (the emulator records it)"),
+        "chain_strength": OneOf("uniform_torque_compensation",
+                                Choice("uniform_torque_compensation", ("uniform_torque_compensation",)),
+                                Float(low=0, low_open=True),
+                                doc="chain coupling, or dwave-system's uniform torque compensation"),
+        "embedding": Typed((dict, list, tuple), None,
+                           rule="a mapping of variable to qubits, or one chain per variable",
+                           doc="a fixed embedding instead of minorminer's"),
+        "emulate": Choice(None, ("pegasus", "zephyr"), optional=True,
+                          doc="run on an emulated QPU of that topology instead of a real one"),
+        "topology_size": Int(None, low=1, high=32,
+                             doc="Pegasus m / Zephyr m of the emulated graph (16 / 12 by default)"),
+        "num_sweeps": Int(1000, low=1, doc="sweeps of the emulator's simulated-annealing child"),
+        "embedding_timeout": Float(60.0, low=0, low_open=True, doc="seconds minorminer may search"),
+        "cache_embeddings": Bool(True, doc="reuse embeddings per problem structure"),
+        "seed": Int(None, low=0, high=2**31 - 1, doc="seeds minorminer and the emulator"),
+    }
 
-        Parameters
-        ----------
-        num_reads : int
-        annealing_time : float, optional
-            Microseconds per anneal on a QPU (the emulator records but ignores it).
-        chain_strength : "uniform_torque_compensation" or float
-        embedding : dict or list of chains, optional
-            A fixed embedding: ``{variable: [qubits]}`` or one chain per program variable.
-        emulate : {"pegasus", "zephyr"}, optional
-            Run on an emulated QPU of that topology instead of a real one.
-        topology_size : int, optional
-            Pegasus ``m`` / Zephyr ``m`` of the emulated graph (16 / 12 by default).
-        num_sweeps : int
-            Sweeps of the emulator's simulated-annealing child.
-        embedding_timeout : float
-            Seconds minorminer may search.
-        cache_embeddings : bool
-            Reuse embeddings per problem structure (memory and ``cache_dir()``).
-        seed : int, optional
-            Seeds minorminer and the emulator.
-        multipliers : optional
-            Penalty multipliers of the BQM.
-        """
+    def run(self, bqm, *, num_reads: int, annealing_time: float | None, chain_strength,
+            embedding, emulate: str | None, topology_size: int | None, num_sweeps: int,
+            embedding_timeout: float, cache_embeddings: bool, seed: int | None):
+        """Sample the BQM on a QPU or its emulation; chain statistics go into the info."""
         from dwave.system import FixedEmbeddingComposite
 
-        bqm = program.to_bqm(multipliers)
+        variables = list(bqm.variables)
         child, target, child_params = self._child(emulate, topology_size, num_sweeps, seed,
                                                   annealing_time)
         target_edges = list(child.edgelist)
         if embedding is None:
-            key = structure_key(bqm, program.variables, target)
+            key = structure_key(bqm, variables, target)
             chains, embedding_time, cached = _find_embedding(
-                bqm, program.variables, target_edges, key, seed=seed,
+                bqm, variables, target_edges, key, seed=seed,
                 timeout=embedding_timeout, use_cache=cache_embeddings)
         else:
-            chains, embedding_time, cached = _chains_to_embedding(embedding, program.variables), 0.0, "given"
+            chains, embedding_time, cached = _chains_to_embedding(embedding, variables), 0.0, "given"
         strength = self._chain_strength(chain_strength)
         sampler = FixedEmbeddingComposite(child, chains)
         sampleset = sampler.sample(bqm, num_reads=num_reads, chain_strength=strength,
                                    return_embedding=True, chain_break_fraction=True,
                                    **child_params)
         lengths = np.array([len(c) for c in chains.values()])
-        context = sampleset.info.get("embedding_context", {})
+        context = sampleset.info.pop("embedding_context", {})  # info keeps it in variable order
         breaks = sampleset.record.chain_break_fraction
-        info = {
+        sampleset.info.update({
             "status": "sampled",
             "target": target,
             "emulated": emulate is not None,
@@ -192,11 +184,11 @@ class DWaveSolver(Solver):
             "embedding_time": embedding_time,
             "embedding_cached": cached,
             "annealing_time": annealing_time,
-        }
+            "embedding": [chains[v] for v in variables],
+        })
         if emulate is None and "timing" in sampleset.info:
-            info["qpu_timing"] = dict(sampleset.info["timing"])
-        info["embedding"] = [chains[v] for v in program.variables]
-        return Result.from_sampleset(_strip_embedding(sampleset), program, info=info)
+            sampleset.info["qpu_timing"] = dict(sampleset.info.pop("timing"))
+        return sampleset
 
     @staticmethod
     def _chain_strength(chain_strength):
@@ -204,11 +196,7 @@ class DWaveSolver(Solver):
             from dwave.embedding.chain_strength import uniform_torque_compensation
 
             return uniform_torque_compensation
-        try:
-            return float(chain_strength)
-        except (TypeError, ValueError):
-            raise ValidationError("chain_strength", f"is {chain_strength!r}",
-                                  "use 'uniform_torque_compensation' or a number") from None
+        return chain_strength
 
     @staticmethod
     def _child(emulate, topology_size, num_sweeps, seed, annealing_time):
@@ -218,7 +206,7 @@ class DWaveSolver(Solver):
         if emulate is not None:
             from dwave.samplers import SimulatedAnnealingSampler
 
-            kind = str(emulate).lower()
+            kind = emulate
             size = int(topology_size or DEFAULT_TOPOLOGY_SIZE.get(kind, 0))
             graph = _topology_graph(kind, size)
             child = dimod.StructureComposite(SimulatedAnnealingSampler(), list(graph.nodes),
@@ -239,12 +227,6 @@ class DWaveSolver(Solver):
                 "the network, the token and the solver name, or pass emulate='pegasus'") from None
         params = {} if annealing_time is None else {"annealing_time": annealing_time}
         return child, str(child.solver.name), params
-
-
-def _strip_embedding(sampleset):
-    """The embedding context holds the embedding itself; info keeps it in program order."""
-    sampleset.info.pop("embedding_context", None)
-    return sampleset
 
 
 @hookimpl

@@ -7,8 +7,9 @@ import math
 import numpy as np
 from scipy.special import logsumexp
 
-from qvision.errors import StateBudgetError, ValidationError
+from qvision.errors import StateBudgetError
 from qvision.hookspecs import hookimpl
+from qvision.params import Bool, Float, Int
 from qvision.program import BinaryProgram
 from qvision.result import Result
 from qvision.solver import Solver
@@ -43,6 +44,59 @@ def _bit_chunks(n: int, chunk_size: int):
         yield ((states[:, None] >> powers) & 1).astype(np.uint8)
 
 
+class Enumeration:
+    """One exact pass over a program: its feasible space when the problem supplies one,
+    else all ``2**n`` states. Also the :class:`~qvision.result.PartitionFunction` of the
+    Result, so ``log Z`` at another temperature is one more pass, asked for by whoever
+    needs it."""
+
+    def __init__(self, program: BinaryProgram, *, use_structure: bool, max_states: int,
+                 chunk_size: int):
+        self.program = program
+        self.space = program.feasible_space if use_structure else None
+        self.chunk_size = chunk_size
+        if self.space is not None:
+            self.visited, self.symmetry, what = self.space.count(), self.space.symmetry, "feasible states"
+        else:
+            self.visited, self.symmetry, what = 1 << program.num_variables, 1, "states (2**n)"
+        if self.visited > max_states:
+            raise StateBudgetError(
+                f"exhaustive search would visit {self.visited:.3g} {what}, more than "
+                f"max_states={max_states:.3g}; pass a larger max_states if you can wait, or use a "
+                "sampler (neal) or a MIQP solver (scip, gurobi)")
+        self._log_partition: dict[float, float] = {}
+
+    @property
+    def mode(self) -> str:
+        return "all-states" if self.space is None else "feasible-space"
+
+    def chunks(self):
+        """``(states, objectives, feasible mask or None when all are feasible)`` per chunk."""
+        program = self.program
+        if self.space is not None:
+            for chunk in self.space.chunks(self.chunk_size):
+                yield chunk, program.objective(chunk), None
+        else:
+            for chunk in _bit_chunks(program.num_variables, self.chunk_size):
+                yield chunk, program.objective(chunk), program.is_feasible(chunk)
+
+    def remember(self, temperature: float, log_terms: list[float]) -> float:
+        log_z = float(logsumexp(log_terms)) + math.log(self.symmetry) if log_terms else -math.inf
+        self._log_partition[float(temperature)] = log_z
+        return log_z
+
+    def log_partition(self, temperature: float, distinct: bool = False) -> float:
+        """``log Σ_{z feasible} exp(−objective(z)/T)`` (one more pass at a new ``T``)."""
+        temperature = float(temperature)
+        if temperature not in self._log_partition:
+            terms = [logsumexp(-objective[mask] / temperature if mask is not None
+                               else -objective / temperature)
+                     for _, objective, mask in self.chunks() if mask is None or mask.any()]
+            self.remember(temperature, terms)
+        log_z = self._log_partition[temperature]
+        return log_z - math.log(self.symmetry) if distinct else log_z
+
+
 class ExhaustiveSolver(Solver):
     """Exact solver. With a problem-supplied feasible space it visits only feasible states
     (for balanced k-means, one partition per relabelling orbit); otherwise all ``2**n``
@@ -54,80 +108,50 @@ class ExhaustiveSolver(Solver):
     name = "exhaustive"
     consumes = "program"
     summary = "exact enumeration (feasible space when the problem exposes it, else 2**n states)"
+    supports_multipliers = True   # they rank infeasible states in the 2**n search
+    exact_partition_function = True
+    parameters = {
+        "num_samples": Int(10, low=1, doc="how many lowest-energy states to return"),
+        "temperature": Float(1.0, low=0, low_open=True, doc="T of the reported log partition"),
+        "max_states": Int(1 << 24, low=1, doc="refuse when more states would be visited"),
+        "chunk_size": Int(1 << 16, low=1, doc="states evaluated per matrix product"),
+        "use_structure": Bool(True, doc="False forces the 2**n search over a feasible space"),
+    }
 
-    def run(self, program: BinaryProgram, problem=None, *, num_samples: int = 10,
-            temperature: float = 1.0, max_states: int = 1 << 24, chunk_size: int = 1 << 16,
-            multipliers=None, use_structure: bool = True) -> Result:
-        """Enumerate.
-
-        Parameters
-        ----------
-        num_samples : int
-            How many lowest-energy states to return.
-        temperature : float
-            ``T`` of the reported log partition function.
-        max_states : int
-            Refuse (with :class:`StateBudgetError`) when more states would be visited.
-        chunk_size : int
-            States evaluated per matrix product.
-        multipliers : optional
-            Penalty multipliers ranking infeasible states in the ``2**n`` search (default:
-            :meth:`BinaryProgram.default_multiplier`); unused over a feasible space.
-        use_structure : bool
-            Set ``False`` to force the ``2**n`` search even when a feasible space exists.
-        """
-        if num_samples < 1 or temperature <= 0 or chunk_size < 1:
-            raise ValidationError("num_samples/temperature/chunk_size", "must be positive",
-                                  "use num_samples >= 1, temperature > 0, chunk_size >= 1")
-        space = program.feasible_space if use_structure else None
+    def run(self, program: BinaryProgram, *, num_samples: int, temperature: float,
+            max_states: int, chunk_size: int, use_structure: bool, multipliers) -> Result:
+        enumeration = Enumeration(program, use_structure=use_structure, max_states=max_states,
+                                  chunk_size=chunk_size)
+        lam = program.multiplier_vector(multipliers) if (
+            enumeration.space is None and program.penalty_rows) else None
         lowest = _Lowest(num_samples)
         log_terms = []
-        if space is not None:
-            visited = space.count()
-            self._check_budget(visited, max_states, "feasible states")
-            symmetry = space.symmetry
-            for chunk in space.chunks(chunk_size):
-                objective = program.objective(chunk)
-                lowest.offer(chunk, objective)
+        num_feasible = 0
+        for chunk, objective, feasible in enumeration.chunks():
+            energy = objective if lam is None else objective + program.penalty(chunk, lam)
+            lowest.offer(chunk, energy)
+            if feasible is None:
+                num_feasible += len(chunk) * enumeration.symmetry
                 log_terms.append(logsumexp(-objective / temperature))
-            num_feasible = visited * symmetry
-            mode = "feasible-space"
-        else:
-            n = program.num_variables
-            visited = 1 << n
-            self._check_budget(visited, max_states, "states (2**n)")
-            lam = program.multiplier_vector(multipliers) if program.penalty_rows else None
-            num_feasible, symmetry = 0, 1
-            for chunk in _bit_chunks(n, chunk_size):
-                objective = program.objective(chunk)
-                feasible = program.is_feasible(chunk)
-                energy = objective + (program.penalty(chunk, lam) if lam is not None else 0.0)
-                lowest.offer(chunk, energy)
+            else:
                 num_feasible += int(feasible.sum())
                 if feasible.any():
                     log_terms.append(logsumexp(-objective[feasible] / temperature))
-            mode = "all-states"
+        log_z = enumeration.remember(temperature, log_terms)
         samples, energies = lowest.sorted()
-        log_z = float(logsumexp(log_terms)) + math.log(symmetry) if log_terms else -math.inf
         info = {
             "status": "optimal",
-            "mode": mode,
-            "num_states_visited": visited,
+            "mode": enumeration.mode,
+            "num_states_visited": enumeration.visited,
             "num_feasible": num_feasible,
-            "symmetry": symmetry,
+            "symmetry": enumeration.symmetry,
             "temperature": temperature,
             "log_partition": log_z,
-            "log_partition_distinct": log_z - math.log(symmetry),
+            "log_partition_distinct": log_z - math.log(enumeration.symmetry),
         }
-        return Result.from_samples(program, samples, energies=energies, info=info)
-
-    @staticmethod
-    def _check_budget(count: int, budget: int, what: str) -> None:
-        if count > budget:
-            raise StateBudgetError(
-                f"exhaustive search would visit {count:.3g} {what}, more than "
-                f"max_states={budget:.3g}; pass a larger max_states if you can wait, or use a "
-                "sampler (neal) or a MIQP solver (scip, gurobi)")
+        result = Result.from_samples(program, samples, energies=energies, info=info)
+        result.partition = enumeration
+        return result
 
 
 @hookimpl

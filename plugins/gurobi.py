@@ -6,10 +6,8 @@ import numpy as np
 
 from qvision.errors import LicenceError
 from qvision.hookspecs import hookimpl
-from qvision.miqp import exclusion_rows, miqp_result, quadratic_variable_count, regularise
+from qvision.miqp import ConvexForm, MIQPOutcome, MIQPSolver, quadratic_variable_count
 from qvision.program import BinaryProgram
-from qvision.result import Result
-from qvision.solver import Solver
 
 # The licence that ships with gurobipy on PyPI.
 PIP_LICENCE_QUADRATIC_LIMIT = 200
@@ -17,46 +15,24 @@ PIP_LICENCE_LINEAR_LIMIT = 2000
 SIZE_LIMIT_EXCEEDED = 10010
 
 
-def _status_name(code: int) -> str:
-    from gurobipy import GRB
-
-    names = {GRB.OPTIMAL: "optimal", GRB.TIME_LIMIT: "time_limit", GRB.INFEASIBLE: "infeasible",
-             GRB.INF_OR_UNBD: "infeasible_or_unbounded", GRB.UNBOUNDED: "unbounded",
-             GRB.INTERRUPTED: "interrupted", GRB.SUBOPTIMAL: "suboptimal",
-             GRB.NODE_LIMIT: "node_limit", GRB.SOLUTION_LIMIT: "solution_limit"}
-    return names.get(code, f"gurobi_status_{code}")
-
-
-class GurobiSolver(Solver):
+class GurobiSolver(MIQPSolver):
     """Gurobi on the constrained program: equality and inequality rows and exclusions are
     constraints, the objective stays quadratic (regularised as asked)."""
 
     name = "gurobi"
-    consumes = "program"
     summary = "Gurobi MIQP on the constrained program (regularisation: none/seed/shift/qcr)"
     required_modules = ("gurobipy",)
     extra = "gurobi"
+    # gurobipy.GRB status codes (documented constants, so the map needs no import).
+    status_map = {2: "optimal", 3: "infeasible", 4: "infeasible_or_unbounded", 5: "unbounded",
+                  8: "node_limit", 9: "time_limit", 10: "solution_limit", 11: "interrupted",
+                  13: "suboptimal"}
 
-    def run(self, program: BinaryProgram, problem=None, *, time_limit: float | None = None,
-            mip_gap: float = 1e-9, threads: int | None = None, seed: int | None = None,
-            regularisation: str = "none") -> Result:
-        """Solve to proven optimality or a limit.
-
-        Parameters
-        ----------
-        time_limit : float, optional
-            Seconds; the status is ``time_limit`` when it is reached.
-        mip_gap : float
-            Relative gap at which the solve stops.
-        threads : int, optional
-        seed : int, optional
-        regularisation : {"none", "seed", "shift", "qcr"}
-            See :mod:`qvision.miqp`.
-        """
+    def solve_form(self, program: BinaryProgram, form: ConvexForm, *, time_limit, mip_gap,
+                   threads, seed) -> MIQPOutcome:
         import gurobipy as gp
         from gurobipy import GRB
 
-        form = regularise(program, regularisation)
         env = gp.Env(empty=True)
         env.setParam("OutputFlag", 0)
         env.start()
@@ -66,17 +42,17 @@ class GurobiSolver(Solver):
             model.setObjective(x @ form.quadratic @ x + form.linear @ x + form.offset, GRB.MINIMIZE)
             for matrix, sense, rhs in ((program.eq_matrix, "=", program.eq_rhs),
                                        (program.ineq_matrix, "<", program.ineq_rhs),
-                                       (exclusion_rows(program), "<",
+                                       (program.exclusion_matrix(), "<",
                                         np.ones(len(program.exclusions)))):
                 if matrix.shape[0]:
                     model.addMConstr(matrix, x, sense, rhs)
             if time_limit is not None:
-                model.Params.TimeLimit = float(time_limit)
-            model.Params.MIPGap = float(mip_gap)
+                model.Params.TimeLimit = time_limit
+            model.Params.MIPGap = mip_gap
             if threads is not None:
-                model.Params.Threads = int(threads)
+                model.Params.Threads = threads
             if seed is not None:
-                model.Params.Seed = int(seed)
+                model.Params.Seed = seed
             try:
                 model.optimize()
             except gp.GurobiError as error:
@@ -91,10 +67,9 @@ class GurobiSolver(Solver):
                 bound = float(model.ObjBound)
             except (gp.GurobiError, AttributeError):
                 bound = None
-            return miqp_result(program, form, solutions, status=_status_name(model.Status),
-                               bound=bound, runtime=float(model.Runtime), time_limit=time_limit,
-                               nodes=int(model.NodeCount),
-                               solver_gap=float(model.MIPGap) if model.SolCount else None)
+            return MIQPOutcome(solutions, model.Status, bound, float(model.Runtime),
+                               {"nodes": int(model.NodeCount),
+                                "reported_mip_gap": float(model.MIPGap) if model.SolCount else None})
         finally:
             env.dispose()
 

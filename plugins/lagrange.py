@@ -1,55 +1,115 @@
-"""``lagrange``: per-row penalty multipliers tuned from samples (eq. 6.13–6.17, 7.3.5)."""
+"""``lagrange``: per-row penalty multipliers tuned from samples (eq. 6.13–6.17, 7.3.5).
+
+Each penalty row ``i`` gets ``λ_i = λ_b + λ'_i + λ_margin``. For a sample ``z`` that violates
+row ``i`` by ``v_i = G_i z − d_i``, the energy the violation saves is estimated by the
+cheapest repair of that row alone: dropping the ``v_i`` surplus variables whose removal
+costs least (``v_i > 0``), or adding the ``|v_i|`` cheapest missing ones (``v_i < 0``),
+with each variable's marginal objective ``m_k = Σ_u w_ku z_u + b_k``. This is eq. 6.14's
+``a_i`` (with the sign folded in) generalised to right-hand sides above one and to
+under-filled rows, which k-means has. Eq. 6.17 then sets ``λ'_i = saved / v_i² − λ_b + ε``.
+The thesis' ``λ_off`` is ``margin`` here: what is added to every row after tuning, to widen
+the energy gap between feasible and infeasible states.
+"""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+from qvision.errors import ValidationError
 from qvision.hookspecs import hookimpl
-from qvision.lagrange import first_order_multipliers, needed_multipliers
+from qvision.params import Choice, Float, Int
+from qvision.program import BinaryProgram
 from qvision.solver import PostProcessor
+from qvision.sparse import row_entries, row_ids
+
+
+def marginal_objective(program: BinaryProgram, z: np.ndarray) -> np.ndarray:
+    """``m_k``: the objective change of switching variable ``k`` on, given the rest of ``z``."""
+    coupled = program.couplings @ z + program.couplings.T @ z
+    return coupled + program.linear
+
+
+def needed_multipliers(program: BinaryProgram, z: np.ndarray, epsilon: float) -> np.ndarray:
+    """Per penalty row, the multiplier that makes ``z``'s violation of it unprofitable.
+
+    Rows ``z`` satisfies get 0. Equality rows are assumed to have unit coefficients (the
+    repair argument counts variables); exclusions are repaired by dropping one of the two.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    m = marginal_objective(program, z)
+    residual = program.residuals(z)[0]
+    out = np.zeros(len(program.penalty_rows))
+    for row in np.flatnonzero(np.abs(residual) > 0.5):
+        members, _ = row_entries(program.eq_matrix, row)
+        v = int(round(residual[row]))
+        # The repair cost is what the violation saves: the cheapest repair of this row alone.
+        if v > 0:  # surplus: drop the v members with the largest marginal objective
+            on = np.sort(m[members[z[members] > 0.5]])[::-1]
+            saved = -float(on[:v].sum())
+        else:      # deficit: add the |v| missing members with the smallest marginal objective
+            off = np.sort(m[members[z[members] < 0.5]])
+            saved = float(off[: -v].sum())
+        out[row] = max(saved, 0.0) / v**2 + epsilon
+    r = len(program.eq_names)
+    if len(program.exclusions):
+        i, j = program.exclusions[:, 0], program.exclusions[:, 1]
+        both = program.exclusion_products(z)[0] > 0.5
+        saved = np.maximum(-np.maximum(m[i], m[j]), 0.0)  # drop the one that costs least
+        out[r:] = np.where(both, saved + epsilon, 0.0)
+    return out
+
+
+def first_order_multipliers(program: BinaryProgram, z: np.ndarray, epsilon: float) -> np.ndarray:
+    """Multipliers under which no single flip away from the feasible ``z`` lowers the energy.
+
+    Flipping ``k`` changes the objective by ``Δ_k = (1 − 2 z_k) m_k`` and violates every row
+    holding ``k`` by one, so each of those ``c_k`` rows takes ``max(0, −Δ_k) / c_k``
+    (thesis 7.3.5: multipliers implied by a feasible balanced k-means solution).
+    """
+    z = np.asarray(z, dtype=np.float64)
+    delta = (1 - 2 * z) * marginal_objective(program, z)
+    g = program.eq_matrix
+    rows_of = np.asarray((g != 0).sum(axis=0)).ravel()
+    need = np.maximum(-delta, 0.0) / np.maximum(rows_of, 1)
+    out = np.zeros(len(program.penalty_rows))
+    eq = np.zeros(g.shape[0])
+    np.maximum.at(eq, row_ids(g), need[g.indices])
+    out[: g.shape[0]] = eq + epsilon
+    if len(program.exclusions):
+        i, j = program.exclusions[:, 0], program.exclusions[:, 1]
+        out[g.shape[0]:] = np.maximum(need[i], need[j]) + epsilon
+    return out
 
 
 class LagrangePostProcessor(PostProcessor):
     """Iterate: sample with ``λ = λ_b + λ'``; for every row violated by a near-optimal
     sample raise ``λ'_i`` to what makes the violation unprofitable (merged by maximum over
     the samples and the iterations); stop once the lowest-energy sample is feasible. The
-    final solve uses ``λ_b + λ' + λ_off``. Works with any solver that takes ``multipliers``.
+    answer is the solve at ``λ_b + λ' + λ_margin``. Works with any solver that declares
+    ``supports_multipliers``.
     """
 
     name = "lagrange"
     summary = "tune one penalty multiplier per row from samples, then re-solve"
+    parameters = {
+        "base": Float(0.5, low=0, doc="λ_b, the base multiplier that resolves the easy rows"),
+        "margin": Float(0.0, low=0, doc="added to every row after tuning (the thesis' λ_off)"),
+        "epsilon": Float(0.01, low=0, doc="ε of eq. 6.17"),
+        "max_iter": Int(20, low=1, doc="iteration limit"),
+        "near": Float(0.05, low=0, low_open=True, high=1,
+                      doc="share of the distinct lowest-energy samples whose violations are merged"),
+        "start": Choice("zero", ("zero", "feasible"),
+                        doc="λ' = 0, or the first-order multipliers of the problem's feasible point"),
+    }
 
-    def run(self, solution, solver, solver_params, *, base: float = 0.5, offset: float = 0.0,
-            epsilon: float = 0.01, max_iter: int = 20, near: float = 0.05,
-            start: str = "zero"):
-        """Tune.
-
-        Parameters
-        ----------
-        base : float
-            ``λ_b``, the base value that resolves the easy rows.
-        offset : float
-            ``λ_off``, added after tuning to widen the spectral gap.
-        epsilon : float
-            ``ε`` of eq. 6.17.
-        max_iter : int
-            Iteration limit.
-        near : float
-            Share of the distinct lowest-energy samples whose violations are merged.
-        start : {"zero", "feasible"}
-            ``λ' = 0``, or the first-order multipliers of the problem's feasible point
-            (thesis 7.3.5: a balanced k-means solution).
-        """
-        from dataclasses import replace
-
-        from qvision.errors import ValidationError
-        from qvision.registry import get_solver
-        from qvision.solve import run_solver
-
-        if "multipliers" not in get_solver(solver).parameters():
-            raise ValidationError("solver", f"{solver!r} takes no multipliers",
+    def run(self, solution, resolve, *, base: float, margin: float, epsilon: float,
+            max_iter: int, near: float, start: str):
+        if not resolve.supports_multipliers:
+            raise ValidationError("solver", f"{resolve.name!r} takes no multipliers",
                                   "lagrange tunes penalty samplers such as neal or dwave")
-        program, problem = solution.program, solution.problem
+        program = solution.program
         rows = len(program.penalty_rows)
         if start == "feasible":
             point = program.feasible_point()
@@ -57,32 +117,36 @@ class LagrangePostProcessor(PostProcessor):
                 raise ValidationError("start", "is 'feasible' but the problem gives no feasible point",
                                       "use start='zero'")
             tuned = np.maximum(first_order_multipliers(program, point, epsilon) - base, 0.0)
-        elif start == "zero":
-            tuned = np.zeros(rows)
         else:
-            raise ValidationError("start", f"is {start!r}", "use 'zero' or 'feasible'")
-        params = {k: v for k, v in solver_params.items() if k != "multipliers"}
-        history, converged = [], False
+            tuned = np.zeros(rows)
+        history, converged, result = [], False, None
         for iteration in range(1, max_iter + 1):
             lam = base + tuned
-            result = run_solver(program, problem, solver, {**params, "multipliers": lam}).aggregate()
-            feasible_best = bool(result.feasible[0]) if result.num_samples else False
+            result = resolve(multipliers=lam)
+            ranked = result.aggregate()
+            feasible_best = bool(ranked.feasible[0]) if ranked.num_samples else False
             history.append({"iteration": iteration, "max": float(lam.max(initial=0)),
                             "mean": float(lam.mean()) if rows else 0.0,
                             "best_feasible": feasible_best,
-                            "feasible_fraction": result.feasible_fraction})
+                            "feasible_fraction": ranked.feasible_fraction})
             if feasible_best:
                 converged = True
                 break
-            count = max(1, int(np.ceil(near * result.num_samples)))
-            for z in result.samples[:count]:
+            count = max(1, int(np.ceil(near * ranked.num_samples)))
+            for z in ranked.samples[:count]:
                 tuned = np.maximum(tuned, needed_multipliers(program, z, epsilon) - base)
-        final = base + tuned + offset
-        result = run_solver(program, problem, solver, {**params, "multipliers": final})
-        result.info["lagrange"] = {"iterations": len(history), "converged": converged,
-                                   "history": history, "base": base, "offset": offset,
-                                   "multipliers": final.tolist()}
-        return replace(solution, result=result, extras=dict(solution.extras))
+        final = base + tuned + margin
+        if not (converged and margin == 0):  # else the converged solve is already the answer
+            result = resolve(multipliers=final)
+        report = {"iterations": len(history), "converged": converged, "history": history,
+                  "base": base, "margin": margin, "multipliers": final.tolist(),
+                  "solver_calls": resolve.calls}
+        return solution.with_extra(self.name, report, result=result)
+
+    @classmethod
+    def report(cls, extra: dict[str, Any], solution) -> dict[str, Any]:
+        return {k: v for k, v in extra.items() if k != "history"} | {
+            "max_multiplier": max(extra["multipliers"], default=0.0)}
 
 
 @hookimpl

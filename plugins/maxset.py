@@ -1,38 +1,74 @@
-"""``maxset``: MaxsetSearch (thesis Algorithm 1) over the Boltzmann posterior."""
+"""``maxset``: MaxsetSearch (thesis Algorithm 1) over a posterior."""
 
 from __future__ import annotations
 
-from dataclasses import replace
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
 
+import numpy as np
+
+from qvision.errors import QvisionError
 from qvision.hookspecs import hookimpl
-from qvision.posterior import maxset_search
+from qvision.params import Float
+from qvision.posterior import Posterior
 from qvision.solver import PostProcessor
+
+
+@dataclass
+class Maxset:
+    """A subset of items whose joint answer holds with probability ``probability``."""
+
+    items: np.ndarray          # indices of the retained points (or variables)
+    answer: np.ndarray         # their labels (or values) in the MAP solution's labelling
+    probability: float
+    steps: int
+    reached: bool              # whether p_min was reached before the solutions ran out
+    history: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"items": self.items.tolist(), "answer": self.answer.tolist(),
+                "points": int(len(self.items)), "probability": self.probability,
+                "steps": self.steps, "reached": self.reached}
+
+
+def maxset_search(posterior: Posterior, problem, p_min: float = 0.9) -> Maxset:
+    """Algorithm 1: intersect aligned solutions, most probable first, until ``p > p_min``."""
+    current = problem.item_answer(posterior.samples[0])
+    p = float(posterior.probabilities[0])
+    history = [{"probability": p, "items": int(np.sum(current >= 0))}]
+    i = 1
+    while p <= p_min and i < len(posterior.samples):
+        current = problem.intersect_answers(current, posterior.samples[i])
+        p += float(posterior.probabilities[i])
+        history.append({"probability": p, "items": int(np.sum(current >= 0))})
+        i += 1
+    items = np.flatnonzero(current >= 0)
+    return Maxset(items, current[items], min(p, 1.0), i, p > p_min, history)
 
 
 class MaxsetPostProcessor(PostProcessor):
     """The points whose joint assignment holds with probability at least ``p_min``."""
 
     name = "maxset"
-    summary = "maximum pointset reaching a posterior probability (needs boltzmann first)"
+    summary = "maximum pointset reaching a posterior probability (after a posterior, e.g. boltzmann)"
+    parameters = {
+        "p_min": Float(0.9, low=0, high=1, high_open=True,
+                       doc="accumulate aligned solutions until their posterior mass exceeds this"),
+    }
 
-    def run(self, solution, solver, solver_params, *, p_min: float = 0.9):
-        """Search.
-
-        Parameters
-        ----------
-        p_min : float
-            Accumulate aligned solutions until their posterior mass exceeds this.
-        """
-        from qvision.errors import QvisionError, ValidationError
-
-        if not 0 <= p_min < 1:
-            raise ValidationError("p_min", f"is {p_min}", "use a probability in [0, 1)")
-        if solution.posterior is None:
+    def run(self, solution, resolve, *, p_min: float):
+        posterior = solution.extra_of_type(Posterior)
+        if posterior is None:
             raise QvisionError("maxset needs a posterior: use post=['boltzmann', 'maxset']")
-        if not len(solution.posterior.samples):
+        if not len(posterior.samples):
             raise QvisionError("maxset: no feasible solution to start from")
-        found = maxset_search(solution.posterior, solution.problem, p_min)
-        return replace(solution, extras={**solution.extras, "maxset": found})
+        found = maxset_search(posterior, solution.problem, p_min)
+        if not found.reached:
+            warnings.warn(f"maxset reached probability {found.probability:.3f}, not p_min={p_min}: "
+                          f"the {len(posterior.samples)} solutions ran out; ask the solver for more "
+                          "(num_samples, num_reads)", stacklevel=2)
+        return solution.with_extra(self.name, found)
 
 
 @hookimpl

@@ -3,17 +3,8 @@
 from __future__ import annotations
 
 from qvision.hookspecs import hookimpl
-from qvision.program import BinaryProgram
-from qvision.result import Result
+from qvision.params import Float, Int, Seq
 from qvision.solver import Solver
-
-
-def multiplier_summary(program: BinaryProgram, multipliers) -> float | list[float]:
-    """The multipliers as reported in ``info``: a scalar when they are all the same."""
-    lam = program.multiplier_vector(multipliers)
-    if len(lam) and (lam == lam[0]).all():
-        return float(lam[0])
-    return lam.tolist()
 
 
 class NealSolver(Solver):
@@ -26,34 +17,24 @@ class NealSolver(Solver):
     consumes = "bqm"
     summary = "simulated annealing of the penalised BQM (dwave-samplers)"
     required_modules = ("dwave.samplers",)
+    parameters = {
+        "num_reads": Int(100, low=1, doc="independent annealing runs"),
+        "num_sweeps": Int(1000, low=1, doc="sweeps per run"),
+        "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
+                          doc="inverse temperatures at start and end (default: from the BQM)"),
+        "seed": Int(None, low=0, high=2**32 - 1, doc="random seed"),
+    }
 
-    def run(self, program: BinaryProgram, problem=None, *, num_reads: int = 100,
-            num_sweeps: int = 1000, beta_range=None, seed: int | None = None,
-            multipliers=None) -> Result:
-        """Sample.
-
-        Parameters
-        ----------
-        num_reads : int
-            Independent annealing runs.
-        num_sweeps : int
-            Sweeps per run.
-        beta_range : (float, float), optional
-            Inverse temperatures at start and end; dwave-samplers picks them from the
-            BQM's biases when omitted.
-        seed : int, optional
-        multipliers : optional
-            Penalty multipliers; default :meth:`BinaryProgram.default_multiplier`.
-        """
+    def run(self, bqm, *, num_reads: int, num_sweeps: int, beta_range: list[float] | None,
+            seed: int | None):
         from dwave.samplers import SimulatedAnnealingSampler
 
-        bqm = program.to_bqm(multipliers)
         sampleset = SimulatedAnnealingSampler().sample(
             bqm, num_reads=num_reads, num_sweeps=num_sweeps,
             beta_range=None if beta_range is None else tuple(beta_range), seed=seed)
-        info = {"status": "sampled", "multipliers": multiplier_summary(program, multipliers),
-                "beta_range": list(sampleset.info.get("beta_range", beta_range or ()))}
-        return Result.from_sampleset(sampleset, program, info=info)
+        sampleset.info["status"] = "sampled"
+        sampleset.info["beta_range"] = list(sampleset.info.get("beta_range", beta_range or ()))
+        return sampleset
 
 
 @hookimpl

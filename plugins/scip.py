@@ -18,71 +18,47 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvision.errors import ValidationError
 from qvision.hookspecs import hookimpl
-from qvision.miqp import exclusion_rows, miqp_result, regularise
+from qvision.miqp import ConvexForm, MIQPOutcome, MIQPSolver
+from qvision.params import Choice
 from qvision.program import BinaryProgram
-from qvision.result import Result
-from qvision.solver import Solver
-
-FORMULATIONS = ("epigraph", "linearised")
-
-_STATUS = {"optimal": "optimal", "timelimit": "time_limit", "infeasible": "infeasible",
-           "unbounded": "unbounded", "inforunbd": "infeasible_or_unbounded",
-           "gaplimit": "gap_limit", "userinterrupt": "interrupted", "nodelimit": "node_limit",
-           "sollimit": "solution_limit", "bestsollimit": "solution_limit"}
+from qvision.sparse import row_entries
 
 
 def _rows(model, x, matrix, rhs, sense):
     from pyscipopt import quicksum
 
     for r in range(matrix.shape[0]):
-        lo, hi = matrix.indptr[r], matrix.indptr[r + 1]
-        lhs = quicksum(float(a) * x[j] for j, a in zip(matrix.indices[lo:hi], matrix.data[lo:hi]))
+        columns, values = row_entries(matrix, r)
+        lhs = quicksum(float(a) * x[j] for j, a in zip(columns, values))
         model.addCons(lhs == float(rhs[r]) if sense == "==" else lhs <= float(rhs[r]))
 
 
-class ScipSolver(Solver):
+class ScipSolver(MIQPSolver):
     """SCIP on the constrained program."""
 
     name = "scip"
-    consumes = "program"
     summary = "SCIP MIQP/MILP on the constrained program, no size limit (pyscipopt)"
     required_modules = ("pyscipopt",)
     extra = "scip"
+    parameters = {**MIQPSolver.parameters,
+                  "formulation": Choice("epigraph", ("epigraph", "linearised"),
+                                        doc="how the quadratic objective is carried (module docstring)")}
+    status_map = {"optimal": "optimal", "timelimit": "time_limit", "infeasible": "infeasible",
+                  "unbounded": "unbounded", "inforunbd": "infeasible_or_unbounded",
+                  "gaplimit": "gap_limit", "userinterrupt": "interrupted", "nodelimit": "node_limit",
+                  "sollimit": "solution_limit", "bestsollimit": "solution_limit"}
 
-    def run(self, program: BinaryProgram, problem=None, *, time_limit: float | None = None,
-            mip_gap: float = 0.0, threads: int | None = None, seed: int | None = None,
-            regularisation: str = "none", formulation: str = "epigraph") -> Result:
-        """Solve to proven optimality or a limit.
-
-        Parameters
-        ----------
-        time_limit : float, optional
-            Seconds; the status is ``time_limit`` when it is reached.
-        mip_gap : float
-            Relative gap at which the solve stops (``limits/gap``).
-        threads : int, optional
-            ``parallel/maxnthreads``; more than one uses SCIP's concurrent solve.
-        seed : int, optional
-            ``randomization/randomseedshift``.
-        regularisation : {"none", "seed", "shift", "qcr"}
-            See :mod:`qvision.miqp`; effective with the epigraph formulation.
-        formulation : {"epigraph", "linearised"}
-            How the quadratic objective is carried (module docstring).
-        """
+    def solve_form(self, program: BinaryProgram, form: ConvexForm, *, time_limit, mip_gap,
+                   threads, seed, formulation) -> MIQPOutcome:
         from pyscipopt import Model, quicksum
 
-        if formulation not in FORMULATIONS:
-            raise ValidationError("formulation", f"is {formulation!r}",
-                                  f"use one of {', '.join(FORMULATIONS)}")
-        form = regularise(program, regularisation)
         model = Model()
         model.hideOutput()
         x = [model.addVar(vtype="B", name=f"z{j}") for j in range(program.num_variables)]
         _rows(model, x, program.eq_matrix, program.eq_rhs, "==")
         _rows(model, x, program.ineq_matrix, program.ineq_rhs, "<=")
-        _rows(model, x, exclusion_rows(program), np.ones(len(program.exclusions)), "<=")
+        _rows(model, x, program.exclusion_matrix(), np.ones(len(program.exclusions)), "<=")
 
         upper = form.quadratic.tocoo()
         off = upper.row < upper.col
@@ -111,22 +87,20 @@ class ScipSolver(Solver):
         model.addObjoffset(form.offset)
 
         if time_limit is not None:
-            model.setParam("limits/time", float(time_limit))
-        model.setParam("limits/gap", float(mip_gap))
+            model.setParam("limits/time", time_limit)
+        model.setParam("limits/gap", mip_gap)
         if seed is not None:
-            model.setParam("randomization/randomseedshift", int(seed))
+            model.setParam("randomization/randomseedshift", seed)
         if threads is not None and threads > 1:
-            model.setParam("parallel/maxnthreads", int(threads))
+            model.setParam("parallel/maxnthreads", threads)
             model.solveConcurrent()
         else:
             model.optimize()
 
         solutions = [[model.getSolVal(sol, v) for v in x] for sol in model.getSols()]
-        status = _STATUS.get(model.getStatus(), model.getStatus())
-        return miqp_result(program, form, solutions, status=status,
-                           bound=float(model.getDualbound()), runtime=float(model.getSolvingTime()),
-                           time_limit=time_limit, nodes=int(model.getNNodes()),
-                           formulation=formulation)
+        return MIQPOutcome(solutions, model.getStatus(), float(model.getDualbound()),
+                           float(model.getSolvingTime()),
+                           {"nodes": int(model.getNNodes()), "formulation": formulation})
 
 
 @hookimpl

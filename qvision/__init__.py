@@ -7,15 +7,19 @@
 (3, 3)
 """
 
-from .errors import (LicenceError, MissingDependencyError, SolverUnavailableError, QvisionError, StateBudgetError, UnknownNameError,
+from .dispatch import Resolve
+from .errors import (LicenceError, MissingDependencyError, MissingExtraError, PluginError,
+                     QvisionError, SolverUnavailableError, StateBudgetError, UnknownNameError,
                      UnknownParameterError, UnknownSolverError, UnsupportedProblemError,
                      ValidationError)
 from .hookspecs import hookimpl
+from .params import ParameterError
+from .posterior import Posterior
 from .problem import Problem, load
 from .program import BinaryProgram
 from .registry import (get_postprocessor, get_solver, postprocessors, problem_kinds,
-                       register_plugin, solvers)
-from .result import Result
+                       register_plugin, solvers, unregister_plugin)
+from .result import PartitionFunction, Result
 from .solution import Solution
 from .solve import solve
 from .solver import PostProcessor, Solver
@@ -23,10 +27,12 @@ from .solver import PostProcessor, Solver
 __version__ = "0.1.0"
 
 __all__ = [
-    "BinaryProgram", "Result", "Solution", "Problem", "Solver", "PostProcessor",
+    "BinaryProgram", "Result", "Solution", "Problem", "Solver", "PostProcessor", "Resolve",
+    "Posterior", "PartitionFunction",
     "solve", "load", "solvers", "postprocessors", "problem_kinds", "get_solver",
-    "get_postprocessor", "register_plugin", "hookimpl",
-    "QvisionError", "ValidationError", "UnknownNameError", "UnknownSolverError",
+    "get_postprocessor", "register_plugin", "unregister_plugin", "hookimpl",
+    "QvisionError", "ValidationError", "ParameterError", "UnknownNameError", "UnknownSolverError",
     "UnknownParameterError", "UnsupportedProblemError", "MissingDependencyError",
-    "StateBudgetError", "LicenceError", "SolverUnavailableError", "__version__",
+    "StateBudgetError", "LicenceError", "SolverUnavailableError", "PluginError",
+    "MissingExtraError", "__version__",
 ]

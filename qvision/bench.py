@@ -29,7 +29,6 @@ import json
 import os
 import sys
 import time
-from collections.abc import Iterable
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,11 +46,13 @@ else:  # pragma: no cover
 
 __all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row"]
 
-# Keys of Result.info copied into a row when a solver reports them.
-INFO_KEYS = ("bound", "gap", "nodes", "logical_variables", "physical_qubits", "max_chain_length",
-             "mean_chain_length", "chain_break_fraction", "embedding_time", "chain_strength",
-             "num_feasible", "log_partition", "message")
 OBJECTIVE_TOLERANCE = 1e-7
+_SCALARS = (bool, int, float, str, type(None), np.generic)
+
+
+def _scalars(mapping: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """The scalar entries of a mapping (what fits a table column), keys prefixed."""
+    return {f"{prefix}{k}": v for k, v in mapping.items() if isinstance(v, _SCALARS)}
 
 
 @dataclass(frozen=True)
@@ -143,9 +144,9 @@ def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
     for entry in solvers:
         if "name" not in entry:
             raise ValidationError("solvers", "entry lacks name", "name a registered solver")
-        get_solver(entry["name"]).check_parameters(entry.get("params", {}))
+        get_solver(entry["name"]).resolve_parameters(entry.get("params", {}))
         for post in entry.get("post", []):
-            get_postprocessor(post).check_parameters(entry.get("post_params", {}).get(post, {}))
+            get_postprocessor(post).resolve_parameters(entry.get("post_params", {}).get(post, {}))
     default_output = path.with_suffix(".jsonl")
     chosen = Path(output) if output else (path.parent / data["output"] if "output" in data
                                           else default_output)
@@ -179,17 +180,13 @@ def run_pair(pair: Pair) -> dict[str, Any]:
         status=result.info.get("status"), wall_time=time.perf_counter() - start,
         solver_time=result.info.get("wall_time"), objective=solution.objective,
         feasible_fraction=result.feasible_fraction, num_reads=result.num_reads,
-        reads_at_best=reads_at_best, exact=result.info.get("status") == "optimal",
-        **{k: result.info[k] for k in INFO_KEYS if k in result.info})
+        reads_at_best=reads_at_best, exact=result.info.get("status") == "optimal")
+    # Every scalar fact the solver reported, then each post-processor's, without naming any.
+    row.update({k: v for k, v in _scalars(result.info).items() if k not in row})
     if pair.post:
         row["post"] = list(pair.post)
-    if solution.posterior is not None:
-        row["map_probability"] = solution.probability
-    if solution.maxset is not None:
-        row["maxset_points"] = int(len(solution.maxset.items))
-        row["maxset_probability"] = solution.maxset.probability
-    if "lagrange" in result.info:
-        row["lagrange_iterations"] = result.info["lagrange"]["iterations"]
+    for name, report in solution.reports().items():
+        row.update(_scalars(report, prefix=f"{name}_"))
     return jsonable(row)
 
 
@@ -261,9 +258,3 @@ def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[di
     bar.close()
     return rows
 
-
-def iter_labels(rows: Iterable[dict[str, Any]]) -> list[str]:
-    seen: dict[str, None] = {}
-    for row in rows:
-        seen.setdefault(row["label"], None)
-    return list(seen)

@@ -16,20 +16,25 @@ SOLVED_GAP = 1e-7
 
 
 def annotate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Each row with ``best_known`` (exhaustive's optimum where it ran, else the best over all
-    solvers), ``best_source``, ``gap_to_best`` and ``p_optimum``: for samplers (status
-    ``sampled``) the share of reads that hit the best known objective; ``None`` for solvers
-    whose samples are not reads (exact and MIQP solvers)."""
+    """Each row with ``best_known`` (a proven optimum — a row whose status is ``optimal`` —
+    where any solver gave one, else the best over all solvers), ``best_source`` (the label
+    that gave it), ``gap_to_best`` and ``p_optimum``: for samplers (status ``sampled``) the
+    share of reads that hit the best known objective; ``None`` for solvers whose samples
+    are not reads (exact and MIQP solvers)."""
     by_instance = defaultdict(list)
     for row in rows:
         by_instance[row["instance"]].append(row)
     out = []
     for instance_rows in by_instance.values():
-        exact = [r["objective"] for r in instance_rows if r.get("solver") == "exhaustive"
-                 and r.get("status") == "optimal" and r.get("objective") is not None]
-        found = [r["objective"] for r in instance_rows if r.get("objective") is not None]
-        best, source = (exact[0], "exhaustive") if exact else (
-            (min(found), "best of solvers") if found else (None, None))
+        found = [r for r in instance_rows if r.get("objective") is not None]
+        proven = [r for r in found if r.get("status") == "optimal"]
+        if proven:
+            reference = min(proven, key=lambda r: r["objective"])
+            best, source = reference["objective"], reference["label"]
+        elif found:
+            best, source = min(r["objective"] for r in found), "best of solvers"
+        else:
+            best, source = None, None
         for row in instance_rows:
             row = dict(row, best_known=best, best_source=source)
             objective = row.get("objective")
@@ -60,7 +65,7 @@ def summarise(rows: list[dict[str, Any]], x: str) -> list[dict[str, Any]]:
         summary.append({
             "label": label, x: value, "instances": len(group), "errors": len(group) - len(ok),
             "wall_time": _mean(r.get("wall_time") for r in ok),
-            "gap": _mean(r.get("gap_to_best") for r in ok),
+            "gap_to_best": _mean(r.get("gap_to_best") for r in ok),
             "solved": _mean(float(r["gap_to_best"] is not None and r["gap_to_best"] <= SOLVED_GAP)
                             for r in ok),
             "proven": _mean(float(bool(r.get("exact"))) for r in ok),
@@ -82,7 +87,7 @@ def format_table(summary: list[dict[str, Any]], x: str) -> str:
              "optimal | p(optimum) | feasible |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for s in summary:
         lines.append(f"| {s['label']} | {s[x]} | {s['instances']} | {s['errors']} | "
-                     f"{_fmt(s['wall_time'])} | {_fmt(s['gap'])} | {_fmt(s['solved'], '.0%')} | "
+                     f"{_fmt(s['wall_time'])} | {_fmt(s['gap_to_best'])} | {_fmt(s['solved'], '.0%')} | "
                      f"{_fmt(s['proven'], '.0%')} | "
                      f"{_fmt(s['p_optimum'], '.3f')} | {_fmt(s['feasible_fraction'], '.2f')} |")
     return "\n".join(lines)
@@ -100,7 +105,7 @@ def plot_summary(summary: list[dict[str, Any]], x: str, path: Path) -> Path:
         points = [s for s in summary if s["label"] == label]
         xs = [s[x] for s in points]
         times = [s["wall_time"] for s in points]
-        gaps = [s["gap"] for s in points]
+        gaps = [s["gap_to_best"] for s in points]
         ax_time.plot(xs, [np.nan if t is None else t for t in times], "o-", label=label)
         ax_gap.plot(xs, [np.nan if g is None else g for g in gaps], "o-", label=label)
     ax_time.set(xlabel=x, ylabel="wall time per instance (s)", yscale="log", title="time")

@@ -1,66 +1,149 @@
-"""The ``qvision`` command line."""
+"""The ``qvision`` command line.
+
+The core commands are ``solvers``, ``problems``, ``solve`` and ``bench``; problem families
+add their own through the ``register_commands(cli)`` hook (``demo``, ``track``, ...).
+
+Exit codes: 0 success, 1 an unexpected failure, 2 a usage or input error (one line on
+stderr), 3 no feasible answer, 130 interrupted (Ctrl-C).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 
-from .errors import QvisionError, ValidationError
+from .errors import PluginError, QvisionError, ValidationError
 from .jsonable import jsonable
 
-__all__ = ["main", "parse_params"]
+__all__ = ["main", "build_parser", "CommandLine", "int_at_least", "number_at_least"]
+
+EXIT_USAGE, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 2, 3, 130
 
 
-def parse_params(pairs: Sequence[str]) -> dict:
-    """``["num_reads=200", "emulate=pegasus"]`` -> ``{"num_reads": 200, "emulate": "pegasus"}``.
-
-    Values are read as JSON where they parse (numbers, booleans, lists), else as strings.
-    """
-    params = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise ValidationError("--param", f"{pair!r} is not key=value",
-                                  "write parameters as --param name=value")
+def int_at_least(low: int) -> Callable[[str], int]:
+    """An argparse ``type`` accepting integers ``>= low`` (with a one-line refusal)."""
+    def convert(text: str) -> int:
         try:
-            params[key] = json.loads(value)
-        except json.JSONDecodeError:
-            params[key] = value
-    return params
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is below {low}; use an integer >= {low}")
+        return value
+    convert.__name__ = f"integer >= {low}"
+    return convert
+
+
+def number_at_least(low: float, *, strict: bool = False) -> Callable[[str], float]:
+    """An argparse ``type`` accepting finite numbers ``>= low`` (``> low`` when strict)."""
+    def convert(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not value == value or value in (float("inf"), float("-inf")) or value < low or (
+                strict and value == low):
+            raise argparse.ArgumentTypeError(
+                f"{text} is not a finite number {'>' if strict else '>='} {low:g}")
+        return value
+    convert.__name__ = f"number {'>' if strict else '>='} {low:g}"
+    return convert
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help that shows every default."""
+
+
+class CommandLine:
+    """What ``register_commands(cli)`` receives: a way to add subcommands.
+
+    ``cli.add_command(name, handler, help=...)`` returns the command's
+    :class:`argparse.ArgumentParser`; ``handler(args)`` returns the exit code.
+    """
+
+    def __init__(self, subparsers):
+        self._subparsers = subparsers
+        self.handlers: dict[str, Callable[[argparse.Namespace], int]] = {}
+        self.owners: dict[str, str] = {}
+        self.plugin = "qvision"
+
+    def add_command(self, name: str, handler: Callable[[argparse.Namespace], int], *,
+                    help: str) -> argparse.ArgumentParser:
+        if name in self.handlers:
+            raise PluginError(f"plugin {self.plugin!r} adds the command {name!r}, which "
+                              f"{self.owners[name]!r} already provides; rename it")
+        parser = self._subparsers.add_parser(name, help=help, description=help,
+                                             formatter_class=_Formatter)
+        self.handlers[name] = handler
+        self.owners[name] = self.plugin
+        return parser
 
 
 def _cmd_solvers(args) -> int:
-    from .registry import get_solver, solvers
+    from .registry import get_solver, plugin_errors, solvers
 
     rows = []
     for name in solvers():
         cls = get_solver(name)
         ok, why = cls.availability()
         rows.append((name, cls.consumes, "available" if ok else f"unavailable: {why}", cls.summary))
-    width = max((len(r[0]) for r in rows), default=4)
+    width = max((len(r[0]) for r in rows), default=6)
     print(f"{'solver':<{width}}  {'consumes':<8}  status")
     for name, consumes, status, summary in rows:
         print(f"{name:<{width}}  {consumes:<8}  {status}  — {summary}")
+    if args.parameters:
+        for name in solvers():
+            print(f"\n{name}:")
+            for key, param in get_solver(name).declared_parameters().items():
+                print(f"  {key} = {param.default!r}  ({param.rule()})  {param.doc}")
+    for name, why in plugin_errors().items():
+        print(f"skipped plugin {name}: {why}")
     return 0
 
 
+def _cmd_problems(args) -> int:
+    from .problem import Problem
+    from .registry import get_problem_class, problem_kinds
+
+    kinds = problem_kinds()
+    width = max((len(k) for k in kinds), default=4)
+    print(f"{'kind':<{width}}  {'class':<22}  generator  module")
+    for kind in kinds:
+        cls = get_problem_class(kind)
+        generator = "yes" if cls.generate.__func__ is not Problem.generate.__func__ else "no"
+        print(f"{kind:<{width}}  {cls.__name__:<22}  {generator:<9}  {cls.__module__}")
+    return 0
+
+
+def _post_params(pairs: Sequence[str], post: list[str]) -> dict[str, dict]:
+    from .params import parse_assignments
+    from .registry import get_postprocessor
+
+    grouped: dict[str, list[str]] = {}
+    for pair in pairs:
+        name, dot, rest = pair.partition(".")
+        if not dot or "=" not in rest:
+            raise ValidationError("--post-param", f"{pair!r} names no post-processor",
+                                  "write --post-param NAME.KEY=VALUE, e.g. maxset.p_min=0.9")
+        grouped.setdefault(name, []).append(rest)
+    return {name: parse_assignments(items, get_postprocessor(name), "--post-param")
+            for name, items in grouped.items()}
+
+
 def _cmd_solve(args) -> int:
+    from .params import parse_assignments
     from .problem import load
+    from .registry import get_solver
     from .solve import solve
 
+    params = parse_assignments(args.param or [], get_solver(args.solver))
+    post = [p.strip() for p in (args.post or "").split(",") if p.strip()]
+    post_params = _post_params(args.post_param or [], post)
     problem = load(args.file)
-    post = [p for p in (args.post or "").split(",") if p]
-    post_params: dict = {}
-    for key, value in parse_params(args.post_param or []).items():
-        name, dot, param = key.partition(".")
-        if not dot:
-            raise ValidationError("--post-param", f"{key!r} names no post-processor",
-                                  "write --post-param NAME.KEY=VALUE, e.g. maxset.p_min=0.9")
-        post_params.setdefault(name, {})[param] = value
-    solution = solve(problem, solver=args.solver, post=post, post_params=post_params,
-                     **parse_params(args.param or []))
+    solution = solve(problem, solver=args.solver, post=post, post_params=post_params, **params)
     output = {
         "problem": problem.kind,
         "solver": args.solver,
@@ -68,16 +151,13 @@ def _cmd_solve(args) -> int:
         "objective": solution.objective,
         "answer": None if solution.best is None else problem.answer_to_dict(solution.best),
         "message": solution.message,
+        "post": solution.reports(),
         "info": solution.info,
     }
-    if solution.posterior is not None:
-        output["probability"] = solution.probability
-        output["alternatives"] = [{"answer": problem.answer_to_dict(a), "probability": p}
-                                  for a, p in list(solution.alternatives())[:10]]
-    if solution.maxset is not None:
-        output["maxset"] = solution.maxset.to_dict()
     print(json.dumps(jsonable(output), indent=1))
-    return 0 if solution.feasible else 3
+    if not solution.feasible:
+        print(f"qvision: {solution.message}", file=sys.stderr)
+    return 0 if solution.feasible else EXIT_INFEASIBLE
 
 
 def _cmd_bench(args) -> int:
@@ -95,61 +175,32 @@ def _cmd_bench(args) -> int:
     return 0
 
 
-def _cmd_sample(args) -> int:
-    from .problems.mot import write_sample
+def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
+    """The parser with the core commands and every command the plugins register."""
+    from . import __version__
+    from .registry import hook_implementations
 
-    out = write_sample(args.name, args.out, detections=args.detections, seed=args.seed)
-    print(f"wrote {out / 'det' / 'det.txt'} and {out / 'gt' / 'gt.txt'}")
-    return 0
+    parser = argparse.ArgumentParser(prog="qvision", description=__doc__.split("\n\n")[0],
+                                     formatter_class=_Formatter)
+    parser.add_argument("--version", action="version", version=f"qvision {__version__}")
+    cli = CommandLine(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
 
+    solvers = cli.add_command("solvers", _cmd_solvers,
+                              help="list registered solvers and whether they can run here")
+    solvers.add_argument("--parameters", action="store_true",
+                         help="also list every solver's parameters, defaults and rules")
+    cli.add_command("problems", _cmd_problems, help="list registered problem families")
 
-def _cmd_track(args) -> int:
-    from .problems.mot import evaluate, load_sequence, track_detections, write_mot
-
-    detections, gt = load_sequence(args.seq)
-    output = track_detections(detections, solver=args.solver, window=args.window, gap=args.gap,
-                              tracks=args.tracks, beta=args.beta, model=args.model,
-                              baseline=args.baseline, workers=args.workers,
-                              scheduler=args.scheduler, **parse_params(args.param or []))
-    name = args.baseline or args.solver
-    if args.out:
-        write_mot(args.out, output.result)
-        print(f"tracks written to {args.out}")
-    print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes, "
-          f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
-    if output.windows:
-        statuses = sorted({w["status"] for w in output.windows})
-        print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}")
-    if gt is not None:
-        scores = evaluate(gt, output.result)
-        print("  ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
-                        for k, v in scores.items()))
-    return 0
-
-
-def _cmd_demo(args) -> int:
-    from .demo import run_demo
-
-    run_demo(seed=args.seed, num_reads=args.num_reads)
-    return 0
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="qvision", description=__doc__)
-    commands = parser.add_subparsers(dest="command", required=True)
-
-    commands.add_parser("solvers", help="list registered solvers and whether they can run here")
-
-    solve = commands.add_parser("solve", help="solve a problem saved with problem.to_json()")
+    solve = cli.add_command("solve", _cmd_solve, help="solve a problem saved with problem.to_json()")
     solve.add_argument("file", help="problem JSON file")
-    solve.add_argument("--solver", default="exhaustive", help="solver name (see `qvision solvers`)")
+    solve.add_argument("--solver", required=True, help="solver name (see `qvision solvers`)")
     solve.add_argument("--param", action="append", metavar="KEY=VALUE",
-                       help="solver parameter; repeat for several")
+                       help="solver parameter, converted by its declared type; repeat for several")
     solve.add_argument("--post", help="comma-separated post-processors, e.g. boltzmann,maxset")
     solve.add_argument("--post-param", action="append", metavar="NAME.KEY=VALUE",
                        help="post-processor parameter, e.g. maxset.p_min=0.9")
 
-    bench = commands.add_parser("bench", help="run a solver comparison from a TOML spec")
+    bench = cli.add_command("bench", _cmd_bench, help="run a solver comparison from a TOML spec")
     bench.add_argument("spec", help="benchmark spec (TOML)")
     bench.add_argument("--workers", type=int, default=None,
                        help="local worker processes (default: all cores; 0 runs in-process)")
@@ -157,46 +208,30 @@ def build_parser() -> argparse.ArgumentParser:
                        help="Dask scheduler address, or 'local' for a new LocalCluster")
     bench.add_argument("--output", default=None, help="rows file (default: from the spec)")
     bench.add_argument("--fresh", action="store_true", help="discard recorded rows first")
-    bench.add_argument("--no-plots", action="store_true")
+    bench.add_argument("--no-plots", action="store_true", help="skip the PNG plot")
 
-    sample = commands.add_parser("sample", help="write a real MOT15 sample sequence (from the "
-                                 "motmetrics wheel) as a MOTChallenge folder")
-    sample.add_argument("name", nargs="?", default="TUD-Campus")
-    sample.add_argument("--out", required=True, help="folder to create")
-    sample.add_argument("--detections", choices=["test", "gt-noise"], default="test",
-                        help="test: the shipped tracker output, ids removed; gt-noise: noisy gt")
-    sample.add_argument("--seed", type=int, default=0)
-
-    trk = commands.add_parser("track", help="track a MOTChallenge sequence")
-    trk.add_argument("seq", help="sequence folder (det/det.txt, optional gt/gt.txt) or det file")
-    trk.add_argument("--solver", default="scip")
-    trk.add_argument("--baseline", choices=["hungarian"], help="run a classical baseline instead")
-    trk.add_argument("--window", type=int, default=20)
-    trk.add_argument("--gap", type=int, default=3,
-                     help="maximum frame gap Δf_max (3 suits the shipped geometric similarity)")
-    trk.add_argument("--tracks", type=int, default=None, help="real tracks per window")
-    trk.add_argument("--beta", type=float, default=-0.1, help="cost of a false positive")
-    trk.add_argument("--model", default=None, help="similarity model JSON (default: shipped)")
-    trk.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
-    trk.add_argument("--workers", type=int, default=None)
-    trk.add_argument("--scheduler", default=None)
-    trk.add_argument("--out", default=None, help="write tracks in MOTChallenge format")
-
-    demo = commands.add_parser("demo", help="cluster a 15-point IRIS subset with exhaustive and neal")
-    demo.add_argument("--seed", type=int, default=0)
-    demo.add_argument("--num-reads", type=int, default=500)
-    return parser
+    for plugin, function in hook_implementations("register_commands"):
+        cli.plugin = plugin
+        try:
+            function(cli=cli)
+        except PluginError as error:
+            warnings.warn(f"qvision: {error}; the command is skipped", stacklevel=2)
+    cli.plugin = "qvision"
+    return parser, cli
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    handler = {"solvers": _cmd_solvers, "solve": _cmd_solve, "bench": _cmd_bench,
-               "sample": _cmd_sample, "track": _cmd_track, "demo": _cmd_demo}[args.command]
+    """Run the command line; return the exit code."""
     try:
-        return handler(args)
+        parser, cli = build_parser()
+        args = parser.parse_args(argv)
+        return cli.handlers[args.command](args)
     except QvisionError as error:
         print(f"qvision: error: {error}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("qvision: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

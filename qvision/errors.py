@@ -7,6 +7,7 @@ can still catch them with the built-in types.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable
 
 __all__ = [
@@ -20,11 +21,27 @@ __all__ = [
     "StateBudgetError",
     "LicenceError",
     "SolverUnavailableError",
+    "PluginError",
+    "MissingExtraError",
 ]
 
 
+def _rebuild(cls, args, state):
+    error = cls.__new__(cls)
+    error.args = args
+    error.__dict__.update(state)
+    return error
+
+
 class QvisionError(Exception):
-    """Base class of every error qvision raises on purpose."""
+    """Base class of every error qvision raises on purpose.
+
+    Every subclass pickles with its message and fields intact, whatever its ``__init__``
+    takes, so an error raised in a worker process reaches the parent as itself.
+    """
+
+    def __reduce__(self):
+        return _rebuild, (type(self), self.args, dict(self.__dict__))
 
 
 class ValidationError(QvisionError, ValueError):
@@ -50,12 +67,17 @@ class ValidationError(QvisionError, ValueError):
 class UnknownNameError(QvisionError, KeyError):
     """A name (solver, parameter, problem kind, ...) that nothing is registered under."""
 
-    def __init__(self, what: str, name: str, valid: Iterable[str], hint: str = ""):
+    def __init__(self, what: str, name: str, valid: Iterable[str], hint: str = "", *,
+                 owner: str = ""):
         self.what = what
         self.name = name
         self.valid = sorted(valid)
         listing = ", ".join(self.valid) if self.valid else "(none registered)"
-        message = f"unknown {what} {name!r}; valid {what}s: {listing}"
+        message = f"unknown {what} {name!r}" + (f" of {owner}" if owner else "")
+        close = difflib.get_close_matches(str(name), self.valid, n=1)
+        if close:
+            message += f" (did you mean {close[0]!r}?)"
+        message += f"; valid {what}s: {listing}"
         if hint:
             message += f". {hint}"
         self.message = message
@@ -68,11 +90,11 @@ class UnknownNameError(QvisionError, KeyError):
 class UnknownSolverError(UnknownNameError):
     """``solve(..., solver=NAME)`` named no registered solver."""
 
-    def __init__(self, name: str, valid: Iterable[str]):
+    def __init__(self, name: str, valid: Iterable[str], hint: str = ""):
         super().__init__(
             "solver", name, valid,
-            "Run `qvision solvers` to see each solver's availability, or install the plugin "
-            "that provides it.",
+            ("Run `qvision solvers` to see each solver's availability, or install the plugin "
+             "that provides it. " + hint).strip(),
         )
 
 
@@ -80,7 +102,7 @@ class UnknownParameterError(UnknownNameError):
     """A keyword argument that the chosen solver or post-processor does not take."""
 
     def __init__(self, owner: str, name: str, valid: Iterable[str]):
-        super().__init__(f"parameter of {owner}", name, valid)
+        super().__init__("parameter", name, valid, owner=owner)
 
 
 class UnsupportedProblemError(QvisionError, ValueError):
@@ -110,3 +132,11 @@ class LicenceError(QvisionError, RuntimeError):
 
 class SolverUnavailableError(QvisionError, RuntimeError):
     """A solver backend (a QPU, a cloud service) cannot be reached or is not configured."""
+
+
+class PluginError(QvisionError, TypeError):
+    """A plugin breaks the contract: a misspelt hook, a bad declaration, a wrong return type."""
+
+
+class MissingExtraError(QvisionError, AttributeError):
+    """A solution accessor whose post-processor did not run on this solution."""

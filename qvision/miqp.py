@@ -23,16 +23,22 @@ feasible binary set, so the optimum is unchanged and the constant is reported:
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.sparse as sp
 
 from .errors import MissingDependencyError, ValidationError
+from .params import Choice, Float, Int
 from .program import BinaryProgram
+from .result import Result
+from .solver import Solver
+from .sparse import row_ids
 
-__all__ = ["REGULARISATIONS", "ConvexForm", "regularise", "min_eigenvalue", "relative_gap"]
+__all__ = ["REGULARISATIONS", "ConvexForm", "regularise", "min_eigenvalue", "relative_gap",
+           "MIQPSolver", "MIQPOutcome"]
 
 REGULARISATIONS = ("none", "seed", "shift", "qcr")
 
@@ -111,8 +117,7 @@ def regularise(program: BinaryProgram, method: str = "none") -> ConvexForm:
 def _unit_rows(program: BinaryProgram) -> np.ndarray:
     g = program.eq_matrix
     unit = np.ones(g.shape[0], dtype=bool)
-    row_of = np.repeat(np.arange(g.shape[0]), np.diff(g.indptr))
-    unit[row_of[g.data != 1.0]] = False
+    unit[row_ids(g)[g.data != 1.0]] = False
     return unit & (np.diff(g.indptr) > 0)
 
 
@@ -191,13 +196,6 @@ def _qcr(program: BinaryProgram, s, linear, before) -> ConvexForm:
                       after + correction, detail)
 
 
-def exclusion_rows(program: BinaryProgram) -> sp.csr_matrix:
-    """Exclusions ``z_i z_j = 0`` as linear rows ``z_i + z_j <= 1`` (equivalent on binaries)."""
-    q = len(program.exclusions)
-    return sp.csr_matrix((np.ones(2 * q), (np.repeat(np.arange(q), 2), program.exclusions.ravel())),
-                         shape=(q, program.num_variables))
-
-
 def quadratic_variable_count(form: ConvexForm) -> int:
     """How many variables appear in a quadratic term (what size-limited licences count)."""
     coo = form.quadratic.tocoo()
@@ -213,8 +211,6 @@ def miqp_result(program: BinaryProgram, form: ConvexForm, solutions: list[np.nda
     ``bound`` is the solver's bound on the regularised objective; subtracting the
     regularisation's constant makes it a bound on the original objective.
     """
-    from .result import Result
-
     samples = np.array(solutions, dtype=np.float64).reshape(-1, program.num_variables)
     samples = np.round(samples)  # solvers return binaries within their integrality tolerance
     result = Result.from_samples(program, samples)
@@ -233,3 +229,48 @@ def miqp_result(program: BinaryProgram, form: ConvexForm, solutions: list[np.nda
     result.info.update(status=status, incumbent=incumbent, bound=bound, gap=gap,
                        runtime=runtime, regularisation=form.report(), message=message, **extra)
     return result
+
+
+@dataclass
+class MIQPOutcome:
+    """What a backend reports after solving a :class:`ConvexForm`."""
+
+    solutions: list[np.ndarray]
+    status: Any                       # the backend's own status code or name
+    bound: float | None
+    runtime: float
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class MIQPSolver(Solver):
+    """Base class of MIQP backends: one parameter block, one regularisation step, one report.
+
+    A backend sets ``status_map`` (its own status -> qvision's ``optimal``, ``time_limit``,
+    ``infeasible``, ...) and implements :meth:`solve_form`, which receives the regularised
+    objective and the shared parameters; extra parameters it declares arrive as keywords.
+    """
+
+    consumes = "program"
+    parameters = {
+        "time_limit": Float(None, low=0, low_open=True,
+                            doc="seconds; the status is time_limit when it is reached"),
+        "mip_gap": Float(0.0, low=0, high=1, doc="relative gap at which the solve stops"),
+        "threads": Int(None, low=1, doc="solver threads (default: the backend's choice)"),
+        "seed": Int(None, low=0, high=2**31 - 1, doc="the backend's random seed"),
+        "regularisation": Choice("none", REGULARISATIONS, doc="Hessian treatment (module docstring)"),
+    }
+    status_map: ClassVar[dict[Any, str]] = {}
+
+    def run(self, program: BinaryProgram, *, regularisation: str, time_limit: float | None,
+            **options: Any) -> Result:
+        form = regularise(program, regularisation)
+        outcome = self.solve_form(program, form, time_limit=time_limit, **options)
+        status = self.status_map.get(outcome.status, f"{self.name}_status_{outcome.status}")
+        return miqp_result(program, form, outcome.solutions, status=status, bound=outcome.bound,
+                           runtime=outcome.runtime, time_limit=time_limit, **outcome.extra)
+
+    @abc.abstractmethod
+    def solve_form(self, program: BinaryProgram, form: ConvexForm, *, time_limit: float | None,
+                   mip_gap: float, threads: int | None, seed: int | None,
+                   **options: Any) -> MIQPOutcome:
+        """Build the backend's model of ``form`` under the program's constraints and solve it."""

@@ -56,7 +56,7 @@ class Problem(abc.ABC):
         """Keys under which samples that are the same answer (a symmetry) coincide."""
         return np.asarray(samples)
 
-    def boltzmann_temperature(self, sigma: float) -> float:
+    def posterior_temperature(self, sigma: float) -> float:
         """``T`` with data energy ``E(X|Z) = objective / T`` (default: ``sigma`` itself)."""
         return float(sigma)
 
@@ -65,11 +65,11 @@ class Problem(abc.ABC):
         samples = np.asarray(samples)
         return probabilities @ (samples == samples[0])
 
-    def maxset_start(self, sample: np.ndarray) -> np.ndarray:
+    def item_answer(self, sample: np.ndarray) -> np.ndarray:
         """The MAP answer as per-item values (``-1`` marks a removed item)."""
         return np.asarray(sample, dtype=np.int64).copy()
 
-    def maxset_intersect(self, current: np.ndarray, sample: np.ndarray) -> np.ndarray:
+    def intersect_answers(self, current: np.ndarray, sample: np.ndarray) -> np.ndarray:
         """Remove the items on which ``sample`` disagrees with ``current``."""
         out = current.copy()
         out[(out >= 0) & (np.asarray(sample) != out)] = -1

@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import ValidationError
+from .sparse import row_entries
 
 __all__ = ["BinaryProgram", "FeasibleSpace", "Multipliers"]
 
@@ -138,7 +139,6 @@ class BinaryProgram:
         if len(set(self.variables)) != n:
             raise ValidationError("variables", "contains repeated labels",
                                   "give every variable a distinct label")
-        self._index = {v: i for i, v in enumerate(self.variables)}
 
         q = _as_csr(quadratic, (n, n), "quadratic")
         diagonal = q.diagonal()
@@ -193,10 +193,6 @@ class BinaryProgram:
         """Names of every constraint row, in the column order of :meth:`violations`."""
         return self.eq_names + self.ineq_names + self.exclusion_names
 
-    def index(self, label: Hashable) -> int:
-        """Column of the variable ``label``."""
-        return self._index[label]
-
     # ------------------------------------------------------------------ evaluation
     def as_samples(self, samples) -> np.ndarray:
         """Check and convert samples to a ``(m, n)`` float matrix of zeros and ones."""
@@ -221,6 +217,17 @@ class BinaryProgram:
         z = self.as_samples(samples)
         return z @ self._eq_matrix_t - self.eq_rhs
 
+    def exclusion_products(self, samples) -> np.ndarray:
+        """``z_i z_j`` of every exclusion pair for every sample, shape ``(m, q)``."""
+        z = self.as_samples(samples)
+        return z[:, self.exclusions[:, 0]] * z[:, self.exclusions[:, 1]]
+
+    def exclusion_matrix(self) -> sp.csr_matrix:
+        """Exclusions as linear rows ``z_i + z_j <= 1`` (equivalent on binaries), ``(q, n)``."""
+        q = len(self.exclusions)
+        return sp.csr_matrix((np.ones(2 * q), (np.repeat(np.arange(q), 2), self.exclusions.ravel())),
+                             shape=(q, self.num_variables))
+
     def violations(self, samples) -> np.ndarray:
         """Amount by which each sample violates each row, shape ``(m, rows)``.
 
@@ -228,10 +235,8 @@ class BinaryProgram:
         ``max(0, A z − e)`` for inequality rows and ``z_i z_j`` for exclusions.
         """
         z = self.as_samples(samples)
-        eq = np.abs(z @ self._eq_matrix_t - self.eq_rhs)
         ineq = np.maximum(0.0, z @ self.ineq_matrix.T - self.ineq_rhs)
-        excl = z[:, self.exclusions[:, 0]] * z[:, self.exclusions[:, 1]]
-        return np.hstack([eq, ineq, excl])
+        return np.hstack([np.abs(self.residuals(z)), ineq, self.exclusion_products(z)])
 
     def is_feasible(self, samples, atol: float = 1e-9) -> np.ndarray:
         """Boolean mask of the samples that satisfy every constraint row."""
@@ -272,9 +277,7 @@ class BinaryProgram:
         z = self.as_samples(samples)
         lam = self.multiplier_vector(multipliers)
         r = len(self.eq_names)
-        res = z @ self._eq_matrix_t - self.eq_rhs
-        excl = z[:, self.exclusions[:, 0]] * z[:, self.exclusions[:, 1]]
-        return res**2 @ lam[:r] + excl @ lam[r:]
+        return self.residuals(z)**2 @ lam[:r] + self.exclusion_products(z) @ lam[r:]
 
     def energy(self, samples, multipliers: Multipliers = None) -> np.ndarray:
         """Penalised energy, exactly what :meth:`to_bqm` assigns to each sample."""
@@ -370,9 +373,7 @@ class BinaryProgram:
         for matrix, rhs, names, sense in ((self.eq_matrix, self.eq_rhs, self.eq_names, "=="),
                                           (self.ineq_matrix, self.ineq_rhs, self.ineq_names, "<=")):
             for row, name in enumerate(names):
-                lo, hi = matrix.indptr[row], matrix.indptr[row + 1]
-                terms = [(self.variables[j], float(a))
-                         for j, a in zip(matrix.indices[lo:hi], matrix.data[lo:hi])]
+                terms = [(self.variables[j], float(a)) for j, a in zip(*row_entries(matrix, row))]
                 cqm.add_constraint_from_iterable(terms, sense, rhs=float(rhs[row]), label=name)
         for (i, j), name in zip(self.exclusions, self.exclusion_names):
             cqm.add_constraint_from_iterable(

@@ -1,31 +1,73 @@
-"""The plugin manager and the registries of solvers, post-processors and problems."""
+"""The plugin manager and the registries of solvers, post-processors and problems.
+
+Every class a plugin registers is checked against its contract here (a class of the right
+base, a name, a valid ``consumes``, parameter declarations that match ``run``). A plugin
+that breaks the contract is rejected with a warning naming it, the others go on, and asking
+for what it would have provided raises a :class:`~qvision.errors.PluginError` that says why.
+"""
 
 from __future__ import annotations
 
+import difflib
 import importlib.metadata
+import inspect
 import warnings
+from collections.abc import Callable, Iterator, Mapping
 from functools import cache
+from typing import Any
 
 import pluggy
 
 from . import hookspecs
-from .errors import QvisionError, UnknownNameError, UnknownSolverError
+from .errors import PluginError, UnknownNameError, UnknownSolverError
 
-__all__ = ["plugin_manager", "plugin_errors", "register_plugin", "unregister_plugin", "solvers", "postprocessors", "problem_kinds",
-           "get_solver", "get_postprocessor", "get_problem_class"]
+__all__ = ["plugin_manager", "plugin_errors", "register_plugin", "unregister_plugin", "solvers",
+           "postprocessors", "problem_kinds", "get_solver", "get_postprocessor",
+           "get_problem_class", "accessors", "hook_implementations"]
 
 ENTRY_POINT_GROUP = "qvision"
 
-
 _load_errors: dict[str, str] = {}
+_HOOKS = sorted(name for name in vars(hookspecs) if name.startswith("register_"))
+
+
+def _pending_error(manager: pluggy.PluginManager, plugin, name: str) -> str | None:
+    """Why ``plugin`` implements a hook qvision does not define, or ``None``."""
+    try:
+        manager.check_pending()
+    except pluggy.PluginValidationError:
+        pass
+    else:
+        return None
+    unknown = sorted(hook for hook in dir(manager.hook) if not hook.startswith("_")
+                     and not getattr(manager.hook, hook).has_spec()
+                     and any(impl.plugin is plugin for impl in getattr(manager.hook, hook).get_hookimpls()))
+    hook = unknown[0] if unknown else "?"
+    close = difflib.get_close_matches(hook, _HOOKS, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return (f"plugin {name!r} implements the hook {hook!r}, which qvision does not define"
+            f"{hint}; valid hooks: {', '.join(_HOOKS)}")
+
+
+def _register_checked(manager: pluggy.PluginManager, plugin, name: str | None) -> str | None:
+    """Register ``plugin``; on a misspelt hook unregister it again and return the reason."""
+    try:
+        manager.register(plugin, name=name)
+    except (pluggy.PluginValidationError, ValueError) as error:
+        return f"plugin {name!r} cannot be registered: {error}"
+    reason = _pending_error(manager, plugin, name or str(plugin))
+    if reason is not None:
+        manager.unregister(plugin)
+    return reason
 
 
 @cache
 def plugin_manager() -> pluggy.PluginManager:
     """The process-wide plugin manager, with every ``qvision`` entry point loaded.
 
-    An entry point that fails to import is skipped with a warning (see
-    :func:`plugin_errors`), so one broken plugin does not take the others down.
+    An entry point that fails to import, or implements a hook qvision does not define, is
+    skipped with a warning (see :func:`plugin_errors`), so one broken plugin does not take
+    the others down.
     """
     manager = pluggy.PluginManager("qvision")
     manager.add_hookspecs(hookspecs)
@@ -35,52 +77,214 @@ def plugin_manager() -> pluggy.PluginManager:
         try:
             plugin = entry_point.load()
         except Exception as error:  # noqa: BLE001 - any failure of foreign code
-            _load_errors[entry_point.name] = f"{entry_point.value}: {type(error).__name__}: {error}"
-            warnings.warn(f"qvision plugin {entry_point.name!r} failed to load "
-                          f"({_load_errors[entry_point.name]}); it is skipped", stacklevel=2)
+            _reject_plugin(entry_point.name, f"{entry_point.value}: {type(error).__name__}: {error}")
             continue
-        manager.register(plugin, name=entry_point.name)
+        reason = _register_checked(manager, plugin, entry_point.name)
+        if reason is not None:
+            _reject_plugin(entry_point.name, reason)
     return manager
 
 
+def _reject_plugin(name: str, reason: str) -> None:
+    _load_errors[name] = reason
+    warnings.warn(f"qvision plugin {name!r} is skipped: {reason}", stacklevel=3)
+
+
 def plugin_errors() -> dict[str, str]:
-    """Entry points that failed to load, with the reason."""
+    """Plugins (and classes) that were skipped, with the reason."""
     plugin_manager()
-    return dict(_load_errors)
+    return dict(_load_errors) | {key: why for table in _all_rejections().values()
+                                 for key, why in table.items()}
 
 
 def register_plugin(plugin, name: str | None = None) -> None:
-    """Register a plugin object or module at run time (as an entry point would)."""
-    plugin_manager().register(plugin, name=name)
-    _registry.cache_clear()
+    """Register a plugin object or module at run time (as an entry point would).
+
+    Raises
+    ------
+    PluginError
+        When the plugin implements a hook qvision does not define, or registers a class
+        that breaks its contract; the plugin is then not registered.
+    """
+    manager = plugin_manager()
+    if name is None:
+        name = getattr(plugin, "__name__", None) or f"{type(plugin).__qualname__}@{id(plugin):x}"
+    reason = _register_checked(manager, plugin, name)
+    if reason is not None:
+        raise PluginError(reason)
+    _clear()
+    label = manager.get_name(plugin)
+    for hook, table in _all_rejections().items():
+        for key, why in table.items():
+            if why.startswith(f"plugin {label!r}"):
+                manager.unregister(plugin)
+                _clear()
+                raise PluginError(why)
 
 
 def unregister_plugin(plugin) -> None:
     """Remove a plugin registered with :func:`register_plugin`."""
     plugin_manager().unregister(plugin)
+    _clear()
+
+
+def _clear() -> None:
     _registry.cache_clear()
+    accessors.cache_clear()
+    _rejections.clear()
+
+
+def hook_implementations(hook_name: str) -> Iterator[tuple[str, Callable]]:
+    """``(plugin name, function)`` for every implementation of a hook, in registration order
+    (built-ins first, so a later plugin cannot take over a name they hold)."""
+    for impl in getattr(plugin_manager().hook, hook_name).get_hookimpls():
+        yield impl.plugin_name, impl.function
+
+
+# ---------------------------------------------------------------- contract checks
+def _keyword_names(method) -> tuple[set[str], bool]:
+    params = inspect.signature(method).parameters.values()
+    names = {p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    return names, any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
+
+
+def _check_parameters(cls, expected_in_run: set[str]) -> None:
+    from .params import Param, _Reject
+
+    if not isinstance(cls.parameters, Mapping):
+        raise PluginError("its parameters must be a mapping of names to qvision.params declarations")
+    for key, param in cls.declared_parameters().items():
+        if not isinstance(param, Param):
+            raise PluginError(f"parameter {key!r} is declared as {type(param).__name__}, "
+                              "not a qvision.params declaration (Int, Float, Choice, ...)")
+        try:
+            param.check(param.default)
+        except _Reject:
+            raise PluginError(f"the default {param.default!r} of parameter {key!r} breaks its "
+                              f"own rule ({param.rule()})") from None
+    names, catch_all = _keyword_names(cls.run)
+    if not catch_all and names != expected_in_run:
+        missing, extra = sorted(expected_in_run - names), sorted(names - expected_in_run)
+        raise PluginError(f"run's keyword-only arguments do not match the declared parameters "
+                          f"(declared but not taken: {missing}; taken but not declared: {extra})")
+
+
+def _check_solver(cls) -> str:
+    from .solver import CONSUMES, Solver
+
+    _check_class(cls, Solver, "qvision.Solver")
+    consumes = getattr(cls, "consumes", None)
+    if consumes not in CONSUMES:
+        close = difflib.get_close_matches(str(consumes), CONSUMES, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise PluginError(f"consumes is {consumes!r}{hint}; use one of {', '.join(CONSUMES)}")
+    if consumes == "problem" and not cls.problem_types:
+        raise PluginError("consumes 'problem' but declares no problem_types")
+    _check_parameters(cls, cls.run_parameters())
+    return cls.name
+
+
+def _check_postprocessor(cls) -> str:
+    from .solution import Solution
+    from .solver import PostProcessor
+
+    _check_class(cls, PostProcessor, "qvision.PostProcessor")
+    _check_parameters(cls, set(cls.declared_parameters()))
+    table = cls.accessors()
+    if not isinstance(table, Mapping) or not all(callable(f) for f in table.values()):
+        raise PluginError("accessors() must return a mapping of attribute names to callables")
+    taken = sorted(name for name in table if hasattr(Solution, name) or name.startswith("_"))
+    if taken:
+        raise PluginError(f"its accessors {taken} would hide attributes of qvision.Solution; "
+                          "rename them")
+    return cls.name
+
+
+def _check_problem(cls) -> str:
+    from .problem import Problem
+
+    if not isinstance(cls, type) or not issubclass(cls, Problem):
+        raise PluginError(f"registered {cls!r}, which is not a subclass of qvision.Problem")
+    kind = getattr(cls, "kind", None)
+    if not isinstance(kind, str) or not kind:
+        raise PluginError(f"{cls.__name__} has no kind (a non-empty string naming the family)")
+    if inspect.isabstract(cls):
+        raise PluginError(f"{cls.__name__} leaves abstract methods unimplemented: "
+                          f"{', '.join(sorted(cls.__abstractmethods__))}")
+    return kind
+
+
+def _check_class(cls, base: type, base_name: str) -> None:
+    if not isinstance(cls, type) or not issubclass(cls, base):
+        raise PluginError(f"registered {cls!r}, which is not a subclass of {base_name}")
+    name = getattr(cls, "name", None)
+    if not isinstance(name, str) or not name:
+        raise PluginError(f"{cls.__name__} has no name (a non-empty string)")
+    if inspect.isabstract(cls):
+        raise PluginError(f"{cls.__name__} leaves abstract methods unimplemented: "
+                          f"{', '.join(sorted(cls.__abstractmethods__))}")
+
+
+_CHECKS = {"register_solvers": _check_solver, "register_postprocessors": _check_postprocessor,
+           "register_problems": _check_problem}
+_rejections: dict[str, dict[str, str]] = {}
 
 
 @cache
 def _registry(hook_name: str) -> dict[str, type]:
     found: dict[str, type] = {}
+    rejected: dict[str, str] = {}
+    check = _CHECKS[hook_name]
+    for plugin, function in hook_implementations(hook_name):
+        def register(cls, plugin=plugin) -> None:
+            try:
+                key = check(cls)
+            except PluginError as error:
+                label = getattr(cls, "name", None) or getattr(cls, "kind", None) or repr(cls)
+                rejected[str(label)] = f"plugin {plugin!r}: {getattr(cls, '__name__', cls)}: {error}"
+                return
+            if key in found and found[key] is not cls:
+                rejected[key] = (f"plugin {plugin!r}: {key!r} is registered twice ({found[key].__module__}"
+                                 f" and {cls.__module__}); uninstall one of them")
+                return
+            found[key] = cls
 
-    def register(cls) -> None:
-        key = cls.kind if hook_name == "register_problems" else cls.name
-        if key in found and found[key] is not cls:
-            raise QvisionError(f"two plugins register {key!r}: {found[key].__module__} and "
-                               f"{cls.__module__}; uninstall one of them")
-        found[key] = cls
-
-    getattr(plugin_manager().hook, hook_name)(register=register)
+        try:
+            function(register=register)
+        except Exception as error:  # noqa: BLE001 - a broken plugin must not take others down
+            rejected[f"{plugin}:{hook_name}"] = (f"plugin {plugin!r}: {hook_name} raised "
+                                                 f"{type(error).__name__}: {error}")
+    for key, why in rejected.items():
+        if why not in _rejections.get(hook_name, {}).values():
+            warnings.warn(f"qvision: {why}; it is skipped", stacklevel=3)
+    _rejections[hook_name] = rejected
     return found
 
 
-def _entry_points_hint() -> str:
-    if importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        return ""
-    return (" No qvision entry points are installed: install qvision with "
-            "`pip install -e .` from its source folder so that its built-in plugins register.")
+def _all_rejections() -> dict[str, dict[str, str]]:
+    for hook in _CHECKS:
+        _registry(hook)
+    return dict(_rejections)
+
+
+def _hint() -> str:
+    if not importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        return ("No qvision entry points are installed: install qvision with "
+                "`pip install -e .` from its source folder so that its built-in plugins register.")
+    broken = sorted(_load_errors)
+    return f"Skipped plugins (see qvision.registry.plugin_errors()): {', '.join(broken)}." if broken else ""
+
+
+def _lookup(hook_name: str, what: str, name: str, error=None) -> type:
+    table = _registry(hook_name)
+    if name in table:
+        return table[name]
+    why = _rejections.get(hook_name, {}).get(name)
+    if why is not None:
+        raise PluginError(f"{what} {name!r} was rejected: {why}")
+    if error is not None:
+        raise error(name, table, _hint())
+    raise UnknownNameError(what, name, table, _hint())
 
 
 def solvers() -> list[str]:
@@ -98,27 +302,31 @@ def problem_kinds() -> list[str]:
     return sorted(_registry("register_problems"))
 
 
-def get_solver(name: str):
+def get_solver(name: str) -> type:
     """The solver class registered as ``name``."""
-    table = _registry("register_solvers")
-    if name not in table:
-        error = UnknownSolverError(name, table)
-        error.message += _entry_points_hint()
-        raise error
-    return table[name]
+    return _lookup("register_solvers", "solver", name, UnknownSolverError)
 
 
-def get_postprocessor(name: str):
+def get_postprocessor(name: str) -> type:
     """The post-processor class registered as ``name``."""
-    table = _registry("register_postprocessors")
-    if name not in table:
-        raise UnknownNameError("post-processor", name, table, _entry_points_hint().strip())
-    return table[name]
+    return _lookup("register_postprocessors", "post-processor", name)
 
 
-def get_problem_class(kind: str):
+def get_problem_class(kind: str) -> type:
     """The problem class registered under ``kind``."""
-    table = _registry("register_problems")
-    if kind not in table:
-        raise UnknownNameError("problem kind", kind, table, _entry_points_hint().strip())
-    return table[kind]
+    return _lookup("register_problems", "problem kind", kind)
+
+
+@cache
+def accessors() -> dict[str, tuple[str, Callable[[Any, Any], Any]]]:
+    """Solution attributes that post-processors provide: name -> (post-processor, accessor)."""
+    table: dict[str, tuple[str, Callable]] = {}
+    for name, cls in sorted(_registry("register_postprocessors").items()):
+        for attribute, accessor in cls.accessors().items():
+            if attribute in table:
+                warnings.warn(f"qvision: post-processors {table[attribute][0]!r} and {name!r} both "
+                              f"provide solution.{attribute}; {table[attribute][0]!r} keeps it",
+                              stacklevel=2)
+                continue
+            table[attribute] = (name, accessor)
+    return table

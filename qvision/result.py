@@ -4,13 +4,25 @@ from __future__ import annotations
 
 from collections.abc import Hashable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from .program import BinaryProgram, Multipliers
 
-__all__ = ["Result"]
+__all__ = ["Result", "PartitionFunction"]
+
+
+class PartitionFunction(Protocol):
+    """The exact partition function over a program's feasible set, from an exact solver.
+
+    Solvers that declare ``exact_partition_function = True`` attach one to their Result, so
+    a post-processor can ask for ``log Z`` at any temperature without knowing the solver.
+    """
+
+    def log_partition(self, temperature: float, distinct: bool = False) -> float:
+        """``log Σ_{z feasible} exp(−objective(z) / T)``; ``distinct`` counts each symmetry
+        orbit (e.g. a relabelling of equal-size clusters) once."""
 
 
 @dataclass
@@ -35,6 +47,8 @@ class Result:
     info : dict
         Solver name, parameters, timings, ``status`` (``optimal``, ``sampled``,
         ``time_limit``, ...) and solver-specific facts.
+    partition : PartitionFunction or None
+        The exact partition function, from solvers that declare it.
     """
 
     variables: list[Hashable]
@@ -44,6 +58,7 @@ class Result:
     feasible: np.ndarray
     num_occurrences: np.ndarray
     info: dict[str, Any] = field(default_factory=dict)
+    partition: PartitionFunction | None = field(default=None, repr=False, compare=False)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -129,7 +144,7 @@ class Result:
         pick = first[order]
         return Result(list(self.variables), unique[order], self.energies[pick],
                       self.objectives[pick], self.feasible[pick],
-                      counts[order].astype(np.int64), dict(self.info))
+                      counts[order].astype(np.int64), dict(self.info), self.partition)
 
     def __repr__(self) -> str:
         best = self.best_index

@@ -1,13 +1,14 @@
-"""A solved problem: the raw result together with its decoded best answer."""
+"""A solved problem: the raw result, its decoded best answer, and what post-processors added."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from .errors import MissingExtraError
 from .program import BinaryProgram
 from .result import Result
 
@@ -26,12 +27,50 @@ class Solution:
         What the problem compiled to.
     result : Result
         Every sample the solver returned.
+    extras : dict
+        What each post-processor added, under its name. Post-processors also register
+        accessors, so ``solution.posterior`` reads the ``boltzmann`` extra, for example;
+        an accessor of a post-processor that did not run raises :class:`MissingExtraError`.
     """
 
     problem: Any
     program: BinaryProgram
     result: Result
     extras: dict[str, Any] = field(default_factory=dict)
+
+    def with_extra(self, name: str, value: Any, *, result: Result | None = None) -> "Solution":
+        """A copy with ``extras[name] = value`` (and a new result, when given)."""
+        return replace(self, result=self.result if result is None else result,
+                       extras={**self.extras, name: value})
+
+    def extra_of_type(self, kind: type) -> Any:
+        """The most recent extra that is an instance of ``kind``, or ``None``."""
+        for value in reversed(list(self.extras.values())):
+            if isinstance(value, kind):
+                return value
+        return None
+
+    def reports(self) -> dict[str, dict[str, Any]]:
+        """Every extra as JSON data, by post-processor name (what the CLI prints)."""
+        from .registry import get_postprocessor
+
+        return {name: get_postprocessor(name).report(value, self)
+                for name, value in self.extras.items()}
+
+    def __getattr__(self, name: str) -> Any:
+        # Only reached when ordinary lookup fails: the accessors post-processors register.
+        if name.startswith("_"):
+            raise AttributeError(name)
+        from .registry import accessors
+
+        table = accessors()
+        if name not in table:
+            raise AttributeError(f"'Solution' object has no attribute {name!r}")
+        owner, accessor = table[name]
+        if owner not in self.extras:
+            raise MissingExtraError(f"solution.{name} comes from the post-processor {owner!r}, "
+                                    f"which did not run; solve with post=[..., {owner!r}]")
+        return accessor(self, self.extras[owner])
 
     @property
     def feasible(self) -> bool:
@@ -64,31 +103,6 @@ class Solution:
     @property
     def info(self) -> dict[str, Any]:
         return self.result.info
-
-    @property
-    def posterior(self):
-        """The :class:`~qvision.posterior.Posterior` the ``boltzmann`` post-processor made."""
-        return self.extras.get("posterior")
-
-    @property
-    def probability(self) -> float | None:
-        """Posterior probability of :attr:`best` (after ``boltzmann``), else ``None``."""
-        posterior = self.posterior
-        return None if posterior is None or self.best is None else posterior.map_probability
-
-    def alternatives(self):
-        """``(answer, posterior)`` pairs, from the most to the least probable (``boltzmann``)."""
-        from .errors import QvisionError
-        from .posterior import alternatives
-
-        if self.posterior is None:
-            raise QvisionError("no posterior: solve with post=['boltzmann'] first")
-        return alternatives(self.posterior, self.problem)
-
-    @property
-    def maxset(self):
-        """The :class:`~qvision.posterior.Maxset` of the ``maxset`` post-processor."""
-        return self.extras.get("maxset")
 
     @property
     def message(self) -> str:

@@ -6,8 +6,8 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from .errors import UnknownNameError
-from .jsonable import jsonable
+from .dispatch import Resolve, run_solver
+from .errors import PluginError, UnknownNameError, ValidationError
 from .problem import Problem
 from .program import BinaryProgram
 from .registry import get_postprocessor, get_solver
@@ -16,22 +16,27 @@ from .solution import Solution
 __all__ = ["solve", "run_solver"]
 
 
-def run_solver(program: BinaryProgram, problem: Problem | None, solver: str,
-               params: Mapping[str, Any]):
-    """Run the solver ``solver`` on an already compiled program; return its Result."""
-    cls = get_solver(solver)
-    cls.check_parameters(params)
-    cls.check_problem(problem)
-    cls.require()
-    start = time.perf_counter()
-    result = cls().run(program, problem, **params)
-    wall = time.perf_counter() - start
-    result.info.setdefault("status", "sampled")
-    result.info.update(solver=solver, parameters=jsonable(dict(params)), wall_time=wall)
-    return result
+def _post_chain(post, post_params) -> list[tuple[type, dict[str, Any]]]:
+    """The post-processors with checked parameters, before any solving starts."""
+    names = [post] if isinstance(post, str) else list(post or ())
+    post_params = dict(post_params or {})
+    unused = set(post_params) - set(names)
+    if unused:
+        raise UnknownNameError("post_params key", sorted(unused)[0], names,
+                               "post_params is keyed by the names given in post=")
+    chain = []
+    for name in names:
+        cls = get_postprocessor(name)
+        options = post_params.get(name, {})
+        if not isinstance(options, Mapping):
+            raise ValidationError(f"post_params[{name!r}]", f"is {options!r}",
+                                  "give a mapping of parameter names to values")
+        cls.require()
+        chain.append((cls, cls.resolve_parameters(options)))
+    return chain
 
 
-def solve(problem: Problem | BinaryProgram, solver: str = "exhaustive", *,
+def solve(problem: Problem | BinaryProgram, solver: str, *,
           post: Sequence[str] | str | None = None,
           post_params: Mapping[str, Mapping[str, Any]] | None = None,
           **params: Any) -> Solution:
@@ -48,34 +53,30 @@ def solve(problem: Problem | BinaryProgram, solver: str = "exhaustive", *,
     post_params : mapping, optional
         Parameters per post-processor, e.g. ``{"maxset": {"p_min": 0.9}}``.
     **params
-        The solver's parameters; an unknown one raises an error listing the valid ones.
+        The solver's parameters; an unknown name or an invalid value raises an error naming
+        the parameter and the rule, before anything is compiled.
 
     Returns
     -------
     Solution
     """
+    cls = get_solver(solver)
+    cls.resolve_parameters(params)  # fail on a bad parameter before compiling
+    chain = _post_chain(post, post_params)
     if isinstance(problem, BinaryProgram):
-        program, declared = problem, None
+        program, declared, compile_time = problem, None, None
     else:
         declared = problem
         start = time.perf_counter()
         program = problem.compile()
         compile_time = time.perf_counter() - start
-    result = run_solver(program, declared, solver, params)
-    if declared is not None:
-        result.info["compile_time"] = compile_time
-    solution = Solution(declared, program, result)
-
-    names = [post] if isinstance(post, str) else list(post or ())
-    post_params = dict(post_params or {})
-    unused = set(post_params) - set(names)
-    if unused:
-        raise UnknownNameError("post_params key", sorted(unused)[0], names,
-                               "post_params is keyed by the names given in post=")
-    for name in names:
-        cls = get_postprocessor(name)
-        options = dict(post_params.get(name, {}))
-        cls.check_parameters(options)
-        cls.require()
-        solution = cls().run(solution, solver=solver, solver_params=dict(params), **options)
+    solution = Solution(declared, program, run_solver(program, declared, cls, params))
+    resolve = Resolve(cls, params, program, declared)
+    for post_cls, options in chain:
+        solution = post_cls().run(solution, resolve, **options)
+        if not isinstance(solution, Solution):
+            raise PluginError(f"post-processor {post_cls.name!r} ({post_cls.__module__}) returned "
+                              f"{type(solution).__name__} from run; it must return a qvision.Solution")
+    if compile_time is not None:  # on the final result, which a post-processor may have replaced
+        solution.result.info["compile_time"] = compile_time
     return solution

@@ -1,11 +1,20 @@
 """The solver and post-processor contracts.
 
-A solver is a class with a ``run`` method whose keyword-only arguments are its parameters.
-It declares what it consumes:
+A solver is a class with a ``run`` method and a ``parameters`` declaration
+(:mod:`qvision.params`). It declares what it consumes, and the dispatcher
+(:func:`qvision.solve`) hands it exactly that:
 
-* ``"bqm"`` — it samples the penalised :meth:`BinaryProgram.to_bqm` (neal, dwave);
-* ``"program"`` — it reads the constrained program itself (exhaustive, gurobi, scip);
-* ``"problem"`` — it needs the domain problem (classical baselines).
+* ``"bqm"`` — ``run(bqm, **params)`` gets the penalised :class:`dimod.BinaryQuadraticModel`
+  built with the requested multipliers and returns a :class:`dimod.SampleSet`;
+* ``"program"`` — ``run(program, **params)`` gets the constrained
+  :class:`~qvision.BinaryProgram` and returns a :class:`~qvision.Result`;
+* ``"problem"`` — ``run(problem, program, **params)`` gets the declared problem too
+  (classical baselines) and returns a :class:`~qvision.Result`.
+
+Capabilities are declared, never inferred from names: ``supports_multipliers`` (a program
+solver that uses penalty multipliers; every ``bqm`` solver does, since the dispatcher builds
+its BQM) and ``exact_partition_function`` (its Result carries a
+:class:`~qvision.result.PartitionFunction`).
 
 Availability is checked with :func:`importlib.util.find_spec`, which finds a module without
 importing it, so listing solvers never loads a heavy native library.
@@ -15,28 +24,41 @@ from __future__ import annotations
 
 import abc
 import importlib.util
-import inspect
-from typing import Any, ClassVar
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
-from .errors import MissingDependencyError, UnknownParameterError, UnsupportedProblemError
-from .program import BinaryProgram
-from .result import Result
+from .errors import MissingDependencyError, UnsupportedProblemError
+from .params import Multipliers, Param, resolve_parameters
 
-__all__ = ["Solver", "PostProcessor", "CONSUMES"]
+if TYPE_CHECKING:
+    from .resolve import Resolve
+    from .solution import Solution
+
+__all__ = ["Solver", "PostProcessor", "CONSUMES", "MULTIPLIERS"]
 
 CONSUMES = ("bqm", "program", "problem")
 
-
-def _keyword_parameters(method) -> dict[str, inspect.Parameter]:
-    return {name: p for name, p in inspect.signature(method).parameters.items()
-            if p.kind is inspect.Parameter.KEYWORD_ONLY}
+# The core parameter of every solver that supports multipliers.
+MULTIPLIERS = Multipliers(doc="penalty multipliers of the BQM (default: the provable bound)")
 
 
 class _Plugin:
     name: ClassVar[str]
+    category: ClassVar[str] = "plugin"
     summary: ClassVar[str] = ""
     required_modules: ClassVar[tuple[str, ...]] = ()
     extra: ClassVar[str] = ""
+    parameters: ClassVar[Mapping[str, Param]] = {}
+
+    @classmethod
+    def declared_parameters(cls) -> dict[str, Param]:
+        """Every parameter a caller may pass, with its declaration."""
+        return dict(cls.parameters)
+
+    @classmethod
+    def resolve_parameters(cls, params: Mapping[str, Any]) -> dict[str, Any]:
+        """``params`` checked against the declarations, with the defaults filled in."""
+        return resolve_parameters(cls, params)
 
     @classmethod
     def missing_module(cls) -> str | None:
@@ -63,43 +85,51 @@ class _Plugin:
         return cls.availability()[0]
 
     @classmethod
-    def parameters(cls) -> dict[str, inspect.Parameter]:
-        """The keyword-only parameters of ``run``, with their defaults."""
-        return _keyword_parameters(cls.run)
-
-    @classmethod
-    def check_parameters(cls, params: dict[str, Any]) -> None:
-        """Raise :class:`UnknownParameterError` for a name ``run`` does not take."""
-        valid = cls.parameters()
-        for key in params:
-            if key not in valid:
-                raise UnknownParameterError(f"{cls.kind_name} {cls.name!r}", key, valid)
-
-    @classmethod
     def require(cls) -> None:
         """Raise :class:`MissingDependencyError` when the plugin cannot run here."""
         module = cls.missing_module()
         if module is not None:
-            raise MissingDependencyError(f"{cls.kind_name} {cls.name!r}", module, cls.extra)
-
-    kind_name: ClassVar[str] = "plugin"
+            raise MissingDependencyError(f"{cls.category} {cls.name!r}", module, cls.extra)
 
 
 class Solver(_Plugin, abc.ABC):
     """Base class of solver plugins.
 
-    Subclasses set ``name``, ``consumes`` and optionally ``summary``,
-    ``required_modules``, ``extra`` (the pip extra that installs them) and
-    ``problem_types`` (for ``consumes = "problem"``), and implement :meth:`run`.
+    Subclasses set ``name``, ``consumes``, ``parameters`` and optionally ``summary``,
+    ``required_modules``, ``extra`` (the pip extra that installs them),
+    ``problem_types`` (for ``consumes = "problem"``) and the capabilities, and implement
+    :meth:`run` with the declared parameters as keyword-only arguments.
     """
 
+    category = "solver"
     consumes: ClassVar[str]
     problem_types: ClassVar[tuple[type, ...]] = ()
-    kind_name = "solver"
+    supports_multipliers: ClassVar[bool] = False
+    exact_partition_function: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if getattr(cls, "consumes", None) == "bqm":
+            cls.supports_multipliers = True  # the dispatcher builds the BQM from them
 
     @abc.abstractmethod
-    def run(self, program: BinaryProgram, problem=None, **params) -> Result:
-        """Solve ``program`` (compiled from ``problem``, which may be ``None``)."""
+    def run(self, model, *args, **params):
+        """Solve what the solver consumes (see the module docstring)."""
+
+    @classmethod
+    def declared_parameters(cls) -> dict[str, Param]:
+        params = dict(cls.parameters)
+        if cls.supports_multipliers:
+            params["multipliers"] = MULTIPLIERS
+        return params
+
+    @classmethod
+    def run_parameters(cls) -> set[str]:
+        """The declared names ``run`` receives (``bqm`` solvers get no ``multipliers``)."""
+        names = set(cls.declared_parameters())
+        if cls.consumes == "bqm":
+            names.discard("multipliers")
+        return names
 
     @classmethod
     def check_problem(cls, problem) -> None:
@@ -113,14 +143,33 @@ class Solver(_Plugin, abc.ABC):
 
 
 class PostProcessor(_Plugin, abc.ABC):
-    """Base class of post-processor plugins: a solution in, a better-informed solution out."""
+    """Base class of post-processor plugins: a solution in, a better-informed solution out.
 
-    kind_name = "post-processor"
+    ``run`` receives the solution and a :class:`~qvision.resolve.Resolve`, a callable bound to
+    the same solver and parameters that re-solves with new multipliers or parameters. What
+    a post-processor adds goes into ``solution.extras[name]`` (:meth:`Solution.with_extra`);
+    :meth:`accessors` exposes it as attributes of the solution, and :meth:`report` turns it
+    into JSON data for the CLI and the bench rows.
+    """
+
+    category = "post-processor"
 
     @abc.abstractmethod
-    def run(self, solution, solver: str, solver_params: dict[str, Any], **params):
-        """Return a new :class:`~qvision.Solution` derived from ``solution``.
+    def run(self, solution: Solution, resolve: Resolve, **params) -> Solution:
+        """Return a new :class:`~qvision.Solution` derived from ``solution``."""
 
-        ``solver`` and ``solver_params`` allow post-processors that re-solve (Lagrangian
-        tuning) to call the same solver again.
+    @classmethod
+    def accessors(cls) -> dict[str, Callable[[Solution, Any], Any]]:
+        """Solution attributes this post-processor provides: name -> ``f(solution, extra)``.
+
+        The default exposes the extra itself under the post-processor's name.
         """
+        return {cls.name: lambda solution, extra: extra}
+
+    @classmethod
+    def report(cls, extra: Any, solution: Solution) -> dict[str, Any]:
+        """The extra as JSON data; its scalar entries become bench row fields."""
+        to_dict = getattr(extra, "to_dict", None)
+        if callable(to_dict):
+            return to_dict()
+        return dict(extra) if isinstance(extra, Mapping) else {"value": extra}

@@ -12,7 +12,6 @@ returns a self-consistent :class:`~qvision.Result`. A plugin's test suite can ru
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -42,20 +41,6 @@ def brute_force_minimum(objective: Callable[[np.ndarray], np.ndarray],
     states = ((np.arange(1 << n)[:, None] >> np.arange(n)) & 1).astype(float)
     mask = feasible(states)
     return float(objective(states[mask]).min())
-
-
-def _kmeans_case(points_per_cluster=(3, 3), seed: int = 3) -> KnownAnswer:
-    from .problems.kmeans import generate_clusters
-
-    task = generate_clusters(points_per_cluster, dim=2, seed=seed)
-    problem = task.problem()
-    k, n = problem.num_clusters, problem.num_points
-    best = np.inf
-    # Every labelling with the right sizes, scored by the cluster-mean form of eq. 7.14.
-    for labels in itertools.product(range(k), repeat=n):
-        if tuple(np.bincount(labels, minlength=k)) == problem.sizes:
-            best = min(best, problem.objective_of(np.array(labels)))
-    return KnownAnswer(f"balanced-kmeans-{n}x{k}", problem, best)
 
 
 def _generic_case(seed: int = 7) -> KnownAnswer:
@@ -92,8 +77,14 @@ def _qubo_case(seed: int = 11) -> KnownAnswer:
 
 
 def known_answer_problems() -> list[KnownAnswer]:
-    """The kit's problems: balanced k-means, a constrained program, a plain QUBO."""
-    return [_kmeans_case(), _kmeans_case((2, 2, 2), seed=5), _generic_case(), _qubo_case()]
+    """The kit's problems: a constrained program, a plain QUBO, and every case the problem
+    families register through the ``register_known_answers`` hook."""
+    from .registry import hook_implementations
+
+    cases = [_generic_case(), _qubo_case()]
+    for _plugin, function in hook_implementations("register_known_answers"):
+        function(register=cases.append)
+    return cases
 
 
 def check_result(result: Result, program: BinaryProgram) -> None:
@@ -117,6 +108,10 @@ def check_solver(name: str, params: Mapping[str, Any] | None = None, *,
 
     Returns the names of the cases that were run; a case whose problem type the solver
     does not take (``consumes = "problem"`` solvers) is skipped.
+
+    Besides the answers, the solver's declarations are checked: every declared default
+    passes its own rule, and a solver that declares ``exact_partition_function`` returns a
+    partition function that agrees with a brute-force sum.
     """
     from .registry import get_solver
     from .solve import solve
@@ -129,9 +124,27 @@ def check_solver(name: str, params: Mapping[str, Any] | None = None, *,
             continue
         solution = solve(case.problem, solver=name, **dict(params or {}))
         check_result(solution.result, solution.program)
+        if cls.exact_partition_function:
+            _check_partition(solution)
         assert solution.feasible, f"{name} returned no feasible sample on {case.name}"
         assert abs(solution.objective - case.optimum) <= case.tolerance * max(1.0, abs(case.optimum)), (
             f"{name} on {case.name}: objective {solution.objective} != optimum {case.optimum}")
         ran.append(case.name)
     assert ran, f"solver {name!r} accepted none of the known-answer problems"
     return ran
+
+
+def _check_partition(solution) -> None:
+    """``log Z`` at T = 2 from the result's partition function equals a brute-force sum."""
+    from scipy.special import logsumexp
+
+    program = solution.program
+    n = program.num_variables
+    if n > 20:
+        return
+    states = ((np.arange(1 << n)[:, None] >> np.arange(n)) & 1).astype(float)
+    feasible = states[program.is_feasible(states)]
+    expected = float(logsumexp(-program.objective(feasible) / 2.0))
+    got = solution.result.partition.log_partition(2.0)
+    assert abs(got - expected) <= 1e-8 * max(1.0, abs(expected)), (
+        f"log partition {got} != brute force {expected}")

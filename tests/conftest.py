@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from qvision.problems import generate_clusters
+from qvision.problems.kmeans import generate_clusters
 
 
 @pytest.fixture

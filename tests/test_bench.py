@@ -43,7 +43,7 @@ def test_every_pair_is_recorded_with_gaps_and_plots(tmp_path):
     assert len(rows) == len(spec.pairs()) == 12
     annotated = annotate(rows)
     for row in annotated:
-        problem = qvision.problems.BalancedKMeans.generate(seed=row["seed"], **row["instance_params"])
+        problem = qvision.problems.kmeans.BalancedKMeans.generate(seed=row["seed"], **row["instance_params"])
         exact = qvision.solve(problem, solver="exhaustive").objective
         assert row["best_known"] == pytest.approx(exact) and row["best_source"] == "exhaustive"
         assert row["gap_to_best"] == pytest.approx(max(row["objective"] - exact, 0) / exact)
@@ -132,8 +132,11 @@ def test_post_processors_run_inside_the_bench(tmp_path):
                     'post_params = { lagrange = { base = 0.2 }, maxset = { p_min = 0.8 } }\n')
     row = run_bench(load_spec(path), workers=0, progress=False)[0]
     assert row["post"] == ["lagrange", "boltzmann", "maxset"]
-    assert 0 < row["map_probability"] <= 1 and row["maxset_probability"] > 0.8
-    assert row["lagrange_iterations"] >= 1
+    assert 0 < row["boltzmann_map_probability"] <= 1 and row["maxset_probability"] > 0.8
+    assert row["maxset_reached"] is True and row["maxset_points"] >= 1
+    assert row["lagrange_iterations"] >= 1 and row["lagrange_max_multiplier"] > 0
+    # every scalar the solver reported is a column, without the bench naming it
+    assert row["compile_time"] > 0 and "parameters" not in row
 
 
 def test_a_second_run_on_the_same_rows_file_is_refused(tmp_path):

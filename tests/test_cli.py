@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.cli import main, parse_params
-from qvision.problems import generate_clusters
+from qvision.cli import main
+from qvision.params import parse_assignments
+from qvision.problems.kmeans import generate_clusters
 
 
 def run_cli(*args):
@@ -48,25 +49,34 @@ def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
     assert main(["solve", str(path), "--solver", "nope"]) == 2
     err = capsys.readouterr().err
     assert "unknown solver 'nope'" in err and "exhaustive" in err and "Traceback" not in err
-    assert main(["solve", str(path), "--param", "bogus=1"]) == 2
+    assert main(["solve", str(path), "--solver", "exhaustive", "--param", "bogus=1"]) == 2
     assert "bogus" in capsys.readouterr().err
 
 
-def test_parse_params_reads_json_values():
-    assert parse_params(["a=1", "b=0.5", "c=pegasus", "d=[1,2]", "e=true"]) == {
-        "a": 1, "b": 0.5, "c": "pegasus", "d": [1, 2], "e": True}
+def test_param_text_is_converted_by_the_declared_type():
+    dwave = qvision.get_solver("dwave")
+    assert parse_assignments(["num_reads=1", "annealing_time=20", "emulate=pegasus",
+                              "cache_embeddings=false", "chain_strength=2.5",
+                              "embedding=[[0],[1]]", "seed=none"], dwave) == {
+        "num_reads": 1, "annealing_time": 20.0, "emulate": "pegasus", "cache_embeddings": False,
+        "chain_strength": 2.5, "embedding": [[0], [1]], "seed": None}
+    neal = qvision.get_solver("neal")
+    assert parse_assignments(["beta_range=0.1,5"], neal) == {"beta_range": [0.1, 5.0]}
+    assert parse_assignments(["beta_range=[0.1, 5]"], neal) == {"beta_range": [0.1, 5.0]}
     with pytest.raises(qvision.ValidationError, match="--param"):
-        parse_params(["novalue"])
+        parse_assignments(["novalue"], neal)
+    with pytest.raises(qvision.ParameterError, match="num_reads.*an integer >= 1"):
+        parse_assignments(["num_reads=abc"], neal)
 
 
 def test_demo_agrees_with_an_independent_exact_solution():
-    from qvision.demo import iris_subset, run_demo
+    from qvision.problems.kmeans.demo import iris_subset, run_demo
 
     lines = []
     rows = run_demo(num_reads=100, echo=lines.append)
     points, species = iris_subset()
     assert len(points) == 15 and np.array_equal(np.bincount(species), [5, 5, 5])
-    problem = qvision.problems.BalancedKMeans(points, (5, 5, 5))
+    problem = qvision.problems.kmeans.BalancedKMeans(points, (5, 5, 5))
     assert rows["exhaustive"]["objective"] == pytest.approx(
         problem.objective_of(rows["exhaustive"]["labels"]))
     assert rows["neal"]["objective"] >= rows["exhaustive"]["objective"] - 1e-9
@@ -83,8 +93,8 @@ def test_solve_with_post_processors_from_the_shell(tmp_path):
     output = json.loads(done.stdout)
     api = qvision.solve(problem, solver="exhaustive", num_samples=300, post=["boltzmann", "maxset"],
                         post_params={"maxset": {"p_min": 0.8}})
-    assert output["probability"] == pytest.approx(api.probability)
-    assert output["maxset"]["probability"] == pytest.approx(api.maxset.probability)
-    assert output["maxset"]["probability"] >= 0.8
-    probabilities = [a["probability"] for a in output["alternatives"]]
+    assert output["post"]["boltzmann"]["map_probability"] == pytest.approx(api.probability)
+    assert output["post"]["maxset"]["probability"] == pytest.approx(api.maxset.probability)
+    assert output["post"]["maxset"]["probability"] >= 0.8
+    probabilities = [a["probability"] for a in output["post"]["boltzmann"]["alternatives"]]
     assert probabilities == sorted(probabilities, reverse=True)

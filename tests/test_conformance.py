@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import qvision
+import qvision.params
 from qvision.testing import check_solver, known_answer_problems
 
 SOLVER_PARAMS = {
@@ -40,8 +41,9 @@ def test_kit_catches_a_wrong_solver():
     class Wrong(qvision.Solver):
         name = "wrong-for-test"
         consumes = "program"
+        parameters = {"seed": qvision.params.Int(0, low=0)}
 
-        def run(self, program, problem=None, *, seed: int = 0):
+        def run(self, program, *, seed):
             rng = np.random.default_rng(seed)
             return qvision.Result.from_samples(
                 program, rng.integers(0, 2, size=(3, program.num_variables)))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.problems import generate_clusters
+from qvision.problems.kmeans import generate_clusters
 
 pytest.importorskip("dwave.system")
 pytest.importorskip("minorminer")

@@ -8,7 +8,7 @@ from scipy.special import logsumexp
 
 import qvision
 from qvision import BinaryProgram
-from qvision.problems import generate_clusters
+from qvision.problems.kmeans import generate_clusters
 
 from conftest import all_states
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.problems import BalancedKMeans, balanced_kmeans, clustering_scores, generate_clusters
+from qvision.problems.kmeans import BalancedKMeans, balanced_kmeans, clustering_scores, generate_clusters
 from qvision.problems.kmeans import BalancedPartitions, align_labels
 
 

@@ -7,7 +7,7 @@ import pytest
 import qvision
 from qvision import BinaryProgram
 from qvision.miqp import min_eigenvalue, regularise
-from qvision.problems import generate_clusters
+from qvision.problems.kmeans import generate_clusters
 
 from conftest import all_states
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.problems import generate_clusters
+from qvision.problems.kmeans import generate_clusters
 
 REGULARISATIONS = ["none", "seed", "shift", "qcr"]
 

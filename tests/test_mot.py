@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 import qvision
-from qvision.problems import FrameAssignmentMOT, synthetic_scenario
+from qvision.problems.mot import FrameAssignmentMOT, synthetic_scenario
 from qvision.problems.mot.enumeration import frame_options
 
 

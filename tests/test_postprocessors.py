@@ -8,7 +8,8 @@ import pytest
 from scipy.special import logsumexp
 
 import qvision
-from qvision.problems import generate_clusters, synthetic_scenario
+from qvision.problems.kmeans import generate_clusters
+from qvision.problems.mot import synthetic_scenario
 from qvision.problems.kmeans import align_labels
 
 
@@ -97,7 +98,7 @@ def test_lagrange_makes_the_best_sample_feasible_where_a_small_fixed_multiplier_
     assert not fixed.result.aggregate().feasible[0]
     tuned = qvision.solve(problem, solver="neal", num_reads=200, seed=0, post=["lagrange"],
                           post_params={"lagrange": {"base": 0.5}})
-    report = tuned.info["lagrange"]
+    report = tuned.lagrange
     assert report["converged"] and report["history"][-1]["best_feasible"]
     assert tuned.result.aggregate().feasible[0]
     assert len(report["multipliers"]) == len(tuned.program.penalty_rows)
@@ -110,7 +111,7 @@ def test_lagrange_kmeans_start_from_a_feasible_solution():
     problem = generate_clusters((4, 4, 4), seed=0).problem()
     sol = qvision.solve(problem, solver="neal", num_reads=200, seed=1, post=["lagrange"],
                         post_params={"lagrange": {"start": "feasible", "base": 0.1}})
-    assert sol.info["lagrange"]["converged"]
+    assert sol.lagrange["converged"]
     assert sol.objective == pytest.approx(qvision.solve(problem, solver="exhaustive").objective)
 
 
@@ -136,11 +137,19 @@ def test_maxset_reaches_p_min_and_its_points_agree_across_the_solutions_used(sol
 def test_post_processor_errors_are_clear():
     problem = generate_clusters((2, 2), seed=0).problem()
     with pytest.raises(qvision.QvisionError, match="boltzmann"):
-        qvision.solve(problem, post=["maxset"])
+        qvision.solve(problem, "exhaustive", post=["maxset"])
     with pytest.raises(qvision.ValidationError, match="multipliers"):
         qvision.solve(problem, solver="balanced-kmeans", post=["lagrange"])
-    with pytest.raises(qvision.UnknownParameterError, match="p_min"):
-        qvision.solve(problem, post=["boltzmann", "maxset"], post_params={"maxset": {"pmin": 1}})
+    with pytest.raises(qvision.UnknownParameterError, match="did you mean 'p_min'"):
+        qvision.solve(problem, "exhaustive", post=["boltzmann", "maxset"],
+                      post_params={"maxset": {"pmin": 1}})
+    with pytest.raises(qvision.ParameterError, match="p_min.*< 1"):
+        qvision.solve(problem, "exhaustive", post=["boltzmann", "maxset"],
+                      post_params={"maxset": {"p_min": 1}})
+    plain = qvision.solve(problem, "exhaustive")
+    with pytest.raises(qvision.MissingExtraError, match="post-processor 'boltzmann'"):
+        plain.posterior
+    assert not hasattr(plain, "maxset") and not hasattr(plain, "no_such_accessor")
 
 
 def test_exhaustive_at_the_posterior_temperature_reuses_its_partition_function():

@@ -1,14 +1,16 @@
-"""Plugin registry: names, errors that list valid names, third-party registration."""
+"""Plugin registry: names, errors that list valid names, contracts checked at registration."""
 
 import importlib.metadata
 import inspect
+import pickle
 
 import numpy as np
 import pytest
 
 import qvision
 from qvision import hookspecs
-from qvision.problems import BalancedKMeans
+from qvision.params import Int
+from qvision.problems.kmeans import BalancedKMeans
 
 
 @pytest.fixture
@@ -16,27 +18,31 @@ def problem():
     return BalancedKMeans(np.arange(8.0).reshape(4, 2), (2, 2))
 
 
-def test_built_in_solvers_come_through_entry_points():
+def test_built_ins_come_through_entry_points_one_per_family():
     assert {"exhaustive", "neal", "balanced-kmeans"} <= set(qvision.solvers())
-    groups = {ep.name for ep in importlib.metadata.entry_points(group="qvision")}
-    assert {"exhaustive", "neal", "balanced_kmeans", "problems"} <= groups
-    assert "balanced-kmeans" in qvision.problem_kinds()
+    groups = {ep.name: ep.value for ep in importlib.metadata.entry_points(group="qvision")}
+    assert {"exhaustive", "neal", "kmeans", "mot"} <= set(groups)
+    assert groups["kmeans"].startswith("qvision.problems.kmeans")
+    assert {"balanced-kmeans", "frame-assignment-mot"} <= set(qvision.problem_kinds())
     assert {"lagrange", "boltzmann", "maxset"} <= set(qvision.postprocessors())
+    assert qvision.registry.plugin_errors() == {}
 
 
-def test_unknown_solver_lists_valid_names(problem):
+def test_unknown_solver_lists_valid_names_and_the_closest(problem):
     with pytest.raises(qvision.UnknownSolverError) as error:
-        qvision.solve(problem, solver="quantum-magic")
+        qvision.solve(problem, solver="nael")
     assert isinstance(error.value, KeyError)
+    assert "did you mean 'neal'" in str(error.value)
     for name in qvision.solvers():
         assert name in str(error.value)
 
 
-def test_unknown_parameter_lists_valid_parameters(problem):
+def test_unknown_parameter_names_the_solver_and_the_closest(problem):
     with pytest.raises(qvision.UnknownParameterError) as error:
         qvision.solve(problem, solver="neal", num_read=10)
     message = str(error.value)
-    assert "num_read" in message and "num_reads" in message and "num_sweeps" in message
+    assert "'num_read' of solver 'neal'" in message and "did you mean 'num_reads'" in message
+    assert "num_sweeps" in message
 
 
 def test_problem_solver_refuses_a_bare_program(problem):
@@ -48,33 +54,37 @@ def test_every_hook_is_documented_and_implemented_by_a_built_in():
     manager = qvision.registry.plugin_manager()
     specs = [name for name, fn in inspect.getmembers(hookspecs, inspect.isfunction)
              if name.startswith("register_")]
-    assert specs == ["register_postprocessors", "register_problems", "register_solvers"]
+    assert specs == ["register_commands", "register_known_answers", "register_postprocessors",
+                     "register_problems", "register_solvers"]
     for name in specs:
         assert getattr(hookspecs, name).__doc__.strip()
-        assert list(inspect.signature(getattr(hookspecs, name)).parameters) == ["register"]
+        assert len(inspect.signature(getattr(hookspecs, name)).parameters) == 1
     implemented = {name for name in specs if getattr(manager.hook, name).get_hookimpls()}
     assert implemented == set(specs)
 
 
-class GreedyZero(qvision.Solver):
-    """A toy third-party solver: returns the all-zeros state."""
+class AllZeros(qvision.Solver):
+    """A toy third-party solver: returns the all-zeros state ``repeat`` times."""
 
     name = "all-zeros"
     consumes = "program"
     summary = "test plugin"
+    parameters = {"repeat": Int(1, low=1)}
 
-    def run(self, program, problem=None, *, repeat: int = 1):
+    def run(self, program, *, repeat):
         return qvision.Result.from_samples(program, np.zeros((repeat, program.num_variables)))
 
 
-class ThirdPartyPlugin:
-    @qvision.hookimpl
-    def register_solvers(self, register):
-        register(GreedyZero)
+def _plugin_registering(cls):
+    class Plugin:
+        @qvision.hookimpl
+        def register_solvers(self, register):
+            register(cls)
+    return Plugin()
 
 
 def test_third_party_plugin_registers_and_unregisters(problem):
-    plugin = ThirdPartyPlugin()
+    plugin = _plugin_registering(AllZeros)
     qvision.register_plugin(plugin, name="third-party-test")
     try:
         assert "all-zeros" in qvision.solvers()
@@ -82,13 +92,77 @@ def test_third_party_plugin_registers_and_unregisters(problem):
         assert sol.result.num_samples == 2 and not sol.feasible
         with pytest.raises(qvision.UnknownParameterError, match="repeat"):
             qvision.solve(problem, solver="all-zeros", times=2)
+        with pytest.raises(qvision.ParameterError, match="repeat.*an integer >= 1"):
+            qvision.solve(problem, solver="all-zeros", repeat=0)
     finally:
-        qvision.registry.unregister_plugin(plugin)
+        qvision.unregister_plugin(plugin)
     assert "all-zeros" not in qvision.solvers()
 
 
-def test_missing_dependency_is_reported_without_importing(monkeypatch, problem):
-    class NeedsNothingInstalled(GreedyZero):
+def _broken(**attributes):
+    return type("Broken", (AllZeros,), {"name": "broken-test", **attributes})
+
+
+@pytest.mark.parametrize("attributes, message", [
+    ({"consumes": "bqmm"}, "consumes is 'bqmm' (did you mean 'bqm'?)"),
+    ({"name": ""}, "has no name"),
+    ({"parameters": {"repeat": 3}}, "not a qvision.params declaration"),
+    ({"parameters": {"repeat": Int(0, low=1)}}, "default 0 of parameter 'repeat' breaks"),
+    ({"parameters": {}}, "taken but not declared: ['repeat']"),
+    ({"consumes": "problem"}, "declares no problem_types"),
+])
+def test_a_class_that_breaks_the_contract_is_refused_naming_the_plugin(attributes, message):
+    plugin = _plugin_registering(_broken(**attributes))
+    with pytest.warns(UserWarning), pytest.raises(qvision.PluginError) as error:
+        qvision.register_plugin(plugin, name="broken-plugin")
+    assert message in str(error.value) and "broken-plugin" in str(error.value)
+    assert "broken-test" not in qvision.solvers()
+
+
+def test_registering_something_that_is_not_a_solver_class_is_refused():
+    with pytest.warns(UserWarning), pytest.raises(qvision.PluginError, match="not a subclass"):
+        qvision.register_plugin(_plugin_registering(int), name="registers-int")
+
+
+def test_a_misspelt_hook_is_refused_naming_the_plugin_and_the_right_hook():
+    class Misspelt:
+        @qvision.hookimpl
+        def register_solver(self, register):  # the spec is register_solvers
+            register(AllZeros)
+
+    with pytest.raises(qvision.PluginError) as error:
+        qvision.register_plugin(Misspelt(), name="misspelt-plugin")
+    message = str(error.value)
+    assert "misspelt-plugin" in message and "'register_solver'" in message
+    assert "did you mean 'register_solvers'" in message
+    assert qvision.registry.plugin_manager().get_plugin("misspelt-plugin") is None
+
+
+def test_a_run_that_returns_none_is_a_plugin_error_naming_the_solver(problem):
+    class ReturnsNothing(AllZeros):
+        name = "returns-nothing"
+
+        def run(self, program, *, repeat):
+            return None
+
+    plugin = _plugin_registering(ReturnsNothing)
+    qvision.register_plugin(plugin, name="returns-nothing-plugin")
+    try:
+        with pytest.raises(qvision.PluginError, match="'returns-nothing'.*returned NoneType"):
+            qvision.solve(problem, solver="returns-nothing")
+    finally:
+        qvision.unregister_plugin(plugin)
+
+
+def test_a_second_plugin_with_the_same_name_is_refused_and_the_first_kept(problem):
+    clone = type("Clone", (AllZeros,), {"name": "exhaustive"})
+    with pytest.warns(UserWarning), pytest.raises(qvision.PluginError, match="registered twice"):
+        qvision.register_plugin(_plugin_registering(clone), name="clone-plugin")
+    assert qvision.get_solver("exhaustive").__name__ == "ExhaustiveSolver"
+
+
+def test_missing_dependency_is_reported_without_importing():
+    class NeedsNothingInstalled(AllZeros):
         name = "needs-missing"
         required_modules = ("qvision_surely_missing_module",)
         extra = "gurobi"
@@ -101,6 +175,20 @@ def test_missing_dependency_is_reported_without_importing(monkeypatch, problem):
 
 def test_unknown_post_processor_and_misnamed_post_params(problem):
     with pytest.raises(qvision.UnknownNameError, match="post-processor"):
-        qvision.solve(problem, post=["nope"])
+        qvision.solve(problem, "exhaustive", post=["nope"])
     with pytest.raises(qvision.UnknownNameError, match="post_params"):
-        qvision.solve(problem, post_params={"maxset": {"p_min": 0.9}})
+        qvision.solve(problem, "exhaustive", post_params={"maxset": {"p_min": 0.9}})
+
+
+@pytest.mark.parametrize("error", [
+    qvision.ValidationError("points", "contain NaN", "remove them"),
+    qvision.UnknownSolverError("nael", ["neal", "scip"]),
+    qvision.UnknownParameterError("solver 'neal'", "num_read", ["num_reads"]),
+    qvision.MissingDependencyError("solver 'x'", "gurobipy", "gurobi"),
+    qvision.ParameterError("solver 'neal'", "num_reads", "abc", "an integer >= 1"),
+    qvision.PluginError("plugin 'p': broken"),
+])
+def test_errors_pickle_with_their_message(error):
+    back = pickle.loads(pickle.dumps(error))
+    assert type(back) is type(error) and str(back) == str(error)
+    assert back.__dict__ == error.__dict__

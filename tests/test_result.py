@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.problems import BalancedKMeans
+from qvision.problems.kmeans import BalancedKMeans
 
 
 def test_sampleset_round_trip_keeps_everything(small_task):

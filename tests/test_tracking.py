@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.problems import synthetic_scenario
+from qvision.problems.mot import synthetic_scenario
 from qvision.problems.mot import (MOTData, SimilarityModel, TrackStitching, candidate_pairs,
                                   default_model, evaluate, hungarian_tracker, noisy_detections,
                                   plan_windows, read_mot, sample_sequence, strip_ids, track,
@@ -49,7 +49,7 @@ def test_two_hundred_synthetic_frames_tracked_in_windows_give_the_ground_truth()
     scenario = synthetic_scenario(200, 3, sigma=0.2, max_gap=3, seed=0)
     p = scenario.problem
     similarity = np.column_stack([p.pair_a, p.pair_b, p.pair_score])
-    result = track(p.frame_of, similarity, solver="scip", window=20, gap=3, tracks=4, workers=2,
+    result = track(p.frame_of, similarity, solver="scip", window=20, max_gap=3, tracks=4, workers=2,
                    progress=False)
     assert len(result.windows) == len(plan_windows(200, 20, 3))
     assert all(w["status"] == "optimal" for w in result.windows)
@@ -132,7 +132,7 @@ def test_cli_track_beats_the_hungarian_baseline_on_tud_campus(tmp_path):
     assert run("sample", "TUD-Campus", "--out", str(seq)).returncode == 0
     assert (read_mot(seq / "det" / "det.txt").ids == -1).all()
     scores = {}
-    for name, args in [("scip", ["--solver", "scip", "--window", "20", "--gap", "3"]),
+    for name, args in [("scip", ["--solver", "scip", "--window", "20", "--max-gap", "3"]),
                        ("hungarian", ["--baseline", "hungarian"])]:
         done = run("track", str(seq), *args, "--out", str(tmp_path / f"{name}.txt"))
         assert done.returncode == 0, done.stderr

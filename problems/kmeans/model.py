@@ -210,7 +210,7 @@ class BalancedKMeans(Problem):
             out = np.where(in_group, np.take_along_axis(lookup, labels, axis=1), out)
         return out
 
-    def boltzmann_temperature(self, sigma: float) -> float:
+    def posterior_temperature(self, sigma: float) -> float:
         """Eq. 7.11 with covariance ``σ²I``: ``E = Σ_k Σ_{i∈k} ‖x_i − x̄_k‖² / (2σ²)``, and
         eq. 7.14's objective is ``2 Σ_k Σ_{i∈k} ‖x_i − x̄_k‖²``, so ``T = 4σ²``."""
         return 4.0 * float(sigma) ** 2
@@ -223,10 +223,10 @@ class BalancedKMeans(Problem):
         aligned = np.stack([align_labels(l, labels[0], self.num_clusters) for l in labels])
         return probabilities @ (aligned == labels[0])
 
-    def maxset_start(self, sample) -> np.ndarray:
+    def item_answer(self, sample) -> np.ndarray:
         return self.labels_of(sample)[0]
 
-    def maxset_intersect(self, current, sample) -> np.ndarray:
+    def intersect_answers(self, current, sample) -> np.ndarray:
         """Align ``sample`` to ``current`` on the retained points, drop disagreeing points."""
         from .metrics import align_labels
 

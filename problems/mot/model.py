@@ -119,6 +119,12 @@ def validate_similarity(similarity, frame_of: np.ndarray, *, allow_any_scores: b
     return a.astype(np.int64), b.astype(np.int64), s.astype(np.float64)
 
 
+# Δf_max everywhere in the family (problem, windowed tracking, CLI): the shipped similarity
+# sees geometry only, and its precision falls from 95 % at 3 frames to 68 % at 10
+# (benchmarks/README.md, TUD-Campus).
+DEFAULT_MAX_GAP = 3
+
+
 class FrameAssignmentMOT(Problem):
     """Assign detections to tracks frame by frame (thesis 6.2).
 
@@ -148,14 +154,15 @@ class FrameAssignmentMOT(Problem):
     max_gap : int
         ``Δf_max``.
     beta : float
-        Cost of a false positive (a small negative value in the thesis).
+        Objective added per false positive. The thesis' small negative value makes leaving a
+        weak detection unassigned slightly rewarding.
     allow_any_scores : bool
         Accept scores outside ``[-1, 1]``.
     """
 
     kind = "frame-assignment-mot"
 
-    def __init__(self, detections_per_frame, similarity, num_tracks: int, *, max_gap: int = 3,
+    def __init__(self, detections_per_frame, similarity, num_tracks: int, *, max_gap: int = DEFAULT_MAX_GAP,
                  beta: float = -0.1, allow_any_scores: bool = False):
         self.counts = _counts(detections_per_frame)
         if not float(num_tracks).is_integer() or num_tracks < 1:
@@ -326,12 +333,13 @@ class FrameAssignmentMOT(Problem):
                                   "a frame-assignment-mot problem needs detections_per_frame, "
                                   "similarity and num_tracks")
         return cls(data["detections_per_frame"], np.asarray(data["similarity"]).reshape(-1, 3),
-                   data["num_tracks"], max_gap=data.get("max_gap", 3), beta=data.get("beta", -0.1),
+                   data["num_tracks"], max_gap=data.get("max_gap", DEFAULT_MAX_GAP),
+                   beta=data.get("beta", -0.1),
                    allow_any_scores=data.get("allow_any_scores", False))
 
     @classmethod
     def generate(cls, *, frames: int = 5, detections: int = 3, tracks: int | None = None,
-                 max_gap: int = 3, sigma: float = 0.2, seed: int | None = None) -> "FrameAssignmentMOT":
+                 max_gap: int = DEFAULT_MAX_GAP, sigma: float = 0.2, seed: int | None = None) -> "FrameAssignmentMOT":
         """A synthetic scenario of thesis 6.4.1 (see :func:`synthetic_scenario`)."""
         from .synthetic import synthetic_scenario
 

@@ -41,12 +41,6 @@ class MOTData:
     def subset(self, mask) -> "MOTData":
         return MOTData(self.frames[mask], self.ids[mask], self.boxes[mask], self.conf[mask])
 
-    def counts(self, first: int | None = None, last: int | None = None) -> np.ndarray:
-        """Detections per frame from ``first`` to ``last`` (inclusive; default: the data's range)."""
-        lo, hi = self.frame_range
-        first, last = first or lo, last or hi
-        return np.bincount(self.frames - first, minlength=last - first + 1)[: last - first + 1]
-
 
 def read_mot(path: str | Path) -> MOTData:
     """Read ``gt.txt``, ``det.txt`` or a tracker's result file."""

@@ -11,6 +11,7 @@ from qvision.errors import ValidationError
 
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
+from .model import DEFAULT_MAX_GAP
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
 from .tracking import track
 
@@ -34,7 +35,7 @@ class TrackOutput:
 
 
 def track_detections(detections: MOTData, *, solver: str = "scip", window: int = 20,
-                     gap: int = 10, tracks: int | None = None, beta: float = -0.1,
+                     max_gap: int = DEFAULT_MAX_GAP, tracks: int | None = None, beta: float = -0.1,
                      model: SimilarityModel | str | Path | None = None,
                      baseline: str | None = None, workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
@@ -45,12 +46,13 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     if baseline is not None:
         if baseline not in BASELINES:
             raise ValidationError("baseline", f"is {baseline!r}", f"use one of {', '.join(BASELINES)}")
-        labels = hungarian_tracker(detections, max_age=gap)
+        labels = hungarian_tracker(detections, max_age=max_gap)
     else:
         if not isinstance(model, SimilarityModel):
             model = default_model() if model is None else SimilarityModel.load(model)
-        similarity = model.similarity(detections, gap)
-        outcome = track(detections.frames, similarity, solver=solver, window=window, gap=gap,
+        similarity = model.similarity(detections, max_gap)
+        outcome = track(detections.frames, similarity, solver=solver, window=window,
+                        max_gap=max_gap,
                         tracks=tracks, beta=beta, workers=workers, scheduler=scheduler,
                         progress=progress, **solver_params)
         labels, windows = outcome.labels, outcome.windows

@@ -8,7 +8,7 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .model import FrameAssignmentMOT
+from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
 
 __all__ = ["SyntheticScenario", "synthetic_scenario"]
 
@@ -28,7 +28,7 @@ class SyntheticScenario:
 
 
 def synthetic_scenario(frames: int = 5, detections: int = 3, *, sigma: float = 0.2,
-                       max_gap: int = 3, num_tracks: int | None = None, match: float = 0.8,
+                       max_gap: int = DEFAULT_MAX_GAP, num_tracks: int | None = None, match: float = 0.8,
                        mismatch: float = -0.8, beta: float = -0.1,
                        seed: int | None = None) -> SyntheticScenario:
     """``detections`` objects seen in every one of ``frames`` frames, in random order.

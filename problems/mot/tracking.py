@@ -10,7 +10,7 @@ import scipy.sparse as sp
 
 from qvision.errors import ValidationError
 
-from .model import FrameAssignmentMOT, split_interrupted
+from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT, split_interrupted
 from .stitching import TrackStitching
 
 __all__ = ["SequenceTracking", "plan_windows", "track"]
@@ -57,7 +57,7 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     from qvision.solve import solve
 
     problem = FrameAssignmentMOT(job["counts"], job["similarity"], job["tracks"],
-                                 max_gap=job["gap"], beta=job["beta"],
+                                 max_gap=job["max_gap"], beta=job["beta"],
                                  allow_any_scores=job["allow_any_scores"])
     start = time.perf_counter()
     solution = solve(problem, solver=job["solver"], **job["params"])
@@ -70,7 +70,8 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
             "variables": solution.program.num_variables}
 
 
-def track(frames, similarity, *, solver: str = "scip", window: int = 20, gap: int = 10,
+def track(frames, similarity, *, solver: str = "scip", window: int = 20,
+          max_gap: int = DEFAULT_MAX_GAP,
           tracks: int | None = None, beta: float = -0.1, allow_any_scores: bool = False,
           workers: int | None = None, scheduler: str | None = None, progress: bool = True,
           **solver_params) -> SequenceTracking:
@@ -86,7 +87,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20, gap: in
         Any registered solver; ``**solver_params`` go to it.
     window : int
         Frames per window.
-    gap : int
+    max_gap : int
         ``Δf_max``; neighbouring windows overlap by this many frames.
     tracks : int, optional
         Real tracks per window; default: the densest frame's detections plus one.
@@ -109,7 +110,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20, gap: in
     tracks = tracks or int(counts_all.max(initial=0)) + 1
 
     jobs = []
-    plan = plan_windows(num_frames, window, gap) if n else []
+    plan = plan_windows(num_frames, window, max_gap) if n else []
     a, b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
     for index, (lo, hi) in enumerate(plan):
         members = np.flatnonzero((local_frame >= lo) & (local_frame < hi))
@@ -118,7 +119,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20, gap: in
         inside = (position[a] >= 0) & (position[b] >= 0)
         local = np.column_stack([position[a[inside]], position[b[inside]], triples[inside, 2]])
         jobs.append({"index": index, "members": members, "counts": counts_all[lo:hi],
-                     "similarity": local, "tracks": tracks, "gap": gap, "beta": beta,
+                     "similarity": local, "tracks": tracks, "max_gap": max_gap, "beta": beta,
                      "allow_any_scores": allow_any_scores, "solver": solver,
                      "params": solver_params, "frames": (lo + first, hi - 1 + first)})
     results: dict[int, dict] = {}
@@ -151,4 +152,4 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20, gap: in
                         "tracks": tracks, "variables": outcome["variables"],
                         "objective": outcome["objective"], "status": outcome["status"],
                         "time": outcome["time"], "stitched": int(shared.sum())})
-    return SequenceTracking(split_interrupted(labels, frames, gap), windows)
+    return SequenceTracking(split_interrupted(labels, frames, max_gap), windows)

@@ -23,8 +23,10 @@ def iris_subset(per_class: int = 5, seed: int = 0):
 
 def run_demo(seed: int = 0, num_reads: int = 500, echo=print) -> dict[str, dict]:
     """Cluster the IRIS subset with ``exhaustive`` and ``neal``; print and return the rows."""
-    from . import solve
-    from .problems import BalancedKMeans, clustering_scores
+    from qvision import solve
+
+    from .metrics import clustering_scores
+    from .model import BalancedKMeans
 
     points, species = iris_subset(seed=seed)
     problem = BalancedKMeans(points, sizes=(5, 5, 5))

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
-from qvision.hookspecs import hookimpl
-from qvision.problems.kmeans import BalancedKMeans, balanced_kmeans
+import numpy as np
+
+from qvision.params import Int
 from qvision.program import BinaryProgram
 from qvision.result import Result
 from qvision.solver import Solver
+
+from .baseline import balanced_kmeans
+from .model import BalancedKMeans
 
 
 class BalancedKMeansSolver(Solver):
@@ -16,21 +20,14 @@ class BalancedKMeansSolver(Solver):
     consumes = "problem"
     problem_types = (BalancedKMeans,)
     summary = "classical balanced k-means baseline (assignment by linear sum assignment)"
+    parameters = {
+        "max_iter": Int(1000, low=1, doc="iteration limit of each run (1000 in the thesis)"),
+        "n_init": Int(1, low=1, doc="independent k-means++ starts, each returned as a sample"),
+        "seed": Int(None, low=0, doc="random seed"),
+    }
 
-    def run(self, program: BinaryProgram, problem: BalancedKMeans = None, *,
-            max_iter: int = 1000, n_init: int = 1, seed: int | None = None) -> Result:
-        """Cluster.
-
-        Parameters
-        ----------
-        max_iter : int
-            Iteration limit of each run (1000 in the thesis).
-        n_init : int
-            Independent k-means++ starts; every run is returned as one sample.
-        seed : int, optional
-        """
-        import numpy as np
-
+    def run(self, problem: BalancedKMeans, program: BinaryProgram, *, max_iter: int,
+            n_init: int, seed: int | None) -> Result:
         rng = np.random.default_rng(seed)
         fits = [balanced_kmeans(problem.points, problem.sizes, max_iter=max_iter, seed=rng)
                 for _ in range(n_init)]
@@ -38,8 +35,3 @@ class BalancedKMeansSolver(Solver):
         info = {"status": "converged" if all(f.converged for f in fits) else "iteration_limit",
                 "iterations": [f.iterations for f in fits]}
         return Result.from_samples(program, samples, info=info)
-
-
-@hookimpl
-def register_solvers(register):
-    register(BalancedKMeansSolver)

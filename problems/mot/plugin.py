@@ -1,0 +1,82 @@
+"""The tracking family's plugin: its problems and the ``qvision sample`` / ``track`` commands."""
+
+from __future__ import annotations
+
+from qvision.cli import int_at_least, number_at_least
+from qvision.hookspecs import hookimpl
+
+from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
+from .stitching import TrackStitching
+
+
+@hookimpl
+def register_problems(register):
+    register(FrameAssignmentMOT)
+    register(TrackStitching)
+
+
+def _sample(args) -> int:
+    from .pipeline import write_sample
+
+    out = write_sample(args.name, args.out, detections=args.detections, seed=args.seed)
+    print(f"wrote {out / 'det' / 'det.txt'} and {out / 'gt' / 'gt.txt'}")
+    return 0
+
+
+def _track(args) -> int:
+    from qvision.params import parse_assignments
+    from qvision.registry import get_solver
+
+    from .metrics import evaluate
+    from .motchallenge import load_sequence, write_mot
+    from .pipeline import track_detections
+
+    params = {} if args.baseline else parse_assignments(args.param or [], get_solver(args.solver))
+    detections, gt = load_sequence(args.seq)
+    output = track_detections(detections, solver=args.solver, window=args.window,
+                              max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
+                              model=args.model, baseline=args.baseline, workers=args.workers,
+                              scheduler=args.scheduler, **params)
+    name = args.baseline or args.solver
+    if args.out:
+        write_mot(args.out, output.result)
+        print(f"tracks written to {args.out}")
+    print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes, "
+          f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
+    if output.windows:
+        statuses = sorted({w["status"] for w in output.windows})
+        print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}")
+    if gt is not None:
+        scores = evaluate(gt, output.result)
+        print("  ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                        for k, v in scores.items()))
+    return 0
+
+
+@hookimpl
+def register_commands(cli):
+    sample = cli.add_command("sample", _sample, help="write a real MOT15 sample sequence (from "
+                             "the motmetrics wheel) as a MOTChallenge folder")
+    sample.add_argument("name", nargs="?", default="TUD-Campus", help="sequence name")
+    sample.add_argument("--out", required=True, help="folder to create")
+    sample.add_argument("--detections", choices=["test", "gt-noise"], default="test",
+                        help="test: the shipped tracker output, ids removed; gt-noise: noisy gt")
+    sample.add_argument("--seed", type=int_at_least(0), default=0, help="noise seed (gt-noise)")
+
+    trk = cli.add_command("track", _track, help="track a MOTChallenge sequence")
+    trk.add_argument("seq", help="sequence folder (det/det.txt, optional gt/gt.txt) or det file")
+    trk.add_argument("--solver", default="scip", help="solver of every window")
+    trk.add_argument("--baseline", choices=["hungarian"], help="run a classical baseline instead")
+    trk.add_argument("--window", type=int_at_least(2), default=20, help="frames per window")
+    trk.add_argument("--max-gap", "--gap", dest="max_gap", type=int_at_least(1),
+                     default=DEFAULT_MAX_GAP, help="maximum frame gap Δf_max")
+    trk.add_argument("--tracks", type=int_at_least(1), default=None,
+                     help="real tracks per window (default: densest frame + 1)")
+    trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,
+                     help="objective per false positive (negative: a small reward, as in the thesis)")
+    trk.add_argument("--model", default=None, help="similarity model JSON (default: shipped)")
+    trk.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
+    trk.add_argument("--workers", type=int_at_least(0), default=None,
+                     help="worker processes (default: all cores; 0 runs in-process)")
+    trk.add_argument("--scheduler", default=None, help="Dask scheduler address or 'local'")
+    trk.add_argument("--out", default=None, help="write tracks in MOTChallenge format")

@@ -1,0 +1,115 @@
+"""The dispatcher: give a solver what it consumes, read its answer back into a Result.
+
+A ``bqm`` solver gets ``program.to_bqm(multipliers)`` and returns a :class:`dimod.SampleSet`;
+a ``program`` solver gets the program; a ``problem`` solver gets the problem and the
+program. Whatever comes back is checked and made a :class:`~qvision.Result` here, so no
+solver converts for itself. :class:`Resolve` is the same call bound to one solver and its
+parameters, which post-processors use to re-solve.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .errors import PluginError
+from .jsonable import jsonable
+from .program import BinaryProgram, Multipliers
+from .registry import get_solver
+from .result import Result
+from .solver import Solver
+
+__all__ = ["run_solver", "Resolve"]
+
+
+def _multiplier_summary(lam: np.ndarray) -> float | list[float]:
+    """The multipliers as reported in ``info``: a scalar when they are all the same."""
+    if len(lam) and (lam == lam[0]).all():
+        return float(lam[0])
+    return lam.tolist()
+
+
+def _as_result(cls: type[Solver], returned: Any, program: BinaryProgram) -> Result:
+    import dimod
+
+    if isinstance(returned, Result):
+        return returned
+    if isinstance(returned, dimod.SampleSet):
+        return Result.from_sampleset(returned, program)
+    raise PluginError(
+        f"solver {cls.name!r} ({cls.__module__}) returned {type(returned).__name__} from run; "
+        "it must return a qvision.Result (or a dimod.SampleSet of the program's variables)")
+
+
+def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, Any]) -> Result:
+    run_params = {k: v for k, v in params.items() if k in cls.run_parameters()}
+    solver = cls()
+    if cls.consumes == "bqm":
+        lam = program.multiplier_vector(params.get("multipliers"))
+        result = _as_result(cls, solver.run(program.to_bqm(lam), **run_params), program)
+        result.info["multipliers"] = _multiplier_summary(lam)
+    elif cls.consumes == "program":
+        result = _as_result(cls, solver.run(program, **run_params), program)
+    else:
+        result = _as_result(cls, solver.run(problem, program, **run_params), program)
+    if cls.exact_partition_function and result.partition is None:
+        raise PluginError(f"solver {cls.name!r} ({cls.__module__}) declares "
+                          "exact_partition_function but returned no Result.partition")
+    return result
+
+
+def run_solver(program: BinaryProgram, problem, solver: str | type[Solver],
+               params: Mapping[str, Any]) -> Result:
+    """Run a solver (a name or a class) on an already compiled program; return its Result.
+
+    ``params`` are checked against the solver's declarations first, so a wrong name, type
+    or value fails here with one :class:`~qvision.QvisionError` line, before any work.
+    """
+    cls = get_solver(solver) if isinstance(solver, str) else solver
+    resolved = cls.resolve_parameters(params)
+    cls.check_problem(problem)
+    cls.require()
+    start = time.perf_counter()
+    result = _call(cls, program, problem, resolved)
+    result.info.setdefault("status", "sampled")
+    result.info.update(solver=cls.name, parameters=jsonable(dict(params)),
+                       wall_time=time.perf_counter() - start)
+    return result
+
+
+class Resolve:
+    """A re-solve callable bound to one solver, its parameters, a program and its problem.
+
+    ``resolve(multipliers=λ)`` solves again with new penalty multipliers;
+    ``resolve(num_reads=5000)`` with a parameter changed. Everything else stays as the
+    first solve had it.
+    """
+
+    def __init__(self, solver: type[Solver], params: Mapping[str, Any], program: BinaryProgram,
+                 problem=None):
+        self.solver = solver
+        self.params = dict(params)
+        self.program = program
+        self.problem = problem
+        self.calls = 0
+
+    @property
+    def supports_multipliers(self) -> bool:
+        return self.solver.supports_multipliers
+
+    @property
+    def name(self) -> str:
+        return self.solver.name
+
+    def __call__(self, *, multipliers: Multipliers = None, **overrides: Any) -> Result:
+        params = {**self.params, **overrides}
+        if multipliers is not None:
+            params["multipliers"] = multipliers
+        self.calls += 1
+        return run_solver(self.program, self.problem, self.solver, params)
+
+    def __repr__(self) -> str:
+        return f"Resolve({self.solver.name!r}, {self.params})"
