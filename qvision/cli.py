@@ -127,7 +127,7 @@ def _post_params(pairs: Sequence[str], post: list[str]) -> dict[str, dict]:
         name, dot, rest = pair.partition(".")
         if not dot or "=" not in rest:
             raise ValidationError("--post-param", f"{pair!r} names no post-processor",
-                                  "write --post-param NAME.KEY=VALUE, e.g. maxset.p_min=0.9")
+                                  "write --post-param NAME.KEY=VALUE, NAME one of the --post names")
         grouped.setdefault(name, []).append(rest)
     return {name: parse_assignments(items, get_postprocessor(name), "--post-param")
             for name, items in grouped.items()}
@@ -196,9 +196,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
     solve.add_argument("--solver", required=True, help="solver name (see `qvision solvers`)")
     solve.add_argument("--param", action="append", metavar="KEY=VALUE",
                        help="solver parameter, converted by its declared type; repeat for several")
-    solve.add_argument("--post", help="comma-separated post-processors, e.g. boltzmann,maxset")
+    solve.add_argument("--post", metavar="NAME[,NAME...]",
+                       help="post-processors applied in order (see `qvision solvers --parameters`)")
     solve.add_argument("--post-param", action="append", metavar="NAME.KEY=VALUE",
-                       help="post-processor parameter, e.g. maxset.p_min=0.9")
+                       help="a parameter of one of the --post post-processors")
 
     bench = cli.add_command("bench", _cmd_bench, help="run a solver comparison from a TOML spec")
     bench.add_argument("spec", help="benchmark spec (TOML)")
@@ -220,8 +221,13 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
     return parser, cli
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"qvision: warning: {message}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
+    warnings.showwarning = _one_line_warning
     try:
         parser, cli = build_parser()
         args = parser.parse_args(argv)

@@ -41,6 +41,7 @@ __all__ = ["REGULARISATIONS", "ConvexForm", "regularise", "min_eigenvalue", "rel
            "MIQPSolver", "MIQPOutcome"]
 
 REGULARISATIONS = ("none", "seed", "shift", "qcr")
+REGULARISATION = Choice("none", REGULARISATIONS, doc="Hessian treatment (module docstring)")
 
 # Eigenvalues this far below zero still count as PSD; shifts add it as a safety margin.
 _PSD_TOLERANCE = 1e-8
@@ -96,9 +97,7 @@ def relative_gap(incumbent: float | None, bound: float | None) -> float | None:
 
 def regularise(program: BinaryProgram, method: str = "none") -> ConvexForm:
     """The program's objective, convexified by ``method`` (see the module docstring)."""
-    if method not in REGULARISATIONS:
-        raise ValidationError("regularisation", f"is {method!r}",
-                              f"use one of {', '.join(REGULARISATIONS)}")
+    REGULARISATION.ensure(method, "regularise()", "method")
     s = ((program.couplings + program.couplings.T) * 0.5).tocsr()
     before = min_eigenvalue(s)
     linear = program.linear.copy()
@@ -168,7 +167,7 @@ def _qcr(program: BinaryProgram, s, linear, before) -> ConvexForm:
     try:
         import cvxpy as cp
     except ImportError:
-        raise MissingDependencyError("regularisation 'qcr'", "cvxpy", "scip") from None
+        raise MissingDependencyError("regularisation 'qcr'", "cvxpy") from None
     n = program.num_variables
     lifted = cp.Variable((n + 1, n + 1), PSD=True)  # [[1, xᵀ], [x, X]]
     x, xx = lifted[0, 1:], lifted[1:, 1:]
@@ -257,7 +256,7 @@ class MIQPSolver(Solver):
         "mip_gap": Float(0.0, low=0, high=1, doc="relative gap at which the solve stops"),
         "threads": Int(None, low=1, doc="solver threads (default: the backend's choice)"),
         "seed": Int(None, low=0, high=2**31 - 1, doc="the backend's random seed"),
-        "regularisation": Choice("none", REGULARISATIONS, doc="Hessian treatment (module docstring)"),
+        "regularisation": REGULARISATION,
     }
     status_map: ClassVar[dict[Any, str]] = {}
 

@@ -91,6 +91,14 @@ class Param:
             return None
         return self.check(self._parse(text.strip()))
 
+    def ensure(self, value: Any, owner: str, name: str) -> Any:
+        """``value`` checked and converted, or a :class:`ParameterError` naming ``owner``'s
+        parameter ``name``, the value and the rule (with the closest choice, if any)."""
+        try:
+            return self.check(value)
+        except _Reject:
+            raise _error(owner, name, value, self) from None
+
     def invalid_examples(self) -> list[Any]:
         """Values this declaration must refuse (wrong type, out of range, not a choice)."""
         examples = [object()] + self._bad_examples()
@@ -196,7 +204,7 @@ class Bool(Param):
             raise _Reject from None
 
     def _bad_examples(self):
-        return ["maybe", 1, 0.5]
+        return ["maybe", 2, 0.5]
 
 
 class Choice(Param):
@@ -275,6 +283,9 @@ class Typed(Param):
         except json.JSONDecodeError:
             raise _Reject from None
 
+    def _bad_examples(self):
+        return ["abc", 3]
+
 
 class OneOf(Param):
     """Any of several declarations (the first that accepts the value wins)."""
@@ -305,7 +316,7 @@ class OneOf(Param):
         return " or ".join(a.rule() for a in self.alternatives)
 
     def _bad_examples(self):
-        return [[object()]]
+        return [[object()], "abc", -1]
 
 
 class Multipliers(Param):
@@ -366,16 +377,8 @@ def resolve_parameters(plugin, params: Mapping[str, Any]) -> dict[str, Any]:
     for key in params:
         if key not in declared:
             raise UnknownParameterError(owner, key, declared)
-    out = {}
-    for key, param in declared.items():
-        if key not in params:
-            out[key] = param.default
-            continue
-        try:
-            out[key] = param.check(params[key])
-        except _Reject:
-            raise _error(owner, key, params[key], param) from None
-    return out
+    return {key: param.ensure(params[key], owner, key) if key in params else param.default
+            for key, param in declared.items()}
 
 
 def _error(owner: str, key: str, value: Any, param: Param) -> ParameterError:
@@ -402,5 +405,14 @@ def parse_assignments(pairs: Sequence[str], plugin, flag: str = "--param") -> di
         try:
             out[key] = declared[key].parse(text)
         except _Reject:
-            raise _error(owner, key, text, declared[key]) from None
+            raise _error(owner, key, _as_typed(text), declared[key]) from None
     return out
+
+
+def _as_typed(text: str) -> Any:
+    """A refused command-line value as the user meant it: ``0`` rather than ``'0'``."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError:
+        return text
+    return value if _is_number(value) else text

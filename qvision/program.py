@@ -15,13 +15,16 @@ sparse matrix product, never a Python loop over samples or variables.
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
-from typing import Protocol, Union
+from typing import TYPE_CHECKING, Protocol, Union
 
 import numpy as np
 import scipy.sparse as sp
 
 from .errors import ValidationError
 from .sparse import row_entries
+
+if TYPE_CHECKING:
+    import dimod
 
 __all__ = ["BinaryProgram", "FeasibleSpace", "Multipliers"]
 
@@ -333,7 +336,7 @@ class BinaryProgram:
         return bound * (1 + 1e-6) + 1e-9
 
     # ------------------------------------------------------------------ conversions
-    def to_bqm(self, multipliers: Multipliers = None):
+    def to_bqm(self, multipliers: Multipliers = None) -> "dimod.BinaryQuadraticModel":
         """The penalised program as a :class:`dimod.BinaryQuadraticModel`.
 
         Its energy is :meth:`energy`. The objective's couplings and the constraint matrix
@@ -346,7 +349,8 @@ class BinaryProgram:
             raise ValidationError(
                 "ineq_matrix", f"has {len(self.ineq_names)} inequality rows, which a BQM "
                 "cannot hold without slack variables",
-                "solve the program with a constrained solver (gurobi, scip), or use to_cqm()")
+                "solve the program with a solver that consumes 'program' (see `qvision solvers`), "
+                "or use to_cqm()")
         lam = self.multiplier_vector(multipliers)
         r = len(self.eq_names)
         lam_eq, lam_excl = lam[:r], lam[r:]
@@ -364,7 +368,7 @@ class BinaryProgram:
             linear, (quad.row, quad.col, quad.data), offset, dimod.BINARY,
             variable_order=self.variables)
 
-    def to_cqm(self):
+    def to_cqm(self) -> "dimod.ConstrainedQuadraticModel":
         """The program as a :class:`dimod.ConstrainedQuadraticModel` (no penalties)."""
         import dimod
 
@@ -380,7 +384,7 @@ class BinaryProgram:
                 [(self.variables[i], self.variables[j], 1.0)], "==", rhs=0.0, label=name)
         return cqm
 
-    def objective_bqm(self):
+    def objective_bqm(self) -> "dimod.BinaryQuadraticModel":
         """The objective alone (no penalty) as a :class:`dimod.BinaryQuadraticModel`."""
         import dimod
 

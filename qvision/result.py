@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Hashable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from .program import BinaryProgram, Multipliers
+
+if TYPE_CHECKING:
+    import dimod
 
 __all__ = ["Result", "PartitionFunction"]
 
@@ -81,7 +84,7 @@ class Result:
                    objectives, program.is_feasible(z), counts, dict(info or {}))
 
     @classmethod
-    def from_sampleset(cls, sampleset, program: BinaryProgram,
+    def from_sampleset(cls, sampleset: "dimod.SampleSet", program: BinaryProgram,
                        info: dict | None = None) -> "Result":
         """Read a :class:`dimod.SampleSet` (binary or spin) of ``program``'s variables.
 
@@ -98,7 +101,7 @@ class Result:
         return cls.from_samples(program, samples, energies=record.energy,
                                 num_occurrences=record.num_occurrences, info=merged)
 
-    def to_sampleset(self):
+    def to_sampleset(self) -> "dimod.SampleSet":
         """This result as a :class:`dimod.SampleSet`.
 
         ``objective`` and ``is_feasible`` travel as extra data vectors, ``info`` as info.

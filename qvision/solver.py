@@ -31,7 +31,12 @@ from .errors import MissingDependencyError, UnsupportedProblemError
 from .params import Multipliers, Param, resolve_parameters
 
 if TYPE_CHECKING:
-    from .resolve import Resolve
+    import dimod
+
+    from .dispatch import Resolve
+    from .problem import Problem
+    from .program import BinaryProgram
+    from .result import Result
     from .solution import Solution
 
 __all__ = ["Solver", "PostProcessor", "CONSUMES", "MULTIPLIERS"]
@@ -113,7 +118,8 @@ class Solver(_Plugin, abc.ABC):
             cls.supports_multipliers = True  # the dispatcher builds the BQM from them
 
     @abc.abstractmethod
-    def run(self, model, *args, **params):
+    def run(self, model: dimod.BinaryQuadraticModel | BinaryProgram | Problem, *args: Any,
+            **params: Any) -> Result | dimod.SampleSet:
         """Solve what the solver consumes (see the module docstring)."""
 
     @classmethod
@@ -145,7 +151,7 @@ class Solver(_Plugin, abc.ABC):
 class PostProcessor(_Plugin, abc.ABC):
     """Base class of post-processor plugins: a solution in, a better-informed solution out.
 
-    ``run`` receives the solution and a :class:`~qvision.resolve.Resolve`, a callable bound to
+    ``run`` receives the solution and a :class:`~qvision.dispatch.Resolve`, a callable bound to
     the same solver and parameters that re-solves with new multipliers or parameters. What
     a post-processor adds goes into ``solution.extras[name]`` (:meth:`Solution.with_extra`);
     :meth:`accessors` exposes it as attributes of the solution, and :meth:`report` turns it

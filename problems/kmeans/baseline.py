@@ -11,7 +11,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
-from sklearn.cluster import kmeans_plusplus
 
 __all__ = ["BalancedKMeansFit", "balanced_kmeans"]
 
@@ -46,6 +45,8 @@ def balanced_kmeans(points: np.ndarray, sizes, *, max_iter: int = 1000, seed=Non
     sizes = np.asarray(sizes, dtype=np.int64)
     rng = np.random.default_rng(seed)
     if init is None:
+        from sklearn.cluster import kmeans_plusplus  # imported here: sklearn loads slowly
+
         centres, _ = kmeans_plusplus(points, len(sizes),
                                      random_state=int(rng.integers(2**31 - 1)))
     else:

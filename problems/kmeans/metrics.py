@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from sklearn import metrics
 
 __all__ = ["align_labels", "clustering_scores"]
 
@@ -24,6 +23,8 @@ def align_labels(labels, reference, num_clusters: int | None = None) -> np.ndarr
 
 def clustering_scores(labels, truth) -> dict[str, float]:
     """Accuracy (identical up to relabelling), point agreement, completeness, ARI and FMI."""
+    from sklearn import metrics  # imported here: sklearn loads slowly, and the CLI lists families
+
     labels = np.asarray(labels)
     truth = np.asarray(truth)
     aligned = align_labels(labels, truth)

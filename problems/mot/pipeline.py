@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from qvision.errors import ValidationError
+from qvision.params import Choice
 
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
@@ -17,7 +18,8 @@ from .tracking import track
 
 __all__ = ["TrackOutput", "track_detections", "write_sample"]
 
-BASELINES = ("hungarian",)
+BASELINE = Choice(None, ("hungarian",), doc="a classical tracker instead of the QUBO one")
+DETECTIONS = Choice("test", ("test", "gt-noise"), doc="where the sample's detections come from")
 
 
 @dataclass
@@ -44,8 +46,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     start = time.perf_counter()
     windows: list[dict[str, Any]] = []
     if baseline is not None:
-        if baseline not in BASELINES:
-            raise ValidationError("baseline", f"is {baseline!r}", f"use one of {', '.join(BASELINES)}")
+        BASELINE.ensure(baseline, "track_detections", "baseline")
         labels = hungarian_tracker(detections, max_age=max_gap)
     else:
         if not isinstance(model, SimilarityModel):
@@ -72,17 +73,16 @@ def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: 
     ``detections="test"`` takes the shipped tracker output with its ids removed;
     ``"gt-noise"`` makes detections from the ground truth with seeded noise.
     """
+    DETECTIONS.ensure(detections, "write_sample", "detections")
     files = sample_sequence(name)
     gt = read_mot(files["gt"])
     if detections == "test":
         if "test" not in files:
             raise ValidationError("detections", f"{name} ships no test.txt", "use gt-noise")
         dets = strip_ids(read_mot(files["test"]))
-    elif detections == "gt-noise":
+    else:
         dets = noisy_detections(gt, drop_rate=drop_rate, jitter=jitter,
                                 false_positives=false_positives, seed=seed)
-    else:
-        raise ValidationError("detections", f"is {detections!r}", "use 'test' or 'gt-noise'")
     out = Path(out)
     write_mot(out / "det" / "det.txt", dets)
     write_mot(out / "gt" / "gt.txt", gt)

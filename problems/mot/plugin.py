@@ -6,6 +6,7 @@ from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
+from .pipeline import BASELINE, DETECTIONS
 from .stitching import TrackStitching
 
 
@@ -59,14 +60,14 @@ def register_commands(cli):
                              "the motmetrics wheel) as a MOTChallenge folder")
     sample.add_argument("name", nargs="?", default="TUD-Campus", help="sequence name")
     sample.add_argument("--out", required=True, help="folder to create")
-    sample.add_argument("--detections", choices=["test", "gt-noise"], default="test",
+    sample.add_argument("--detections", choices=DETECTIONS.choices, default=DETECTIONS.default,
                         help="test: the shipped tracker output, ids removed; gt-noise: noisy gt")
     sample.add_argument("--seed", type=int_at_least(0), default=0, help="noise seed (gt-noise)")
 
     trk = cli.add_command("track", _track, help="track a MOTChallenge sequence")
     trk.add_argument("seq", help="sequence folder (det/det.txt, optional gt/gt.txt) or det file")
     trk.add_argument("--solver", default="scip", help="solver of every window")
-    trk.add_argument("--baseline", choices=["hungarian"], help="run a classical baseline instead")
+    trk.add_argument("--baseline", choices=BASELINE.choices, help="run a classical baseline instead")
     trk.add_argument("--window", type=int_at_least(2), default=20, help="frames per window")
     trk.add_argument("--max-gap", "--gap", dest="max_gap", type=int_at_least(1),
                      default=DEFAULT_MAX_GAP, help="maximum frame gap Δf_max")

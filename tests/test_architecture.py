@@ -1,0 +1,78 @@
+"""The house rules of DESIGN.md, read from the source: the core knows no plugin or family."""
+
+import ast
+import re
+from pathlib import Path
+
+import qvision
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def imported_modules(path: Path) -> set[str]:
+    """Every module a file imports, relative imports resolved against its package."""
+    package = {"qvision": "qvision", "plugins": "qvision.plugins",
+               "problems": "qvision.problems"}[path.relative_to(ROOT).parts[0]]
+    parts = path.relative_to(ROOT).parts[1:-1]
+    here = ".".join([package, *parts])
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = here.rsplit(".", node.level - 1)[0] if node.level else ""
+            module = ".".join(p for p in (base, node.module or "") if p)
+            found.add(module)
+            found.update(f"{module}.{alias.name}" for alias in node.names)
+    return found
+
+
+def string_literals(path: Path) -> list[tuple[int, str]]:
+    """String constants that are not docstrings."""
+    tree = ast.parse(path.read_text())
+    docstrings = {id(node.body[0].value) for node in ast.walk(tree)
+                  if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef))
+                  and node.body and isinstance(node.body[0], ast.Expr)
+                  and isinstance(node.body[0].value, ast.Constant)}
+    return [(node.lineno, node.value) for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str)
+            and id(node) not in docstrings]
+
+
+def test_no_core_module_imports_a_family_or_a_plugin():
+    for path in sorted((ROOT / "qvision").glob("*.py")):
+        bad = {m for m in imported_modules(path)
+               if m.startswith(("qvision.problems", "qvision.plugins"))}
+        assert not bad, f"{path.name} imports {sorted(bad)}"
+
+
+def test_no_plugin_imports_another_plugin_and_no_family_imports_a_plugin():
+    for path in sorted((ROOT / "plugins").glob("*.py")) + sorted((ROOT / "problems").rglob("*.py")):
+        own = f"qvision.plugins.{path.stem}"
+        bad = {m for m in imported_modules(path)
+               if m.startswith("qvision.plugins") and not m.startswith(own)}
+        assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
+
+
+def test_families_import_only_themselves_and_the_core():
+    for family in sorted(p for p in (ROOT / "problems").iterdir() if p.is_dir() and p.name != "__pycache__"):
+        for path in family.rglob("*.py"):
+            bad = {m for m in imported_modules(path) if m.startswith("qvision.problems.")
+                   and not m.startswith(f"qvision.problems.{family.name}")}
+            assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
+
+
+def test_no_core_module_names_a_solver_post_processor_or_family():
+    names = (set(qvision.solvers()) | set(qvision.postprocessors()) | set(qvision.problem_kinds())
+             | {p.name for p in (ROOT / "problems").iterdir() if p.is_dir()} - {"__pycache__"})
+    assert {"exhaustive", "boltzmann", "kmeans"} <= names
+    for path in sorted((ROOT / "qvision").glob("*.py")):
+        for line, text in string_literals(path):
+            words = set(re.findall(r"[a-z][a-z_-]*", text))
+            assert not words & names, f"{path.name}:{line} names {sorted(words & names)}: {text!r}"
+
+
+def test_every_package_folder_is_installed_without_a_list_to_edit():
+    text = (ROOT / "pyproject.toml").read_text()
+    assert "packages = [" not in text  # setup.py discovers them
+    assert "find_packages" in (ROOT / "setup.py").read_text()
