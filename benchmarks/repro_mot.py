@@ -57,14 +57,14 @@ def run(reads: int, seed: int, progress: bool = True) -> list[dict]:
             continue
         tuned = qvision.solve(problem, solver="neal", **params, post=["lagrange"],
                               post_params={"lagrange": {"base": 0.5}})
-        multipliers = np.array(tuned.info["lagrange"]["multipliers"])
+        multipliers = np.array(tuned.lagrange["multipliers"])
         for off in OFFSETS:
             if (sigma, "tuned", off) in done:
                 continue
             result = qvision.solve(problem, solver="neal", multipliers=multipliers + off, **params).result
             row = {"sigma": sigma, "kind": "tuned", "value": off, "optimum": optimum,
                    "p_optimum": optimum_share(result, optimum),
-                   "iterations": tuned.info["lagrange"]["iterations"],
+                   "iterations": tuned.lagrange["iterations"],
                    "energies": np.round(result.energies, 3).tolist() if sigma == 0.6 else None}
             append_row(RESULTS, row)
             rows.append(row)

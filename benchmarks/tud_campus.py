@@ -17,10 +17,10 @@ from _report import machine, write_section
 from qvision.problems.mot import evaluate, load_sequence, track_detections, write_sample
 
 RUNS = [
-    ("scip, window 20, gap 3", dict(solver="scip", window=20, gap=3, time_limit=60)),
-    ("neal, window 20, gap 3", dict(solver="neal", window=20, gap=3, num_reads=500, seed=0)),
-    ("scip, window 20, gap 10", dict(solver="scip", window=20, gap=10, time_limit=20)),
-    ("Hungarian IoU baseline", dict(baseline="hungarian", gap=3)),
+    ("scip, window 20, gap 3", dict(solver="scip", window=20, max_gap=3, time_limit=60)),
+    ("neal, window 20, gap 3", dict(solver="neal", window=20, max_gap=3, num_reads=500, seed=0)),
+    ("scip, window 20, gap 10", dict(solver="scip", window=20, max_gap=10, time_limit=20)),
+    ("Hungarian IoU baseline", dict(baseline="hungarian", max_gap=3)),
 ]
 
 

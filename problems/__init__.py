@@ -7,7 +7,6 @@ its subpackage (``qvision.problems.kmeans``, ``qvision.problems.mot``).
 """
 
 
-import importlib
 
 
 def __getattr__(name: str):

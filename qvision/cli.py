@@ -1,4 +1,4 @@
-"""The ``qvision`` command line.
+"""qvision: combinatorial problems of computer vision, declared once and solved by name.
 
 The core commands are ``solvers``, ``problems``, ``solve`` and ``bench``; problem families
 add their own through the ``register_commands(cli)`` hook (``demo``, ``track``, ...).

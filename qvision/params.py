@@ -31,6 +31,7 @@ __all__ = ["Param", "Int", "Float", "Bool", "Choice", "Seq", "Typed", "OneOf", "
            "ParameterError", "resolve_parameters", "parse_assignments"]
 
 _NONE_WORDS = ("none", "null")
+_UNSET = object()  # no default given: an inner declaration (a list item, an alternative)
 
 
 class _Reject(Exception):
@@ -54,9 +55,9 @@ class Param:
     :meth:`_parse`. ``optional=True`` also accepts ``None`` (and ``none`` on the command line).
     """
 
-    def __init__(self, default: Any = None, *, optional: bool = False, doc: str = ""):
-        self.default = default
-        self.optional = optional or default is None
+    def __init__(self, default: Any = _UNSET, *, optional: bool = False, doc: str = ""):
+        self.default = None if default is _UNSET else default
+        self.optional = optional or default is None  # a default of None accepts None
         self.doc = doc
 
     # ---- what subclasses provide
@@ -107,6 +108,17 @@ class Param:
         return examples
 
 
+def _number(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else f"{value:g}"
+
+
+def _json(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        raise _Reject from None
+
+
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
         value, (bool, np.bool_))
@@ -114,8 +126,15 @@ def _is_number(value: Any) -> bool:
 
 class _Range(Param):
     kind = "a number"
+    convert = float
 
-    def __init__(self, default=None, *, low=None, high=None, low_open=False, high_open=False,
+    def _parse(self, text):
+        try:
+            return type(self).convert(text)
+        except ValueError:
+            raise _Reject from None
+
+    def __init__(self, default=_UNSET, *, low=None, high=None, low_open=False, high_open=False,
                  **kwargs):
         super().__init__(default, **kwargs)
         self.low, self.high, self.low_open, self.high_open = low, high, low_open, high_open
@@ -130,9 +149,9 @@ class _Range(Param):
     def _rule(self) -> str:
         parts = []
         if self.low is not None:
-            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+            parts.append(f"{'>' if self.low_open else '>='} {_number(self.low)}")
         if self.high is not None:
-            parts.append(f"{'<' if self.high_open else '<='} {self.high:g}")
+            parts.append(f"{'<' if self.high_open else '<='} {_number(self.high)}")
         return self.kind + (" " + " and ".join(parts) if parts else "")
 
     def _bad_examples(self) -> list[Any]:
@@ -148,17 +167,12 @@ class Int(_Range):
     """An integer (``bool`` and fractional numbers are refused)."""
 
     kind = "an integer"
+    convert = int
 
     def _check(self, value):
         if not _is_number(value) or not float(value).is_integer():
             raise _Reject
         return self._in_range(int(value))
-
-    def _parse(self, text):
-        try:
-            return int(text)
-        except ValueError:
-            raise _Reject from None
 
     def _bad_examples(self):
         return super()._bad_examples() + [2.5]
@@ -168,17 +182,12 @@ class Float(_Range):
     """A finite real number (integers are accepted and converted)."""
 
     kind = "a number"
+    convert = float
 
     def _check(self, value):
         if not _is_number(value) or not math.isfinite(float(value)):
             raise _Reject
         return self._in_range(float(value))
-
-    def _parse(self, text):
-        try:
-            return float(text)
-        except ValueError:
-            raise _Reject from None
 
     def _bad_examples(self):
         return super()._bad_examples() + [float("nan")]
@@ -233,7 +242,7 @@ class Choice(Param):
 class Seq(Param):
     """A list of values of one declared kind, optionally of a fixed length."""
 
-    def __init__(self, item: Param, *, length: int | None = None, default=None, **kwargs):
+    def __init__(self, item: Param, *, length: int | None = None, default=_UNSET, **kwargs):
         super().__init__(default, **kwargs)
         self.item, self.length = item, length
 
@@ -257,15 +266,15 @@ class Seq(Param):
         return value
 
     def _bad_examples(self):
-        return ["abc", [object()] * (self.length or 1)] + ([[1] * (self.length + 1)]
-                                                          if self.length else [])
+        return ["abc", [object()] * (self.length or 1), [None] * (self.length or 1)] + (
+            [[1] * (self.length + 1)] if self.length else [])
 
 
 class Typed(Param):
     """A value of one of the given Python types, checked further by the plugin itself
     (for structured inputs such as an embedding)."""
 
-    def __init__(self, types: tuple[type, ...], default=None, *, rule: str, **kwargs):
+    def __init__(self, types: tuple[type, ...], default=_UNSET, *, rule: str, **kwargs):
         super().__init__(default, **kwargs)
         self.types, self._text = types, rule
 
@@ -278,10 +287,7 @@ class Typed(Param):
         return self._text
 
     def _parse(self, text):
-        try:
-            return json.loads(text)
-        except json.JSONDecodeError:
-            raise _Reject from None
+        return _json(text)
 
     def _bad_examples(self):
         return ["abc", 3]
@@ -345,10 +351,7 @@ class Multipliers(Param):
                 "from row name to number")
 
     def _parse(self, text):
-        try:
-            return json.loads(text)
-        except json.JSONDecodeError:
-            raise _Reject from None
+        return _json(text)
 
     def _bad_examples(self):
         return ["abc", -1.0, [1.0, -2.0], {"row": "x"}, float("inf")]

@@ -203,23 +203,17 @@ def _check_postprocessor(cls) -> str:
 def _check_problem(cls) -> str:
     from .problem import Problem
 
-    if not isinstance(cls, type) or not issubclass(cls, Problem):
-        raise PluginError(f"registered {cls!r}, which is not a subclass of qvision.Problem")
-    kind = getattr(cls, "kind", None)
-    if not isinstance(kind, str) or not kind:
-        raise PluginError(f"{cls.__name__} has no kind (a non-empty string naming the family)")
-    if inspect.isabstract(cls):
-        raise PluginError(f"{cls.__name__} leaves abstract methods unimplemented: "
-                          f"{', '.join(sorted(cls.__abstractmethods__))}")
-    return kind
+    _check_class(cls, Problem, "qvision.Problem", key="kind")
+    return cls.kind
 
 
-def _check_class(cls, base: type, base_name: str) -> None:
+def _check_class(cls, base: type, base_name: str, key: str = "name") -> None:
+    """A concrete subclass of ``base`` with a non-empty string ``key`` (its registry key)."""
     if not isinstance(cls, type) or not issubclass(cls, base):
         raise PluginError(f"registered {cls!r}, which is not a subclass of {base_name}")
-    name = getattr(cls, "name", None)
-    if not isinstance(name, str) or not name:
-        raise PluginError(f"{cls.__name__} has no name (a non-empty string)")
+    label = getattr(cls, key, None)
+    if not isinstance(label, str) or not label:
+        raise PluginError(f"{cls.__name__} has no {key} (a non-empty string)")
     if inspect.isabstract(cls):
         raise PluginError(f"{cls.__name__} leaves abstract methods unimplemented: "
                           f"{', '.join(sorted(cls.__abstractmethods__))}")
