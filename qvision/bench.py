@@ -1,53 +1,42 @@
 """``qvision bench``: solver comparison runs from a TOML spec, incremental and resumable.
 
-A spec names problem generators with parameter grids and seeds, and solvers with their
-parameters::
-
-    output = "results/solvers.jsonl"     # relative to the spec file
-
-    [[problems]]
-    kind = "balanced-kmeans"             # a registered problem kind with generate()
-    seeds = [0, 1, 2]
-    grid = { points = [10, 20], clusters = [2] }
-
-    [[solvers]]
-    name = "neal"
-    label = "neal-200"                   # optional; defaults to the name
-    params = { num_reads = 200 }
-    post = ["lagrange", "boltzmann"]     # optional post-processors
-    post_params = { lagrange = { base = 0.5 } }
-
-Every (instance × solver) pair becomes one JSON line, appended and flushed the moment it
-finishes. A rerun of the same spec skips the pairs already recorded (a line cut off by a
-kill is dropped first), so an interrupted run resumes without repeating or losing rows.
+Every (instance × solver) pair of a spec (:mod:`qvision.bench_spec`) becomes one JSON
+line, appended and flushed the moment it finishes. A rerun of the same spec skips the
+pairs already recorded under the same configuration (the instance, the solver, its
+parameters, the post-processors and the qvision version), so an interrupted run resumes
+without repeating or losing rows, and a changed spec reruns what it changed. Error rows
+say what kind of error they are: ``input`` (a qvision error: a licence limit, a budget),
+``crash`` (any other exception) or ``infrastructure`` (a worker died); infrastructure
+failures are retried on the next run. A line that is not JSON is moved to
+``<rows>.corrupt`` with its line number, and the run goes on.
 """
 
 from __future__ import annotations
 
-import itertools
 import json
 import os
-import sys
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .bench_spec import BenchSpec, Pair, load_spec
 from .errors import QvisionError, ValidationError
+from .executors import WorkerDiedError
 from .jsonable import jsonable
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-__all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row"]
+__all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row",
+           "current_rows", "BenchInterrupted"]
 
 OBJECTIVE_TOLERANCE = 1e-7
 _SCALARS = (bool, int, float, str, type(None), np.generic)
+RETRIED = ("infrastructure",)
+
+
+class BenchInterrupted(QvisionError, KeyboardInterrupt):
+    """Ctrl-C during a bench run; the rows recorded so far are kept."""
 
 
 def _scalars(mapping: dict[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -55,107 +44,16 @@ def _scalars(mapping: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return {f"{prefix}{k}": v for k, v in mapping.items() if isinstance(v, _SCALARS)}
 
 
-@dataclass(frozen=True)
-class Pair:
-    """One instance solved by one solver configuration."""
-
-    kind: str
-    instance_params: tuple[tuple[str, Any], ...]
-    seed: int
-    solver: str
-    label: str
-    solver_params: tuple[tuple[str, Any], ...]
-    post: tuple[str, ...] = ()
-    post_params: str = "{}"  # JSON, so that the pair stays hashable
-
-    @property
-    def instance_id(self) -> str:
-        params = json.dumps(dict(self.instance_params), sort_keys=True)
-        return f"{self.kind}{params}#seed={self.seed}"
-
-    @property
-    def key(self) -> tuple[str, str]:
-        return self.instance_id, self.label
-
-    def row_head(self) -> dict[str, Any]:
-        """The fields that identify this pair in every row, result or error."""
-        return {"instance": self.instance_id, "kind": self.kind,
-                "instance_params": dict(self.instance_params), "seed": self.seed,
-                "solver": self.solver, "label": self.label,
-                "solver_params": dict(self.solver_params)}
-
-
-@dataclass
-class BenchSpec:
-    """A parsed benchmark spec."""
-
-    path: Path
-    output: Path
-    problems: list[dict[str, Any]]
-    solvers: list[dict[str, Any]]
-    x: str | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def pairs(self) -> list[Pair]:
-        """Every (instance × solver) pair, instances in grid order."""
-        out = []
-        for entry in self.problems:
-            grid = entry.get("grid", {})
-            names = sorted(grid)
-            for values in itertools.product(*(grid[n] for n in names)):
-                params = tuple(zip(names, (_hashable(v) for v in values)))
-                for seed in entry.get("seeds", [0]):
-                    for solver in self.solvers:
-                        out.append(Pair(entry["kind"], params, int(seed), solver["name"],
-                                        solver.get("label", solver["name"]),
-                                        tuple(sorted(solver.get("params", {}).items(),
-                                                     key=lambda kv: kv[0])),
-                                        tuple(solver.get("post", ())),
-                                        json.dumps(solver.get("post_params", {}), sort_keys=True)))
-        labels = [s.get("label", s["name"]) for s in self.solvers]
-        if len(set(labels)) != len(labels):
-            raise ValidationError("solvers", "repeat a label", "give each solver entry a distinct label")
-        return out
-
-
-def _hashable(value):
-    return tuple(_hashable(v) for v in value) if isinstance(value, list) else value
-
-
-def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
-    """Read and check a benchmark spec."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValidationError("spec", f"{path} does not exist", "give the path of a TOML spec") from None
-    except tomllib.TOMLDecodeError as error:
-        raise ValidationError("spec", f"{path} is not valid TOML ({error})", "fix the file") from None
-    from .registry import get_postprocessor, get_problem_class, get_solver
-
-    problems, solvers = data.get("problems", []), data.get("solvers", [])
-    if not problems or not solvers:
-        raise ValidationError("spec", "needs at least one [[problems]] and one [[solvers]] table",
-                              "see the example in qvision/bench.py")
-    for entry in problems:
-        if "kind" not in entry:
-            raise ValidationError("problems", "entry lacks kind", "name a registered problem kind")
-        get_problem_class(entry["kind"])
-    for entry in solvers:
-        if "name" not in entry:
-            raise ValidationError("solvers", "entry lacks name", "name a registered solver")
-        get_solver(entry["name"]).resolve_parameters(entry.get("params", {}))
-        for post in entry.get("post", []):
-            get_postprocessor(post).resolve_parameters(entry.get("post_params", {}).get(post, {}))
-    default_output = path.with_suffix(".jsonl")
-    chosen = Path(output) if output else (path.parent / data["output"] if "output" in data
-                                          else default_output)
-    return BenchSpec(path, chosen, problems, solvers, data.get("x"),
-                     {k: v for k, v in data.items() if k not in ("problems", "solvers", "output", "x")})
+def error_row(pair: Pair, error: BaseException, kind: str, seconds: float | None = None) -> dict:
+    """The row of a pair that ended in ``error``."""
+    row = pair.row_head()
+    row.update(status="error", error_kind=kind, error=f"{type(error).__name__}: {error}",
+               wall_time=seconds)
+    return row
 
 
 def run_pair(pair: Pair) -> dict[str, Any]:
-    """Generate the instance, solve it, and return its row. Errors become rows too."""
+    """Generate the instance, solve it, and return its row. Qvision errors become rows too."""
     from .registry import get_problem_class
     from .solve import solve
 
@@ -166,9 +64,7 @@ def run_pair(pair: Pair) -> dict[str, Any]:
         solution = solve(problem, solver=pair.solver, post=list(pair.post),
                          post_params=json.loads(pair.post_params), **dict(pair.solver_params))
     except QvisionError as error:
-        row.update(status="error", error=f"{type(error).__name__}: {error}",
-                   wall_time=time.perf_counter() - start)
-        return row
+        return error_row(pair, error, "input", time.perf_counter() - start)
     result = solution.result
     best = result.best_index
     reads_at_best = 0
@@ -191,15 +87,46 @@ def run_pair(pair: Pair) -> dict[str, Any]:
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
-    """Rows recorded so far; a final line cut off by a kill is removed from the file."""
+    """Rows recorded so far.
+
+    A line that is not JSON (cut off by a kill, or damaged) is moved to ``<path>.corrupt``
+    with its line number, and the file is rewritten without it, atomically.
+    """
+    path = Path(path)
     if not path.exists():
         return []
+    if path.is_dir():
+        raise ValidationError("rows file", f"{path} is a folder", "give a file path for the rows")
+    rows, bad = [], []
     raw = path.read_bytes()
-    complete = raw[: raw.rfind(b"\n") + 1]
-    if len(complete) != len(raw):
-        with open(path, "r+b") as handle:
-            handle.truncate(len(complete))
-    return [json.loads(line) for line in complete.decode().splitlines() if line.strip()]
+    lines = raw.split(b"\n")
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            rows.append(json.loads(line))
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            bad.append((number, line))
+    if bad:
+        with open(path.with_name(path.name + ".corrupt"), "ab") as quarantine:
+            for number, line in bad:
+                quarantine.write(f"{path.name}:{number}: ".encode() + line + b"\n")
+        _write_atomic(path, "".join(json.dumps(r) + "\n" for r in rows))
+        import warnings
+
+        where = ", ".join(str(n) for n, _ in bad[:5]) + (" ..." if len(bad) > 5 else "")
+        warnings.warn(f"{path}: line {where} is not JSON (a run killed mid-write?); moved to "
+                      f"{path.name}.corrupt, and that work is redone", stacklevel=2)
+    return rows
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(temporary, "w") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
 
 
 def append_row(path: Path, row: dict[str, Any]) -> None:
@@ -210,51 +137,120 @@ def append_row(path: Path, row: dict[str, Any]) -> None:
         os.fsync(handle.fileno())
 
 
+def current_rows(spec: BenchSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The latest row of every pair of ``spec`` under its current configuration."""
+    wanted = {pair.config for pair in spec.pairs()}
+    latest: dict[str, dict[str, Any]] = {}
+    for row in rows:
+        if row.get("config") in wanted:
+            latest[row["config"]] = row
+    return list(latest.values())
+
+
 def run_bench(spec: BenchSpec, *, workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, fresh: bool = False) -> list[dict[str, Any]]:
-    """Run every pair of ``spec`` not yet in its output file; return all rows."""
+    """Run every pair of ``spec`` not yet recorded; return the current row of every pair.
+
+    Raises
+    ------
+    BenchInterrupted
+        On Ctrl-C, after the workers are stopped; the rows written so far stay.
+    """
+    _check_rows_file(spec.output)
     spec.output.parent.mkdir(parents=True, exist_ok=True)
     with _exclusive(spec.output):
-        return _run_locked(spec, workers, scheduler, progress, fresh)
+        if fresh and spec.output.exists():
+            spec.output.replace(spec.output.with_name(spec.output.name + ".previous"))
+        try:
+            return _run_locked(spec, workers, scheduler, progress)
+        except KeyboardInterrupt:
+            raise BenchInterrupted(f"interrupted; the rows recorded so far are in {spec.output}, "
+                                   "and the same command resumes from them") from None
+
+
+def _check_rows_file(path: Path) -> None:
+    """Refuse to append to a file this runner did not write."""
+    if path.is_dir():
+        raise ValidationError("--output", f"{path} is a folder", "give a file path for the rows")
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with open(path, "rb") as handle:
+        first = handle.readline()
+    try:
+        row = json.loads(first)
+        ours = isinstance(row, dict) and {"instance", "label", "solver"} <= set(row)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        ours = False
+    if not ours:
+        raise ValidationError("--output", f"{path} exists and is not a qvision bench rows file",
+                              "choose another --output, or move that file away")
 
 
 @contextmanager
 def _exclusive(output: Path):
-    """Hold a lock beside the rows file, so that two runs never append to it at once."""
+    """Hold a lock beside the rows file, so that two runs never append to it at once.
+
+    The lock is an ``flock`` held by this process alone (workers are spawned, so they do not
+    inherit it); the kernel releases it when the process dies, however it dies. The file
+    names the holder's PID, for the message a second run gives.
+    """
     import fcntl
 
-    with open(output.with_name(output.name + ".lock"), "w") as lock:
+    lock_path = output.with_name(output.name + ".lock")
+    with open(lock_path, "a+") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise QvisionError(f"another qvision bench is writing {output}; wait for it to finish "
-                               "(or stop it) before starting this one") from None
+            lock.seek(0)
+            owner = lock.read().strip() or "unknown"
+            raise QvisionError(f"another qvision bench (PID {owner}) is writing {output}; wait for "
+                               f"it to finish, or stop it (kill {owner}), then run this again") from None
+        lock.seek(0)
+        previous = lock.read().strip()
+        if previous and previous.isdigit() and not _alive(int(previous)):
+            import warnings
+
+            warnings.warn(f"the run of PID {previous} on {output} ended without finishing; "
+                          "resuming from its rows", stacklevel=3)
+        lock.seek(0)
+        lock.truncate()
+        lock.write(str(os.getpid()))
+        lock.flush()
         try:
             yield
         finally:
+            lock.seek(0)
+            lock.truncate()
+            lock.flush()
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
-def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[dict[str, Any]]:
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _run_locked(spec: BenchSpec, workers, scheduler, progress) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
     from .executors import executor
 
-    if fresh and spec.output.exists():
-        spec.output.unlink()
-    rows = read_rows(spec.output)
-    done = {(r["instance"], r["label"]) for r in rows}
-    todo = [p for p in spec.pairs() if p.key not in done]
-    bar = tqdm(total=len(todo) + len(done), initial=len(done), desc="bench", unit="pair",
-               disable=not progress)
-    with executor(workers, scheduler) as pool:
+    recorded = current_rows(spec, read_rows(spec.output))
+    done = {r["config"] for r in recorded if r.get("error_kind") not in RETRIED}
+    pairs = spec.pairs()
+    todo = [p for p in pairs if p.config not in done]
+    with tqdm(total=len(pairs), initial=len(pairs) - len(todo), desc="bench", unit="pair",
+              disable=not progress) as bar, executor(workers, scheduler) as pool:
         for pair, row in pool.map_unordered(run_pair, todo):
-            if isinstance(row, BaseException):  # not a qvision error: keep it, go on
-                row = {**pair.row_head(), "status": "error",
-                       "error": f"{type(row).__name__}: {row}"}
+            if isinstance(row, WorkerDiedError):
+                row = error_row(pair, row, "infrastructure")
+            elif isinstance(row, BaseException):  # not a qvision error: keep it, go on
+                row = error_row(pair, row, "crash")
             append_row(spec.output, row)
-            rows.append(row)
             bar.update(1)
-    bar.close()
-    return rows
-
+    return current_rows(spec, read_rows(spec.output))

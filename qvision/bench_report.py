@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 from collections import defaultdict
 from pathlib import Path
@@ -49,21 +50,52 @@ def annotate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+_SUMMARY_FIELDS = ("instances", "errors", "infrastructure_errors", "wall_time", "gap_to_best",
+                   "solved", "proven", "p_optimum", "feasible_fraction")
+
+
+def _other_axes(summary: list[dict[str, Any]], x: str) -> list[str]:
+    """The grouping axes of a summary besides ``x``."""
+    return [k for k in (summary[0] if summary else {}) if k not in _SUMMARY_FIELDS
+            and k not in ("label", x)]
+
+
 def _mean(values):
     values = [v for v in values if v is not None]
     return float(np.mean(values)) if values else None
 
 
+def grouping_axes(rows: list[dict[str, Any]], x: str) -> list[str]:
+    """``x`` and every other grid axis whose value varies across the rows: the summary keeps
+    them apart rather than average over them."""
+    values = defaultdict(set)
+    for row in rows:
+        for key, value in {"seed": row.get("seed"), **row["instance_params"]}.items():
+            values[key].add(json.dumps(value, sort_keys=True))
+    others = [k for k in values if k != x and k != "seed" and len(values[k]) > 1]
+    return [x] + sorted(others)
+
+
 def summarise(rows: list[dict[str, Any]], x: str) -> list[dict[str, Any]]:
-    """Mean time, gap, solved share, p(optimum) and feasible share per solver label and ``x``."""
+    """Mean time, gap, solved share, p(optimum) and feasible share per solver label and per
+    value of every varying grid axis (:func:`grouping_axes`). Errors are counted, and those
+    of the infrastructure (a worker that died) apart."""
+    axes = grouping_axes(rows, x)
+
+    def value_of(row, axis):
+        return row.get("seed") if axis == "seed" else row["instance_params"].get(axis)
+
     groups = defaultdict(list)
     for row in rows:
-        groups[(row["label"], row["instance_params"].get(x))].append(row)
+        groups[(row["label"], *(json.dumps(value_of(row, a)) for a in axes))].append(row)
     summary = []
-    for (label, value), group in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1])):
+    for key in sorted(groups, key=lambda k: (k[0], *[_sort_key(json.loads(v)) for v in k[1:]])):
+        group = groups[key]
         ok = [r for r in group if r.get("status") != "error"]
         summary.append({
-            "label": label, x: value, "instances": len(group), "errors": len(group) - len(ok),
+            "label": key[0], **{a: json.loads(v) for a, v in zip(axes, key[1:])},
+            "instances": len(group), "errors": len(group) - len(ok),
+            "infrastructure_errors": sum(r.get("error_kind") == "infrastructure" for r in group),
             "wall_time": _mean(r.get("wall_time") for r in ok),
             "gap_to_best": _mean(r.get("gap_to_best") for r in ok),
             "solved": _mean(float(r["gap_to_best"] is not None and r["gap_to_best"] <= SOLVED_GAP)
@@ -75,6 +107,10 @@ def summarise(rows: list[dict[str, Any]], x: str) -> list[dict[str, Any]]:
     return summary
 
 
+def _sort_key(value):
+    return (0, value) if isinstance(value, (int, float)) else (1, str(value))
+
+
 def _fmt(value, spec=".3g"):
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "–"
@@ -82,11 +118,14 @@ def _fmt(value, spec=".3g"):
 
 
 def format_table(summary: list[dict[str, Any]], x: str) -> str:
-    """The summary as a Markdown table."""
-    lines = [f"| solver | {x} | instances | errors | time (s) | gap to best | solved | proven "
-             "optimal | p(optimum) | feasible |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    """The summary as a Markdown table, one column per grouping axis."""
+    axes = [x] + _other_axes(summary, x)
+    lines = [f"| solver | {' | '.join(axes)} | instances | errors | time (s) | gap to best | "
+             "solved | proven optimal | p(optimum) | feasible |",
+             "|---|" + "---:|" * (len(axes) + 9)]
     for s in summary:
-        lines.append(f"| {s['label']} | {s[x]} | {s['instances']} | {s['errors']} | "
+        values = " | ".join(str(s[a]) for a in axes)
+        lines.append(f"| {s['label']} | {values} | {s['instances']} | {s['errors']} | "
                      f"{_fmt(s['wall_time'])} | {_fmt(s['gap_to_best'])} | {_fmt(s['solved'], '.0%')} | "
                      f"{_fmt(s['proven'], '.0%')} | "
                      f"{_fmt(s['p_optimum'], '.3f')} | {_fmt(s['feasible_fraction'], '.2f')} |")
@@ -101,8 +140,11 @@ def plot_summary(summary: list[dict[str, Any]], x: str, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, (ax_time, ax_gap) = plt.subplots(1, 2, figsize=(11, 4))
-    for label in dict.fromkeys(s["label"] for s in summary):
-        points = [s for s in summary if s["label"] == label]
+    others = _other_axes(summary, x)
+    lines = dict.fromkeys((s["label"], *(s[k] for k in others)) for s in summary)
+    for line in lines:
+        points = [s for s in summary if (s["label"], *(s[k] for k in others)) == line]
+        label = line[0] + "".join(f", {k}={v}" for k, v in zip(others, line[1:]))
         xs = [s[x] for s in points]
         times = [s["wall_time"] for s in points]
         gaps = [s["gap_to_best"] for s in points]

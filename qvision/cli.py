@@ -3,8 +3,9 @@
 The core commands are ``solvers``, ``problems``, ``solve`` and ``bench``; problem families
 add their own through the ``register_commands(cli)`` hook (``demo``, ``track``, ...).
 
-Exit codes: 0 success, 1 an unexpected failure, 2 a usage or input error (one line on
-stderr), 3 no feasible answer, 130 interrupted (Ctrl-C).
+Exit codes: 0 success, 1 incomplete (bench pairs lost to a dead worker; rerun to retry),
+2 a usage or input error (one line on stderr), 3 no feasible answer, 130 interrupted
+(Ctrl-C).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from .jsonable import jsonable
 
 __all__ = ["main", "build_parser", "CommandLine", "int_at_least", "number_at_least"]
 
-EXIT_USAGE, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 2, 3, 130
+EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 1, 2, 3, 130
 
 
 def int_at_least(low: int) -> Callable[[str], int]:
@@ -166,12 +167,17 @@ def _cmd_bench(args) -> int:
 
     spec = load_spec(args.spec, output=args.output)
     rows = run_bench(spec, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh)
-    x = spec.x or next(iter(spec.problems[0].get("grid") or {"seed": 0}))
+    x = spec.x or (spec.axes[0] if spec.axes else "seed")
     report = write_reports(rows, spec.output, x, plots=not args.no_plots)
     print(report["table"])
     print(f"\nrows: {spec.output}  ({len(rows)} recorded)")
     for name, path in report["paths"].items():
         print(f"{name}: {path}")
+    lost = sum(row.get("error_kind") == "infrastructure" for row in rows)
+    if lost:
+        print(f"qvision: {lost} pairs failed because a worker process died; run the same command "
+              "again to retry them", file=sys.stderr)
+        return EXIT_INCOMPLETE
     return 0
 
 
@@ -203,12 +209,13 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
 
     bench = cli.add_command("bench", _cmd_bench, help="run a solver comparison from a TOML spec")
     bench.add_argument("spec", help="benchmark spec (TOML)")
-    bench.add_argument("--workers", type=int, default=None,
+    bench.add_argument("--workers", type=int_at_least(0), default=None,
                        help="local worker processes (default: all cores; 0 runs in-process)")
     bench.add_argument("--scheduler", default=None,
                        help="Dask scheduler address, or 'local' for a new LocalCluster")
     bench.add_argument("--output", default=None, help="rows file (default: from the spec)")
-    bench.add_argument("--fresh", action="store_true", help="discard recorded rows first")
+    bench.add_argument("--fresh", action="store_true",
+                       help="start over: the recorded rows move to <rows>.previous")
     bench.add_argument("--no-plots", action="store_true", help="skip the PNG plot")
 
     for plugin, function in hook_implementations("register_commands"):
@@ -232,12 +239,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser, cli = build_parser()
         args = parser.parse_args(argv)
         return cli.handlers[args.command](args)
+    except KeyboardInterrupt as interrupt:  # before QvisionError: BenchInterrupted is both
+        detail = f": {interrupt}" if str(interrupt) else ""
+        print(f"qvision: interrupted{detail}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except QvisionError as error:
         print(f"qvision: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("qvision: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,20 +3,50 @@
 The benchmark runner and windowed tracking hand their independent jobs to one of these.
 Each offers ``map_unordered(fn, items)``, yielding ``(item, result)`` pairs as jobs finish;
 a job that raises yields its exception as the result, so one failure does not stop the rest.
+
+Local workers are started fresh (``spawn``), so they inherit no open file or lock of the
+parent; they ignore Ctrl-C (the parent answers it) and die with the parent, even when the
+parent is killed with SIGKILL (Linux parent-death signal). A worker that dies mid-job
+(killed by the OS for memory, or by a signal) costs only the jobs it and its siblings
+were running: each yields a :class:`WorkerDiedError`, and the rest go on in a fresh pool.
 """
 
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
+import signal
+import sys
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Any
 
-from .errors import MissingDependencyError
+from .errors import MissingDependencyError, QvisionError, SolverUnavailableError, ValidationError
 
-__all__ = ["executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor"]
+__all__ = ["executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "WorkerDiedError"]
+
+_PR_SET_PDEATHSIG = 1
+
+
+class WorkerDiedError(QvisionError, RuntimeError):
+    """A worker process ended while running a job (an infrastructure failure, not the job's)."""
+
+
+def _worker_start(parent: int) -> None:
+    """In each worker: ignore Ctrl-C, and die when the parent does."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):  # no prctl: workers then end when their queue closes
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
 
 
 class SerialExecutor:
@@ -31,27 +61,75 @@ class SerialExecutor:
 
 
 class ProcessExecutor:
-    """A local :class:`concurrent.futures.ProcessPoolExecutor`."""
+    """A local process pool that keeps at most ``workers`` jobs in flight."""
 
     def __init__(self, workers: int):
-        self.pool = ProcessPoolExecutor(max_workers=workers)
+        self.workers = workers
+        self.pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=self.workers,
+                                   mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_worker_start, initargs=(os.getpid(),))
 
     def map_unordered(self, fn: Callable, items: Iterable) -> Iterator[tuple[Any, Any]]:
-        futures = {self.pool.submit(fn, item): item for item in items}
-        try:
-            for future in as_completed(futures):
+        pending = iter(items)
+        running: dict = {}
+        exhausted = False
+        while True:
+            while not exhausted and len(running) < self.workers:
+                item = next(pending, _END)
+                if item is _END:
+                    exhausted = True
+                    break
+                running[self.pool.submit(fn, item)] = item
+            if not running:
+                return
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            lost = []
+            for future in done:
+                item = running.pop(future)
                 error = future.exception()
-                yield futures[future], error if error is not None else future.result()
-        finally:
-            for future in futures:
-                future.cancel()
+                if isinstance(error, BrokenProcessPool):
+                    lost.append(item)
+                else:
+                    yield item, error if error is not None else future.result()
+            if lost:
+                # Every job in flight is lost with the pool: report each, go on in a fresh one.
+                lost += list(running.values())
+                running.clear()
+                self._replace_pool()
+                for item in lost:
+                    yield item, WorkerDiedError(_died_message())
+
+    def _replace_pool(self) -> None:
+        self.terminate()
+        self.pool = self._new_pool()
+
+    def terminate(self) -> None:
+        """Stop every worker now (Ctrl-C, a broken pool)."""
+        for process in list((getattr(self.pool, "_processes", None) or {}).values()):
+            if process.is_alive():
+                process.kill()
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
-        self.pool.shutdown(wait=False, cancel_futures=True)
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+_END = object()
+
+
+def _died_message() -> str:
+    return ("a worker process died while running this job (killed by the operating system, "
+            "for example for lack of memory, or by a signal); it is retried when the run is "
+            "resumed, or run it with workers=0 to see it in this process")
 
 
 class DaskExecutor:
     """A :class:`dask.distributed.Client` on a scheduler address or a new ``LocalCluster``."""
+
+    CONNECT_TIMEOUT = 10
 
     def __init__(self, scheduler: str, workers: int):
         try:
@@ -64,7 +142,13 @@ class DaskExecutor:
             self.client = Client(self.cluster)
         else:
             self.cluster = None
-            self.client = Client(scheduler)
+            try:
+                self.client = Client(scheduler, timeout=self.CONNECT_TIMEOUT)
+            except (OSError, TimeoutError, ValueError, TypeError) as error:
+                raise SolverUnavailableError(
+                    f"the Dask scheduler {scheduler!r} could not be reached within "
+                    f"{self.CONNECT_TIMEOUT} s ({type(error).__name__}); check the address "
+                    "(tcp://host:8786), or use --scheduler local or --workers N") from None
 
     def map_unordered(self, fn: Callable, items: Iterable) -> Iterator[tuple[Any, Any]]:
         from dask.distributed import as_completed as dask_completed
@@ -75,6 +159,9 @@ class DaskExecutor:
         for future in dask_completed(list(futures)):
             error = future.exception()
             yield futures[future], error if error is not None else future.result()
+
+    def terminate(self) -> None:
+        self.close()
 
     def close(self) -> None:
         self.client.close()
@@ -87,9 +174,12 @@ def executor(workers: int | None = None, scheduler: str | None = None):
     """The executor for ``workers`` local processes, or for a Dask ``scheduler``.
 
     ``scheduler="local"`` starts a Dask ``LocalCluster`` of ``workers`` processes; any other
-    string is a scheduler address (``tcp://host:8786``). ``workers=0`` runs in-process.
+    string is a scheduler address (``tcp://host:8786``). ``workers=0`` runs in-process. On
+    Ctrl-C (or any error) the workers are stopped at once, not waited for.
     """
     workers = (os.cpu_count() or 1) if workers is None else workers
+    if workers < 0:
+        raise ValidationError("workers", f"is {workers}", "use 0 (in-process) or more workers")
     if scheduler:
         chosen = DaskExecutor(scheduler, max(workers, 1))
     elif workers == 0:
@@ -98,7 +188,8 @@ def executor(workers: int | None = None, scheduler: str | None = None):
         chosen = ProcessExecutor(workers)
     try:
         yield chosen
-    finally:
-        close = getattr(chosen, "close", None)
-        if close:
-            close()
+    except BaseException:
+        getattr(chosen, "terminate", lambda: None)()
+        raise
+    else:
+        getattr(chosen, "close", lambda: None)()

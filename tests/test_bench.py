@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -108,6 +109,16 @@ def test_process_pool_and_dask_give_the_same_rows(tmp_path):
     assert objectives(pooled) == objectives(dasked)
 
 
+BASE = ('[[problems]]\nkind = "balanced-kmeans"\nseeds = [0]\ngrid = { points = [6], clusters = [2] }\n'
+        '[[solvers]]\nname = "neal"\nparams = { num_reads = 5 }\n')
+
+
+def test_the_base_of_the_bad_specs_is_good(tmp_path):
+    path = tmp_path / "good.toml"
+    path.write_text(BASE)
+    assert len(load_spec(path).pairs()) == 1
+
+
 @pytest.mark.parametrize("body, match", [
     ('[[problems]]\nkind = "balanced-kmeans"\n[[solvers]]\nname = "nope"\n', "unknown solver"),
     ('[[problems]]\nkind = "balanced-kmeans"\n[[solvers]]\nname = "neal"\nparams = { reads = 1 }\n',
@@ -115,6 +126,20 @@ def test_process_pool_and_dask_give_the_same_rows(tmp_path):
     ('[[problems]]\nkind = "nope"\n[[solvers]]\nname = "neal"\n', "problem kind"),
     ('output = 3\n[[solvers', "TOML"),
     ('[[solvers]]\nname = "neal"\n', "at least one"),
+    ('seed = 1\n' + BASE, "unknown key 'seed'"),
+    ('grids = 1\n' + BASE, "unknown key 'grids'.*did you mean"),
+    (BASE.replace('name = "neal"', 'name = "neal"\nparms = { num_reads = 5 }'),
+     "unknown key 'parms'; did you mean 'params'"),
+    (BASE.replace("seeds = [0]", "seed = [0]"), "unknown key 'seed'; did you mean 'seeds'"),
+    (BASE.replace("points = [6]", "points = []"), "grid.points: is \\[\\], not a non-empty list"),
+    (BASE.replace("seeds = [0]", "seeds = []"), "seeds: is \\[\\]"),
+    (BASE.replace("seeds = [0]", "seeds = [-1]"), "non-negative"),
+    (BASE.replace("points = [6]", "point = [6]"), "axis 'point'.*did you mean 'points'"),
+    ('x = "clusters2"\n' + BASE, "x: is 'clusters2', not a grid axis"),
+    (BASE.replace('name = "neal"', 'name = "neal"\npost_params = { maxset = { p_min = 0.5 } }'),
+     "post_params: names \\['maxset'\\], not in post"),
+    (BASE.replace('num_reads = 5', 'num_reads = "many"'), "num_reads: is 'many'"),
+    ('[[problems]]\nkind = "track-stitching"\n[[solvers]]\nname = "neal"\n', "no instance generator"),
 ])
 def test_bad_specs_are_clear_errors(tmp_path, body, match):
     path = tmp_path / "bad.toml"
@@ -148,3 +173,147 @@ def test_a_second_run_on_the_same_rows_file_is_refused(tmp_path):
         with pytest.raises(qvision.QvisionError, match="another qvision bench"):
             run_bench(spec, workers=0, progress=False)
     assert len(run_bench(spec, workers=0, progress=False)) == 12
+
+
+def children_of(pid):
+    """PIDs of the live processes whose parent is ``pid`` (from /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found.append(int(stat.parent.name))
+    return found
+
+
+def workers_of(pid):
+    out = []
+    for child in children_of(pid):
+        try:
+            if b"multiprocessing" in Path(f"/proc/{child}/cmdline").read_bytes() and \
+                    b"resource_tracker" not in Path(f"/proc/{child}/cmdline").read_bytes():
+                out.append(child)
+        except OSError:
+            pass
+    return out
+
+
+def alive(pid):
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def wait_for(condition, seconds):
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+
+
+@needs_proc
+def test_sigkill_of_the_parent_takes_its_workers_and_a_restart_proceeds_at_once(tmp_path):
+    spec_path = write_spec(tmp_path, reads=3000)
+    output = tmp_path / "out" / "rows.jsonl"
+    command = [sys.executable, "-m", "qvision.cli", "bench", str(spec_path), "--workers", "2",
+               "--no-plots"]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               start_new_session=True)
+    assert wait_for(lambda: output.exists() and len(output.read_text().splitlines()) >= 2, 120)
+    workers = workers_of(process.pid)
+    assert len(workers) == 2
+    process.kill()  # the parent alone: the workers must follow it
+    process.wait()
+    assert wait_for(lambda: not any(alive(w) for w in workers), 5), "workers outlived the parent"
+    before = {r["config"] for r in read_rows(output)}
+    start = time.time()
+    restart = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = restart.communicate(timeout=300)
+    assert restart.returncode == 0, err
+    assert "another qvision bench" not in err
+    rows = read_rows(output)
+    configs = [r["config"] for r in rows]
+    assert len(configs) == len(set(configs)) == 12, "a row was lost or written twice"
+    assert before <= set(configs)
+    assert time.time() - start < 300
+
+
+@needs_proc
+def test_sigkill_of_one_worker_costs_only_its_rows_which_the_next_run_redoes(tmp_path):
+    spec_path = write_spec(tmp_path, reads=3000)
+    output = tmp_path / "out" / "rows.jsonl"
+    command = [sys.executable, "-m", "qvision.cli", "bench", str(spec_path), "--workers", "2",
+               "--no-plots"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    assert wait_for(lambda: output.exists() and len(output.read_text().splitlines()) >= 1, 120)
+    workers = workers_of(process.pid)
+    assert workers
+    os.kill(workers[0], signal.SIGKILL)  # as the OOM killer would
+    out, err = process.communicate(timeout=300)
+    assert process.returncode == 1, err
+    assert "worker process died" in err and "again to retry" in err and "Traceback" not in err
+    rows = read_rows(output)
+    lost = [r for r in rows if r.get("error_kind") == "infrastructure"]
+    assert 1 <= len(lost) <= 2  # only the jobs in flight
+    assert len(rows) == 12
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    spec = load_spec(spec_path)
+    from qvision.bench import current_rows
+
+    current = current_rows(spec, read_rows(output))
+    assert len(current) == 12 and all(r.get("error_kind") is None for r in current)
+    assert {r["config"] for r in lost} <= {r["config"] for r in current}
+
+
+def test_a_changed_parameter_reruns_its_pairs_and_stale_rows_are_not_reported(tmp_path):
+    spec_path = write_spec(tmp_path, reads=30)
+    first = run_bench(load_spec(spec_path), workers=0, progress=False)
+    spec_path.write_text(SPEC.format(reads=40))
+    second = run_bench(load_spec(spec_path), workers=0, progress=False)
+    assert len(first) == len(second) == 12
+    neal = [r for r in second if r["solver"] == "neal"]
+    assert all(r["solver_params"]["num_reads"] == 40 and r["num_reads"] == 40 for r in neal)
+    assert len(read_rows(spec_path.parent / "out" / "rows.jsonl")) == 16  # 4 neal rows reran
+
+
+def test_bench_refuses_to_append_to_a_file_it_did_not_write(tmp_path):
+    notes = tmp_path / "notes.txt"
+    notes.write_text("my notes\n")
+    with pytest.raises(qvision.ValidationError, match="not a qvision bench rows file"):
+        run_bench(load_spec(write_spec(tmp_path), output=notes), workers=0, progress=False)
+    assert notes.read_text() == "my notes\n"
+
+
+def test_a_corrupt_middle_line_is_quarantined_with_its_line_number(tmp_path):
+    spec = load_spec(write_spec(tmp_path))
+    run_bench(spec, workers=0, progress=False)
+    lines = spec.output.read_text().splitlines()
+    damaged = lines[:3] + ['{"instance": broken'] + lines[4:]
+    spec.output.write_text("\n".join(damaged) + "\n")
+    with pytest.warns(UserWarning, match="line 4 is not JSON"):
+        rows = run_bench(spec, workers=0, progress=False)
+    assert len(rows) == 12
+    assert (spec.output.parent / "rows.jsonl.corrupt").read_text() == 'rows.jsonl:4: {"instance": broken\n'
+
+
+def test_the_summary_keeps_every_varying_axis_apart(tmp_path):
+    path = tmp_path / "spec.toml"
+    path.write_text('x = "points"\n[[problems]]\nkind = "balanced-kmeans"\nseeds = [0]\n'
+                    'grid = { points = [6, 8], clusters = [2, 3] }\n'
+                    '[[solvers]]\nname = "exhaustive"\n')
+    spec = load_spec(path)
+    rows = run_bench(spec, workers=0, progress=False)
+    report = write_reports(rows, spec.output, "points", plots=False)
+    assert len(report["summary"]) == 4
+    assert {(s["points"], s["clusters"]) for s in report["summary"]} == {(6, 2), (6, 3), (8, 2), (8, 3)}
+    assert "| solver | points | clusters |" in report["table"]

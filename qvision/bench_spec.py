@@ -1,0 +1,235 @@
+"""Benchmark specs: the TOML schema, checked whole before anything runs.
+
+A spec names problem generators with parameter grids and seeds, and solvers with their
+parameters::
+
+    output = "results/solvers.jsonl"     # relative to the spec file
+    x = "points"                         # the grid axis of the plot (default: the first)
+
+    [[problems]]
+    kind = "balanced-kmeans"             # a registered problem kind with generate()
+    seeds = [0, 1, 2]
+    grid = { points = [10, 20], clusters = [2] }
+
+    [[solvers]]
+    name = "neal"
+    label = "neal-200"                   # optional; defaults to the name
+    params = { num_reads = 200 }
+    post = ["lagrange", "boltzmann"]     # optional post-processors
+    post_params = { lagrange = { base = 0.5 } }
+
+An unknown key (a typo such as ``parms``), an empty grid axis or seed list, a grid axis the
+generator does not take, or an invalid solver parameter is an error naming the key and the
+closest valid one; nothing runs on a spec that does not check.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import inspect
+import itertools
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import ValidationError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["BenchSpec", "Pair", "load_spec"]
+
+TOP_KEYS = ("output", "x", "title", "problems", "solvers")
+PROBLEM_KEYS = ("kind", "seeds", "grid")
+SOLVER_KEYS = ("name", "label", "params", "post", "post_params")
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One instance solved by one solver configuration."""
+
+    kind: str
+    instance_params: tuple[tuple[str, Any], ...]
+    seed: int
+    solver: str
+    label: str
+    solver_params: tuple[tuple[str, Any], ...]
+    post: tuple[str, ...] = ()
+    post_params: str = "{}"  # JSON, so that the pair stays hashable
+
+    @property
+    def instance_id(self) -> str:
+        params = json.dumps(dict(self.instance_params), sort_keys=True)
+        return f"{self.kind}{params}#seed={self.seed}"
+
+    @property
+    def config(self) -> str:
+        """Digest of everything that decides this pair's row: the instance, the solver, its
+        parameters, the post-processors and the qvision version. Resume is keyed by it."""
+        from . import __version__
+
+        text = json.dumps([self.instance_id, self.solver, self.label, list(self.solver_params),
+                           list(self.post), self.post_params, __version__], sort_keys=True,
+                          default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def row_head(self) -> dict[str, Any]:
+        """The fields that identify this pair in every row, result or error."""
+        return {"instance": self.instance_id, "kind": self.kind,
+                "instance_params": dict(self.instance_params), "seed": self.seed,
+                "solver": self.solver, "label": self.label,
+                "solver_params": dict(self.solver_params), "config": self.config}
+
+
+@dataclass
+class BenchSpec:
+    """A parsed, checked benchmark spec."""
+
+    path: Path
+    output: Path
+    problems: list[dict[str, Any]]
+    solvers: list[dict[str, Any]]
+    x: str | None = None
+    title: str | None = None
+
+    def pairs(self) -> list[Pair]:
+        """Every (instance × solver) pair, instances in grid order."""
+        out = []
+        for entry in self.problems:
+            grid = entry.get("grid", {})
+            names = sorted(grid)
+            for values in itertools.product(*(grid[n] for n in names)):
+                params = tuple(zip(names, (_hashable(v) for v in values)))
+                for seed in entry.get("seeds", [0]):
+                    for solver in self.solvers:
+                        out.append(Pair(entry["kind"], params, int(seed), solver["name"],
+                                        solver.get("label", solver["name"]),
+                                        tuple(sorted(solver.get("params", {}).items())),
+                                        tuple(solver.get("post", ())),
+                                        json.dumps(solver.get("post_params", {}), sort_keys=True)))
+        return out
+
+    @property
+    def axes(self) -> list[str]:
+        """Every grid axis of every problem entry, in order of first appearance."""
+        return list(dict.fromkeys(k for entry in self.problems for k in entry.get("grid", {})))
+
+
+def _hashable(value):
+    return tuple(_hashable(v) for v in value) if isinstance(value, list) else value
+
+
+_ELSEWHERE = {**{k: "a [[problems]] table" for k in PROBLEM_KEYS},
+              **{k: "a [[solvers]] table" for k in SOLVER_KEYS}}
+
+
+def _unknown_keys(table: dict, allowed: tuple[str, ...], where: str) -> None:
+    for key in table:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, allowed, n=1)
+            nearby = difflib.get_close_matches(key, [k for k in _ELSEWHERE if k not in allowed], n=1)
+            hint = (f"did you mean {close[0]!r}? " if close else
+                    f"did you mean {nearby[0]!r}, inside {_ELSEWHERE[nearby[0]]}? " if nearby else "")
+            raise ValidationError(where, f"has an unknown key {key!r}",
+                                  f"{hint}valid keys: {', '.join(allowed)}")
+
+
+def _check_list(value: Any, where: str, what: str) -> list:
+    if not isinstance(value, list) or not value:
+        raise ValidationError(where, f"is {value!r}, not a non-empty list",
+                              f"give at least one {what}, e.g. [1, 2]")
+    return value
+
+
+def _check_problem(entry: Any, index: int) -> None:
+    from .problem import Problem
+    from .registry import get_problem_class
+
+    where = f"problems[{index}]"
+    if not isinstance(entry, dict):
+        raise ValidationError(where, "is not a table", "write it as a [[problems]] table")
+    _unknown_keys(entry, PROBLEM_KEYS, where)
+    if "kind" not in entry:
+        raise ValidationError(where, "lacks kind", "name a registered problem kind (qvision problems)")
+    cls = get_problem_class(entry["kind"])
+    if cls.generate.__func__ is Problem.generate.__func__:
+        raise ValidationError(f"{where}.kind", f"{entry['kind']!r} has no instance generator",
+                              "bench a kind that `qvision problems` marks with a generator")
+    seeds = _check_list(entry.get("seeds", [0]), f"{where}.seeds", "seed")
+    if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
+        raise ValidationError(f"{where}.seeds", f"is {seeds!r}", "use non-negative integers")
+    grid = entry.get("grid", {})
+    if not isinstance(grid, dict):
+        raise ValidationError(f"{where}.grid", f"is {grid!r}", "write grid = { axis = [values] }")
+    signature = inspect.signature(cls.generate)
+    takes_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in signature.parameters.values())
+    accepted = tuple(k for k in signature.parameters if k != "seed")
+    for axis, values in grid.items():
+        if not takes_any and axis not in accepted:
+            close = difflib.get_close_matches(axis, accepted, n=1)
+            hint = f"did you mean {close[0]!r}? " if close else ""
+            raise ValidationError(f"{where}.grid", f"has the axis {axis!r}, which "
+                                  f"{cls.__name__}.generate does not take",
+                                  f"{hint}axes: {', '.join(accepted)}")
+        _check_list(values, f"{where}.grid.{axis}", "value")
+
+
+def _check_solver(entry: Any, index: int) -> None:
+    from .registry import get_postprocessor, get_solver
+
+    where = f"solvers[{index}]"
+    if not isinstance(entry, dict):
+        raise ValidationError(where, "is not a table", "write it as a [[solvers]] table")
+    _unknown_keys(entry, SOLVER_KEYS, where)
+    if "name" not in entry:
+        raise ValidationError(where, "lacks name", "name a registered solver (qvision solvers)")
+    get_solver(entry["name"]).resolve_parameters(entry.get("params", {}))
+    post = entry.get("post", [])
+    if not isinstance(post, list):
+        raise ValidationError(f"{where}.post", f"is {post!r}", 'write post = ["name", ...]')
+    post_params = entry.get("post_params", {})
+    unused = set(post_params) - set(post)
+    if unused:
+        raise ValidationError(f"{where}.post_params", f"names {sorted(unused)}, not in post",
+                              "key post_params by the names listed in post")
+    for name in post:
+        get_postprocessor(name).resolve_parameters(post_params.get(name, {}))
+
+
+def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
+    """Read a benchmark spec and check all of it (see the module docstring)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValidationError("spec", f"{path} is a folder", "give the path of a TOML spec file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValidationError("spec", f"{path} does not exist", "give the path of a TOML spec") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise ValidationError("spec", f"{path} is not valid TOML ({error})", "fix the file") from None
+    _unknown_keys(data, TOP_KEYS, "spec")
+    problems, solvers = data.get("problems", []), data.get("solvers", [])
+    if not problems or not solvers:
+        raise ValidationError("spec", "needs at least one [[problems]] and one [[solvers]] table",
+                              "see the example in qvision/bench_spec.py")
+    for index, entry in enumerate(problems):
+        _check_problem(entry, index)
+    for index, entry in enumerate(solvers):
+        _check_solver(entry, index)
+    labels = [s.get("label", s["name"]) for s in solvers]
+    repeated = sorted({label for label in labels if labels.count(label) > 1})
+    if repeated:
+        raise ValidationError("solvers", f"repeat the label {repeated[0]!r}",
+                              "give each solver entry a distinct label")
+    spec = BenchSpec(path, Path(output) if output else (
+        path.parent / data["output"] if "output" in data else path.with_suffix(".jsonl")),
+        problems, solvers, data.get("x"), data.get("title"))
+    if spec.x is not None and spec.x not in spec.axes + ["seed"]:
+        raise ValidationError("x", f"is {spec.x!r}, not a grid axis",
+                              f"use one of {', '.join(spec.axes + ['seed'])}")
+    return spec
