@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from qvision.errors import QvisionError, SolverUnavailableError, ValidationError
+from qvision.files import write_text_atomic
 from qvision.hookspecs import hookimpl
 from qvision.params import Bool, Choice, Float, Int, OneOf, Typed
 from qvision.solver import Solver
@@ -73,6 +74,10 @@ def structure_key(bqm, variables: list, target: str) -> str:
 
 def _chains_to_embedding(chains, variables: list) -> dict:
     if isinstance(chains, dict):
+        missing = [v for v in variables if v not in chains]
+        if missing:
+            raise ValidationError("embedding", f"has no chain for variables {missing[:3]}",
+                                  "give one chain of qubits for every program variable")
         return {v: list(chains[v]) for v in variables}
     if len(chains) != len(variables):
         raise ValidationError("embedding", f"has {len(chains)} chains for {len(variables)} "
@@ -88,9 +93,17 @@ def _find_embedding(bqm, variables, target_edges, key, *, seed, timeout, use_cac
     if use_cache and key in _memory_cache:
         return _chains_to_embedding(_memory_cache[key], variables), 0.0, "memory"
     if use_cache and path.exists():
-        chains = json.loads(path.read_text())
-        _memory_cache[key] = chains
-        return _chains_to_embedding(chains, variables), 0.0, "disk"
+        try:
+            chains = json.loads(path.read_text())
+            embedding = _chains_to_embedding(chains, variables)
+        except (json.JSONDecodeError, UnicodeDecodeError, ValidationError, TypeError):
+            import warnings
+
+            warnings.warn(f"the embedding cache {path} is damaged; it is ignored and replaced",
+                          stacklevel=2)
+        else:
+            _memory_cache[key] = chains
+            return embedding, 0.0, "disk"
     start = time.perf_counter()
     params = {"timeout": timeout}
     if seed is not None:
@@ -110,7 +123,7 @@ def _find_embedding(bqm, variables, target_edges, key, *, seed, timeout, use_cac
         _memory_cache[key] = chains
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(json.dumps(chains))
+            write_text_atomic(path, json.dumps(chains))
         except OSError:
             pass  # an unwritable cache only costs a later re-embedding
     return _chains_to_embedding(chains, variables), elapsed, "none"

@@ -25,6 +25,7 @@ import numpy as np
 from .bench_spec import BenchSpec, Pair, load_spec
 from .errors import QvisionError, ValidationError
 from .executors import WorkerDiedError
+from .files import write_text_atomic
 from .jsonable import jsonable
 
 __all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row",
@@ -111,22 +112,13 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
         with open(path.with_name(path.name + ".corrupt"), "ab") as quarantine:
             for number, line in bad:
                 quarantine.write(f"{path.name}:{number}: ".encode() + line + b"\n")
-        _write_atomic(path, "".join(json.dumps(r) + "\n" for r in rows))
+        write_text_atomic(path, "".join(json.dumps(r) + "\n" for r in rows))
         import warnings
 
         where = ", ".join(str(n) for n, _ in bad[:5]) + (" ..." if len(bad) > 5 else "")
         warnings.warn(f"{path}: line {where} is not JSON (a run killed mid-write?); moved to "
                       f"{path.name}.corrupt, and that work is redone", stacklevel=2)
     return rows
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(temporary, "w") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(temporary, path)
 
 
 def append_row(path: Path, row: dict[str, Any]) -> None:

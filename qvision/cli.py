@@ -58,6 +58,13 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
     """Help that shows every default."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors in one line, with where to read more, instead of the whole usage."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 class CommandLine:
     """What ``register_commands(cli)`` receives: a way to add subcommands.
 
@@ -78,6 +85,7 @@ class CommandLine:
                               f"{self.owners[name]!r} already provides; rename it")
         parser = self._subparsers.add_parser(name, help=help, description=help,
                                              formatter_class=_Formatter)
+        assert isinstance(parser, _Parser)
         self.handlers[name] = handler
         self.owners[name] = self.plugin
         return parser
@@ -186,8 +194,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
     from . import __version__
     from .registry import hook_implementations
 
-    parser = argparse.ArgumentParser(prog="qvision", description=__doc__.split("\n\n")[0],
-                                     formatter_class=_Formatter)
+    parser = _Parser(prog="qvision", description=__doc__.split("\n\n")[0],
+                     formatter_class=_Formatter)
     parser.add_argument("--version", action="version", version=f"qvision {__version__}")
     cli = CommandLine(parser.add_subparsers(dest="command", required=True, metavar="COMMAND"))
 

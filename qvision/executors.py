@@ -122,8 +122,8 @@ _END = object()
 
 def _died_message() -> str:
     return ("a worker process died while running this job (killed by the operating system, "
-            "for example for lack of memory, or by a signal); it is retried when the run is "
-            "resumed, or run it with workers=0 to see it in this process")
+            "for example for lack of memory, or by a signal); run it again, or with workers=0 "
+            "to run it in this process")
 
 
 class DaskExecutor:

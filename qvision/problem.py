@@ -9,13 +9,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .errors import ValidationError
+from .errors import QvisionError, ValidationError
+from .files import write_text_atomic
 from .jsonable import jsonable
 from .program import BinaryProgram
 
 __all__ = ["Problem", "load", "FORMAT"]
 
 FORMAT = "qvision-problem"
+VERSION = 1
 
 
 class Problem(abc.ABC):
@@ -82,30 +84,59 @@ class Problem(abc.ABC):
 
     def to_json(self, path: str | Path | None = None) -> str:
         """Serialise the problem; write it to ``path`` when given. Read back with :func:`load`."""
-        text = json.dumps({"format": FORMAT, "version": 1, "kind": self.kind,
+        text = json.dumps({"format": FORMAT, "version": VERSION, "kind": self.kind,
                            "data": jsonable(self.to_dict())}, indent=1)
         if path is not None:
-            Path(path).write_text(text)
+            write_text_atomic(Path(path), text)
         return text
 
 
 def load(source: str | Path) -> Problem:
-    """Read a problem saved with :meth:`Problem.to_json`, from a path or a JSON string."""
+    """Read a problem saved with :meth:`Problem.to_json`, from a path or a JSON string.
+
+    A string is a path when a file of that name exists (even one whose name starts with
+    ``{``); otherwise a string starting with ``{`` is read as the JSON itself.
+    """
     from .registry import get_problem_class
 
     text = str(source)
-    if not text.lstrip().startswith("{"):
-        path = Path(source)
-        if not path.exists():
-            raise ValidationError("path", f"{path} does not exist",
-                                  "give the file written by problem.to_json(path)")
-        text = path.read_text()
+    path = Path(text) if len(text) < 4096 and "\n" not in text else None
+    if path is not None and path.is_dir():
+        raise ValidationError("problem file", f"{path} is a folder",
+                              "give the file written by problem.to_json(path)")
+    if path is not None and path.is_file():
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            raise ValidationError("problem file", f"{path} is not a text file",
+                                  "give the file written by problem.to_json(path)") from None
+    elif not text.lstrip().startswith("{"):
+        raise ValidationError("problem file", f"{text} does not exist",
+                              "give the file written by problem.to_json(path)")
+    where = path if path is not None and path.is_file() else "the problem JSON"
     try:
         document = json.loads(text)
     except json.JSONDecodeError as err:
-        raise ValidationError("problem file", f"is not valid JSON ({err})",
+        raise ValidationError("problem file", f"{where} is not valid JSON ({err})",
                               "write it with problem.to_json(path)") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
-        raise ValidationError("problem file", f"lacks \"format\": \"{FORMAT}\"",
+        raise ValidationError("problem file", f"{where} lacks \"format\": \"{FORMAT}\"",
                               "write it with problem.to_json(path)")
-    return get_problem_class(document.get("kind", "")).from_dict(document.get("data", {}))
+    cls = get_problem_class(document.get("kind", ""))
+    version = document.get("version")
+    if version != VERSION:
+        raise ValidationError("problem file", f"{where} has version {version!r}; this qvision "
+                              f"reads version {VERSION}", "write it again with this qvision's "
+                              "problem.to_json(path), or upgrade qvision")
+    data = document.get("data")
+    if not isinstance(data, dict):
+        raise ValidationError("problem file", f"{where} has no \"data\" object",
+                              "write it with problem.to_json(path)")
+    try:
+        return cls.from_dict(data)
+    except (ValueError, TypeError, KeyError) as error:
+        if isinstance(error, QvisionError):
+            raise
+        raise ValidationError("problem file", f"{where} holds malformed {cls.kind} data "
+                              f"({type(error).__name__}: {error})",
+                              "write it with problem.to_json(path)") from None

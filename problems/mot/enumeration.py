@@ -8,7 +8,7 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-__all__ = ["FrameAssignments", "frame_options"]
+__all__ = ["FrameAssignments", "frame_options", "frame_option_count"]
 
 
 def frame_options(num_detections: int, num_tracks: int) -> np.ndarray:
@@ -23,7 +23,13 @@ def frame_options(num_detections: int, num_tracks: int) -> np.ndarray:
         real = [t for t in labels if t < num_tracks]
         if len(real) == len(set(real)):
             rows.append(labels)
-    return np.array(rows, dtype=np.int64).reshape(-1, num_detections)
+    return np.array(rows, dtype=np.int64).reshape(len(rows), num_detections)
+
+
+def frame_option_count(num_detections: int, num_tracks: int) -> int:
+    """``Σ_k C(D, k) · T!/(T-k)!``: how many rows :func:`frame_options` has, without them."""
+    return sum(math.comb(num_detections, k) * math.perm(num_tracks, k)
+               for k in range(min(num_detections, num_tracks) + 1))
 
 
 class FrameAssignments:
@@ -41,10 +47,20 @@ class FrameAssignments:
 
     def __init__(self, encode, detections_per_frame: Sequence[int], num_tracks: int):
         self.encode = encode
-        self.options = [frame_options(d, num_tracks) for d in detections_per_frame]
+        self.detections_per_frame = [int(d) for d in detections_per_frame]
+        self.num_tracks = int(num_tracks)
 
     def count(self) -> int:
-        return math.prod(len(o) for o in self.options)
+        """The number of feasible states, by formula (nothing is enumerated)."""
+        return math.prod(frame_option_count(d, self.num_tracks) for d in self.detections_per_frame)
+
+    @property
+    def options(self) -> list[np.ndarray]:
+        """Every frame's options, built on first use, once per distinct detection count."""
+        if not hasattr(self, "_options"):
+            table = {d: frame_options(d, self.num_tracks) for d in set(self.detections_per_frame)}
+            self._options = [table[d] for d in self.detections_per_frame]
+        return self._options
 
     def chunks(self, chunk_size: int = 1 << 16) -> Iterator[np.ndarray]:
         sizes = [len(o) for o in self.options]

@@ -123,12 +123,27 @@ class SimilarityModel:
         if not path.exists():
             raise ValidationError("model", f"{path} does not exist",
                                   "train one with SimilarityModel.train(...).save(path)")
-        data = json.loads(path.read_text())
+        if path.is_dir():
+            raise ValidationError("model", f"{path} is a folder", "give a model JSON file")
+        try:
+            data = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise ValidationError("model", f"{path} is not valid JSON ({error})",
+                                  "give a file written by SimilarityModel.save") from None
+        if not isinstance(data, dict):
+            raise ValidationError("model", f"{path} is not a model object",
+                                  "give a file written by SimilarityModel.save")
         data["features"] = tuple(data.get("features", FEATURES))
         if data["features"] != FEATURES:
             raise ValidationError("model", f"uses features {data['features']}",
                                   f"this qvision computes {FEATURES}; retrain the model")
-        return cls(**data)
+        try:
+            model = cls(**data)
+            model.score(np.zeros((1, len(FEATURES))))  # the weights fit the features
+        except (TypeError, ValueError) as error:
+            raise ValidationError("model", f"{path} has malformed fields ({error})",
+                                  "give a file written by SimilarityModel.save") from None
+        return model
 
 
 def default_model() -> SimilarityModel:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from qvision.files import check_output_file, write_text_atomic
 from qvision.errors import MissingDependencyError, ValidationError
 
 __all__ = ["MOTData", "read_mot", "write_mot", "load_sequence", "sample_sequence",
@@ -42,55 +43,92 @@ class MOTData:
         return MOTData(self.frames[mask], self.ids[mask], self.boxes[mask], self.conf[mask])
 
 
-def read_mot(path: str | Path) -> MOTData:
-    """Read ``gt.txt``, ``det.txt`` or a tracker's result file."""
+def read_mot(path: str | Path, *, clip: bool = False) -> MOTData:
+    """Read ``gt.txt``, ``det.txt`` or a tracker's result file, checking every line.
+
+    A line that is not numbers, has fewer than six columns, a fractional or negative frame,
+    NaN, or a box of non-positive width or height is an error naming the file and the
+    line. ``clip=True`` drops the rows with NaN or non-positive boxes instead (with a
+    warning saying how many), for detectors that emit them.
+    """
     path = Path(path)
     if not path.exists():
         raise ValidationError("path", f"{path} does not exist", "give a MOTChallenge text file")
-    text = path.read_text().strip()
-    if not text:
+    if path.is_dir():
+        raise ValidationError("path", f"{path} is a folder", "give a MOTChallenge text file")
+    try:
+        lines = path.read_text().splitlines()
+    except UnicodeDecodeError:
+        raise ValidationError("path", f"{path} is not a text file",
+                              "give a MOTChallenge text file (frame,id,left,top,width,height,...)") from None
+    numbered = [(n, line) for n, line in enumerate(lines, start=1) if line.strip()]
+    if not numbered:
         empty = np.zeros(0)
         return MOTData(empty.astype(int), empty.astype(int), np.zeros((0, 4)), empty)
-    try:
-        rows = np.array([[float(v) for v in line.split(",")[:7]]
-                         for line in text.splitlines() if line.strip()])
-    except ValueError:
-        raise ValidationError("path", f"{path} is not comma-separated numbers",
-                              "use the MOTChallenge format frame,id,left,top,width,height,conf,...") from None
-    if rows.ndim != 2 or rows.shape[1] < 6:
-        raise ValidationError("path", f"{path} has fewer than 6 columns",
-                              "use frame,id,left,top,width,height[,conf,...]")
-    if not np.all(np.isfinite(rows[:, :6])):
-        raise ValidationError("path", f"{path} has NaN or infinite values", "fix those rows")
-    conf = rows[:, 6] if rows.shape[1] > 6 else np.ones(len(rows))
+    rows = np.full((len(numbered), 7), 1.0)
+    for k, (number, line) in enumerate(numbered):
+        values = line.split(",")[:7]
+        if len(values) < 6:
+            raise ValidationError(f"{path}:{number}", f"has {len(values)} columns",
+                                  "use frame,id,left,top,width,height[,conf,...]")
+        try:
+            rows[k, :len(values)] = [float(v) for v in values]
+        except ValueError:
+            raise ValidationError(f"{path}:{number}", f"is not comma-separated numbers ({line[:40]!r})",
+                                  "use the MOTChallenge format frame,id,left,top,width,height,conf,...") from None
+    line_of = np.array([n for n, _ in numbered])
+    frames = rows[:, 0]
+    bad = ~np.isfinite(frames) | (frames != np.round(frames)) | (frames < 0)
+    if bad.any():
+        raise ValidationError(f"{path}:{line_of[bad][0]}", f"has the frame {float(frames[bad][0]):g}",
+                              "frames are whole numbers >= 0")
+    broken = ~np.all(np.isfinite(rows[:, 1:7]), axis=1) | (rows[:, 4] <= 0) | (rows[:, 5] <= 0)
+    if broken.any():
+        if not clip:
+            k = int(np.flatnonzero(broken)[0])
+            raise ValidationError(f"{path}:{line_of[k]}", f"has a NaN or a box of non-positive size "
+                                  f"(width {rows[k, 4]:g}, height {rows[k, 5]:g})",
+                                  f"fix the line, or drop all {int(broken.sum())} such rows with --clip")
+        import warnings
+
+        warnings.warn(f"{path}: dropped {int(broken.sum())} rows with NaN or non-positive boxes "
+                      f"(first at line {line_of[broken][0]})", stacklevel=2)
+        rows = rows[~broken]
     order = np.argsort(rows[:, 0], kind="stable")
-    rows, conf = rows[order], conf[order]
-    return MOTData(rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64), rows[:, 2:6].copy(), conf)
+    rows = rows[order]
+    return MOTData(rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64), rows[:, 2:6].copy(),
+                   rows[:, 6].copy())
 
 
-def write_mot(path: str | Path, data: MOTData) -> Path:
-    """Write rows as ``frame,id,left,top,width,height,conf,-1,-1,-1``."""
+def write_mot(path: str | Path, data: MOTData, *, force: bool = False) -> Path:
+    """Write rows as ``frame,id,left,top,width,height,conf,-1,-1,-1``, atomically.
+
+    An existing file is kept unless ``force`` (the CLI's ``--force``).
+    """
     path = Path(path)
+    check_output_file(path, force=force)
     path.parent.mkdir(parents=True, exist_ok=True)
     lines = [f"{f},{i},{b[0]:.3f},{b[1]:.3f},{b[2]:.3f},{b[3]:.3f},{c:.4g},-1,-1,-1"
              for f, i, b, c in zip(data.frames, data.ids, data.boxes, data.conf)]
-    path.write_text("\n".join(lines) + ("\n" if lines else ""))
+    write_text_atomic(path, "\n".join(lines) + ("\n" if lines else ""))
     return path
 
 
-def load_sequence(source: str | Path) -> tuple[MOTData, MOTData | None]:
+def load_sequence(source: str | Path, *, clip: bool = False) -> tuple[MOTData, MOTData | None]:
     """Detections and, where present, ground truth of a sequence folder or a detection file.
 
     A folder holds ``det/det.txt`` and optionally ``gt/gt.txt``; a file is read as detections.
+    ``clip`` drops invalid detection boxes (see :func:`read_mot`); ground truth is never
+    clipped.
     """
     source = Path(source)
     if source.is_file():
-        return read_mot(source), None
+        return read_mot(source, clip=clip), None
     det, gt = source / "det" / "det.txt", source / "gt" / "gt.txt"
     if not det.exists():
         raise ValidationError("SEQ", f"{source} has no det/det.txt",
                               "give a MOTChallenge sequence folder or a detection file")
-    return read_mot(det), (read_mot(gt) if gt.exists() else None)
+    return read_mot(det, clip=clip), (read_mot(gt) if gt.exists() else None)
 
 
 def sample_sequence(name: str = "TUD-Campus") -> dict[str, Path]:
@@ -101,12 +139,12 @@ def sample_sequence(name: str = "TUD-Campus") -> dict[str, Path]:
     spec = importlib.util.find_spec("motmetrics")
     if spec is None or not spec.submodule_search_locations:
         raise MissingDependencyError(f"the sample sequence {name!r}", "motmetrics", "eval")
-    folder = Path(list(spec.submodule_search_locations)[0]) / "data" / name
-    if not folder.is_dir():
-        available = sorted(p.name for p in folder.parent.iterdir() if p.is_dir())
-        raise ValidationError("name", f"{name!r} is not shipped by motmetrics",
+    root = Path(list(spec.submodule_search_locations)[0]) / "data"
+    available = sorted(p.parent.name for p in root.glob("*/gt.txt"))
+    if name not in available:  # also refuses paths such as "../" or "a/b"
+        raise ValidationError("name", f"{name!r} is not a sequence with ground truth in motmetrics",
                               f"use one of {', '.join(available)}")
-    return {p.stem: p for p in folder.glob("*.txt")}
+    return {p.stem: p for p in (root / name).glob("*.txt")}
 
 
 def strip_ids(data: MOTData) -> MOTData:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from qvision.errors import ValidationError
+from qvision.files import check_output_folder
 from qvision.params import Choice
 
 from .baseline import hungarian_tracker
@@ -43,10 +44,10 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                      scheduler: str | None = None, progress: bool = True,
                      **solver_params) -> TrackOutput:
     """Track detections with the QUBO tracker (or a baseline) and return MOT rows."""
+    BASELINE.ensure(baseline, "track_detections", "baseline")
     start = time.perf_counter()
     windows: list[dict[str, Any]] = []
     if baseline is not None:
-        BASELINE.ensure(baseline, "track_detections", "baseline")
         labels = hungarian_tracker(detections, max_age=max_gap)
     else:
         if not isinstance(model, SimilarityModel):
@@ -67,13 +68,15 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
 
 def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: int = 0,
                  drop_rate: float = 0.1, jitter: float = 0.05,
-                 false_positives: float = 0.05) -> Path:
+                 false_positives: float = 0.05, force: bool = False) -> Path:
     """Lay out a motmetrics sample as a MOTChallenge folder (``det/det.txt``, ``gt/gt.txt``).
 
     ``detections="test"`` takes the shipped tracker output with its ids removed;
-    ``"gt-noise"`` makes detections from the ground truth with seeded noise.
+    ``"gt-noise"`` makes detections from the ground truth with seeded noise. A folder that
+    exists and is not empty is refused unless ``force``.
     """
     DETECTIONS.ensure(detections, "write_sample", "detections")
+    check_output_folder(Path(out), force=force)
     files = sample_sequence(name)
     gt = read_mot(files["gt"])
     if detections == "test":
@@ -84,6 +87,6 @@ def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: 
         dets = noisy_detections(gt, drop_rate=drop_rate, jitter=jitter,
                                 false_positives=false_positives, seed=seed)
     out = Path(out)
-    write_mot(out / "det" / "det.txt", dets)
-    write_mot(out / "gt" / "gt.txt", gt)
+    write_mot(out / "det" / "det.txt", dets, force=force)
+    write_mot(out / "gt" / "gt.txt", gt, force=force)
     return out

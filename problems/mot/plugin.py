@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
@@ -19,12 +22,14 @@ def register_problems(register):
 def _sample(args) -> int:
     from .pipeline import write_sample
 
-    out = write_sample(args.name, args.out, detections=args.detections, seed=args.seed)
+    out = write_sample(args.name, args.out, detections=args.detections, seed=args.seed,
+                       force=args.force)
     print(f"wrote {out / 'det' / 'det.txt'} and {out / 'gt' / 'gt.txt'}")
     return 0
 
 
 def _track(args) -> int:
+    from qvision.files import check_output_file
     from qvision.params import parse_assignments
     from qvision.registry import get_solver
 
@@ -33,20 +38,26 @@ def _track(args) -> int:
     from .pipeline import track_detections
 
     params = {} if args.baseline else parse_assignments(args.param or [], get_solver(args.solver))
-    detections, gt = load_sequence(args.seq)
+    if args.out:  # before hours of work, not after
+        check_output_file(Path(args.out), force=args.force)
+    detections, gt = load_sequence(args.seq, clip=args.clip)
     output = track_detections(detections, solver=args.solver, window=args.window,
                               max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
                               model=args.model, baseline=args.baseline, workers=args.workers,
                               scheduler=args.scheduler, **params)
     name = args.baseline or args.solver
     if args.out:
-        write_mot(args.out, output.result)
+        write_mot(args.out, output.result, force=args.force)
         print(f"tracks written to {args.out}")
     print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes, "
           f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
     if output.windows:
         statuses = sorted({w["status"] for w in output.windows})
         print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}")
+    if len(detections) and not len(output.result):
+        print(f"qvision: all {len(detections)} detections were judged false positives: none has a "
+              f"partner within --max-gap {args.max_gap} frames to link to; pass --beta 0.1 (a cost "
+              "per false positive) to keep isolated detections as tracks", file=sys.stderr)
     if gt is not None:
         scores = evaluate(gt, output.result)
         print("  ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
@@ -63,6 +74,7 @@ def register_commands(cli):
     sample.add_argument("--detections", choices=DETECTIONS.choices, default=DETECTIONS.default,
                         help="test: the shipped tracker output, ids removed; gt-noise: noisy gt")
     sample.add_argument("--seed", type=int_at_least(0), default=0, help="noise seed (gt-noise)")
+    sample.add_argument("--force", action="store_true", help="write into an existing folder")
 
     trk = cli.add_command("track", _track, help="track a MOTChallenge sequence")
     trk.add_argument("seq", help="sequence folder (det/det.txt, optional gt/gt.txt) or det file")
@@ -81,3 +93,6 @@ def register_commands(cli):
                      help="worker processes (default: all cores; 0 runs in-process)")
     trk.add_argument("--scheduler", default=None, help="Dask scheduler address or 'local'")
     trk.add_argument("--out", default=None, help="write tracks in MOTChallenge format")
+    trk.add_argument("--force", action="store_true", help="replace an existing --out file")
+    trk.add_argument("--clip", action="store_true",
+                     help="drop detections with NaN or non-positive boxes instead of refusing them")

@@ -8,12 +8,19 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from qvision.errors import ValidationError
+from qvision.errors import QvisionError, ValidationError
 
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT, split_interrupted
 from .stitching import TrackStitching
 
-__all__ = ["SequenceTracking", "plan_windows", "track"]
+__all__ = ["SequenceTracking", "plan_windows", "track", "WINDOW_TIME_LIMIT", "WindowError"]
+
+# Seconds per window for solvers that take a time limit, unless the caller gives one.
+WINDOW_TIME_LIMIT = 60.0
+
+
+class WindowError(QvisionError, RuntimeError):
+    """A window's solve failed; the message names the window and the cause."""
 
 
 @dataclass
@@ -93,10 +100,21 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20,
         Real tracks per window; default: the densest frame's detections plus one.
     workers, scheduler
         Where windows run (see :func:`qvision.executors.executor`); ``workers=0`` in-process.
+
+    A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per window
+    unless one is given, so one hard window cannot stall a sequence; such a window reports
+    status ``time_limit`` and its incumbent. Windows without detections are skipped: tracks
+    end before the gap and new ones start after it.
     """
     from tqdm import tqdm
 
     from qvision.executors import executor
+    from qvision.registry import get_solver
+
+    solver_cls = get_solver(solver)
+    solver_cls.resolve_parameters(solver_params)  # fail here, not in every worker
+    if "time_limit" in solver_cls.declared_parameters() and "time_limit" not in solver_params:
+        solver_params = {**solver_params, "time_limit": WINDOW_TIME_LIMIT}
 
     frames = np.asarray(getattr(frames, "frames", frames), dtype=np.int64)
     if len(frames) and np.any(np.diff(frames) < 0):
@@ -114,6 +132,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20,
     a, b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
     for index, (lo, hi) in enumerate(plan):
         members = np.flatnonzero((local_frame >= lo) & (local_frame < hi))
+        if not len(members):
+            continue
         position = np.full(n, -1)
         position[members] = np.arange(len(members))
         inside = (position[a] >= 0) & (position[b] >= 0)
@@ -123,14 +143,15 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20,
                      "allow_any_scores": allow_any_scores, "solver": solver,
                      "params": solver_params, "frames": (lo + first, hi - 1 + first)})
     results: dict[int, dict] = {}
-    bar = tqdm(total=len(jobs), desc=f"windows ({solver})", unit="window", disable=not progress)
-    with executor(workers, scheduler) as pool:
+    with tqdm(total=len(jobs), desc=f"windows ({solver})", unit="window",
+              disable=not progress) as bar, executor(workers, scheduler) as pool:
         for job, outcome in pool.map_unordered(_solve_window, jobs):
             if isinstance(outcome, BaseException):
-                raise outcome
+                raise WindowError(f"window {job['index']} (frames {job['frames'][0]}–"
+                                  f"{job['frames'][1]}) failed: {type(outcome).__name__}: "
+                                  f"{outcome}") from outcome
             results[job["index"]] = outcome
             bar.update(1)
-    bar.close()
 
     labels = np.full(n, -1, dtype=np.int64)
     next_id = 0
