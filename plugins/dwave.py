@@ -19,7 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from qvision.errors import QvisionError, SolverUnavailableError, ValidationError
+from qvision.budget import BudgetError, ProblemSize, check_annealing_size, magnitude
 from qvision.files import write_text_atomic
+from qvision.interrupt import deferred_interrupt
 from qvision.hookspecs import hookimpl
 from qvision.params import Bool, Choice, Float, Int, OneOf, Typed
 from qvision.solver import Solver
@@ -138,6 +140,7 @@ class DWaveSolver(Solver):
     required_modules = ("dwave.system", "minorminer")
     extra = "dwave"
 
+    sample_count_parameter = "num_reads"
     parameters = {
         "num_reads": Int(100, low=1, doc="anneals"),
         "annealing_time": Float(None, low=0, low_open=True,
@@ -159,6 +162,20 @@ class DWaveSolver(Solver):
         "seed": Int(None, low=0, high=2**31 - 1, doc="seeds minorminer and the emulator"),
     }
 
+    @classmethod
+    def check_size(cls, size: ProblemSize, params) -> None:
+        if params["emulate"] is None:
+            return  # a QPU's size is known once it answers; minorminer then says what fits
+        kind = params["emulate"]
+        m = params["topology_size"] or DEFAULT_TOPOLOGY_SIZE[kind]
+        qubits = 24 * m * (m - 1) if kind == "pegasus" else 16 * m * (2 * m + 1)
+        if size.variables > qubits:
+            raise BudgetError(
+                f"dwave: {magnitude(size.variables)} logical variables cannot embed in a "
+                f"{kind}({m}) of {magnitude(qubits)} qubits; shrink the problem or use neal")
+        # The emulator anneals the physical graph: at least as long as the logical one.
+        check_annealing_size(cls.name, size, params["num_reads"], params["num_sweeps"], 1800.0)
+
     def run(self, bqm, *, num_reads: int, annealing_time: float | None, chain_strength,
             embedding, emulate: str | None, topology_size: int | None, num_sweeps: int,
             embedding_timeout: float, cache_embeddings: bool, seed: int | None):
@@ -178,9 +195,12 @@ class DWaveSolver(Solver):
             chains, embedding_time, cached = _chains_to_embedding(embedding, variables), 0.0, "given"
         strength = self._chain_strength(chain_strength)
         sampler = FixedEmbeddingComposite(child, chains)
-        sampleset = sampler.sample(bqm, num_reads=num_reads, chain_strength=strength,
-                                   return_embedding=True, chain_break_fraction=True,
-                                   **child_params)
+        with deferred_interrupt() as interrupted:  # the emulator's reads end on Ctrl-C
+            if emulate is not None:
+                child_params["interrupt_function"] = interrupted
+            sampleset = sampler.sample(bqm, num_reads=num_reads, chain_strength=strength,
+                                       return_embedding=True, chain_break_fraction=True,
+                                       **child_params)
         lengths = np.array([len(c) for c in chains.values()])
         context = sampleset.info.pop("embedding_context", {})  # info keeps it in variable order
         breaks = sampleset.record.chain_break_fraction

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from scipy.special import logsumexp
 
+from qvision.budget import ProblemSize, magnitude
 from qvision.errors import StateBudgetError
 from qvision.hookspecs import hookimpl
 from qvision.params import Bool, Float, Int
@@ -44,6 +45,14 @@ def _bit_chunks(n: int, chunk_size: int):
         yield ((states[:, None] >> powers) & 1).astype(np.uint8)
 
 
+def _check_states(count: int, max_states: int, what: str) -> None:
+    if count > max_states:
+        raise StateBudgetError(
+            f"exhaustive search would visit {magnitude(count)} {what}, more than "
+            f"max_states={magnitude(max_states)}; pass a larger max_states if you can wait, or "
+            "use a sampler (neal) or a MIQP solver (scip, gurobi)")
+
+
 class Enumeration:
     """One exact pass over a program: its feasible space when the problem supplies one,
     else all ``2**n`` states. Also the :class:`~qvision.result.PartitionFunction` of the
@@ -59,11 +68,7 @@ class Enumeration:
             self.visited, self.symmetry, what = self.space.count(), self.space.symmetry, "feasible states"
         else:
             self.visited, self.symmetry, what = 1 << program.num_variables, 1, "states (2**n)"
-        if self.visited > max_states:
-            raise StateBudgetError(
-                f"exhaustive search would visit {self.visited:.3g} {what}, more than "
-                f"max_states={max_states:.3g}; pass a larger max_states if you can wait, or use a "
-                "sampler (neal) or a MIQP solver (scip, gurobi)")
+        _check_states(self.visited, max_states, what)
         self._log_partition: dict[float, float] = {}
 
     @property
@@ -110,6 +115,7 @@ class ExhaustiveSolver(Solver):
     summary = "exact enumeration (feasible space when the problem exposes it, else 2**n states)"
     supports_multipliers = True   # they rank infeasible states in the 2**n search
     exact_partition_function = True
+    sample_count_parameter = "num_samples"
     parameters = {
         "num_samples": Int(10, low=1, doc="how many lowest-energy states to return"),
         "temperature": Float(1.0, low=0, low_open=True, doc="T of the reported log partition"),
@@ -117,6 +123,13 @@ class ExhaustiveSolver(Solver):
         "chunk_size": Int(1 << 16, low=1, doc="states evaluated per matrix product"),
         "use_structure": Bool(True, doc="False forces the 2**n search over a feasible space"),
     }
+
+    @classmethod
+    def check_size(cls, size: ProblemSize, params) -> None:
+        if params["use_structure"] and size.feasible_states is not None:
+            _check_states(size.feasible_states, params["max_states"], "feasible states")
+        else:
+            _check_states(1 << size.variables, params["max_states"], "states (2**n)")
 
     def run(self, program: BinaryProgram, *, num_samples: int, temperature: float,
             max_states: int, chunk_size: int, use_structure: bool, multipliers) -> Result:

@@ -10,7 +10,7 @@ import numpy as np
 
 from qvision.errors import QvisionError
 from qvision.hookspecs import hookimpl
-from qvision.params import Float
+from qvision.params import Float, Int
 from qvision.posterior import Posterior
 from qvision.solver import PostProcessor
 
@@ -25,11 +25,12 @@ class Maxset:
     steps: int
     reached: bool              # whether p_min was reached before the solutions ran out
     history: list[dict[str, Any]] = field(default_factory=list)
+    rounds: int = 0            # times the solver was asked for more samples
 
     def to_dict(self) -> dict[str, Any]:
         return {"items": self.items.tolist(), "answer": self.answer.tolist(),
                 "points": int(len(self.items)), "probability": self.probability,
-                "steps": self.steps, "reached": self.reached}
+                "steps": self.steps, "reached": self.reached, "rounds": self.rounds}
 
 
 def maxset_search(posterior: Posterior, problem, p_min: float = 0.9) -> Maxset:
@@ -55,19 +56,31 @@ class MaxsetPostProcessor(PostProcessor):
     parameters = {
         "p_min": Float(0.9, low=0, high=1, high_open=True,
                        doc="accumulate aligned solutions until their posterior mass exceeds this"),
+        "max_rounds": Int(4, low=0, doc="times to ask the solver for 8x more samples when the "
+                                        "solutions run out before p_min"),
     }
 
-    def run(self, solution, resolve, *, p_min: float):
-        posterior = solution.extra_of_type(Posterior)
-        if posterior is None:
-            raise QvisionError("maxset needs a posterior: use post=['boltzmann', 'maxset']")
-        if not len(posterior.samples):
-            raise QvisionError("maxset: no feasible solution to start from")
-        found = maxset_search(posterior, solution.problem, p_min)
+    def run(self, solution, resolve, *, p_min: float, max_rounds: int):
+        rounds = 0
+        while True:
+            posterior = solution.extra_of_type(Posterior)
+            if posterior is None:
+                raise QvisionError("maxset needs a posterior: use post=['boltzmann', 'maxset']")
+            if not len(posterior.samples):
+                raise QvisionError("maxset: no feasible solution to start from")
+            found = maxset_search(posterior, solution.problem, p_min)
+            if found.reached or rounds == max_rounds:
+                break
+            larger = resolve.more_samples(8)  # the solutions ran out: ask for more
+            if larger is None:
+                break
+            solution, rounds = larger, rounds + 1
+        found.rounds = rounds
         if not found.reached:
-            warnings.warn(f"maxset reached probability {found.probability:.3f}, not p_min={p_min}: "
-                          f"the {len(posterior.samples)} solutions ran out; ask the solver for more "
-                          "(num_samples, num_reads)", stacklevel=2)
+            warnings.warn(f"maxset reached probability {found.probability:.3f}, not p_min={p_min}, "
+                          f"after {rounds} rounds of more samples: the {len(posterior.samples)} "
+                          f"solutions ran out; raise {resolve.solver.sample_count_parameter or 'the samples'}"
+                          " or max_rounds", stacklevel=2)
         return solution.with_extra(self.name, found)
 
 

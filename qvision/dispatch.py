@@ -95,6 +95,7 @@ class Resolve:
         self.program = program
         self.problem = problem
         self.calls = 0
+        self.preceding: list[tuple[type, dict[str, Any]]] = []  # post-processors run so far
 
     @property
     def supports_multipliers(self) -> bool:
@@ -110,6 +111,31 @@ class Resolve:
             params["multipliers"] = multipliers
         self.calls += 1
         return run_solver(self.program, self.problem, self.solver, params)
+
+    @property
+    def sample_count(self) -> int | None:
+        """How many samples the solver returns now, when it declares the parameter."""
+        name = self.solver.sample_count_parameter
+        if name is None:
+            return None
+        return self.solver.resolve_parameters(self.params)[name]
+
+    def more_samples(self, factor: int = 8):
+        """The solution again with ``factor`` times the samples, the post-processors that
+        ran before the caller applied again; ``None`` when the solver declares no
+        ``sample_count_parameter``."""
+        from .solution import Solution
+
+        count = self.sample_count
+        if count is None:
+            return None
+        self.params[self.solver.sample_count_parameter] = int(count * factor)
+        solution = Solution(self.problem, self.program, self())
+        preceding, self.preceding = self.preceding, []
+        for post_cls, options in preceding:
+            solution = post_cls().run(solution, self, **options)
+            self.preceding.append((post_cls, options))
+        return solution
 
     def __repr__(self) -> str:
         return f"Resolve({self.solver.name!r}, {self.params})"

@@ -18,6 +18,7 @@ __all__ = [
     "UnknownParameterError",
     "UnsupportedProblemError",
     "MissingDependencyError",
+    "BudgetError",
     "StateBudgetError",
     "LicenceError",
     "SolverUnavailableError",
@@ -122,7 +123,11 @@ class MissingDependencyError(QvisionError, ImportError):
         )
 
 
-class StateBudgetError(QvisionError, ValueError):
+class BudgetError(QvisionError, ValueError):
+    """The work asked for is hopeless at this size: refused before it starts."""
+
+
+class StateBudgetError(BudgetError):
     """An exact enumeration would visit more states than allowed."""
 
 

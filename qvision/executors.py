@@ -129,7 +129,7 @@ def _died_message() -> str:
 class DaskExecutor:
     """A :class:`dask.distributed.Client` on a scheduler address or a new ``LocalCluster``."""
 
-    CONNECT_TIMEOUT = 10
+    CONNECT_TIMEOUT = 5
 
     def __init__(self, scheduler: str, workers: int):
         try:

@@ -30,6 +30,7 @@ from typing import Any, ClassVar
 import numpy as np
 import scipy.sparse as sp
 
+from .budget import BudgetError, ProblemSize, magnitude
 from .errors import MissingDependencyError, ValidationError
 from .params import Choice, Float, Int
 from .program import BinaryProgram
@@ -259,6 +260,18 @@ class MIQPSolver(Solver):
         "regularisation": REGULARISATION,
     }
     status_map: ClassVar[dict[Any, str]] = {}
+    # Building a model term by term costs about 5 µs and 750 bytes a coupling (measured with
+    # pyscipopt here); past this it is more than 7 GiB and 10 minutes before solving starts.
+    MAX_COUPLINGS = 10_000_000
+    BYTES_PER_COUPLING = 750
+
+    @classmethod
+    def check_size(cls, size: ProblemSize, params: dict[str, Any]) -> None:
+        if size.couplings > cls.MAX_COUPLINGS:
+            raise BudgetError(
+                f"{cls.name}: a model of {magnitude(size.couplings)} couplings needs about "
+                f"{size.couplings * cls.BYTES_PER_COUPLING / 2**30:.0f} GiB to build; shrink "
+                "the problem (windows, fewer candidate pairs) or use a classical baseline")
 
     def run(self, program: BinaryProgram, *, regularisation: str, time_limit: float | None,
             **options: Any) -> Result:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import abc
 import json
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -13,6 +13,9 @@ from .errors import QvisionError, ValidationError
 from .files import write_text_atomic
 from .jsonable import jsonable
 from .program import BinaryProgram
+
+if TYPE_CHECKING:
+    from .budget import ProblemSize
 
 __all__ = ["Problem", "load", "FORMAT"]
 
@@ -47,6 +50,11 @@ class Problem(abc.ABC):
     @abc.abstractmethod
     def from_dict(cls, data: dict[str, Any]) -> "Problem":
         """Rebuild a problem from :meth:`to_dict` output."""
+
+    def size_estimate(self) -> "ProblemSize | None":
+        """Variables, couplings and feasible states, estimated without compiling (``None``
+        when the family cannot tell); solvers use it to refuse hopeless work early."""
+        return None
 
     @classmethod
     def generate(cls, *, seed: int | None = None, **params: Any) -> "Problem":

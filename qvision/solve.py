@@ -6,6 +6,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from .budget import ProblemSize
 from .dispatch import Resolve, run_solver
 from .errors import PluginError, UnknownNameError, ValidationError
 from .problem import Problem
@@ -61,19 +62,25 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
     Solution
     """
     cls = get_solver(solver)
-    cls.resolve_parameters(params)  # fail on a bad parameter before compiling
+    resolved = cls.resolve_parameters(params)  # fail on a bad parameter before compiling
     chain = _post_chain(post, post_params)
     if isinstance(problem, BinaryProgram):
         program, declared, compile_time = problem, None, None
     else:
         declared = problem
+        estimate = problem.size_estimate()
+        if estimate is not None:  # refuse hopeless work before building anything
+            cls.check_size(estimate, resolved)
         start = time.perf_counter()
         program = problem.compile()
         compile_time = time.perf_counter() - start
+    if declared is None or estimate is None:  # the family gave no estimate: measure
+        cls.check_size(ProblemSize.of(program), resolved)
     solution = Solution(declared, program, run_solver(program, declared, cls, params))
     resolve = Resolve(cls, params, program, declared)
     for post_cls, options in chain:
         solution = post_cls().run(solution, resolve, **options)
+        resolve.preceding.append((post_cls, options))
         if not isinstance(solution, Solution):
             raise PluginError(f"post-processor {post_cls.name!r} ({post_cls.__module__}) returned "
                               f"{type(solution).__name__} from run; it must return a qvision.Solution")

@@ -13,8 +13,9 @@ A solver is a class with a ``run`` method and a ``parameters`` declaration
 
 Capabilities are declared, never inferred from names: ``supports_multipliers`` (a program
 solver that uses penalty multipliers; every ``bqm`` solver does, since the dispatcher builds
-its BQM) and ``exact_partition_function`` (its Result carries a
-:class:`~qvision.result.PartitionFunction`).
+its BQM), ``exact_partition_function`` (its Result carries a
+:class:`~qvision.result.PartitionFunction`) and ``sample_count_parameter`` (the parameter
+that sets how many samples come back).
 
 Availability is checked with :func:`importlib.util.find_spec`, which finds a module without
 importing it, so listing solvers never loads a heavy native library.
@@ -33,6 +34,7 @@ from .params import Multipliers, Param, resolve_parameters
 if TYPE_CHECKING:
     import dimod
 
+    from .budget import ProblemSize
     from .dispatch import Resolve
     from .problem import Problem
     from .program import BinaryProgram
@@ -111,6 +113,9 @@ class Solver(_Plugin, abc.ABC):
     problem_types: ClassVar[tuple[type, ...]] = ()
     supports_multipliers: ClassVar[bool] = False
     exact_partition_function: ClassVar[bool] = False
+    # The declared parameter that sets how many samples come back (num_reads, num_samples),
+    # so that a post-processor can ask for more without knowing the solver.
+    sample_count_parameter: ClassVar[str | None] = None
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -136,6 +141,11 @@ class Solver(_Plugin, abc.ABC):
         if cls.consumes == "bqm":
             names.discard("multipliers")
         return names
+
+    @classmethod
+    def check_size(cls, size: ProblemSize, params: dict[str, Any]) -> None:
+        """Raise :class:`~qvision.errors.BudgetError` when ``params`` on a problem of ``size``
+        is hopeless; called before compiling (estimated size) and after (exact size)."""
 
     @classmethod
     def check_problem(cls, problem) -> None:

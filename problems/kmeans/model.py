@@ -9,6 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial.distance import pdist, squareform
 
+from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
@@ -141,6 +142,13 @@ class BalancedKMeans(Problem):
             feasible_point=self._baseline_sample,
             multiplier_bound=self.multiplier_bound,
         )
+
+    def size_estimate(self) -> ProblemSize:
+        """``n·k`` variables; same-cluster pairs and one-hot pairs as couplings; the balanced
+        partitions exhaustive would visit. Nothing is built."""
+        n, k = self.num_points, self.num_clusters
+        return ProblemSize(n * k, k * n * (n - 1) // 2 + n * k * (k - 1) // 2,
+                           BalancedPartitions(self.sizes).count(), items=n)
 
     def multiplier_bound(self) -> float:
         """``λ* = max_k max_j (1/s_k) · (sum of the s_k − 1 largest ‖x_j − x_l‖², l ≠ j)``.

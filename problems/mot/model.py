@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
@@ -189,6 +190,17 @@ class FrameAssignmentMOT(Problem):
         frame = np.repeat(np.arange(len(self.counts)), block)
         local = np.arange(self.num_variables) - self.block_start[frame]
         self.var_frame, self.var_det, self.var_track = frame, local // t1, local % t1
+
+    def size_estimate(self) -> ProblemSize:
+        """Variables from the layout; couplings from the scored pairs (each pair couples it
+        on every real track) and the per-frame rows; feasible states by formula."""
+        from .enumeration import FrameAssignments
+
+        t1 = self.num_tracks + 1
+        rows = int(((self.counts + 1) * t1 * (self.counts + t1)).sum()) // 2
+        return ProblemSize(self.num_variables, 2 * len(self.pair_a) * self.num_tracks + rows,
+                           FrameAssignments(None, self.counts, self.num_tracks).count(),
+                           items=int(self.counts.sum()))
 
     def variable(self, frame, det, track) -> np.ndarray:
         """Column of ``(frame, det, track)`` (vectorised)."""
