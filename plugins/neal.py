@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from qvision.budget import ProblemSize, check_annealing_size
 from qvision.hookspecs import hookimpl
-from qvision.interrupt import deferred_interrupt
+from qvision.interrupt import deferred_interrupt, read_progress
 from qvision.params import Float, Int, Seq
 from qvision.solver import Solver
 
@@ -38,11 +38,12 @@ class NealSolver(Solver):
             seed: int | None, budget_seconds: float):
         from dwave.samplers import SimulatedAnnealingSampler
 
-        with deferred_interrupt() as interrupted:  # Ctrl-C ends after the current read
+        # Ctrl-C ends after the current read; a terminal sees the reads go by.
+        with deferred_interrupt() as interrupted, read_progress(num_reads, self.name) as tick:
             sampleset = SimulatedAnnealingSampler().sample(
                 bqm, num_reads=num_reads, num_sweeps=num_sweeps,
                 beta_range=None if beta_range is None else tuple(beta_range), seed=seed,
-                interrupt_function=interrupted)
+                interrupt_function=lambda: tick() or interrupted())
         sampleset.info["status"] = "sampled"
         sampleset.info["beta_range"] = list(sampleset.info.get("beta_range", beta_range or ()))
         return sampleset

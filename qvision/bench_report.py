@@ -125,7 +125,9 @@ def format_table(summary: list[dict[str, Any]], x: str) -> str:
              "|---|" + "---:|" * (len(axes) + 9)]
     for s in summary:
         values = " | ".join(str(s[a]) for a in axes)
-        lines.append(f"| {s['label']} | {values} | {s['instances']} | {s['errors']} | "
+        errors = f"{s['errors']}" + (f" ({s['infrastructure_errors']} lost)"
+                                     if s["infrastructure_errors"] else "")
+        lines.append(f"| {s['label']} | {values} | {s['instances']} | {errors} | "
                      f"{_fmt(s['wall_time'])} | {_fmt(s['gap_to_best'])} | {_fmt(s['solved'], '.0%')} | "
                      f"{_fmt(s['proven'], '.0%')} | "
                      f"{_fmt(s['p_optimum'], '.3f')} | {_fmt(s['feasible_fraction'], '.2f')} |")

@@ -1,4 +1,4 @@
-"""Ctrl-C inside native loops that do not check for it themselves."""
+"""Ctrl-C and progress inside native sampling loops that report neither themselves."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-__all__ = ["deferred_interrupt"]
+__all__ = ["deferred_interrupt", "read_progress"]
 
 
 @contextmanager
@@ -32,3 +32,17 @@ def deferred_interrupt() -> Iterator[Callable[[], bool]]:
         signal.signal(signal.SIGINT, previous)
     if pressed:
         raise KeyboardInterrupt
+
+
+@contextmanager
+def read_progress(total: int, name: str) -> Iterator[Callable[[], None]]:
+    """A progress bar of a sampler's reads, on a terminal and in the main process only
+    (bench and track workers report through their own bars); yields the per-read tick."""
+    import multiprocessing
+
+    from tqdm import tqdm
+
+    quiet = multiprocessing.parent_process() is not None
+    with tqdm(total=total, desc=f"{name} reads", unit="read", leave=False,
+              disable=True if quiet else None, mininterval=0.5) as bar:
+        yield lambda: bar.update(1) and None

@@ -166,6 +166,8 @@ CASES = [
     (["track", "seq", "--model", "model.json"], 2, "not valid JSON"),
     (["track", "seq", "--model", "missing.json"], 2, "does not exist"),
     (["track", "seq", "--baseline", "nope"], 2, "invalid choice"),
+    (["track", "seq", "--scheduler", "tcp://127.0.0.1:1", "--workers", "1"], 2,
+     "could not be reached within 5 s"),
     # sample, demo, the command itself
     (["sample", "iotest", "--out", "new"], 2, "not a sequence with ground truth"),
     (["sample", "../", "--out", "new"], 2, "not a sequence with ground truth"),
