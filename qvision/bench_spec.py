@@ -146,16 +146,21 @@ def _check_list(value: Any, where: str, what: str) -> list:
     return value
 
 
+def _check_table(entry: Any, where: str, keys: tuple[str, ...], required: str, fix: str) -> None:
+    """A table of known keys that has its required one."""
+    if not isinstance(entry, dict):
+        raise ValidationError(where, "is not a table", f"write it as a [[{where.split('[')[0]}]] table")
+    _unknown_keys(entry, keys, where)
+    if required not in entry:
+        raise ValidationError(where, f"lacks {required}", fix)
+
+
 def _check_problem(entry: Any, index: int) -> None:
     from .problem import Problem
     from .registry import get_problem_class
 
     where = f"problems[{index}]"
-    if not isinstance(entry, dict):
-        raise ValidationError(where, "is not a table", "write it as a [[problems]] table")
-    _unknown_keys(entry, PROBLEM_KEYS, where)
-    if "kind" not in entry:
-        raise ValidationError(where, "lacks kind", "name a registered problem kind (qvision problems)")
+    _check_table(entry, where, PROBLEM_KEYS, "kind", "name a registered problem kind (qvision problems)")
     cls = get_problem_class(entry["kind"])
     if cls.generate.__func__ is Problem.generate.__func__:
         raise ValidationError(f"{where}.kind", f"{entry['kind']!r} has no instance generator",
@@ -183,11 +188,7 @@ def _check_solver(entry: Any, index: int) -> None:
     from .registry import get_postprocessor, get_solver
 
     where = f"solvers[{index}]"
-    if not isinstance(entry, dict):
-        raise ValidationError(where, "is not a table", "write it as a [[solvers]] table")
-    _unknown_keys(entry, SOLVER_KEYS, where)
-    if "name" not in entry:
-        raise ValidationError(where, "lacks name", "name a registered solver (qvision solvers)")
+    _check_table(entry, where, SOLVER_KEYS, "name", "name a registered solver (qvision solvers)")
     get_solver(entry["name"]).resolve_parameters(entry.get("params", {}))
     post = entry.get("post", [])
     if not isinstance(post, list):

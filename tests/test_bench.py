@@ -75,13 +75,18 @@ def test_resume_skips_recorded_rows_and_drops_a_cut_line(tmp_path):
     assert len(rows) == len(full)
 
 
+def start_bench(tmp_path, reads: int, workers: int, **popen):
+    """``qvision bench`` on the test spec in a process group of its own."""
+    spec_path = write_spec(tmp_path, reads=reads)
+    command = [sys.executable, "-m", "qvision.cli", "bench", str(spec_path), "--workers",
+               str(workers), "--no-plots"]
+    popen = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, **popen}
+    process = subprocess.Popen(command, start_new_session=True, **popen)
+    return process, tmp_path / "out" / "rows.jsonl", command, spec_path
+
+
 def test_killed_run_restarts_with_every_row_exactly_once(tmp_path):
-    spec_path = write_spec(tmp_path, reads=400)
-    output = tmp_path / "out" / "rows.jsonl"
-    command = [sys.executable, "-m", "qvision.cli", "bench", str(spec_path), "--workers", "1",
-               "--no-plots"]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               start_new_session=True)
+    process, output, command, _ = start_bench(tmp_path, reads=400, workers=1)
     deadline = time.time() + 120
     while time.time() < deadline and (not output.exists() or
                                       len(output.read_text().splitlines()) < 3):
@@ -221,12 +226,7 @@ needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="ne
 
 @needs_proc
 def test_sigkill_of_the_parent_takes_its_workers_and_a_restart_proceeds_at_once(tmp_path):
-    spec_path = write_spec(tmp_path, reads=3000)
-    output = tmp_path / "out" / "rows.jsonl"
-    command = [sys.executable, "-m", "qvision.cli", "bench", str(spec_path), "--workers", "2",
-               "--no-plots"]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               start_new_session=True)
+    process, output, command, _ = start_bench(tmp_path, reads=3000, workers=2)
     assert wait_for(lambda: output.exists() and len(output.read_text().splitlines()) >= 2, 120)
     workers = workers_of(process.pid)
     assert len(workers) == 2
@@ -248,12 +248,8 @@ def test_sigkill_of_the_parent_takes_its_workers_and_a_restart_proceeds_at_once(
 
 @needs_proc
 def test_sigkill_of_one_worker_costs_only_its_rows_which_the_next_run_redoes(tmp_path):
-    spec_path = write_spec(tmp_path, reads=3000)
-    output = tmp_path / "out" / "rows.jsonl"
-    command = [sys.executable, "-m", "qvision.cli", "bench", str(spec_path), "--workers", "2",
-               "--no-plots"]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
+    process, output, command, spec_path = start_bench(
+        tmp_path, reads=3000, workers=2, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert wait_for(lambda: output.exists() and len(output.read_text().splitlines()) >= 1, 120)
     workers = workers_of(process.pid)
     assert workers
