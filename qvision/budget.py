@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 from .errors import BudgetError
 
-__all__ = ["ProblemSize", "BudgetError", "magnitude", "duration", "check_annealing_size"]
+__all__ = ["ProblemSize", "BudgetError", "magnitude", "duration", "check_annealing_size",
+           "check_bqm_memory"]
 
 # Simulated annealing visits about this many variables-or-couplings a second on one core of
 # these machines (dwave-samplers, 900 variables and 270,000 couplings: 0.31 s a read of 2000
@@ -60,16 +61,21 @@ def duration(seconds: float) -> str:
     return f"{seconds:.3g} s"
 
 
-def check_annealing_size(solver: str, size: ProblemSize, reads: int, sweeps: int,
-                         budget_seconds: float) -> None:
-    """Refuse an annealing run whose BQM would not fit in memory, or whose estimated time
-    exceeds ``budget_seconds``."""
+def check_bqm_memory(solver: str, size: ProblemSize) -> None:
+    """Refuse a BQM that would not fit in memory."""
     memory = size.couplings * BQM_BYTES_PER_COUPLING
     if memory > MAX_BQM_BYTES:
         raise BudgetError(
             f"{solver}: the BQM of {magnitude(size.variables)} variables and "
             f"{magnitude(size.couplings)} couplings needs about {memory / 2**30:.0f} GiB; shrink "
             "the problem, or use a solver that works on the problem itself (a classical baseline)")
+
+
+def check_annealing_size(solver: str, size: ProblemSize, reads: int, sweeps: int,
+                         budget_seconds: float) -> None:
+    """Refuse an annealing run whose BQM would not fit in memory, or whose estimated time
+    exceeds ``budget_seconds``."""
+    check_bqm_memory(solver, size)
     seconds = reads * sweeps * (size.variables + size.couplings) / ANNEALING_VISITS_PER_SECOND
     if seconds > budget_seconds:
         raise BudgetError(
