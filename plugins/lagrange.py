@@ -22,13 +22,7 @@ from qvision.hookspecs import hookimpl
 from qvision.params import Choice, Float, Int
 from qvision.program import BinaryProgram
 from qvision.solver import PostProcessor
-from qvision.sparse import row_entries, row_ids
-
-
-def marginal_objective(program: BinaryProgram, z: np.ndarray) -> np.ndarray:
-    """``m_k``: the objective change of switching variable ``k`` on, given the rest of ``z``."""
-    coupled = program.couplings @ z + program.couplings.T @ z
-    return coupled + program.linear
+from qvision.sparse import row_entries
 
 
 def needed_multipliers(program: BinaryProgram, z: np.ndarray, epsilon: float) -> np.ndarray:
@@ -38,7 +32,7 @@ def needed_multipliers(program: BinaryProgram, z: np.ndarray, epsilon: float) ->
     repair argument counts variables); exclusions are repaired by dropping one of the two.
     """
     z = np.asarray(z, dtype=np.float64)
-    m = marginal_objective(program, z)
+    m = program.marginal_objective(z)
     residual = program.residuals(z)[0]
     out = np.zeros(len(program.penalty_rows))
     for row in np.flatnonzero(np.abs(residual) > 0.5):
@@ -58,28 +52,6 @@ def needed_multipliers(program: BinaryProgram, z: np.ndarray, epsilon: float) ->
         both = program.exclusion_products(z)[0] > 0.5
         saved = np.maximum(-np.maximum(m[i], m[j]), 0.0)  # drop the one that costs least
         out[r:] = np.where(both, saved + epsilon, 0.0)
-    return out
-
-
-def first_order_multipliers(program: BinaryProgram, z: np.ndarray, epsilon: float) -> np.ndarray:
-    """Multipliers under which no single flip away from the feasible ``z`` lowers the energy.
-
-    Flipping ``k`` changes the objective by ``Δ_k = (1 − 2 z_k) m_k`` and violates every row
-    holding ``k`` by one, so each of those ``c_k`` rows takes ``max(0, −Δ_k) / c_k``
-    (thesis 7.3.5: multipliers implied by a feasible balanced k-means solution).
-    """
-    z = np.asarray(z, dtype=np.float64)
-    delta = (1 - 2 * z) * marginal_objective(program, z)
-    g = program.eq_matrix
-    rows_of = np.asarray((g != 0).sum(axis=0)).ravel()
-    need = np.maximum(-delta, 0.0) / np.maximum(rows_of, 1)
-    out = np.zeros(len(program.penalty_rows))
-    eq = np.zeros(g.shape[0])
-    np.maximum.at(eq, row_ids(g), need[g.indices])
-    out[: g.shape[0]] = eq + epsilon
-    if len(program.exclusions):
-        i, j = program.exclusions[:, 0], program.exclusions[:, 1]
-        out[g.shape[0]:] = np.maximum(need[i], need[j]) + epsilon
     return out
 
 
@@ -116,7 +88,7 @@ class LagrangePostProcessor(PostProcessor):
             if point is None:
                 raise ValidationError("start", "is 'feasible' but the problem gives no feasible point",
                                       "use start='zero'")
-            tuned = np.maximum(first_order_multipliers(program, point, epsilon) - base, 0.0)
+            tuned = np.maximum(program.first_order_multipliers(point, epsilon) - base, 0.0)
         else:
             tuned = np.zeros(rows)
         history, converged, result = [], False, None

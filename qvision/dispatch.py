@@ -17,6 +17,7 @@ import numpy as np
 
 from .errors import PluginError
 from .jsonable import jsonable
+from .multipliers import escalate
 from .program import BinaryProgram, Multipliers
 from .registry import get_solver
 from .result import Result
@@ -48,10 +49,20 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
     run_params = {k: v for k, v in params.items() if k in cls.run_parameters()}
     solver = cls()
     if cls.consumes == "bqm":
-        lam = program.multiplier_vector(params.get("multipliers"))
-        result = _as_result(cls, solver.run(program.to_bqm(lam), **run_params), program)
-        result.info["multipliers"] = _multiplier_summary(lam)
+        def sample(lam: np.ndarray) -> Result:
+            result = _as_result(cls, solver.run(program.to_bqm(lam), **run_params), program)
+            result.info["multipliers"] = _multiplier_summary(lam)
+            return result
+
+        choice = params.get("multipliers")
+        if choice is None or (isinstance(choice, str) and choice == "auto"):
+            result, history = escalate(program, sample)
+            result.info.update(multiplier_rounds=len(history), multiplier_history=history)
+        else:
+            result = sample(program.multiplier_vector(None if isinstance(choice, str) else choice))
     elif cls.consumes == "program":
+        if isinstance(run_params.get("multipliers"), str):  # 'auto' or 'provable'
+            run_params["multipliers"] = None  # exact search ranks infeasible states by the bound
         result = _as_result(cls, solver.run(program, **run_params), program)
     else:
         result = _as_result(cls, solver.run(problem, program, **run_params), program)

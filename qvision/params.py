@@ -326,16 +326,24 @@ class OneOf(Param):
 
 
 class Multipliers(Param):
-    """Penalty multipliers: a number >= 0, one per penalty row, or a mapping by row name.
+    """Penalty multipliers: ``"auto"`` (estimated, then raised while they do not hold; see
+    :mod:`qvision.multipliers`), ``"provable"`` (the bound that makes the feasible optimum
+    the ground state), a number >= 0, one per penalty row, or a mapping by row name.
 
     The per-row length is checked by :meth:`BinaryProgram.multiplier_vector`, which knows
-    the rows.
+    the rows. ``None`` means the default, ``"auto"``.
     """
 
+    STRATEGIES = ("auto", "provable")
+
     def __init__(self, **kwargs):
-        super().__init__(None, optional=True, **kwargs)
+        super().__init__("auto", optional=True, **kwargs)
 
     def _check(self, value):
+        if isinstance(value, str):
+            if value not in self.STRATEGIES:
+                raise _Reject
+            return value
         values = list(value.values()) if isinstance(value, Mapping) else (
             [value] if _is_number(value) else value)
         if isinstance(values, (str, bytes)) or not isinstance(values, (Sequence, np.ndarray)):
@@ -347,14 +355,18 @@ class Multipliers(Param):
         return float(value) if _is_number(value) else np.asarray(values, dtype=np.float64)
 
     def _rule(self):
-        return ("a number >= 0, a list with one such number per penalty row, or a mapping "
-                "from row name to number")
+        return ("'auto', 'provable', a number >= 0, a list with one such number per penalty "
+                "row, or a mapping from row name to number")
 
     def _parse(self, text):
-        return _json(text)
+        return text if text in self.STRATEGIES else _json(text)
+
+    def suggestion(self, value: Any) -> str | None:
+        close = difflib.get_close_matches(str(value), self.STRATEGIES, n=1)
+        return close[0] if close else None
 
     def _bad_examples(self):
-        return ["abc", -1.0, [1.0, -2.0], {"row": "x"}, float("inf")]
+        return ["abc", "autoo", -1.0, [1.0, -2.0], {"row": "x"}, float("inf")]
 
 
 def _describe_owner(plugin) -> str:

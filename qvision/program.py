@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import ValidationError
-from .sparse import row_entries
+from .sparse import row_entries, row_ids
 
 if TYPE_CHECKING:
     import dimod
@@ -334,6 +334,33 @@ class BinaryProgram:
         if self._multiplier_bound is not None:
             bound = min(bound, float(self._multiplier_bound()))
         return bound * (1 + 1e-6) + 1e-9
+
+    def marginal_objective(self, z: np.ndarray) -> np.ndarray:
+        """``m_k``: the objective change of switching variable ``k`` on, given the rest of ``z``."""
+        z = np.asarray(z, dtype=np.float64)
+        return self.couplings @ z + self.couplings.T @ z + self.linear
+
+    def first_order_multipliers(self, z: np.ndarray, epsilon: float = 0.01) -> np.ndarray:
+        """Per penalty row, multipliers under which no single flip away from the feasible
+        ``z`` lowers the energy (thesis 7.3.5, eq. 6.14 from a feasible point).
+
+        Flipping ``k`` changes the objective by ``Δ_k = (1 − 2 z_k) m_k`` and violates every
+        row holding ``k`` by one, so each of those ``c_k`` rows takes ``max(0, −Δ_k) / c_k``;
+        ``epsilon`` is added to every row.
+        """
+        z = np.asarray(z, dtype=np.float64)
+        delta = (1 - 2 * z) * self.marginal_objective(z)
+        g = self.eq_matrix
+        rows_of = np.asarray((g != 0).sum(axis=0)).ravel()
+        need = np.maximum(-delta, 0.0) / np.maximum(rows_of, 1)
+        out = np.zeros(len(self.penalty_rows))
+        eq = np.zeros(g.shape[0])
+        np.maximum.at(eq, row_ids(g), need[g.indices])
+        out[: g.shape[0]] = eq + epsilon
+        if len(self.exclusions):
+            i, j = self.exclusions[:, 0], self.exclusions[:, 1]
+            out[g.shape[0]:] = np.maximum(need[i], need[j]) + epsilon
+        return out
 
     # ------------------------------------------------------------------ conversions
     def to_bqm(self, multipliers: Multipliers = None) -> "dimod.BinaryQuadraticModel":

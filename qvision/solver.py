@@ -46,7 +46,8 @@ __all__ = ["Solver", "PostProcessor", "CONSUMES", "MULTIPLIERS"]
 CONSUMES = ("bqm", "program", "problem")
 
 # The core parameter of every solver that supports multipliers.
-MULTIPLIERS = Multipliers(doc="penalty multipliers of the BQM (default: the provable bound)")
+MULTIPLIERS = Multipliers(doc="penalty multipliers of the BQM: 'auto' (estimated, raised while "
+                                "they do not hold), 'provable', or values")
 
 
 class _Plugin:

@@ -76,7 +76,7 @@ def test_zephyr_with_a_fixed_embedding_and_numeric_chain_strength():
     assert fixed.info["embedding_cached"] == "given"
     assert fixed.info["chain_strength"] == 30.0
     np.testing.assert_allclose(fixed.result.energies,
-                               fixed.program.energy(fixed.result.samples))
+                               fixed.program.energy(fixed.result.samples, fixed.info["multipliers"]))
 
 
 def test_without_token_or_emulation_the_error_says_what_to_do():
@@ -90,13 +90,15 @@ def test_a_truncated_embedding_cache_is_named_ignored_and_replaced(cache):
     from qvision.plugins import dwave
 
     problem = generate_clusters((3, 3), seed=0).problem()
-    first = qvision.solve(problem, solver="dwave", emulate="pegasus", num_reads=10, seed=0)
+    first = qvision.solve(problem, solver="dwave", emulate="pegasus", num_reads=10, seed=0,
+                          multipliers="provable")
     files = list((cache / "embeddings").glob("*.json"))
     assert len(files) == 1 and not list((cache / "embeddings").glob(".*tmp"))
     files[0].write_text(files[0].read_text()[:15])  # cut off, as a kill mid-write once did
     dwave._memory_cache.clear()
     with pytest.warns(UserWarning, match=f"{files[0].name} is damaged"):
-        again = qvision.solve(problem, solver="dwave", emulate="pegasus", num_reads=10, seed=0)
+        again = qvision.solve(problem, solver="dwave", emulate="pegasus", num_reads=10, seed=0,
+                              multipliers="provable")
     assert again.info["embedding_cached"] == "none" and again.feasible
     assert json.loads(files[0].read_text()) == again.info["embedding"]
     assert first.objective == pytest.approx(again.objective)

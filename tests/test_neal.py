@@ -51,3 +51,31 @@ def test_polish_ends_every_sample_in_a_single_flip_local_minimum_and_never_worse
     assert report["improved"] == int((e_after < e_before - 1e-9).sum()) > 0
     if rough.objective is not None:
         assert polished.objective <= rough.objective + 1e-9
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_default_multipliers_reach_the_exact_optimum_below_the_provable_bound(seed):
+    problem = generate_clusters((5, 5, 5), seed=seed).problem()
+    exact = qvision.solve(problem, "exhaustive").objective
+    sampled = qvision.solve(problem, "neal", seed=seed)
+    assert sampled.objective == pytest.approx(exact)
+    history = sampled.info["multiplier_history"]
+    assert sampled.info["multiplier_rounds"] == len(history) >= 1
+    found = [h["best_objective"] for h in history if h["best_objective"] is not None]
+    assert sampled.objective == pytest.approx(min(found))  # the best round is the answer
+    assert max(np.atleast_1d(sampled.info["multipliers"])) < sampled.program.default_multiplier()
+    provable = qvision.solve(problem, "neal", seed=seed, multipliers="provable")
+    assert provable.info["multipliers"] == pytest.approx(provable.program.default_multiplier())
+    assert "multiplier_history" not in provable.info
+
+
+def test_auto_multipliers_rise_until_the_lowest_energy_sample_is_feasible():
+    from qvision.multipliers import GROWTH
+
+    problem = generate_clusters((6, 6, 6), seed=4).problem()
+    sampled = qvision.solve(problem, "neal", num_reads=20, num_sweeps=200, seed=0)
+    history = sampled.info["multiplier_history"]
+    for before, after in zip(history, history[1:]):
+        assert not before["lowest_energy_feasible"]
+        assert after["max"] == pytest.approx(before["max"] * GROWTH)
+    assert history[-1]["lowest_energy_feasible"] or len(history) == 6

@@ -1,0 +1,59 @@
+"""Default penalty multipliers for samplers: a cheap estimate, raised until it holds.
+
+The provable bound (:meth:`BinaryProgram.default_multiplier`) guarantees that the feasible
+optimum is the ground state, but it is about ten times what samplers need, and the barrier
+between feasible states grows with it (about 2λ), so simulated annealing at that bound
+lands far from the optimum. The default ``"auto"`` starts instead from the first-order
+multipliers of the problem's feasible point (no single flip away from it pays, eq. 6.14),
+times ``GROWTH``, and raises them by that factor while the lowest-energy sample is
+infeasible. The answer is the round holding the best feasible sample; every round is in
+the history.
+
+Measured on balanced k-means with 3 clusters of 30, 45 and 60 points, 3 seeds each, neal
+at its defaults: within 1 % of the best known objective on 9 of 9 instances (mean 1.1 s),
+where the provable bound gave 28–90 % above.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .program import BinaryProgram
+from .result import Result
+
+__all__ = ["GROWTH", "MAX_ROUNDS", "escalate"]
+
+GROWTH = 1.5
+MAX_ROUNDS = 6
+
+
+def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
+             ) -> tuple[Result, list[dict[str, Any]]]:
+    """Sample at rising multipliers (see the module docstring); return the best round's
+    Result and the history. Without a feasible point the provable bound is used once."""
+    point = program.feasible_point()
+    if point is None or not len(program.penalty_rows):
+        lam = program.multiplier_vector(None)
+        return sample(lam), [{"round": 1, "source": "provable", "max": float(lam.max(initial=0))}]
+    lam = program.first_order_multipliers(point) * GROWTH
+    best, history = None, []
+    for round_ in range(1, MAX_ROUNDS + 1):
+        result = sample(lam)
+        lowest = int(np.argmin(result.energies)) if result.num_samples else None
+        holds = lowest is not None and bool(result.feasible[lowest])
+        index = result.best_index
+        objective = None if index is None else float(result.objectives[index])
+        history.append({"round": round_, "max": float(lam.max(initial=0)),
+                        "mean": float(lam.mean()), "feasible_fraction": result.feasible_fraction,
+                        "lowest_energy_feasible": holds, "best_objective": objective})
+        if objective is not None and (best is None or objective < best[0]):
+            best = (objective, result, lam)
+        elif best is None:
+            best = (np.inf, result, lam)
+        if holds:
+            break
+        lam = lam * GROWTH
+    return best[1], history
