@@ -1,0 +1,60 @@
+"""What annealing samplers share: one parameter block, one size guard, one sampling loop
+that answers Ctrl-C and shows its reads."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+from .budget import ProblemSize, check_annealing_size
+from .interrupt import deferred_interrupt, read_progress
+from .params import Float, Int, Seq
+from .solver import Solver
+
+__all__ = ["AnnealingSolver"]
+
+
+class AnnealingSolver(Solver):
+    """Base class of samplers with dimod's annealing interface (``num_reads``,
+    ``num_sweeps``, ``beta_range``, ``seed``, ``interrupt_function``).
+
+    A subclass sets ``name``, ``summary``, ``required_modules`` and implements
+    :meth:`sampler`, the dimod sampler to run.
+    """
+
+    consumes = "bqm"
+    sample_count_parameter = "num_reads"
+    parameters = {
+        "num_reads": Int(100, low=1, doc="independent annealing runs"),
+        "num_sweeps": Int(1000, low=1, doc="sweeps per run"),
+        "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
+                          doc="inverse temperatures at start and end (default: from the BQM)"),
+        "seed": Int(None, low=0, high=2**32 - 1, doc="random seed"),
+        "budget_seconds": Float(1800.0, low=0, low_open=True,
+                                doc="refuse a run estimated to take longer than this"),
+    }
+    # Facts of the sampler's own info kept in the Result (schedules and arrays are not).
+    kept_info: ClassVar[tuple[str, ...]] = ("beta_range",)
+
+    def sampler(self):
+        """The dimod sampler that anneals."""
+        raise NotImplementedError
+
+    @classmethod
+    def check_size(cls, size: ProblemSize, params: dict[str, Any]) -> None:
+        check_annealing_size(cls.name, size, params["num_reads"], params["num_sweeps"],
+                             params["budget_seconds"])
+
+    def run(self, bqm, *, num_reads: int, num_sweeps: int, beta_range: list[float] | None,
+            seed: int | None, budget_seconds: float):
+        # Ctrl-C ends after the current read; a terminal sees the reads go by.
+        with deferred_interrupt() as interrupted, read_progress(num_reads, self.name) as tick:
+            sampleset = self.sampler().sample(
+                bqm, num_reads=num_reads, num_sweeps=num_sweeps,
+                beta_range=None if beta_range is None else tuple(beta_range), seed=seed,
+                interrupt_function=lambda: tick() or interrupted())
+        facts = {key: sampleset.info[key] for key in self.kept_info if key in sampleset.info}
+        if "beta_range" in facts:
+            facts["beta_range"] = list(facts["beta_range"])
+        sampleset.info.clear()
+        sampleset.info.update(status="sampled", **facts)
+        return sampleset
