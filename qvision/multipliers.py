@@ -6,8 +6,10 @@ between feasible states grows with it (about 2λ), so simulated annealing at tha
 lands far from the optimum. The default ``"auto"`` starts instead from the first-order
 multipliers of the problem's feasible point (no single flip away from it pays, eq. 6.14),
 times ``GROWTH``, and raises them by that factor while the lowest-energy sample is
-infeasible. The answer is the round holding the best feasible sample; every round is in
-the history.
+infeasible — faster where needed so that the last of ``MAX_ROUNDS`` rounds is the provable
+bound itself, so a problem whose estimate is far too small still ends with a feasible
+answer. The answer is the round holding the best feasible sample; every round is in the
+history.
 
 Measured on balanced k-means with 3 clusters of 30, 45 and 60 points, 3 seeds each, neal
 at its defaults: within 1 % of the best known objective on 9 of 9 instances (mean 1.1 s),
@@ -39,6 +41,7 @@ def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
         lam = program.multiplier_vector(None)
         return sample(lam), [{"round": 1, "source": "provable", "max": float(lam.max(initial=0))}]
     lam = program.first_order_multipliers(point) * GROWTH
+    bound = program.default_multiplier()
     best, history = None, []
     for round_ in range(1, MAX_ROUNDS + 1):
         result = sample(lam)
@@ -53,7 +56,14 @@ def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
             best = (objective, result, lam)
         elif best is None:
             best = (np.inf, result, lam)
-        if holds:
+        if holds or round_ == MAX_ROUNDS:
             break
-        lam = lam * GROWTH
+        # Rise by GROWTH, or faster where that is needed to reach the provable bound by the
+        # last round, which is the bound itself: the escalation never ends below it.
+        remaining = MAX_ROUNDS - round_
+        if remaining == 1:
+            lam = program.multiplier_vector(None)
+        else:
+            top = max(float(lam.max(initial=0)), 1e-12)
+            lam = lam * max(GROWTH, (bound / top) ** (1.0 / remaining))
     return best[1], history

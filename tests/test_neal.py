@@ -79,3 +79,21 @@ def test_auto_multipliers_rise_until_the_lowest_energy_sample_is_feasible():
         assert not before["lowest_energy_feasible"]
         assert after["max"] == pytest.approx(before["max"] * GROWTH)
     assert history[-1]["lowest_energy_feasible"] or len(history) == 6
+
+
+def test_an_estimate_far_too_small_still_ends_at_the_provable_bound_and_is_feasible():
+    from qvision.multipliers import MAX_ROUNDS
+    from qvision.problems.mot import synthetic_scenario
+
+    # The tracking problem's feasible point (every detection a false positive) implies
+    # multipliers near zero, far below what holds the rows.
+    problem = synthetic_scenario(10, 3, sigma=0.6, seed=2).problem
+    sampled = qvision.solve(problem, "neal", seed=2)
+    history = sampled.info["multiplier_history"]
+    assert history[0]["max"] < 0.1 * sampled.program.default_multiplier()
+    if len(history) == MAX_ROUNDS:
+        assert history[-1]["max"] == pytest.approx(sampled.program.default_multiplier())
+    assert sampled.feasible
+    exact = qvision.solve(problem, "scip").objective
+    provable = qvision.solve(problem, "neal", seed=2, multipliers="provable").objective
+    assert exact - 1e-9 <= sampled.objective <= provable + 1e-9
