@@ -182,11 +182,13 @@ def _check_rows_file(path: Path) -> None:
 def _exclusive(output: Path):
     """Hold a lock beside the rows file, so that two runs never append to it at once.
 
-    The lock is an ``flock`` held by this process alone (workers are spawned, so they do not
-    inherit it); the kernel releases it when the process dies, however it dies. The file
+    The lock is an ``flock`` held by this process alone (workers close their inherited copy
+    at start); the kernel releases it when the process dies, however it dies. The file
     names the holder's PID, for the message a second run gives.
     """
     import fcntl
+
+    from .executors import close_in_workers
 
     lock_path = output.with_name(output.name + ".lock")
     with open(lock_path, "a+") as lock:
@@ -209,7 +211,8 @@ def _exclusive(output: Path):
         lock.write(str(os.getpid()))
         lock.flush()
         try:
-            yield
+            with close_in_workers(lock.fileno()):
+                yield
         finally:
             lock.seek(0)
             lock.truncate()

@@ -4,9 +4,11 @@ The benchmark runner and windowed tracking hand their independent jobs to one of
 Each offers ``map_unordered(fn, items)``, yielding ``(item, result)`` pairs as jobs finish;
 a job that raises yields its exception as the result, so one failure does not stop the rest.
 
-Local workers are started fresh (``spawn``), so they inherit no open file or lock of the
-parent; they ignore Ctrl-C (the parent answers it) and die with the parent, even when the
-parent is killed with SIGKILL (Linux parent-death signal). A worker that dies mid-job
+Local workers are forked where the platform allows it (so a user's script needs no
+``if __name__ == "__main__"`` guard), close the files the parent marked with
+:func:`close_in_workers` (the bench's lock stays the parent's alone), ignore Ctrl-C (the
+parent answers it) and die with the parent, even when the parent is killed with SIGKILL
+(Linux parent-death signal). A worker that dies mid-job
 (killed by the OS for memory, or by a signal) costs only the jobs it and its siblings
 were running: each yields a :class:`WorkerDiedError`, and the rest go on in a fresh pool.
 """
@@ -26,9 +28,22 @@ from typing import Any
 
 from .errors import MissingDependencyError, QvisionError, SolverUnavailableError, ValidationError
 
-__all__ = ["executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "WorkerDiedError"]
+__all__ = ["executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "WorkerDiedError",
+           "close_in_workers"]
 
 _PR_SET_PDEATHSIG = 1
+_CLOSE_IN_WORKERS: set[int] = set()
+
+
+@contextmanager
+def close_in_workers(fd: int):
+    """While the block runs, every worker started closes its copy of ``fd`` (a lock that
+    only the parent may hold)."""
+    _CLOSE_IN_WORKERS.add(fd)
+    try:
+        yield
+    finally:
+        _CLOSE_IN_WORKERS.discard(fd)
 
 
 class WorkerDiedError(QvisionError, RuntimeError):
@@ -36,7 +51,12 @@ class WorkerDiedError(QvisionError, RuntimeError):
 
 
 def _worker_start(parent: int) -> None:
-    """In each worker: ignore Ctrl-C, and die when the parent does."""
+    """In each worker: drop the parent's locks, ignore Ctrl-C, and die when the parent does."""
+    for fd in _CLOSE_IN_WORKERS:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if sys.platform.startswith("linux"):
         try:
@@ -68,8 +88,9 @@ class ProcessExecutor:
         self.pool = self._new_pool()
 
     def _new_pool(self) -> ProcessPoolExecutor:
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         return ProcessPoolExecutor(max_workers=self.workers,
-                                   mp_context=multiprocessing.get_context("spawn"),
+                                   mp_context=multiprocessing.get_context(method),
                                    initializer=_worker_start, initargs=(os.getpid(),))
 
     def map_unordered(self, fn: Callable, items: Iterable) -> Iterator[tuple[Any, Any]]:

@@ -197,8 +197,7 @@ def workers_of(pid):
     out = []
     for child in children_of(pid):
         try:
-            if b"multiprocessing" in Path(f"/proc/{child}/cmdline").read_bytes() and \
-                    b"resource_tracker" not in Path(f"/proc/{child}/cmdline").read_bytes():
+            if b"resource_tracker" not in Path(f"/proc/{child}/cmdline").read_bytes():
                 out.append(child)
         except OSError:
             pass
