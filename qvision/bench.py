@@ -237,6 +237,7 @@ def _run_locked(spec: BenchSpec, workers, scheduler, progress) -> list[dict[str,
 
     recorded = current_rows(spec, read_rows(spec.output))
     done = {r["config"] for r in recorded if r.get("error_kind") not in RETRIED}
+    written = []
     pairs = spec.pairs()
     todo = [p for p in pairs if p.config not in done]
     with tqdm(total=len(pairs), initial=len(pairs) - len(todo), desc="bench", unit="pair",
@@ -247,5 +248,6 @@ def _run_locked(spec: BenchSpec, workers, scheduler, progress) -> list[dict[str,
             elif isinstance(row, BaseException):  # not a qvision error: keep it, go on
                 row = error_row(pair, row, "crash")
             append_row(spec.output, row)
+            written.append(row)
             bar.update(1)
-    return current_rows(spec, read_rows(spec.output))
+    return current_rows(spec, recorded + written)  # a later row of a pair replaces its earlier

@@ -156,13 +156,12 @@ def _check_table(entry: Any, where: str, keys: tuple[str, ...], required: str, f
 
 
 def _check_problem(entry: Any, index: int) -> None:
-    from .problem import Problem
     from .registry import get_problem_class
 
     where = f"problems[{index}]"
     _check_table(entry, where, PROBLEM_KEYS, "kind", "name a registered problem kind (qvision problems)")
     cls = get_problem_class(entry["kind"])
-    if cls.generate.__func__ is Problem.generate.__func__:
+    if not cls.has_generator():
         raise ValidationError(f"{where}.kind", f"{entry['kind']!r} has no instance generator",
                               "bench a kind that `qvision problems` marks with a generator")
     seeds = _check_list(entry.get("seeds", [0]), f"{where}.seeds", "seed")

@@ -114,7 +114,6 @@ def _cmd_solvers(args) -> int:
 
 
 def _cmd_problems(args) -> int:
-    from .problem import Problem
     from .registry import get_problem_class, problem_kinds
 
     kinds = problem_kinds()
@@ -122,7 +121,7 @@ def _cmd_problems(args) -> int:
     print(f"{'kind':<{width}}  {'class':<22}  generator  module")
     for kind in kinds:
         cls = get_problem_class(kind)
-        generator = "yes" if cls.generate.__func__ is not Problem.generate.__func__ else "no"
+        generator = "yes" if cls.has_generator() else "no"
         print(f"{kind:<{width}}  {cls.__name__:<22}  {generator:<9}  {cls.__module__}")
     return 0
 

@@ -41,7 +41,7 @@ def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
         lam = program.multiplier_vector(None)
         return sample(lam), [{"round": 1, "source": "provable", "max": float(lam.max(initial=0))}]
     lam = program.first_order_multipliers(point) * GROWTH
-    bound = program.default_multiplier()
+    bound = None  # the provable bound, computed only if the estimate does not hold
     best, history = None, []
     for round_ in range(1, MAX_ROUNDS + 1):
         result = sample(lam)
@@ -52,17 +52,16 @@ def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
         history.append({"round": round_, "max": float(lam.max(initial=0)),
                         "mean": float(lam.mean()), "feasible_fraction": result.feasible_fraction,
                         "lowest_energy_feasible": holds, "best_objective": objective})
-        if objective is not None and (best is None or objective < best[0]):
-            best = (objective, result, lam)
-        elif best is None:
-            best = (np.inf, result, lam)
+        if best is None or (objective is not None and objective < best[0]):
+            best = (np.inf if objective is None else objective, result)
         if holds or round_ == MAX_ROUNDS:
             break
         # Rise by GROWTH, or faster where that is needed to reach the provable bound by the
         # last round, which is the bound itself: the escalation never ends below it.
         remaining = MAX_ROUNDS - round_
+        bound = program.default_multiplier() if bound is None else bound
         if remaining == 1:
-            lam = program.multiplier_vector(None)
+            lam = np.full(len(program.penalty_rows), bound)
         else:
             top = max(float(lam.max(initial=0)), 1e-12)
             lam = lam * max(GROWTH, (bound / top) ** (1.0 / remaining))

@@ -57,6 +57,11 @@ class Problem(abc.ABC):
         return None
 
     @classmethod
+    def has_generator(cls) -> bool:
+        """Whether the family overrides :meth:`generate` (bench grids need it)."""
+        return cls.generate.__func__ is not Problem.generate.__func__
+
+    @classmethod
     def generate(cls, *, seed: int | None = None, **params: Any) -> "Problem":
         """A random instance of this family (used by ``qvision bench`` problem grids)."""
         raise NotImplementedError(f"problem kind {cls.kind!r} has no instance generator")
