@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.special import logsumexp
 
 from qvision.budget import ProblemSize, magnitude
@@ -17,32 +18,30 @@ from qvision.solver import Solver
 
 
 class _Lowest:
-    """The ``k`` lowest-energy rows seen so far across chunks."""
+    """The ``k`` lowest-energy keys (state rows, or state indices) seen so far across chunks."""
 
     def __init__(self, k: int):
         self.k = k
-        self.samples = None
+        self.keys = None
         self.energies = np.empty(0)
 
-    def offer(self, samples: np.ndarray, energies: np.ndarray) -> None:
-        if self.samples is not None:
-            samples = np.vstack([self.samples, samples])
+    def offer(self, keys: np.ndarray, energies: np.ndarray) -> None:
+        if self.keys is not None:
+            keys = np.concatenate([self.keys, keys])
             energies = np.concatenate([self.energies, energies])
         if len(energies) > self.k:
             keep = np.argpartition(energies, self.k - 1)[: self.k]
-            samples, energies = samples[keep], energies[keep]
-        self.samples, self.energies = samples, energies
+            keys, energies = keys[keep], energies[keep]
+        self.keys, self.energies = keys, energies
 
     def sorted(self):
         order = np.argsort(self.energies, kind="stable")
-        return self.samples[order], self.energies[order]
+        return self.keys[order], self.energies[order]
 
 
-def _bit_chunks(n: int, chunk_size: int):
-    powers = np.arange(n, dtype=np.int64)
-    for lo in range(0, 1 << n, chunk_size):
-        states = np.arange(lo, min(lo + chunk_size, 1 << n), dtype=np.int64)
-        yield ((states[:, None] >> powers) & 1).astype(np.uint8)
+def _bits(indices: np.ndarray, width: int) -> np.ndarray:
+    """Rows of the binary expansions of ``indices`` (bit ``k`` in column ``k``)."""
+    return ((indices[:, None] >> np.arange(width, dtype=np.int64)) & 1).astype(np.uint8)
 
 
 def _check_states(count: int, max_states: int, what: str) -> None:
@@ -51,6 +50,109 @@ def _check_states(count: int, max_states: int, what: str) -> None:
             f"exhaustive search would visit {magnitude(count)} {what}, more than "
             f"max_states={magnitude(max_states)}; pass a larger max_states if you can wait, or "
             "use a sampler (neal) or a MIQP solver (scip, gurobi)")
+
+
+class _SplitForm:
+    """A quadratic form ``zᵀCz + bᵀz + c`` over states split into low and high bits.
+
+    The values over all low states are computed once; a block of high states then adds its
+    own part and the low-high cross terms with one dense ``(2**L, L) @ (L, B)`` product, so
+    evaluating ``2**L · B`` states costs ``2**L · L · B`` multiply-adds instead of building
+    and multiplying every state's bit row.
+    """
+
+    def __init__(self, couplings: sp.spmatrix, linear: np.ndarray, offset: float,
+                 low_bits: np.ndarray):
+        width = low_bits.shape[1]
+        c = couplings.toarray()          # strictly upper triangular: no high-low block
+        self.low_bits = low_bits
+        self.cross = c[:width, width:]
+        self.high_couplings, self.high_linear = c[width:, width:], linear[width:]
+        low = low_bits @ c[:width, :width]
+        self.low_values = (np.einsum("ij,ij->i", low, low_bits) + low_bits @ linear[:width]
+                           + offset)
+
+    def block(self, high_bits: np.ndarray) -> np.ndarray:
+        """Values of every (low, high) pair as a ``(2**L, B)`` matrix."""
+        high = (np.einsum("ij,ij->i", high_bits @ self.high_couplings, high_bits)
+                + high_bits @ self.high_linear)
+        return self.low_values[:, None] + self.low_bits @ (self.cross @ high_bits.T) + high
+
+
+class _SplitRows:
+    """Linear rows ``M z − v`` over the same split: low part once, high part per block."""
+
+    def __init__(self, matrix: sp.spmatrix, rhs: np.ndarray, low_bits: np.ndarray):
+        width = low_bits.shape[1]
+        m = matrix.toarray()
+        self.low = low_bits @ m[:, :width].T          # (2**L, r)
+        self.high_matrix, self.rhs = m[:, width:], rhs
+
+    def block(self, high_bits: np.ndarray) -> np.ndarray:
+        """``(2**L, B, r)`` residuals."""
+        return self.low[:, None, :] + (high_bits @ self.high_matrix.T - self.rhs)[None, :, :]
+
+
+class _AllStates:
+    """Every one of the ``2**n`` states, in blocks; state ``s`` has bit ``k`` = ``z_k``.
+
+    Objectives, penalised energies and feasibility come from :class:`_SplitForm` and
+    :class:`_SplitRows`, so no block's bit matrix is ever built: the keys are state
+    indices, turned into rows only for the few states that are kept. A program without
+    constraints skips the feasibility test.
+    """
+
+    def __init__(self, program: BinaryProgram, chunk_size: int, atol: float = 1e-9):
+        n = program.num_variables
+        self.width = min(n, max(chunk_size.bit_length() - 1, 0))
+        self.num_high = n - self.width
+        self.per_block = max(1, chunk_size >> self.width)
+        self.atol = atol
+        low_bits = _bits(np.arange(1 << self.width, dtype=np.int64), self.width).astype(float)
+        self.low_bits = low_bits
+        self.program = program
+        self.objective = _SplitForm(program.couplings, program.linear, program.offset, low_bits)
+        self.equalities = (_SplitRows(program.eq_matrix, program.eq_rhs, low_bits)
+                           if len(program.eq_names) else None)
+        self.inequalities = (_SplitRows(program.ineq_matrix, program.ineq_rhs, low_bits)
+                             if len(program.ineq_names) else None)
+        q = len(program.exclusions)
+        # Σ z_i z_j over exclusion pairs: zero exactly when every exclusion holds.
+        self.exclusions = _SplitForm(
+            sp.csr_matrix((np.ones(q), (program.exclusions[:, 0], program.exclusions[:, 1])),
+                          shape=(n, n)), np.zeros(n), 0.0, low_bits) if q else None
+        self.constrained = any(x is not None for x in
+                               (self.equalities, self.inequalities, self.exclusions))
+
+    def energy_form(self, multipliers) -> _SplitForm:
+        return _SplitForm(*self.program.penalised_form(multipliers), self.low_bits)
+
+    def chunks(self, energy: _SplitForm | None = None):
+        """``(state indices, objectives, energies or None, feasible mask or None)``."""
+        low_count = 1 << self.width
+        for first in range(0, 1 << self.num_high, self.per_block):
+            high = np.arange(first, min(first + self.per_block, 1 << self.num_high),
+                             dtype=np.int64)
+            high_bits = _bits(high, self.num_high).astype(float)
+            keys = (np.arange(low_count, dtype=np.int64)[:, None] + (high << self.width)).ravel("F")
+            objective = self.objective.block(high_bits).ravel("F")
+            energies = None if energy is None else energy.block(high_bits).ravel("F")
+            yield keys, objective, energies, self.feasible(high_bits)
+
+    def feasible(self, high_bits: np.ndarray) -> np.ndarray | None:
+        if not self.constrained:
+            return None
+        mask = np.ones((1 << self.width, len(high_bits)), dtype=bool)
+        if self.equalities is not None:
+            mask &= np.all(np.abs(self.equalities.block(high_bits)) <= self.atol, axis=2)
+        if self.inequalities is not None:
+            mask &= np.all(self.inequalities.block(high_bits) <= self.atol, axis=2)
+        if self.exclusions is not None:
+            mask &= self.exclusions.block(high_bits) <= 0.5
+        return mask.ravel("F")
+
+    def states(self, keys: np.ndarray) -> np.ndarray:
+        return _bits(keys, self.program.num_variables)
 
 
 class Enumeration:
@@ -69,21 +171,30 @@ class Enumeration:
         else:
             self.visited, self.symmetry, what = 1 << program.num_variables, 1, "states (2**n)"
         _check_states(self.visited, max_states, what)
+        self.all_states = None if self.space is not None else _AllStates(program, chunk_size)
         self._log_partition: dict[float, float] = {}
 
     @property
     def mode(self) -> str:
         return "all-states" if self.space is None else "feasible-space"
 
-    def chunks(self):
-        """``(states, objectives, feasible mask or None when all are feasible)`` per chunk."""
-        program = self.program
+    def chunks(self, multipliers=None):
+        """``(keys, objectives, energies, feasible mask)`` per chunk.
+
+        Keys are state rows (feasible space) or state indices (all states), see
+        :meth:`states`; energies are None unless ``multipliers`` are given (all states
+        only); the mask is None when every state of the chunk is feasible.
+        """
         if self.space is not None:
             for chunk in self.space.chunks(self.chunk_size):
-                yield chunk, program.objective(chunk), None
+                yield chunk, self.program.objective(chunk, validate=False), None, None
         else:
-            for chunk in _bit_chunks(program.num_variables, self.chunk_size):
-                yield chunk, program.objective(chunk), program.is_feasible(chunk)
+            form = None if multipliers is None else self.all_states.energy_form(multipliers)
+            yield from self.all_states.chunks(form)
+
+    def states(self, keys: np.ndarray) -> np.ndarray:
+        """The ``(m, n)`` binary rows of keys from :meth:`chunks`."""
+        return keys if self.space is not None else self.all_states.states(keys)
 
     def remember(self, temperature: float, log_terms: list[float]) -> float:
         log_z = float(logsumexp(log_terms)) + math.log(self.symmetry) if log_terms else -math.inf
@@ -94,9 +205,8 @@ class Enumeration:
         """``log Σ_{z feasible} exp(−objective(z)/T)`` (one more pass at a new ``T``)."""
         temperature = float(temperature)
         if temperature not in self._log_partition:
-            terms = [logsumexp(-objective[mask] / temperature if mask is not None
-                               else -objective / temperature)
-                     for _, objective, mask in self.chunks() if mask is None or mask.any()]
+            terms = [logsumexp(-(objective if mask is None else objective[mask]) / temperature)
+                     for _, objective, _, mask in self.chunks() if mask is None or mask.any()]
             self.remember(temperature, terms)
         log_z = self._log_partition[temperature]
         return log_z - math.log(self.symmetry) if distinct else log_z
@@ -135,23 +245,23 @@ class ExhaustiveSolver(Solver):
             max_states: int, chunk_size: int, use_structure: bool, multipliers) -> Result:
         enumeration = Enumeration(program, use_structure=use_structure, max_states=max_states,
                                   chunk_size=chunk_size)
-        lam = program.multiplier_vector(multipliers) if (
-            enumeration.space is None and program.penalty_rows) else None
+        penalised = enumeration.space is None and bool(program.penalty_rows)
         lowest = _Lowest(num_samples)
         log_terms = []
         num_feasible = 0
-        for chunk, objective, feasible in enumeration.chunks():
-            energy = objective if lam is None else objective + program.penalty(chunk, lam)
-            lowest.offer(chunk, energy)
+        for keys, objective, energy, feasible in enumeration.chunks(
+                multipliers=program.multiplier_vector(multipliers) if penalised else None):
+            lowest.offer(keys, objective if energy is None else energy)
             if feasible is None:
-                num_feasible += len(chunk) * enumeration.symmetry
+                num_feasible += len(keys) * enumeration.symmetry
                 log_terms.append(logsumexp(-objective / temperature))
             else:
                 num_feasible += int(feasible.sum())
                 if feasible.any():
                     log_terms.append(logsumexp(-objective[feasible] / temperature))
         log_z = enumeration.remember(temperature, log_terms)
-        samples, energies = lowest.sorted()
+        keys, energies = lowest.sorted()
+        samples = enumeration.states(keys)
         info = {
             "status": "optimal",
             "mode": enumeration.mode,

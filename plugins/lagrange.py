@@ -61,6 +61,13 @@ class LagrangePostProcessor(PostProcessor):
     the samples and the iterations); stop once the lowest-energy sample is feasible. The
     answer is the solve at ``λ_b + λ' + λ_margin``. Works with any solver that declares
     ``supports_multipliers``.
+
+    Near-optimal samples are the ``near`` share of the distinct samples and, by default
+    (``merge="undercut"``), every sample whose energy is below the best feasible one: each
+    of those is a violation that still pays, and raising all of them at once saves the
+    long tail of small steps. The solve before this post-processor is its first iteration
+    (:meth:`first_solve`), so no solve is discarded; ``solver_calls`` counts every solve
+    it used.
     """
 
     name = "lagrange"
@@ -72,29 +79,49 @@ class LagrangePostProcessor(PostProcessor):
         "max_iter": Int(20, low=1, doc="iteration limit"),
         "near": Float(0.05, low=0, low_open=True, high=1,
                       doc="share of the distinct lowest-energy samples whose violations are merged"),
+        "merge": Choice("undercut", ("undercut", "near"),
+                        doc="whose violations raise λ': 'undercut' adds every sample below the "
+                            "best feasible one to the 'near' share; 'near' is the share alone"),
         "start": Choice("zero", ("zero", "feasible"),
                         doc="λ' = 0, or the first-order multipliers of the problem's feasible point"),
     }
 
-    def run(self, solution, resolve, *, base: float, margin: float, epsilon: float,
-            max_iter: int, near: float, start: str):
-        if not resolve.supports_multipliers:
-            raise ValidationError("solver", f"{resolve.name!r} takes no multipliers",
-                                  "lagrange tunes penalty samplers such as neal or dwave")
-        program = solution.program
-        rows = len(program.penalty_rows)
+    @staticmethod
+    def _start(program: BinaryProgram, base: float, epsilon: float, start: str) -> np.ndarray:
+        """``λ'`` of the first iteration."""
         if start == "feasible":
             point = program.feasible_point()
             if point is None:
                 raise ValidationError("start", "is 'feasible' but the problem gives no feasible point",
                                       "use start='zero'")
-            tuned = np.maximum(program.first_order_multipliers(point, epsilon) - base, 0.0)
-        else:
-            tuned = np.zeros(rows)
+            return np.maximum(program.first_order_multipliers(point, epsilon) - base, 0.0)
+        return np.zeros(len(program.penalty_rows))
+
+    @classmethod
+    def first_solve(cls, program: BinaryProgram, params: dict[str, Any]) -> dict[str, Any]:
+        if not program.penalty_rows or (params["start"] == "feasible"
+                                        and program.feasible_point() is None):
+            return {}
+        tuned = cls._start(program, params["base"], params["epsilon"], params["start"])
+        return {"multipliers": (params["base"] + tuned).tolist()}
+
+    def run(self, solution, resolve, *, base: float, margin: float, epsilon: float,
+            max_iter: int, near: float, merge: str, start: str):
+        if not resolve.supports_multipliers:
+            raise ValidationError("solver", f"{resolve.name!r} takes no multipliers",
+                                  "lagrange tunes penalty samplers such as neal or dwave")
+        program = solution.program
+        rows = len(program.penalty_rows)
+        tuned = self._start(program, base, epsilon, start)
+        calls_before = resolve.calls
+        # The solve before us is our first iteration when it ran at our starting point.
+        used = solution.result.info.get("multipliers")
+        reused = used is not None and np.allclose(
+            np.broadcast_to(np.asarray(used, dtype=float), tuned.shape), base + tuned)
         history, converged, result = [], False, None
         for iteration in range(1, max_iter + 1):
             lam = base + tuned
-            result = resolve(multipliers=lam)
+            result = solution.result if iteration == 1 and reused else resolve(multipliers=lam)
             ranked = result.aggregate()
             feasible_best = bool(ranked.feasible[0]) if ranked.num_samples else False
             history.append({"iteration": iteration, "max": float(lam.max(initial=0)),
@@ -105,6 +132,8 @@ class LagrangePostProcessor(PostProcessor):
                 converged = True
                 break
             count = max(1, int(np.ceil(near * ranked.num_samples)))
+            if merge == "undercut" and ranked.feasible.any():  # all that undercut the best feasible
+                count = max(count, int(np.argmax(ranked.feasible)))
             for z in ranked.samples[:count]:
                 tuned = np.maximum(tuned, needed_multipliers(program, z, epsilon) - base)
         final = base + tuned + margin
@@ -112,7 +141,7 @@ class LagrangePostProcessor(PostProcessor):
             result = resolve(multipliers=final)
         report = {"iterations": len(history), "converged": converged, "history": history,
                   "base": base, "margin": margin, "multipliers": final.tolist(),
-                  "solver_calls": resolve.calls}
+                  "solver_calls": resolve.calls - calls_before + reused, "reused_first_solve": reused}
         return solution.with_extra(self.name, report, result=result)
 
     @classmethod

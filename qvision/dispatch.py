@@ -64,6 +64,9 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
         if isinstance(run_params.get("multipliers"), str):  # 'auto' or 'provable'
             run_params["multipliers"] = None  # exact search ranks infeasible states by the bound
         result = _as_result(cls, solver.run(program, **run_params), program)
+        if cls.supports_multipliers and run_params.get("multipliers") is not None:
+            result.info["multipliers"] = _multiplier_summary(
+                program.multiplier_vector(run_params["multipliers"]))
     else:
         result = _as_result(cls, solver.run(problem, program, **run_params), program)
     if cls.exact_partition_function and result.partition is None:

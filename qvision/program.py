@@ -210,9 +210,13 @@ class BinaryProgram:
                                   "pass binary samples (spin samples: (s + 1) / 2)")
         return z
 
-    def objective(self, samples) -> np.ndarray:
-        """``zᵀQz + bᵀz + c`` for every row of ``samples``."""
-        z = self.as_samples(samples)
+    def objective(self, samples, *, validate: bool = True) -> np.ndarray:
+        """``zᵀQz + bᵀz + c`` for every row of ``samples``.
+
+        ``validate=False`` skips the shape and 0/1 checks, for callers (exact enumeration)
+        whose states are binary by construction.
+        """
+        z = self.as_samples(samples) if validate else np.asarray(samples, dtype=np.float64)
         return np.einsum("ij,ij->i", z @ self.couplings, z) + z @ self.linear + self.offset
 
     def residuals(self, samples) -> np.ndarray:
@@ -378,6 +382,20 @@ class BinaryProgram:
                 "cannot hold without slack variables",
                 "solve the program with a solver that consumes 'program' (see `qvision solvers`), "
                 "or use to_cqm()")
+        quad, linear, offset = self.penalised_form(multipliers)
+        quad = quad.tocoo()
+        return dimod.BinaryQuadraticModel.from_numpy_vectors(
+            linear, (quad.row, quad.col, quad.data), offset, dimod.BINARY,
+            variable_order=self.variables)
+
+    def penalised_form(self, multipliers: Multipliers = None
+                       ) -> tuple[sp.csr_matrix, np.ndarray, float]:
+        """``(couplings, linear, offset)`` of :meth:`energy` as one quadratic form.
+
+        ``couplings`` is strictly upper triangular; this is the matrix form of
+        :meth:`to_bqm`, for code that evaluates energies without building a BQM.
+        Inequality rows carry no penalty (as in :meth:`energy`).
+        """
         lam = self.multiplier_vector(multipliers)
         r = len(self.eq_names)
         lam_eq, lam_excl = lam[:r], lam[r:]
@@ -390,10 +408,7 @@ class BinaryProgram:
             n = self.num_variables
             quad = quad + sp.csr_matrix(
                 (lam_excl, (self.exclusions[:, 0], self.exclusions[:, 1])), shape=(n, n))
-        quad = quad.tocoo()
-        return dimod.BinaryQuadraticModel.from_numpy_vectors(
-            linear, (quad.row, quad.col, quad.data), offset, dimod.BINARY,
-            variable_order=self.variables)
+        return quad.tocsr(), linear, offset
 
     def to_cqm(self) -> "dimod.ConstrainedQuadraticModel":
         """The program as a :class:`dimod.ConstrainedQuadraticModel` (no penalties)."""

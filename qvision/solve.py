@@ -37,6 +37,10 @@ def _post_chain(post, post_params) -> list[tuple[type, dict[str, Any]]]:
     return chain
 
 
+def _left_default(value: Any) -> bool:
+    return value is None or (isinstance(value, str) and value == "auto")
+
+
 def solve(problem: Problem | BinaryProgram, solver: str, *,
           post: Sequence[str] | str | None = None,
           post_params: Mapping[str, Mapping[str, Any]] | None = None,
@@ -76,7 +80,12 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
         compile_time = time.perf_counter() - start
     if declared is None or estimate is None:  # the family gave no estimate: measure
         cls.check_size(ProblemSize.of(program), resolved)
-    solution = Solution(declared, program, run_solver(program, declared, cls, params))
+    first = dict(params)
+    if chain:  # the first post-processor may make this solve its own first step
+        asked = chain[0][0].first_solve(program, chain[0][1])
+        first.update({k: v for k, v in asked.items()
+                      if k in cls.declared_parameters() and _left_default(params.get(k))})
+    solution = Solution(declared, program, run_solver(program, declared, cls, first))
     resolve = Resolve(cls, params, program, declared)
     for post_cls, options in chain:
         solution = post_cls().run(solution, resolve, **options)

@@ -176,6 +176,15 @@ class PostProcessor(_Plugin, abc.ABC):
         """Return a new :class:`~qvision.Solution` derived from ``solution``."""
 
     @classmethod
+    def first_solve(cls, program: BinaryProgram, params: dict[str, Any]) -> dict[str, Any]:
+        """Solver parameters that make the solve before this post-processor its own first
+        step, so that solve is used rather than discarded (a multiplier tuner returns its
+        starting multipliers). :func:`qvision.solve` applies them to the first solve when
+        this is the first post-processor and the caller left those parameters at their
+        defaults. The default asks for nothing."""
+        return {}
+
+    @classmethod
     def accessors(cls) -> dict[str, Callable[[Solution, Any], Any]]:
         """Solution attributes this post-processor provides: name -> ``f(solution, extra)``.
 

@@ -115,6 +115,29 @@ def test_lagrange_kmeans_start_from_a_feasible_solution():
     assert sol.objective == pytest.approx(qvision.solve(problem, solver="exhaustive").objective)
 
 
+def test_lagrange_uses_the_first_solve_and_counts_every_sampler_run(monkeypatch):
+    """The solve before lagrange is its first iteration: the sampler runs once per
+    iteration and never again for the converged answer."""
+    neal = qvision.get_solver("neal")
+    runs = []
+    original = neal.run
+    monkeypatch.setattr(neal, "run", lambda self, bqm, **p: runs.append(1) or original(self, bqm, **p))
+    problem = generate_clusters((6, 6, 6), seed=2).problem()
+    sol = qvision.solve(problem, solver="neal", num_reads=100, seed=0, post=["lagrange"])
+    report = sol.lagrange
+    assert report["reused_first_solve"] and report["converged"]
+    assert len(runs) == report["solver_calls"] == report["iterations"]
+    assert sol.result.info["multipliers"] == pytest.approx(report["multipliers"])
+    # With explicit multipliers the first solve is not lagrange's start: one run more.
+    runs.clear()
+    again = qvision.solve(problem, solver="neal", num_reads=100, seed=0, multipliers=3.0,
+                          post=["lagrange"])
+    assert not again.lagrange["reused_first_solve"]
+    assert len(runs) == again.lagrange["solver_calls"] + 1
+    exact = qvision.solve(problem, solver="balanced-kmeans", n_init=20, seed=0).objective
+    assert sol.objective <= exact * 1.01
+
+
 @pytest.mark.parametrize("solver, params", [("exhaustive", {"num_samples": 400}),
                                             ("neal", {"num_reads": 1000, "num_sweeps": 30,
                                                       "seed": 0, "multipliers": 8.0})])
