@@ -4,9 +4,10 @@ Run ``python benchmarks/repro_kmeans.py --tasks 100 --write-readme``. Each task'
 is appended to ``benchmarks/results/repro_kmeans.jsonl`` as it finishes, so a rerun resumes;
 tables go to ``benchmarks/README.md`` and figures to ``benchmarks/figures/``.
 
-Solvers, as in 7.4.1: SIM is simulated annealing (``neal``) with 5000 reads of 30 sweeps
-ending at β = 1/4, its multipliers tuned first with ``lagrange`` from a balanced k-means
-solution (7.3.5);
+Solvers, as in 7.4.1: SIM is simulated annealing (``neal``) with 5000 reads of 30 sweeps,
+its multipliers tuned first with ``lagrange`` from a balanced k-means solution (7.3.5),
+plus 5000 reads stopping at the posterior's temperature (``boltzmann`` with
+``resample=True``);
 exhaustive search enumerates every balanced partition; K-means is the balanced k-means
 baseline (up to 1000 iterations). Posteriors come from ``boltzmann`` with σ = 1.
 """
@@ -30,11 +31,16 @@ HERE = Path(__file__).parent
 RESULTS = HERE / "results" / "repro_kmeans.jsonl"
 FIGURES = HERE / "figures"
 METRICS = ("accuracy", "completeness", "adjusted_rand", "fowlkes_mallows")
-# The schedule ends at the posterior's own temperature, β = 1 / (4σ²) with σ = 1: with
-# dwave-samplers' default (colder) end, SIM returns little more than the MAP solution.
-SIM = {"num_reads": 5000, "num_sweeps": 30, "beta_range": [0.0025, 0.25]}
+# The thesis' SIM: 5000 reads of 30 sweeps on dwave-samplers' schedule (chosen from the
+# BQM's fields), which ends cold and finds the optimum; alone its reads collapse onto the
+# MAP solution, so boltzmann adds a second run stopping at the posterior's own temperature
+# (β = 1 / (4σ²), σ = 1), which supplies the alternatives the posterior weighs.
+SIM = {"num_reads": 5000, "num_sweeps": 30}
 POST = {"post": ["lagrange", "boltzmann"],
-        "post_params": {"lagrange": {"start": "feasible", "base": 0.1, "max_iter": 10}}}
+        "post_params": {"lagrange": {"start": "feasible", "base": 0.1, "max_iter": 10},
+                        "boltzmann": {"resample": True}}}
+# Rows are reused only when made with these settings.
+SCHEME = json.dumps([SIM, POST], sort_keys=True)
 CONFIGS = [  # (points per cluster, clusters, dimensions, methods)
     (5, 3, 2, ("SIM", "K-means", "exhaustive")),
     (10, 3, 2, ("SIM", "K-means")),
@@ -55,7 +61,7 @@ def solve_task(points, truth, k, method, seed):
         sol = qvision.solve(problem, solver="exhaustive", num_samples=300, temperature=4.0,
                             post=["boltzmann"])
     row = clustering_scores(sol.best.labels, truth)
-    if sol.posterior is not None:
+    if "boltzmann" in sol.extras:
         post = sol.posterior
         # A solution is correct when it is the ground truth up to relabelling.
         truth_key = problem.canonical(problem.encode(truth)[None])[0]
@@ -77,7 +83,8 @@ def make_task(setting, seed):
 def _job(item):
     name, setting, method, seed = item
     points, truth, k = make_task(setting, seed)
-    return {"config": name, "method": method, "seed": seed, **solve_task(points, truth, k, method, seed)}
+    return {"config": name, "method": method, "seed": seed, "scheme": SCHEME,
+            **solve_task(points, truth, k, method, seed)}
 
 
 def run_config(name, setting, methods, tasks, rows, workers, progress=True):
@@ -221,7 +228,7 @@ def main(argv=None) -> None:
     warnings.filterwarnings("ignore")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     FIGURES.mkdir(exist_ok=True)
-    rows = read_rows(RESULTS)
+    rows = [r for r in read_rows(RESULTS) if r.get("scheme") == SCHEME]
     configs = []
     for per, k, dim, methods in CONFIGS:
         name = f"{per * k}/{k}/{dim}"

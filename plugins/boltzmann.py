@@ -57,19 +57,46 @@ class BoltzmannPostProcessor(PostProcessor):
         "sigma": Float(1.0, low=0, low_open=True,
                        doc="standard deviation of the data model (else the temperature)"),
         "exact": Bool(True, doc="use the exact partition function when the result has one"),
+        "resample": Bool(False, doc="also anneal to the posterior's temperature and add "
+                                    "those samples (solvers with a temperature schedule)"),
     }
 
-    def run(self, solution, resolve, *, sigma: float, exact: bool):
+    @staticmethod
+    def _with_samples_at(solution, resolve, temperature: float) -> Result:
+        """The solution's result with samples of a schedule that stops at ``β = 1/temperature``
+        added.
+
+        An annealer's own schedule ends cold: right for the optimum, but its reads then
+        collapse onto a few minima and the posterior misses the alternatives it weighs. A
+        second run with the same multipliers that stops where the posterior lives supplies
+        them; the posterior only needs which distinct solutions exist, not how often.
+        """
+        if not resolve.temperature_schedule:
+            raise ValidationError("resample", f"is set but solver {resolve.name!r} has no "
+                                  "temperature schedule", "use an annealer (neal, sqa) or "
+                                  "resample=False")
+        result = solution.result
+        cold = 1.0 / temperature
+        hot = min(float((result.info.get("beta_range") or [cold])[0]), cold)
+        extra = resolve(multipliers=result.info.get("multipliers"), beta_range=[hot, cold])
+        info = {**result.info, "resampled_beta_range": [hot, cold]}
+        return result.extended(extra, info=info)
+
+    def run(self, solution, resolve, *, sigma: float, exact: bool, resample: bool):
         if solution.problem is None:
             raise ValidationError("problem", "is a bare program", "boltzmann needs a declared problem")
+        result = solution.result
+        if resample:
+            result = self._with_samples_at(
+                solution, resolve, solution.problem.posterior_temperature(sigma))
         partition = solution.result.partition
         log_partition = None
         if exact and partition is not None:
             temperature = solution.problem.posterior_temperature(sigma)
             log_partition = partition.log_partition(temperature, distinct=True)
-        posterior = boltzmann_posterior(solution.result, solution.problem, sigma=sigma,
+        posterior = boltzmann_posterior(result, solution.problem, sigma=sigma,
                                         log_partition=log_partition)
-        return solution.with_extra(self.name, posterior)
+        return solution.with_extra(self.name, posterior, result=result)
 
     @classmethod
     def accessors(cls):

@@ -35,11 +35,11 @@ class PolishPostProcessor(PostProcessor):
         after = program.reorder(polished.record.sample, list(polished.variables)).astype(np.uint8)
         before_energy = program.energy(result.samples, multipliers)
         after_energy = program.energy(after, multipliers)
-        merged = Result.from_samples(
-            program, np.vstack([result.samples, after]),
-            energies=np.concatenate([before_energy, after_energy]),
-            num_occurrences=np.concatenate([result.num_occurrences, result.num_occurrences]),
-            info={**result.info, "polished": True})
+        descended = Result.from_samples(program, after, energies=after_energy,
+                                        num_occurrences=result.num_occurrences)
+        merged = Result.from_samples(program, result.samples, energies=before_energy,
+                                     num_occurrences=result.num_occurrences).extended(
+            descended, info={**result.info, "polished": True})
         best = merged.best_index
         report = {"samples": int(result.num_samples),
                   "improved": int((after_energy < before_energy - 1e-9).sum()),

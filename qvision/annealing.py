@@ -23,6 +23,7 @@ class AnnealingSolver(Solver):
 
     consumes = "bqm"
     sample_count_parameter = "num_reads"
+    temperature_schedule = True
     parameters = {
         "num_reads": Int(100, low=1, doc="independent annealing runs"),
         "num_sweeps": Int(1000, low=1, doc="sweeps per run"),

@@ -46,12 +46,35 @@ def annotate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 share = row.get("reads_at_best", 0) / max(row.get("num_reads", 1), 1)
                 row.update(gap_to_best=gap, p_optimum=None if row.get("status") != "sampled"
                            else (share if gap <= SOLVED_GAP else 0.0))
+            row["tts99"] = time_to_target(row)
             out.append(row)
     return out
 
 
+def time_to_target(row: dict[str, Any], target: float = 0.99) -> float | None:
+    """Seconds to reach the best known objective with probability ``target`` (TTS99).
+
+    A sampler's run of ``R`` reads in ``t`` seconds hits it per read with ``p``
+    (``p_optimum``), so ``TTS = (t / R) · ln(1 − target) / ln(1 − p)``, at least one read's
+    time; infinite when no read hit. A solver whose samples are not reads takes its time
+    when it reached the best known objective, else infinite. ``None`` for error rows.
+    """
+    seconds, gap = row.get("wall_time"), row.get("gap_to_best")
+    if row.get("status") == "error" or seconds is None:
+        return None
+    if row.get("status") != "sampled":
+        return seconds if gap is not None and gap <= SOLVED_GAP else math.inf
+    p = row.get("p_optimum") or 0.0
+    per_read = seconds / max(row.get("num_reads", 1), 1)
+    if p <= 0:
+        return math.inf
+    if p >= target:
+        return per_read
+    return per_read * math.log(1 - target) / math.log(1 - p)
+
+
 _SUMMARY_FIELDS = ("instances", "errors", "infrastructure_errors", "wall_time", "gap_to_best",
-                   "solved", "proven", "p_optimum", "feasible_fraction")
+                   "solved", "proven", "p_optimum", "feasible_fraction", "tts99")
 
 
 def _other_axes(summary: list[dict[str, Any]], x: str) -> list[str]:
@@ -63,6 +86,11 @@ def _other_axes(summary: list[dict[str, Any]], x: str) -> list[str]:
 def _mean(values):
     values = [v for v in values if v is not None]
     return float(np.mean(values)) if values else None
+
+
+def _median(values):
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
 
 
 def grouping_axes(rows: list[dict[str, Any]], x: str) -> list[str]:
@@ -103,6 +131,7 @@ def summarise(rows: list[dict[str, Any]], x: str) -> list[dict[str, Any]]:
             "proven": _mean(float(bool(r.get("exact"))) for r in ok),
             "p_optimum": _mean(r.get("p_optimum") for r in ok),
             "feasible_fraction": _mean(r.get("feasible_fraction") for r in ok),
+            "tts99": _median(r.get("tts99") for r in ok),
         })
     return summary
 
@@ -117,12 +146,16 @@ def _fmt(value, spec=".3g"):
     return format(value, spec)
 
 
+def _fmt_time(value):
+    return "∞" if value is not None and math.isinf(value) else _fmt(value)
+
+
 def format_table(summary: list[dict[str, Any]], x: str) -> str:
     """The summary as a Markdown table, one column per grouping axis."""
     axes = [x] + _other_axes(summary, x)
     lines = [f"| solver | {' | '.join(axes)} | instances | errors | time (s) | gap to best | "
-             "solved | proven optimal | p(optimum) | feasible |",
-             "|---|" + "---:|" * (len(axes) + 9)]
+             "solved | proven optimal | p(optimum) | feasible | TTS99 (s) |",
+             "|---|" + "---:|" * (len(axes) + 10)]
     for s in summary:
         values = " | ".join(str(s[a]) for a in axes)
         errors = f"{s['errors']}" + (f" ({s['infrastructure_errors']} lost)"
@@ -130,7 +163,8 @@ def format_table(summary: list[dict[str, Any]], x: str) -> str:
         lines.append(f"| {s['label']} | {values} | {s['instances']} | {errors} | "
                      f"{_fmt(s['wall_time'])} | {_fmt(s['gap_to_best'])} | {_fmt(s['solved'], '.0%')} | "
                      f"{_fmt(s['proven'], '.0%')} | "
-                     f"{_fmt(s['p_optimum'], '.3f')} | {_fmt(s['feasible_fraction'], '.2f')} |")
+                     f"{_fmt(s['p_optimum'], '.3f')} | {_fmt(s['feasible_fraction'], '.2f')} | "
+                     f"{_fmt_time(s['tts99'])} |")
     return "\n".join(lines)
 
 

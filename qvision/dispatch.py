@@ -119,6 +119,10 @@ class Resolve:
     def name(self) -> str:
         return self.solver.name
 
+    @property
+    def temperature_schedule(self) -> bool:
+        return self.solver.temperature_schedule
+
     def __call__(self, *, multipliers: Multipliers = None, **overrides: Any) -> Result:
         params = {**self.params, **overrides}
         if multipliers is not None:

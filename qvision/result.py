@@ -136,6 +136,18 @@ class Result:
             return None
         return int(rows[np.argmin(self.objectives[rows])])
 
+    def extended(self, other: "Result", info: dict | None = None) -> "Result":
+        """This result's rows followed by ``other``'s (same variables), with ``info``
+        (default: this result's). Both must carry energies at the same multipliers."""
+        if list(other.variables) != list(self.variables):
+            raise ValueError("results of different variables cannot be joined")
+        return Result(list(self.variables), np.vstack([self.samples, other.samples]),
+                      np.concatenate([self.energies, other.energies]),
+                      np.concatenate([self.objectives, other.objectives]),
+                      np.concatenate([self.feasible, other.feasible]),
+                      np.concatenate([self.num_occurrences, other.num_occurrences]),
+                      dict(self.info if info is None else info), self.partition)
+
     def aggregate(self) -> "Result":
         """Merge identical samples, summing their occurrences; rows sorted by energy."""
         unique, inverse = np.unique(self.samples, axis=0, return_inverse=True)

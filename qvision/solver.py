@@ -117,6 +117,9 @@ class Solver(_Plugin, abc.ABC):
     # The declared parameter that sets how many samples come back (num_reads, num_samples),
     # so that a post-processor can ask for more without knowing the solver.
     sample_count_parameter: ClassVar[str | None] = None
+    # Takes ``beta_range=[hot, cold]`` inverse temperatures (annealers), so a post-processor
+    # can ask for samples that stop at a temperature of its choosing.
+    temperature_schedule: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -312,3 +312,22 @@ def test_the_summary_keeps_every_varying_axis_apart(tmp_path):
     assert len(report["summary"]) == 4
     assert {(s["points"], s["clusters"]) for s in report["summary"]} == {(6, 2), (6, 3), (8, 2), (8, 3)}
     assert "| solver | points | clusters |" in report["table"]
+
+
+def test_time_to_target_is_the_fewest_reads_that_hit_with_99_percent():
+    """TTS99 from its defining property: that many reads contain a hit with probability
+    at least 0.99, one read fewer does not."""
+    import math
+
+    from qvision.bench_report import time_to_target
+
+    for p, reads, seconds in ((0.1, 100, 2.0), (0.013, 1000, 5.0), (0.5, 10, 1.0)):
+        row = {"status": "sampled", "wall_time": seconds, "num_reads": reads, "p_optimum": p}
+        tts = time_to_target(row)
+        needed = math.ceil(tts / (seconds / reads) - 1e-9)
+        assert 1 - (1 - p) ** needed >= 0.99 > 1 - (1 - p) ** (needed - 1)
+    assert time_to_target({"status": "sampled", "wall_time": 1.0, "num_reads": 10,
+                           "p_optimum": 0.0}) == math.inf
+    assert time_to_target({"status": "optimal", "wall_time": 3.0, "gap_to_best": 0.0}) == 3.0
+    assert time_to_target({"status": "time_limit", "wall_time": 3.0, "gap_to_best": 0.2}) == math.inf
+    assert time_to_target({"status": "error", "wall_time": None}) is None

@@ -79,6 +79,23 @@ def test_zephyr_with_a_fixed_embedding_and_numeric_chain_strength():
                                fixed.program.energy(fixed.result.samples, fixed.info["multipliers"]))
 
 
+def test_emulated_qpu_at_defaults_is_feasible_at_thirty_points_and_polish_is_a_descent():
+    problem = generate_clusters((10, 10, 10), seed=1).problem()
+    baseline = qvision.solve(problem, solver="balanced-kmeans", n_init=20, seed=0).objective
+    sol = qvision.solve(problem, solver="dwave", emulate="pegasus", seed=1)
+    assert sol.best is not None and sol.result.feasible.any()
+    assert sol.objective <= baseline * 1.05
+    info = sol.info
+    assert info["polished"] and info["multiplier_rounds"] >= 1
+    # Descent never raises a sample's energy, and the energies are the logical BQM's.
+    assert sol.result.energies.min() <= info["unembedded_lowest_energy"] + 1e-9
+    np.testing.assert_allclose(sol.result.energies,
+                               sol.program.energy(sol.result.samples, info["multipliers"]))
+    raw = qvision.solve(problem, solver="dwave", emulate="pegasus", seed=1, polish=False,
+                        multipliers=info["multipliers"])
+    assert raw.result.energies.min() == pytest.approx(raw.info["unembedded_lowest_energy"])
+
+
 def test_without_token_or_emulation_the_error_says_what_to_do():
     problem = generate_clusters((2, 2), seed=0).problem()
     with pytest.raises(qvision.SolverUnavailableError, match="emulate='pegasus'") as error:

@@ -1,0 +1,86 @@
+"""``openjij``: OpenJij's simulated annealing or simulated quantum annealing of the BQM.
+
+OpenJij seeds a whole call with one seed, so every read of a seeded call repeats one
+trajectory (20 seeded reads of a 90-variable k-means BQM: 1 distinct sample). With a seed,
+this plugin therefore runs one read per call, each with its own seed drawn from the given
+one; without a seed it makes a single call of ``num_reads`` reads.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qvision.budget import ProblemSize, check_annealing_size
+from qvision.hookspecs import hookimpl
+from qvision.interrupt import deferred_interrupt, read_progress
+from qvision.params import Choice, Float, Int, Seq
+from qvision.solver import Solver
+
+
+class OpenJijSolver(Solver):
+    """OpenJij's ``SASampler`` (``method="sa"``) or ``SQASampler`` (``method="sqa"``)."""
+
+    name = "openjij"
+    consumes = "bqm"
+    summary = "OpenJij simulated annealing or simulated quantum annealing of the penalised BQM"
+    required_modules = ("openjij",)
+    extra = "openjij"
+    sample_count_parameter = "num_reads"
+    temperature_schedule = True
+    parameters = {
+        "method": Choice("sa", ("sa", "sqa"), doc="classical (sa) or path-integral (sqa) annealing"),
+        "num_reads": Int(100, low=1, doc="independent annealing runs"),
+        "num_sweeps": Int(1000, low=1, doc="sweeps per run"),
+        "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
+                          doc="sa: inverse temperatures at start and end (default: OpenJij's "
+                              "from the BQM); sqa: the end value is its fixed β"),
+        "trotter": Int(None, low=2, doc="sqa: Trotter slices (OpenJij's default when None)"),
+        "seed": Int(None, low=0, high=2**31 - 1, doc="random seed (then one call per read)"),
+        "budget_seconds": Float(1800.0, low=0, low_open=True,
+                                doc="refuse a run estimated to take longer than this"),
+    }
+
+    @classmethod
+    def check_size(cls, size: ProblemSize, params) -> None:
+        check_annealing_size(cls.name, size, params["num_reads"], params["num_sweeps"],
+                             params["budget_seconds"])
+
+    def run(self, bqm, *, method: str, num_reads: int, num_sweeps: int,
+            beta_range: list[float] | None, trotter: int | None, seed: int | None,
+            budget_seconds: float):
+        import dimod
+        import openjij
+
+        if method == "sa":
+            sampler = openjij.SASampler()
+            options = {} if beta_range is None else {"beta_min": beta_range[0],
+                                                     "beta_max": beta_range[1]}
+        else:
+            sampler = openjij.SQASampler()
+            options = {} if beta_range is None else {"beta": beta_range[1]}
+            if trotter is not None:
+                options["trotter"] = trotter
+        if seed is None:
+            calls = [(num_reads, None)]
+        else:
+            seeds = np.random.SeedSequence(seed).generate_state(num_reads) % (2**31 - 1)
+            calls = [(1, int(s)) for s in seeds]
+        parts = []
+        with deferred_interrupt() as interrupted, read_progress(num_reads, self.name) as tick:
+            for reads, call_seed in calls:
+                response = sampler.sample(bqm, num_reads=reads, num_sweeps=num_sweeps,
+                                          seed=call_seed, **options)
+                parts.append(dimod.SampleSet.from_samples_bqm(
+                    (response.record.sample, list(response.variables)), bqm))
+                for _ in range(reads):
+                    tick()
+                if interrupted():
+                    break  # leaving the block raises KeyboardInterrupt
+        sampleset = dimod.concatenate(parts)
+        sampleset.info.update(status="sampled", method=method)
+        return sampleset
+
+
+@hookimpl
+def register_solvers(register):
+    register(OpenJijSolver)
