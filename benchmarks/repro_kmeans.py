@@ -6,8 +6,8 @@ tables go to ``benchmarks/README.md`` and figures to ``benchmarks/figures/``.
 
 Solvers, as in 7.4.1: SIM is simulated annealing (``neal``) with 5000 reads of 30 sweeps,
 its multipliers tuned first with ``lagrange`` from a balanced k-means solution (7.3.5),
-plus 5000 reads stopping at the posterior's temperature (``boltzmann`` with
-``resample=True``);
+plus 20,000 reads stopping at the posterior's temperature (``boltzmann`` with
+``resample=True, resample_factor=4``);
 exhaustive search enumerates every balanced partition; K-means is the balanced k-means
 baseline (up to 1000 iterations). Posteriors come from ``boltzmann`` with σ = 1.
 """
@@ -33,12 +33,14 @@ FIGURES = HERE / "figures"
 METRICS = ("accuracy", "completeness", "adjusted_rand", "fowlkes_mallows")
 # The thesis' SIM: 5000 reads of 30 sweeps on dwave-samplers' schedule (chosen from the
 # BQM's fields), which ends cold and finds the optimum; alone its reads collapse onto the
-# MAP solution, so boltzmann adds a second run stopping at the posterior's own temperature
-# (β = 1 / (4σ²), σ = 1), which supplies the alternatives the posterior weighs.
+# MAP solution, so boltzmann adds a second run of 4 × 5000 reads stopping at the posterior's
+# own temperature (β = 1 / (4σ²), σ = 1), which supplies the alternatives the posterior
+# weighs (with 1 × 5000 the mean MAP probability on 15/3/2 is 0.059 above exhaustive's,
+# with 4 × 0.045, measured on 60 tasks).
 SIM = {"num_reads": 5000, "num_sweeps": 30}
 POST = {"post": ["lagrange", "boltzmann"],
         "post_params": {"lagrange": {"start": "feasible", "base": 0.1, "max_iter": 10},
-                        "boltzmann": {"resample": True}}}
+                        "boltzmann": {"resample": True, "resample_factor": 4}}}
 # Rows are reused only when made with these settings.
 SCHEME = json.dumps([SIM, POST], sort_keys=True)
 CONFIGS = [  # (points per cluster, clusters, dimensions, methods)

@@ -1,4 +1,5 @@
-"""TUD-Campus tracked by the QUBO tracker (scip, neal) and the Hungarian baseline.
+"""TUD-Campus tracked by the QUBO tracker (scip, neal, feasible-anneal) and the Hungarian
+baseline.
 
 Run: ``python benchmarks/tud_campus.py --write-readme``. Detections are the tracker output
 that ships in the motmetrics wheel (test.txt) with its ids removed — 222 boxes against 359
@@ -19,7 +20,13 @@ from qvision.problems.mot import evaluate, load_sequence, track_detections, writ
 RUNS = [
     ("scip, window 20, gap 3", dict(solver="scip", window=20, max_gap=3, time_limit=60)),
     ("neal, window 20, gap 3", dict(solver="neal", window=20, max_gap=3, num_reads=500, seed=0)),
+    ("neal defaults, window 20, gap 3", dict(solver="neal", window=20, max_gap=3, seed=0)),
+    ("feasible-anneal, window 20, gap 3", dict(solver="feasible-anneal", window=20, max_gap=3,
+                                               seed=0)),
     ("scip, window 20, gap 10", dict(solver="scip", window=20, max_gap=10, time_limit=20)),
+    ("neal defaults, window 20, gap 10", dict(solver="neal", window=20, max_gap=10, seed=0)),
+    ("feasible-anneal, window 20, gap 10", dict(solver="feasible-anneal", window=20,
+                                                max_gap=10, seed=0)),
     ("Hungarian IoU baseline", dict(baseline="hungarian", max_gap=3)),
 ]
 

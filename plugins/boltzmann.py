@@ -9,7 +9,7 @@ from scipy.special import logsumexp
 
 from qvision.errors import ValidationError
 from qvision.hookspecs import hookimpl
-from qvision.params import Bool, Float
+from qvision.params import Bool, Float, Int
 from qvision.posterior import Posterior
 from qvision.result import Result
 from qvision.solver import PostProcessor
@@ -59,10 +59,11 @@ class BoltzmannPostProcessor(PostProcessor):
         "exact": Bool(True, doc="use the exact partition function when the result has one"),
         "resample": Bool(False, doc="also anneal to the posterior's temperature and add "
                                     "those samples (solvers with a temperature schedule)"),
+        "resample_factor": Int(1, low=1, doc="that run takes this many times the solver's reads"),
     }
 
     @staticmethod
-    def _with_samples_at(solution, resolve, temperature: float) -> Result:
+    def _with_samples_at(solution, resolve, temperature: float, factor: int) -> Result:
         """The solution's result with samples of a schedule that stops at ``β = 1/temperature``
         added.
 
@@ -78,17 +79,20 @@ class BoltzmannPostProcessor(PostProcessor):
         result = solution.result
         cold = 1.0 / temperature
         hot = min(float((result.info.get("beta_range") or [cold])[0]), cold)
-        extra = resolve(multipliers=result.info.get("multipliers"), beta_range=[hot, cold])
+        reads = {} if resolve.sample_count is None else {
+            resolve.solver.sample_count_parameter: resolve.sample_count * factor}
+        extra = resolve(multipliers=result.info.get("multipliers"), beta_range=[hot, cold], **reads)
         info = {**result.info, "resampled_beta_range": [hot, cold]}
         return result.extended(extra, info=info)
 
-    def run(self, solution, resolve, *, sigma: float, exact: bool, resample: bool):
+    def run(self, solution, resolve, *, sigma: float, exact: bool, resample: bool,
+            resample_factor: int):
         if solution.problem is None:
             raise ValidationError("problem", "is a bare program", "boltzmann needs a declared problem")
         result = solution.result
         if resample:
             result = self._with_samples_at(
-                solution, resolve, solution.problem.posterior_temperature(sigma))
+                solution, resolve, solution.problem.posterior_temperature(sigma), resample_factor)
         partition = solution.result.partition
         log_partition = None
         if exact and partition is not None:

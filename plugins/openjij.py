@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from qvision.annealing import ANNEALING_PARAMETERS
 from qvision.budget import ProblemSize, check_annealing_size
 from qvision.hookspecs import hookimpl
 from qvision.interrupt import deferred_interrupt, read_progress
@@ -29,15 +30,12 @@ class OpenJijSolver(Solver):
     temperature_schedule = True
     parameters = {
         "method": Choice("sa", ("sa", "sqa"), doc="classical (sa) or path-integral (sqa) annealing"),
-        "num_reads": Int(100, low=1, doc="independent annealing runs"),
-        "num_sweeps": Int(1000, low=1, doc="sweeps per run"),
+        **ANNEALING_PARAMETERS,
         "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
                           doc="sa: inverse temperatures at start and end (default: OpenJij's "
                               "from the BQM); sqa: the end value is its fixed β"),
         "trotter": Int(None, low=2, doc="sqa: Trotter slices (OpenJij's default when None)"),
         "seed": Int(None, low=0, high=2**31 - 1, doc="random seed (then one call per read)"),
-        "budget_seconds": Float(1800.0, low=0, low_open=True,
-                                doc="refuse a run estimated to take longer than this"),
     }
 
     @classmethod

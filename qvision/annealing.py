@@ -10,7 +10,18 @@ from .interrupt import deferred_interrupt, read_progress
 from .params import Float, Int, Seq
 from .solver import Solver
 
-__all__ = ["AnnealingSolver"]
+__all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS"]
+
+# The parameter block of every annealer (dimod's annealing interface).
+ANNEALING_PARAMETERS = {
+    "num_reads": Int(100, low=1, doc="independent annealing runs"),
+    "num_sweeps": Int(1000, low=1, doc="sweeps per run"),
+    "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
+                      doc="inverse temperatures at start and end (default: from the BQM)"),
+    "seed": Int(None, low=0, high=2**32 - 1, doc="random seed"),
+    "budget_seconds": Float(1800.0, low=0, low_open=True,
+                            doc="refuse a run estimated to take longer than this"),
+}
 
 
 class AnnealingSolver(Solver):
@@ -24,15 +35,7 @@ class AnnealingSolver(Solver):
     consumes = "bqm"
     sample_count_parameter = "num_reads"
     temperature_schedule = True
-    parameters = {
-        "num_reads": Int(100, low=1, doc="independent annealing runs"),
-        "num_sweeps": Int(1000, low=1, doc="sweeps per run"),
-        "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
-                          doc="inverse temperatures at start and end (default: from the BQM)"),
-        "seed": Int(None, low=0, high=2**32 - 1, doc="random seed"),
-        "budget_seconds": Float(1800.0, low=0, low_open=True,
-                                doc="refuse a run estimated to take longer than this"),
-    }
+    parameters = ANNEALING_PARAMETERS
     # Facts of the sampler's own info kept in the Result (schedules and arrays are not).
     kept_info: ClassVar[tuple[str, ...]] = ("beta_range",)
 

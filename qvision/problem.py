@@ -16,6 +16,7 @@ from .program import BinaryProgram
 
 if TYPE_CHECKING:
     from .budget import ProblemSize
+    from .moves import FeasibleChains
 
 __all__ = ["Problem", "load", "FORMAT"]
 
@@ -65,6 +66,12 @@ class Problem(abc.ABC):
     def generate(cls, *, seed: int | None = None, **params: Any) -> "Problem":
         """A random instance of this family (used by ``qvision bench`` problem grids)."""
         raise NotImplementedError(f"problem kind {cls.kind!r} has no instance generator")
+
+    def feasible_chains(self, reads: int, rng: np.random.Generator) -> "FeasibleChains | None":
+        """``reads`` Markov chains that move only between feasible states, for the
+        constraint-preserving annealer; ``None`` (the default) when the family has no move
+        set. See :class:`qvision.moves.FeasibleChains`."""
+        return None
 
     # ---- hooks of the probabilistic post-processors; problems with structure override them
     def canonical(self, samples: np.ndarray) -> np.ndarray:

@@ -115,6 +115,29 @@ def test_lagrange_kmeans_start_from_a_feasible_solution():
     assert sol.objective == pytest.approx(qvision.solve(problem, solver="exhaustive").objective)
 
 
+def test_boltzmann_resample_adds_the_alternatives_of_a_run_stopping_at_the_posterior_temperature():
+    problem = generate_clusters((5, 5, 5), seed=3).problem()
+    exact = qvision.solve(problem, "exhaustive", num_samples=300, temperature=4.0,
+                          post=["boltzmann"])
+    common = dict(num_reads=2000, num_sweeps=30, seed=0)
+    plain = qvision.solve(problem, "neal", **common, post=["boltzmann"])
+    resampled = qvision.solve(problem, "neal", **common, post=["boltzmann"],
+                              post_params={"boltzmann": {"resample": True, "resample_factor": 2}})
+    temperature = problem.posterior_temperature(1.0)
+    assert resampled.info["resampled_beta_range"][1] == pytest.approx(1 / temperature)
+    assert resampled.result.num_reads == plain.result.num_reads * 3
+    # The same MAP solution, now weighed against more of the alternatives that exist.
+    assert resampled.objective == pytest.approx(plain.objective)
+    assert plain.objective == pytest.approx(exact.objective)
+    more, fewer = resampled.posterior, plain.posterior
+    assert len(more.samples) > len(fewer.samples)
+    assert more.probabilities.sum() == pytest.approx(1.0)
+    assert exact.probability <= more.map_probability < fewer.map_probability
+    with pytest.raises(qvision.ValidationError, match="temperature schedule"):
+        qvision.solve(problem, "tabu", seed=0, post=["boltzmann"],
+                      post_params={"boltzmann": {"resample": True}})
+
+
 def test_lagrange_uses_the_first_solve_and_counts_every_sampler_run(monkeypatch):
     """The solve before lagrange is its first iteration: the sampler runs once per
     iteration and never again for the converged answer."""

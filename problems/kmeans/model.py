@@ -187,6 +187,12 @@ class BalancedKMeans(Problem):
         z[labels, np.arange(self.num_points)] = 1
         return z.reshape(-1)
 
+    def feasible_chains(self, reads: int, rng):
+        """Swap-move chains over balanced labellings (:class:`~.moves.SwapChains`)."""
+        from .moves import SwapChains
+
+        return SwapChains(self, reads, rng)
+
     def decode(self, sample) -> Clustering:
         z = np.asarray(sample).reshape(self.num_clusters, self.num_points)
         labels = np.argmax(z, axis=0).astype(np.int64)

@@ -266,6 +266,12 @@ class FrameAssignmentMOT(Problem):
         return max(float(per_variable.max(initial=0.0)) + max(self.beta, 0.0), abs(self.beta))
 
     # ------------------------------------------------------------------ samples and answers
+    def feasible_chains(self, reads: int, rng):
+        """Per-frame partial-injection chains (:class:`~.moves.InjectionChains`)."""
+        from .moves import InjectionChains
+
+        return InjectionChains(self, reads, rng)
+
     def encode(self, labels) -> np.ndarray:
         """Samples from per-detection track labels (``-1`` or ``T``: false positive).
 
