@@ -1,11 +1,12 @@
 """Write the summaries of recorded benchmark runs into benchmarks/README.md.
 
-Run after ``qvision bench benchmarks/solvers.toml`` and
-``qvision bench benchmarks/regularisation.toml --workers 1``; nothing is re-run here.
+Run after the ``qvision bench`` commands each section names; nothing is re-run here, and a
+spec whose rows are missing is skipped.
 """
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 from _report import machine, write_section
@@ -25,7 +26,9 @@ def section(spec_name: str, how: str) -> None:
     plot = report["paths"].get("plot")
     body = [f"Machine: {machine()}. {how}", "", report["table"]]
     if plot:
-        body += ["", f"Plot: `{plot.relative_to(HERE)}` (not committed; regenerate with the command above)."]
+        figure = HERE / "figures" / f"{Path(spec_name).stem}.png"
+        shutil.copyfile(plot, figure)
+        body += ["", f"![{Path(spec_name).stem}](figures/{figure.name})"]
     write_section(Path(spec_name).stem, "\n".join(body))
     print(report["table"])
 
@@ -33,6 +36,9 @@ def section(spec_name: str, how: str) -> None:
 if __name__ == "__main__":
     section("solvers.toml", "`qvision bench benchmarks/solvers.toml --workers 2` (two pairs at "
             "a time, so times include some contention).")
+    section("samplers.toml", "`qvision bench benchmarks/samplers.toml --workers 2` (two pairs "
+            "at a time, so times include some contention).")
+    section("samplers_mot.toml", "`qvision bench benchmarks/samplers_mot.toml --workers 2`.")
     section("regularisation.toml", "`qvision bench benchmarks/regularisation.toml --workers 1`.")
     section("regularisation_mot.toml",
             "`qvision bench benchmarks/regularisation_mot.toml --workers 1`.")

@@ -3,7 +3,9 @@
 Each sample is walked downhill by single flips on the penalised BQM the solver sampled
 (its reported multipliers; the default multipliers for solvers that take none) until no
 flip lowers the energy (dwave-samplers ``SteepestDescentSolver``). The polished samples are
-added to the originals, so the best feasible answer can only improve.
+added to the originals, so the best feasible answer can only improve; the reads' counts
+move to the polished samples (the starts keep count 0), so shares of reads stay shares of
+the sampler's reads.
 """
 
 from __future__ import annotations
@@ -35,10 +37,13 @@ class PolishPostProcessor(PostProcessor):
         after = program.reorder(polished.record.sample, list(polished.variables)).astype(np.uint8)
         before_energy = program.energy(result.samples, multipliers)
         after_energy = program.energy(after, multipliers)
+        # Each read's outcome is now its polished state, which carries the read's count; the
+        # starts stay as samples (count 0), so a feasible start is never lost to a descent
+        # into an infeasible minimum, and reads are not counted twice.
         descended = Result.from_samples(program, after, energies=after_energy,
                                         num_occurrences=result.num_occurrences)
         merged = Result.from_samples(program, result.samples, energies=before_energy,
-                                     num_occurrences=result.num_occurrences).extended(
+                                     num_occurrences=np.zeros_like(result.num_occurrences)).extended(
             descended, info={**result.info, "polished": True})
         best = merged.best_index
         report = {"samples": int(result.num_samples),

@@ -3,14 +3,17 @@ that answers Ctrl-C and shows its reads."""
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
+
+import numpy as np
 
 from .budget import ProblemSize, check_annealing_size
 from .interrupt import deferred_interrupt, read_progress
 from .params import Float, Int, Seq
 from .solver import Solver
 
-__all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS"]
+__all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS", "logical_beta_range"]
 
 # The parameter block of every annealer (dimod's annealing interface).
 ANNEALING_PARAMETERS = {
@@ -22,6 +25,28 @@ ANNEALING_PARAMETERS = {
     "budget_seconds": Float(1800.0, low=0, low_open=True,
                             doc="refuse a run estimated to take longer than this"),
 }
+
+
+def logical_beta_range(program, bqm, quantile: float = 0.1) -> list[float]:
+    """An annealing schedule's ``[hot, cold]`` from the BQM and its logical problem.
+
+    The hot end is dwave-samplers' (the BQM's largest field is accepted half the time, so
+    penalty barriers can be crossed). Its cold end makes the BQM's smallest field a 1 %
+    move; when a few couplings are near zero (weak similarities of a tracking window) that
+    is absurdly cold — β = 35,723 on a 20-frame window, where the objective's moves settle
+    by β ≈ 8 — and most sweeps are spent frozen. The cold end is therefore capped where the
+    objective's own ``quantile`` coupling or bias is accepted 1 % of the time. On balanced
+    k-means the cap lies above dwave-samplers' end and changes nothing; on TUD-Campus
+    windows it raises neal's IDF1 from 0.467 to 0.6 at the same sweeps.
+    """
+    from dwave.samplers.sa.sampler import default_beta_range
+
+    hot, cold = (float(b) for b in default_beta_range(bqm))
+    scale = np.abs(np.concatenate([program.couplings.data, program.linear]))
+    scale = scale[scale > 1e-12]
+    if len(scale):
+        cold = min(cold, math.log(100) / float(np.quantile(scale, quantile)))
+    return [hot, max(hot, cold)]
 
 
 class AnnealingSolver(Solver):

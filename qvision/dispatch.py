@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .annealing import logical_beta_range
 from .errors import PluginError
 from .jsonable import jsonable
 from .multipliers import escalate
@@ -50,7 +51,11 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
     solver = cls()
     if cls.consumes == "bqm":
         def sample(lam: np.ndarray) -> Result:
-            result = _as_result(cls, solver.run(program.to_bqm(lam), **run_params), program)
+            bqm = program.to_bqm(lam)
+            schedule = {}
+            if cls.temperature_schedule and run_params.get("beta_range", ...) is None:
+                schedule["beta_range"] = logical_beta_range(program, bqm)  # not the BQM's alone
+            result = _as_result(cls, solver.run(bqm, **{**run_params, **schedule}), program)
             result.info["multipliers"] = _multiplier_summary(lam)
             return result
 

@@ -49,6 +49,9 @@ def test_polish_ends_every_sample_in_a_single_flip_local_minimum_and_never_worse
         assert program.energy(neighbours, lam).min() >= e - 1e-9
     report = polished.polish
     assert report["improved"] == int((e_after < e_before - 1e-9).sum()) > 0
+    # The reads are counted once: on their polished outcomes.
+    assert polished.result.num_reads == rough.result.num_reads
+    np.testing.assert_array_equal(result.num_occurrences[40:], rough.result.num_occurrences)
     if rough.objective is not None:
         assert polished.objective <= rough.objective + 1e-9
 
@@ -97,3 +100,32 @@ def test_an_estimate_far_too_small_still_ends_at_the_provable_bound_and_is_feasi
     exact = qvision.solve(problem, "scip").objective
     provable = qvision.solve(problem, "neal", seed=2, multipliers="provable").objective
     assert exact - 1e-9 <= sampled.objective <= provable + 1e-9
+
+
+def test_schedule_cold_end_is_capped_by_the_objective_scale():
+    """dwave-samplers' cold end follows the smallest field; a near-zero coupling of the
+    objective makes it absurd, and the logical cap takes over."""
+    import math
+
+    from dwave.samplers.sa.sampler import default_beta_range
+
+    from qvision.annealing import logical_beta_range
+    from qvision.problems.kmeans import generate_clusters
+
+    q = np.zeros((6, 6))
+    q[0, 1], q[2, 3], q[4, 5], q[1, 2] = 1.0, -2.0, 1.5, 1e-6
+    program = qvision.BinaryProgram(range(6), q, [0.5, -1.0, 0.3, 0.0, -0.7, 0.2])
+    bqm = program.to_bqm()
+    hot, cold = default_beta_range(bqm)
+    ours = logical_beta_range(program, bqm)
+    scale = np.abs(np.r_[program.couplings.data, program.linear])
+    expected = math.log(100) / np.quantile(scale[scale > 1e-12], 0.1)
+    assert ours[0] == pytest.approx(hot)
+    assert ours[1] == pytest.approx(min(cold, expected)) and ours[1] < cold
+    # Balanced k-means: the cap lies above the sampler's own end, which is kept.
+    kmeans = generate_clusters((6, 6, 6), seed=0).problem().compile()
+    kbqm = kmeans.to_bqm(5.0)
+    np.testing.assert_allclose(logical_beta_range(kmeans, kbqm), default_beta_range(kbqm))
+    # And the dispatcher hands it to the sampler when no beta_range is given.
+    sol = qvision.solve(program, "neal", num_reads=10, num_sweeps=10, seed=0)
+    assert sol.info["beta_range"] == pytest.approx(ours)
