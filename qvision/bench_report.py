@@ -174,21 +174,26 @@ def plot_summary(summary: list[dict[str, Any]], x: str, path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, (ax_time, ax_gap) = plt.subplots(1, 2, figsize=(11, 4))
     others = _other_axes(summary, x)
     lines = dict.fromkeys((s["label"], *(s[k] for k in others)) for s in summary)
-    for line in lines:
+    colours = plt.get_cmap("tab20").colors
+    markers = "os^vDP*Xhp<>"
+    for index, line in enumerate(lines):
+        style = {"color": colours[index % len(colours)], "marker": markers[index % len(markers)]}
         points = [s for s in summary if (s["label"], *(s[k] for k in others)) == line]
         label = line[0] + "".join(f", {k}={v}" for k, v in zip(others, line[1:]))
         xs = [s[x] for s in points]
         times = [s["wall_time"] for s in points]
         gaps = [s["gap_to_best"] for s in points]
-        ax_time.plot(xs, [np.nan if t is None else t for t in times], "o-", label=label)
-        ax_gap.plot(xs, [np.nan if g is None else g for g in gaps], "o-", label=label)
+        ax_time.plot(xs, [np.nan if t is None else t for t in times], "-", label=label, **style)
+        ax_gap.plot(xs, [np.nan if g is None else g for g in gaps], "-", label=label, **style)
     ax_time.set(xlabel=x, ylabel="wall time per instance (s)", yscale="log", title="time")
     ax_gap.set(xlabel=x, ylabel="relative gap to best known", yscale="symlog",
                title="gap (0 = optimum)")
+    ax_gap.yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
     ax_gap.set_ylim(bottom=0)
     ax_time.legend(fontsize=8)
     fig.tight_layout()

@@ -13,6 +13,7 @@ SOLVER_PARAMS = {
     "tabu": {"num_reads": 10, "seed": 0},
     "sqa": {"num_reads": 300, "seed": 0},
     "openjij": {"num_reads": 100, "seed": 0},
+    "feasible-anneal": {"num_reads": 20, "num_sweeps": 100, "seed": 0},
     "balanced-kmeans": {"n_init": 10, "seed": 0},
     "gurobi": {"seed": 0},
     "scip": {},
