@@ -29,6 +29,8 @@ from qvision.solver import Solver
 
 # Dense symmetric couplings up to this many variables (8 bytes each: 400 MB at the limit).
 MAX_DENSE_VARIABLES = 7000
+# The marginal matrix and the dense couplings must fit in memory.
+MAX_BYTES = 4 * 2**30
 # Measured here: about 1.5e8 chain-variable updates per second of the marginal matrix.
 UPDATES_PER_SECOND = 1.5e8
 
@@ -93,6 +95,11 @@ class FeasibleAnnealSolver(Solver):
         if size.variables > MAX_DENSE_VARIABLES:
             raise BudgetError(f"feasible-anneal: {magnitude(size.variables)} variables exceed "
                               f"its dense coupling limit of {MAX_DENSE_VARIABLES:,}; use neal")
+        memory = params["num_reads"] * size.variables * 8 + size.variables**2 * 8
+        if memory > MAX_BYTES:
+            raise BudgetError(f"feasible-anneal: {params['num_reads']:,} chains of "
+                              f"{magnitude(size.variables)} variables need about "
+                              f"{magnitude(memory / 2**30)} GiB; lower num_reads or use neal")
         items = size.items or size.variables
         seconds = (params["num_reads"] * params["num_sweeps"] * items * MAX_FLIPS
                    * size.variables / UPDATES_PER_SECOND)
@@ -105,6 +112,9 @@ class FeasibleAnnealSolver(Solver):
             beta_range: list[float] | None, seed: int | None, budget_seconds: float) -> Result:
         rng = np.random.default_rng(seed)
         chains = problem.feasible_chains(num_reads, rng)
+        if chains.num_items == 0:  # nothing to move (an empty window): the one state there is
+            return Result.from_samples(program, chains.samples(),
+                                       info={"status": "sampled", "beta_range": None})
         symmetric = (program.couplings + program.couplings.T).toarray()
         z = chains.samples().astype(np.float64)
         marginal = z @ symmetric + program.linear        # m_k = Σ_u C̃_ku z_u + b_k, per chain

@@ -8,7 +8,7 @@
 """
 
 from .dispatch import Resolve
-from .errors import (LicenceError, MissingDependencyError, MissingExtraError, PluginError,
+from .errors import (BudgetError, LicenceError, MissingDependencyError, MissingExtraError, PluginError,
                      QvisionError, SolverUnavailableError, StateBudgetError, UnknownNameError,
                      UnknownParameterError, UnknownSolverError, UnsupportedProblemError,
                      ValidationError)
@@ -33,6 +33,6 @@ __all__ = [
     "get_postprocessor", "register_plugin", "unregister_plugin", "hookimpl",
     "QvisionError", "ValidationError", "ParameterError", "UnknownNameError", "UnknownSolverError",
     "UnknownParameterError", "UnsupportedProblemError", "MissingDependencyError",
-    "StateBudgetError", "LicenceError", "SolverUnavailableError", "PluginError",
+    "BudgetError", "StateBudgetError", "LicenceError", "SolverUnavailableError", "PluginError",
     "MissingExtraError", "__version__",
 ]

@@ -65,3 +65,18 @@ def test_a_family_without_moves_is_told_what_to_use_instead():
         qvision.get_solver("feasible-anneal").check_problem(problem)
     with pytest.raises(qvision.UnsupportedProblemError):
         qvision.solve(qvision.BinaryProgram(range(3), np.eye(3)), "feasible-anneal")
+
+
+def test_degenerate_and_oversized_inputs():
+    from qvision.problems.kmeans import BalancedKMeans
+    from qvision.problems.mot import FrameAssignmentMOT
+
+    empty = qvision.solve(FrameAssignmentMOT([0, 0, 0], np.zeros((0, 3)), 2), "feasible-anneal")
+    assert empty.feasible and empty.objective == pytest.approx(0.0)
+    points = np.random.default_rng(0).normal(size=(5, 2))
+    single = qvision.solve(BalancedKMeans(points, [5]), "feasible-anneal", seed=0)
+    assert single.objective == pytest.approx(qvision.solve(BalancedKMeans(points, [5]),
+                                                           "exhaustive").objective)
+    big = generate_clusters((300, 300, 300), seed=0).problem()
+    with pytest.raises(qvision.BudgetError, match="GiB; lower num_reads"):
+        qvision.solve(big, "feasible-anneal", num_reads=1_000_000)

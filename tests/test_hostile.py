@@ -230,11 +230,19 @@ def interrupt_after(process, seconds: float):
     return out, err, time.perf_counter() - sent
 
 
-def test_ctrl_c_ends_a_long_sampler_run_within_two_seconds(world, tmp_path):
+@pytest.mark.parametrize("solver, params", [
+    ("neal", ["num_reads=20000"]),
+    ("feasible-anneal", ["num_sweeps=20000", "budget_seconds=1e6"]),
+    ("openjij", ["num_reads=20000", "seed=0"]),
+])
+def test_ctrl_c_ends_a_long_sampler_run_within_two_seconds(world, tmp_path, solver, params):
+    if not qvision.get_solver(solver).is_available():
+        pytest.skip(qvision.get_solver(solver).availability()[1])
     problem = BalancedKMeans(np.random.default_rng(0).normal(size=(150, 2)), (50, 50, 50))
     problem.to_json(tmp_path / "p.json")
-    process = run_cli("solve", str(tmp_path / "p.json"), "--solver", "neal", "--param",
-                      "num_reads=20000", cwd=tmp_path)
+    options = [x for p in params for x in ("--param", p)]
+    process = run_cli("solve", str(tmp_path / "p.json"), "--solver", solver, *options,
+                      cwd=tmp_path)
     out, err, waited = interrupt_after(process, 4.0)
     assert process.returncode == 130
     assert waited < 2.0, f"answered Ctrl-C after {waited:.1f} s"
