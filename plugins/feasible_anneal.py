@@ -56,12 +56,10 @@ def move_energy(marginal: np.ndarray, symmetric: np.ndarray, variables: np.ndarr
     """
     rows = np.arange(len(variables))[:, None]
     delta = (directions * marginal[rows, variables]).sum(axis=1)
-    width = variables.shape[1]
-    for k in range(width):  # the moved variables' couplings among themselves
-        for l in range(k + 1, width):
-            delta += (directions[:, k] * directions[:, l]
-                      * symmetric[variables[:, k], variables[:, l]])
-    return delta
+    # The moved variables' couplings among themselves: one (reads, K, K) gather; the
+    # symmetric matrix counts each pair twice and has a zero diagonal, hence the half.
+    among = symmetric[variables[:, :, None], variables[:, None, :]]
+    return delta + 0.5 * np.einsum("rk,rkl,rl->r", directions, among, directions)
 
 
 class FeasibleAnnealSolver(Solver):
