@@ -89,14 +89,13 @@ class BoltzmannPostProcessor(PostProcessor):
             resample_factor: int):
         if solution.problem is None:
             raise ValidationError("problem", "is a bare program", "boltzmann needs a declared problem")
+        temperature = solution.problem.posterior_temperature(sigma)
         result = solution.result
         if resample:
-            result = self._with_samples_at(
-                solution, resolve, solution.problem.posterior_temperature(sigma), resample_factor)
+            result = self._with_samples_at(solution, resolve, temperature, resample_factor)
         partition = solution.result.partition
         log_partition = None
         if exact and partition is not None:
-            temperature = solution.problem.posterior_temperature(sigma)
             log_partition = partition.log_partition(temperature, distinct=True)
         posterior = boltzmann_posterior(result, solution.problem, sigma=sigma,
                                         log_partition=log_partition)

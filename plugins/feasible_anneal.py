@@ -83,7 +83,7 @@ class FeasibleAnnealSolver(Solver):
     @classmethod
     def check_problem(cls, problem) -> None:
         super().check_problem(problem)
-        if problem.feasible_chains(1, np.random.default_rng(0)) is None:
+        if not problem.has_feasible_chains():
             raise UnsupportedProblemError(
                 f"solver {cls.name!r} needs a family with a feasible move set; "
                 f"{type(problem).__name__} has none (Problem.feasible_chains); use neal or scip")
@@ -116,20 +116,16 @@ class FeasibleAnnealSolver(Solver):
         symmetric = (program.couplings + program.couplings.T).toarray()
         z = chains.samples().astype(np.float64)
         marginal = z @ symmetric + program.linear        # m_k = Σ_u C̃_ku z_u + b_k, per chain
-
-        def energy_change(variables, directions):
-            return move_energy(marginal, symmetric, variables, directions)
-
         if beta_range is None:
-            probe = np.concatenate([energy_change(*chains.propose(rng)) for _ in range(20)])
+            probe = np.concatenate([move_energy(marginal, symmetric, *chains.propose(rng))
+                                    for _ in range(20)])
             beta_range = default_beta_range(probe)
         betas = np.geomspace(beta_range[0], beta_range[1], num_sweeps)
-        steps = max(chains.num_items, 1)
         with deferred_interrupt() as interrupted, read_progress(num_sweeps, self.name) as tick:
             for beta in betas:
-                for _ in range(steps):
+                for _ in range(chains.num_items):
                     variables, directions = chains.propose(rng)
-                    delta = energy_change(variables, directions)
+                    delta = move_energy(marginal, symmetric, variables, directions)
                     accept = (delta <= 0) | (rng.random(num_reads) < np.exp(-beta * np.maximum(delta, 0)))
                     accept &= np.any(directions != 0, axis=1)
                     if accept.any():

@@ -22,7 +22,7 @@ from .multipliers import escalate
 from .program import BinaryProgram, Multipliers
 from .registry import get_solver
 from .result import Result
-from .solver import Solver
+from .solver import MULTIPLIERS, Solver
 
 __all__ = ["run_solver", "Resolve"]
 
@@ -60,7 +60,7 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
             return result
 
         choice = params.get("multipliers")
-        if choice is None or (isinstance(choice, str) and choice == "auto"):
+        if MULTIPLIERS.is_default(choice):  # 'auto
             result, history = escalate(program, sample)
             result.info.update(multiplier_rounds=len(history), multiplier_history=history)
         else:

@@ -60,6 +60,14 @@ class Param:
         self.optional = optional or default is None  # a default of None accepts None
         self.doc = doc
 
+    def is_default(self, value: Any) -> bool:
+        """Whether ``value`` leaves the parameter at its default: ``None`` (not given), or a
+        scalar equal to the default (``"auto"`` for multipliers)."""
+        if value is None:
+            return True
+        scalar = isinstance(value, (str, bool, int, float))
+        return scalar and type(value) is type(self.default) and value == self.default
+
     # ---- what subclasses provide
     def _check(self, value: Any) -> Any:
         raise NotImplementedError

@@ -67,6 +67,12 @@ class Problem(abc.ABC):
         """A random instance of this family (used by ``qvision bench`` problem grids)."""
         raise NotImplementedError(f"problem kind {cls.kind!r} has no instance generator")
 
+    @classmethod
+    def has_feasible_chains(cls) -> bool:
+        """Whether the family overrides :meth:`feasible_chains` (the constraint-preserving
+        annealer needs it)."""
+        return cls.feasible_chains is not Problem.feasible_chains
+
     def feasible_chains(self, reads: int, rng: np.random.Generator) -> "FeasibleChains | None":
         """``reads`` Markov chains that move only between feasible states, for the
         constraint-preserving annealer; ``None`` (the default) when the family has no move

@@ -37,10 +37,6 @@ def _post_chain(post, post_params) -> list[tuple[type, dict[str, Any]]]:
     return chain
 
 
-def _left_default(value: Any) -> bool:
-    return value is None or (isinstance(value, str) and value == "auto")
-
-
 def solve(problem: Problem | BinaryProgram, solver: str, *,
           post: Sequence[str] | str | None = None,
           post_params: Mapping[str, Mapping[str, Any]] | None = None,
@@ -83,8 +79,9 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
     first = dict(params)
     if chain:  # the first post-processor may make this solve its own first step
         asked = chain[0][0].first_solve(program, chain[0][1])
+        declarations = cls.declared_parameters()
         first.update({k: v for k, v in asked.items()
-                      if k in cls.declared_parameters() and _left_default(params.get(k))})
+                      if k in declarations and declarations[k].is_default(params.get(k))})
     solution = Solution(declared, program, run_solver(program, declared, cls, first))
     resolve = Resolve(cls, params, program, declared)
     for post_cls, options in chain:

@@ -26,19 +26,15 @@ class InjectionChains:
         self.labels = np.full((reads, self.num_items), T, dtype=np.int64)
         self.owner = np.full((reads, problem.num_frames, T), -1, dtype=np.int64)
         self._pending = None
-        self._width = T + 1
-
-    def _var(self, row_start, det_local, track):
-        return row_start + det_local * self._width + track
 
     def propose(self, rng):
         problem, T = self.problem, self.problem.num_tracks
+        var = problem.variable
         reads = len(self.labels)
         rows = np.arange(reads)
         d = rng.integers(self.num_items, size=reads)
         f = problem.frame_of[d]
         local, dummy = d - problem.first[f], problem.counts[f]
-        start = problem.block_start[f]                    # column of (f, 0, 0)
         t = self.labels[rows, d]
         new = rng.integers(T, size=reads)
         new = np.where(new >= t, new + 1, new)           # uniform over the T labels ≠ t
@@ -50,12 +46,12 @@ class InjectionChains:
         # Slots: (d, t) off; (d, t') on; then t' taken from its holder (d' or the dummy),
         # or, for t' = false positive, t given to the dummy; last, t to d' or the dummy.
         variables = np.stack([
-            self._var(start, local, t),
-            self._var(start, local, new),
-            np.where(swap, self._var(start, other_local, safe_new),
-                     np.where(real_new, self._var(start, dummy, safe_new),
-                              self._var(start, dummy, safe_old))),
-            np.where(swap, self._var(start, other_local, t), self._var(start, dummy, safe_old)),
+            var(f, local, t),
+            var(f, local, new),
+            np.where(swap, var(f, other_local, safe_new),
+                     np.where(real_new, var(f, dummy, safe_new),
+                              var(f, dummy, safe_old))),
+            np.where(swap, var(f, other_local, t), var(f, dummy, safe_old)),
         ], 1)
         directions = np.stack([
             np.full(reads, -1),
