@@ -243,7 +243,8 @@ class DWaveSolver(Solver):
             "max_chain_length": int(lengths.max()),
             "mean_chain_length": float(lengths.mean()),
             "chain_break_fraction": float(np.average(breaks, weights=sampleset.record.num_occurrences)),
-            "chain_strength": float(context.get("chain_strength", np.nan)),
+            "chain_strength": float(np.nan if context.get("chain_strength") is None
+                                    else context["chain_strength"]),  # None: no chain to hold
             "embedding_time": embedding_time,
             "embedding_cached": cached,
             "annealing_time": annealing_time,

@@ -39,11 +39,13 @@ class GurobiSolver(MIQPSolver):
         try:
             model = gp.Model(env=env)
             x = model.addMVar(program.num_variables, vtype=GRB.BINARY)
+            needed = program.exclusions_outside_implied()  # the rest lie inside implied cliques
             model.setObjective(x @ form.quadratic @ x + form.linear @ x + form.offset, GRB.MINIMIZE)
             for matrix, sense, rhs in ((program.eq_matrix, "=", program.eq_rhs),
                                        (program.ineq_matrix, "<", program.ineq_rhs),
-                                       (program.exclusion_matrix(), "<",
-                                        np.ones(len(program.exclusions)))):
+                                       (program.exclusion_matrix()[needed], "<",
+                                        np.ones(len(needed))),
+                                       (program.implied_matrix, "<", program.implied_rhs)):
                 if matrix.shape[0]:
                     model.addMConstr(matrix, x, sense, rhs)
             if time_limit is not None:

@@ -58,7 +58,9 @@ class ScipSolver(MIQPSolver):
         x = [model.addVar(vtype="B", name=f"z{j}") for j in range(program.num_variables)]
         _rows(model, x, program.eq_matrix, program.eq_rhs, "==")
         _rows(model, x, program.ineq_matrix, program.ineq_rhs, "<=")
-        _rows(model, x, program.exclusion_matrix(), np.ones(len(program.exclusions)), "<=")
+        needed = program.exclusions_outside_implied()  # the rest lie inside implied cliques
+        _rows(model, x, program.exclusion_matrix()[needed], np.ones(len(needed)), "<=")
+        _rows(model, x, program.implied_matrix, program.implied_rhs, "<=")
 
         upper = form.quadratic.tocoo()
         off = upper.row < upper.col

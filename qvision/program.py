@@ -116,6 +116,11 @@ class BinaryProgram:
         A problem-specific proof: returns a multiplier above which the feasible optimum is
         the ground state. :meth:`default_multiplier` takes the smaller of it and the
         generic bound.
+    implied_matrix, implied_rhs : (s, n) array and (s,) array, optional
+        Valid inequalities ``C z <= f`` that the constraints already imply (for example one
+        clique row ``Σ z <= 1`` standing for many exclusions). They change no feasible set:
+        MIQP solvers add them to tighten their relaxation; samplers, penalties and
+        feasibility checks ignore them.
     """
 
     def __init__(
@@ -136,6 +141,8 @@ class BinaryProgram:
         feasible_space: FeasibleSpace | None = None,
         feasible_point: Callable[[], np.ndarray] | np.ndarray | None = None,
         multiplier_bound: Callable[[], float] | None = None,
+        implied_matrix=None,
+        implied_rhs=None,
     ):
         self.variables = list(variables)
         n = len(self.variables)
@@ -170,6 +177,10 @@ class BinaryProgram:
                                   "with itself", "give pairs of two distinct variable indices")
         self.exclusions = np.sort(pairs, axis=1)
         self.exclusion_names = _names(exclusion_names, len(pairs), "excl", "exclusion_names")
+
+        rows = 0 if implied_matrix is None else sp.csr_matrix(implied_matrix).shape[0]
+        self.implied_matrix = _as_csr(implied_matrix, (rows, n), "implied_matrix")
+        self.implied_rhs = _as_vector(implied_rhs, rows, "implied_rhs")
 
         names = self.eq_names + self.ineq_names + self.exclusion_names
         if len(set(names)) != len(names):
@@ -234,6 +245,18 @@ class BinaryProgram:
         q = len(self.exclusions)
         return sp.csr_matrix((np.ones(2 * q), (np.repeat(np.arange(q), 2), self.exclusions.ravel())),
                              shape=(q, self.num_variables))
+
+    def exclusions_outside_implied(self) -> np.ndarray:
+        """Indices of the exclusions that no implied clique row (0/1 coefficients, right-hand
+        side 1) already contains: a MIQP model that has the implied rows needs only these."""
+        c = self.implied_matrix
+        clique = (self.implied_rhs == 1) & (np.diff(c.indptr) == np.asarray((c == 1).sum(axis=1)).ravel())
+        if not len(self.exclusions) or not clique.any():
+            return np.arange(len(self.exclusions))
+        rows = c[clique]
+        together = (rows.T @ rows).tocsr()  # (n, n): how many clique rows hold both variables
+        i, j = self.exclusions[:, 0], self.exclusions[:, 1]
+        return np.flatnonzero(np.asarray(together[i, j]).ravel() == 0)
 
     def violations(self, samples) -> np.ndarray:
         """Amount by which each sample violates each row, shape ``(m, rows)``.

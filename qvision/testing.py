@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .errors import UnsupportedProblemError
 from .program import BinaryProgram
 from .result import Result
 
@@ -107,7 +108,8 @@ def check_solver(name: str, params: Mapping[str, Any] | None = None, *,
     """Run solver ``name`` on every known-answer problem it accepts and assert it conforms.
 
     Returns the names of the cases that were run; a case whose problem type the solver
-    does not take (``consumes = "problem"`` solvers) is skipped.
+    does not take (``consumes = "problem"`` solvers, or an ``UnsupportedProblemError``, as
+    feasible-anneal raises for a family without moves) is skipped.
 
     Besides the answers, the solver's declarations are checked: every declared default
     passes its own rule, and a solver that declares ``exact_partition_function`` returns a
@@ -122,7 +124,10 @@ def check_solver(name: str, params: Mapping[str, Any] | None = None, *,
         program_only = isinstance(case.problem, BinaryProgram)
         if cls.consumes == "problem" and (program_only or not isinstance(case.problem, cls.problem_types)):
             continue
-        solution = solve(case.problem, solver=name, **dict(params or {}))
+        try:
+            solution = solve(case.problem, solver=name, **dict(params or {}))
+        except UnsupportedProblemError:  # the solver says it does not take this family
+            continue
         check_result(solution.result, solution.program)
         if cls.exact_partition_function:
             _check_partition(solution)

@@ -149,3 +149,27 @@ def test_spin_sampleset_is_read_as_binary(rng):
                                              bqm.change_vartype("SPIN", inplace=False))
     result = qvision.Result.from_sampleset(spins, program)
     np.testing.assert_allclose(np.sort(result.energies), np.sort(program.energy(z, 2.0)))
+
+
+def test_implied_rows_change_no_answer_and_cover_their_exclusions():
+    """Clique rows implied by exclusions: only uncovered exclusions remain for MIQP models,
+    feasibility ignores them, and SCIP with them finds exhaustive's optimum."""
+    import qvision
+
+    rng = np.random.default_rng(3)
+    n = 7
+    pairs = np.array([[0, 1], [1, 2], [0, 2], [2, 3], [4, 5], [5, 6], [4, 6]])
+    cliques = np.zeros((3, n))
+    cliques[0, [0, 1, 2]] = 1
+    cliques[1, [4, 5, 6]] = 1
+    cliques[2, [0, 6]] = 2  # not a 0/1 row: covers nothing
+    q = rng.normal(size=(n, n))
+    program = BinaryProgram(range(n), q, rng.normal(size=n) - 1, exclusions=pairs,
+                            implied_matrix=cliques, implied_rhs=[1, 1, 2])
+    assert program.exclusions_outside_implied().tolist() == [3]
+    states = ((np.arange(1 << n)[:, None] >> np.arange(n)) & 1).astype(float)
+    plain = BinaryProgram(range(n), q, program.linear - np.diag(q), exclusions=pairs)
+    assert np.array_equal(program.is_feasible(states), plain.is_feasible(states))
+    best = program.objective(states[program.is_feasible(states)]).min()
+    for solver in ("exhaustive", "scip"):
+        assert qvision.solve(program, solver=solver).objective == pytest.approx(best, abs=1e-9)

@@ -1,0 +1,226 @@
+"""Reproductions of thesis chapter 5 on synthetic games: Table 5.1 (ablation, re-tuned per
+removed term), Tables 5.2/5.3 (ours vs the oracle greedy baseline over its window),
+Table 5.4 (weights tuned per game), Fig. 5.3 (top view), and the full-game timing.
+
+Run ``python benchmarks/repro_robots.py --write-readme``. Every finished step (a tuning, a
+test evaluation) is appended to ``benchmarks/results/repro_robots.jsonl``, so a rerun
+resumes; ``--particles``/``--iterations`` default to the thesis' 50 × 100 (the recorded run
+used a smaller budget, named in the README table).
+
+Data: weights are fitted on the training games (seeds 100–104, 600 frames) only; the test
+games (seeds 200–204, 1500 frames, one with a team reporting the field centre and one with a
+weak jersey classifier) are used for nothing but the reported numbers — except Table 5.4,
+which by its definition tunes on each test game. The oracle baseline's window is chosen on
+the training games (Table 5.3 also lists every window on the test games, as the thesis does).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _report import machine, pyplot, write_section
+from qvision.bench import append_row, read_rows
+from qvision.problems.robots import (GameSettings, build_costs, field_trajectories, generate_game, identify,
+                                     tracklet_truth)
+from qvision.problems.robots.baseline import WINDOWS, greedy_oracle
+from qvision.problems.robots.features import TERMS
+from qvision.problems.robots.metrics import MPIRScorer
+from qvision.problems.robots.tuning import tune_weights
+
+HERE = Path(__file__).parent
+RESULTS = HERE / "results" / "repro_robots.jsonl"
+FIGURES = HERE / "figures"
+WEIGHTS = HERE.parent / "problems" / "robots" / "data" / "weights.json"
+TRAIN = [(100 + k, GameSettings(frames=600)) for k in range(5)]
+TEST = [(200, GameSettings(frames=1500)), (201, GameSettings(frames=1500, centre_team=1)),
+        (202, GameSettings(frames=1500, jersey_accuracy=0.65)), (203, GameSettings(frames=1500)),
+        (204, GameSettings(frames=1500, loc_noise=(0.4, 0.5)))]
+SOLVE = {"solver": "scip", "window": 500, "overlap": 150, "time_limit": 20}
+ABLATIONS = ("loc", "duration", "team", "fallen", "penalties", "cont")
+NAMES = {"loc": "Self Loc.", "duration": "Tracklet Duration", "team": "Team Det.", "fallen": "Fallen Flag",
+         "penalties": "Penalized Flag", "cont": "Tracklet Distance"}
+
+
+def games(spec):
+    return [generate_game(seed, settings, name=f"seed-{seed}") for seed, settings in spec]
+
+
+def tuned(rows, key, train, budget, **options):
+    """A tuning result, from the results file or computed and recorded."""
+    for row in rows:
+        if row.get("step") == "tune" and row.get("key") == key and row.get("budget") == budget:
+            return row
+    began = time.perf_counter()
+    params = {k: v for k, v in SOLVE.items() if k != "solver"}
+    result = tune_weights(train, particles=budget[0], iterations=budget[1], solver=SOLVE["solver"], **params, **options)
+    row = {"step": "tune", "key": key, "budget": budget, **result.to_dict(), "seconds": time.perf_counter() - began}
+    append_row(RESULTS, row)
+    rows.append(row)
+    return row
+
+
+def evaluated(rows, key, test, weights, offset, **options):
+    """Test MPIR per game of one weighting, recorded."""
+    for row in rows:
+        if row.get("step") == "test" and row.get("key") == key:
+            return row
+    scores, seconds = [], []
+    for game in test:
+        out = identify(game, weights=weights, offset=offset, **SOLVE, **options)
+        scores.append(out.mpir)
+        seconds.append(out.seconds)
+    row = {"step": "test", "key": key, "mpir": scores, "seconds": seconds, "games": [g.name for g in test]}
+    append_row(RESULTS, row)
+    rows.append(row)
+    return row
+
+
+def top_view(game, robot, path: Path) -> None:
+    """Fig. 5.3: log trajectories (dotted), tracklets in field coordinates, matches."""
+    plt = pyplot()
+    position, _ = field_trajectories(game)
+    t, log = game.tracklets, game.log
+    fig, ax = plt.subplots(figsize=(9, 6))
+    colours = plt.cm.tab10(np.arange(log.num_robots) % 10)
+    window = t.frame < 450  # the first 15 s, as the figure shows a moment of play
+    for i in range(log.num_robots):
+        mine = (log.robots == i) & (log.times < 15)
+        ax.plot(log.positions[mine, 0], log.positions[mine, 1], ":", color=colours[i], lw=1.5)
+    for j in np.unique(t.tracklet[window]):
+        rows = window & (t.tracklet == j)
+        colour = colours[robot[j]] if robot[j] >= 0 else (0.6, 0.6, 0.6, 1)
+        ax.plot(position[rows, 0], position[rows, 1], "-", color=colour, lw=2)
+        ax.annotate(f"{j}→{robot[j] if robot[j] >= 0 else '–'}", position[rows][0], fontsize=6)
+    ax.set_xlim(-4.8, 4.8)
+    ax.set_ylim(-3.3, 3.3)
+    ax.set_aspect("equal")
+    ax.set_title(f"{game.name}, first 15 s: log (dotted) and matched tracklets (solid, robot colour; grey: unassigned)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def full_game(rows):
+    """The full-size check: a 5000-frame game, SCIP whole (120 s) and windowed."""
+    for row in rows:
+        if row.get("step") == "full-game":
+            return row
+    game = generate_game(300, GameSettings(frames=5000), name="seed-300")
+    costs = build_costs(game)
+    out = {}
+    for label, options in (("whole", {"time_limit": 120}), ("window 500", {"window": 500, "overlap": 150, "time_limit": 20})):
+        result = identify(game, costs=costs, **options)
+        out[label] = {"seconds": result.seconds, "objective": result.objective, "status": result.status,
+                      "mpir": result.mpir, "variables": result.variables, "couplings": result.couplings}
+    row = {"step": "full-game", "tracklets": game.tracklets.num_tracklets, **out}
+    append_row(RESULTS, row)
+    rows.append(row)
+    return row
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--particles", type=int, default=50)
+    parser.add_argument("--iterations", type=int, default=100)
+    parser.add_argument("--ablation-particles", type=int, default=None, help="default: --particles")
+    parser.add_argument("--ablation-iterations", type=int, default=None, help="default: --iterations")
+    parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--skip-full-game", action="store_true")
+    parser.add_argument("--write-readme", action="store_true")
+    args = parser.parse_args()
+    RESULTS.parent.mkdir(exist_ok=True)
+    FIGURES.mkdir(exist_ok=True)
+    rows = read_rows(RESULTS) if RESULTS.exists() else []
+    budget = [args.particles, args.iterations]
+    small = [args.ablation_particles or args.particles, args.ablation_iterations or args.iterations]
+    train, test = games(TRAIN), games(TEST)
+
+    full = tuned(rows, "full-pso", train, budget, workers=args.workers)
+    WEIGHTS.parent.mkdir(exist_ok=True)
+    WEIGHTS.write_text(json.dumps({"weights": full["weights"], "offset": full["offset"],
+                                   "fitted_on": full["fitted_on"], "optimiser": "nevergrad ConfPSO",
+                                   "budget": budget, "train_mpir": full["train_mpir"]}, indent=1) + "\n")
+    de = tuned(rows, "full-de", train, budget, optimiser="de", workers=args.workers)
+    ours = evaluated(rows, "full-pso", test, full["weights"], full["offset"])
+    ours_de = evaluated(rows, "full-de", test, de["weights"], de["offset"])
+
+    # Oracle greedy baseline: window chosen on the training games, every window on test.
+    def baseline(gs):
+        out = {}
+        for w in WINDOWS:
+            out[w] = [MPIRScorer(g).score_tracklets(greedy_oracle(g, tracklet_truth(g), w)) for g in gs]
+        return out
+    base_train, base_test = baseline(train), baseline(test)
+    chosen = max(WINDOWS, key=lambda w: np.mean(base_train[w]))
+
+    ablation = {}
+    for term in ABLATIONS:
+        terms = [t for t in TERMS if t != term]
+        options = {"penalties": False, "terms": TERMS} if term == "penalties" else {"terms": terms}
+        row = tuned(rows, f"without-{term}", train, small, workers=args.workers, **options)
+        test_row = evaluated(rows, f"without-{term}", test, row["weights"], row["offset"],
+                             terms=options["terms"], penalties=term != "penalties")
+        ablation[term] = (row, test_row)
+
+    per_game = {}
+    for game in test[:3]:
+        row = tuned(rows, f"per-game-{game.name}", [game], small, workers=args.workers)
+        per_game[game.name] = row
+
+    top_view(test[0], identify(test[0], weights=full["weights"], offset=full["offset"], **SOLVE).robot,
+             FIGURES / "robots_top_view.png")
+    timing = None if args.skip_full_game else full_game(rows)
+
+    pct = lambda v: f"{100 * np.mean(v):.2f}"  # noqa: E731
+    lines = [f"Machine: {machine()}.", "",
+             f"Tuning: nevergrad ConfPSO (cognitive = social = 2) and DifferentialEvolution, {budget[0]} particles × "
+             f"{budget[1]} iterations for the full model, {small[0]} × {small[1]} per ablation and per game "
+             "(the thesis: 50 × 100); fitted on training games "
+             f"{', '.join(full['fitted_on'])} (600 frames each). Test: {', '.join(ours['games'])} (1500 frames; "
+             "seed 201 has a team reporting the field centre, 202 a weak jersey classifier, 204 noisier "
+             "self-localisation), never used for tuning. Solver: SCIP (linearised), windows of 500 frames + "
+             "150 look-ahead, 20 s per window.", "",
+             "**Table 5.1** (ablation, MPIR % on the test games, each column re-tuned without its term):", "",
+             "| Full | " + " | ".join(NAMES[t] for t in ABLATIONS) + " |",
+             "|---:|" + "---:|" * len(ABLATIONS),
+             f"| {pct(ours['mpir'])} | " + " | ".join(pct(ablation[t][1]["mpir"]) for t in ABLATIONS) + " |", "",
+             "**Table 5.2** (MPIR % on the test games):", "",
+             "| method | MPIR | per game |", "|---|---:|---|",
+             f"| ours, PSO weights | {pct(ours['mpir'])} | {' / '.join(f'{100 * v:.1f}' for v in ours['mpir'])} |",
+             f"| ours, DE weights | {pct(ours_de['mpir'])} | {' / '.join(f'{100 * v:.1f}' for v in ours_de['mpir'])} |",
+             f"| oracle greedy, window {chosen} (chosen on training games) | {pct(base_test[chosen])} | "
+             f"{' / '.join(f'{100 * v:.1f}' for v in base_test[chosen])} |", "",
+             f"Training MPIR: PSO {100 * full['train_mpir']:.2f} ({full['seconds']:.0f} s), DE {100 * de['train_mpir']:.2f} "
+             f"({de['seconds']:.0f} s). Test time per game (ours): {np.mean(ours['seconds']):.1f} s.", "",
+             "**Table 5.3** (oracle greedy baseline over its re-identification window, MPIR %):", "",
+             "| window (frames) | " + " | ".join(map(str, WINDOWS)) + " |", "|---|" + "---:|" * len(WINDOWS),
+             "| training games | " + " | ".join(pct(base_train[w]) for w in WINDOWS) + " |",
+             "| test games | " + " | ".join(pct(base_test[w]) for w in WINDOWS) + " |", "",
+             "**Table 5.4** (weights tuned on each test game alone, explanatory only):", "",
+             "| game | " + " | ".join(TERMS) + " | offset | MPIR % |", "|---|" + "---:|" * (len(TERMS) + 2)]
+    for name, row in per_game.items():
+        lines.append(f"| {name} | " + " | ".join(f"{row['weights'].get(t, 0):.2f}" for t in TERMS)
+                     + f" | {row['offset']:.2f} | {100 * row['train_mpir']:.1f} |")
+    lines.append("| training games (shipped) | " + " | ".join(f"{full['weights'].get(t, 0):.2f}" for t in TERMS)
+                 + f" | {full['offset']:.2f} | {100 * full['train_mpir']:.1f} |")
+    if timing:
+        lines += ["", f"**Full game** (seed 300, 5000 frames, {timing['tracklets']} tracklets, "
+                  f"{timing['whole']['variables']} variables, {timing['whole']['couplings']} couplings):", "",
+                  "| SCIP | seconds | objective | status | MPIR % |", "|---|---:|---:|---|---:|"]
+        for label in ("whole", "window 500"):
+            r = timing[label]
+            lines.append(f"| {label} | {r['seconds']:.1f} | {r['objective']:.3f} | {r['status']} | {100 * r['mpir']:.2f} |")
+    lines += ["", "Figure: `figures/robots_top_view.png` (Fig. 5.3's top view, first 15 s of seed 200)."]
+    body = "\n".join(lines)
+    print(body)
+    if args.write_readme:
+        write_section("repro-robots", body)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,72 @@
+"""The reference method of thesis 5.2.9: greedy tracklet matching with an oracle start.
+
+The first tracklet of every robot is given its true id (the oracle); every other tracklet,
+in order of its first frame, joins the spatially closest *inactive* robot track — one whose
+last tracklet ended before this one starts, at most ``window`` frames earlier — or stays
+unassigned. The thesis runs it on DeepSORT's tracklets; here it runs on the same tracklets
+as the optimiser, so the comparison isolates the matching.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qvision.errors import ValidationError
+
+from .features import field_trajectories
+from .game import Game
+
+__all__ = ["greedy_oracle", "WINDOWS"]
+
+WINDOWS = (30, 150, 300, 900, 1800, 3600, 5400)  # re-identification windows of Table 5.3, frames
+
+
+def greedy_oracle(game: Game, truth: np.ndarray, window: int = 900, *, trajectories=None) -> np.ndarray:
+    """Robot of every tracklet (``-1``: unassigned) by the oracle greedy matcher.
+
+    Parameters
+    ----------
+    game : Game
+    truth : (M,) int
+        True robot of every tracklet (``-1`` for false positives), for the oracle start.
+    window : int
+        Re-identification window in frames.
+    trajectories : (positions, velocities), optional
+        :func:`~.features.field_trajectories` of the game, when already computed.
+    """
+    if window < 1:
+        raise ValidationError("window", f"is {window}", "use at least 1 frame")
+    t = game.tracklets
+    M, N = t.num_tracklets, game.log.num_robots
+    truth = np.asarray(truth)
+    if truth.shape != (M,):
+        raise ValidationError("truth", f"has shape {truth.shape}, expected ({M},)", "give one robot per tracklet")
+    position = (trajectories or field_trajectories(game))[0]
+    bounds = t.bounds()
+    start, end = t.frame[bounds[:-1]], t.frame[bounds[1:] - 1]
+    first_pos, last_pos = position[bounds[:-1]], position[bounds[1:] - 1]
+    order = np.argsort(start, kind="stable")
+    oracle = np.full(M, False)
+    for robot in range(N):
+        mine = order[truth[order] == robot]
+        if len(mine):
+            oracle[mine[0]] = True
+    out = np.full(M, -1)
+    track_end = np.full(N, -np.inf)          # last frame of each robot's track so far
+    track_pos = np.full((N, 2), np.nan)
+    started = np.zeros(N, dtype=bool)
+    for j in order:
+        if oracle[j]:
+            robot = truth[j]
+        else:
+            free = started & (track_end < start[j]) & (start[j] - track_end <= window)
+            if not free.any():
+                continue
+            distance = np.where(free, np.linalg.norm(track_pos - first_pos[j], axis=1), np.inf)
+            robot = int(np.argmin(distance))
+        if track_end[robot] >= start[j]:  # the oracle's own tracklet may overlap a greedy pick
+            continue
+        out[j] = robot
+        started[robot] = True
+        track_end[robot], track_pos[robot] = end[j], last_pos[j]
+    return out

@@ -1,0 +1,175 @@
+"""The robot-identification family's plugin: its problem, known answers and ``qvision robots``."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from qvision.cli import int_at_least
+from qvision.errors import ValidationError
+from qvision.hookspecs import hookimpl
+
+from .model import TrackletAssignment
+
+
+@hookimpl
+def register_problems(register):
+    register(TrackletAssignment)
+
+
+def _weights(path):
+    from .model import check_weights
+    from .weights import shipped_weights
+
+    if path is None:
+        return shipped_weights()
+    try:
+        data = json.loads(Path(path).read_text())
+        return check_weights(data["weights"], data["offset"])
+    except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
+        raise ValidationError("--weights", f"{path} is not a weights file ({type(error).__name__}: {error})",
+                              'give JSON like {"weights": {"loc": 0.5, ...}, "offset": -0.3}') from None
+
+
+def _generate(args) -> int:
+    from .game import save_game
+    from .synthetic import GameSettings, generate_game
+
+    from qvision.files import check_output_folder
+
+    check_output_folder(Path(args.out), force=args.force)
+    settings = GameSettings(frames=args.frames, centre_team=args.centre_team,
+                            jersey_accuracy=args.jersey_accuracy)
+    game = generate_game(args.seed, settings)
+    save_game(game, args.out, force=args.force)
+    print(f"wrote {args.out}: {game.num_frames} frames, {game.tracklets.num_tracklets} tracklets, "
+          f"{game.log.num_robots} robots")
+    return 0
+
+
+def _write_boxes(path: Path, game, robot: np.ndarray, force: bool) -> None:
+    from qvision.files import check_output_file, write_text_atomic
+
+    check_output_file(path, force=force)
+    t = game.tracklets
+    on = robot[t.tracklet] >= 0
+    rows = np.column_stack([t.frame[on] + 1, robot[t.tracklet][on], t.box[on]])
+    write_text_atomic(path, "frame,robot,x,y,w,h\n" + "".join(
+        f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f}\n" for r in rows))
+
+
+def _solve(args) -> int:
+    from tqdm import tqdm
+
+    from qvision.files import check_output_file
+    from qvision.params import parse_assignments
+    from qvision.registry import get_solver
+
+    from .game import load_game
+    from .pipeline import identify
+
+    params = parse_assignments(args.param or [], get_solver(args.solver))
+    weights, offset = _weights(args.weights)
+    if args.out:
+        check_output_file(Path(args.out), force=args.force)
+    game = load_game(args.game)
+    progress = None
+    if args.window:
+        windows = game.num_frames // args.window + 1
+        progress = tqdm(total=windows, desc="windows", unit="window", leave=False, disable=None)
+    try:
+        out = identify(game, solver=args.solver, weights=weights, offset=offset, window=args.window,
+                       overlap=args.overlap, progress=progress, **params)
+    finally:
+        if progress is not None:
+            progress.close()
+    if args.out:
+        _write_boxes(Path(args.out), game, out.robot, args.force)
+        print(f"robot ids written to {args.out}")
+    assigned = int((out.robot >= 0).sum())
+    print(f"{args.solver}: {assigned} of {len(out.robot)} tracklets assigned, {out.variables} variables, "
+          f"objective {out.objective:.4f}, {out.seconds:.2f} s, status {out.status}")
+    if out.mpir is not None:
+        print(f"MPIR {100 * out.mpir:.2f}")
+    if out.status and "time_limit" in out.status:
+        print("qvision: the solver stopped at its time limit; the answer is its incumbent. Pass "
+              "--window 500 to solve in time windows, or a larger --param time_limit=...", file=sys.stderr)
+    return 0
+
+
+def _baseline(args) -> int:
+    from .baseline import greedy_oracle
+    from .game import load_game
+    from .metrics import MPIRScorer
+    from .synthetic import tracklet_truth
+
+    game = load_game(args.game)
+    if game.truth is None:
+        raise ValidationError("game", f"{args.game} has no gt.csv", "the oracle baseline needs ground truth")
+    truth = tracklet_truth(game)
+    scorer = MPIRScorer(game)
+    score = scorer.score_tracklets(greedy_oracle(game, truth, args.window))
+    print(f"oracle greedy (window {args.window} frames): MPIR {100 * score:.2f}")
+    return 0
+
+
+def _robots(args) -> int:
+    return {"generate": _generate, "solve": _solve, "baseline": _baseline}[args.robots_command](args)
+
+
+@hookimpl
+def register_commands(cli):
+    robots = cli.add_command("robots", _robots, help="identify robots in a RoboCup game: generate a "
+                             "synthetic game, solve one with any solver, score it (thesis ch. 5)")
+    sub = robots.add_subparsers(dest="robots_command", required=True, metavar="{generate,solve,baseline}")
+    gen = sub.add_parser("generate", help="write a synthetic game with ground truth")
+    gen.add_argument("--out", required=True, help="game folder to create")
+    gen.add_argument("--seed", type=int_at_least(0), default=0, help="game seed")
+    gen.add_argument("--frames", type=int_at_least(30), default=5000, help="video length (30 fps)")
+    gen.add_argument("--centre-team", type=int, choices=(0, 1), default=None,
+                     help="a team whose robots mostly report the field centre")
+    gen.add_argument("--jersey-accuracy", type=float, default=0.8, help="jersey classifier accuracy")
+    gen.add_argument("--force", action="store_true", help="write into a non-empty folder")
+
+    sol = sub.add_parser("solve", help="assign a game's tracklets to robots; MPIR with ground truth")
+    sol.add_argument("game", help="game folder (game.json, log.json, tracklets.csv, optional gt.csv)")
+    sol.add_argument("--solver", default="scip", help="solver name (see qvision solvers)")
+    sol.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
+    sol.add_argument("--weights", default=None, help="weights JSON (default: the shipped, PSO-tuned ones)")
+    sol.add_argument("--window", type=int_at_least(1), default=None,
+                     help="solve in windows of this many frames (size-limited solvers, samplers)")
+    sol.add_argument("--overlap", type=int_at_least(0), default=300, help="look-ahead frames of each window")
+    sol.add_argument("--out", default=None, help="write frame,robot,box CSV of the identified boxes")
+    sol.add_argument("--force", action="store_true", help="replace an existing --out file")
+
+    base = sub.add_parser("baseline", help="MPIR of the oracle greedy tracklet matcher (5.2.9)")
+    base.add_argument("game", help="game folder with gt.csv")
+    base.add_argument("--window", type=int_at_least(1), default=900, help="re-identification window, frames")
+
+
+def _case(seed: int):
+    """A short two-robot game cut to at most 14 variables, its optimum by enumeration of eq. 5.1."""
+    import itertools
+
+    from qvision.testing import KnownAnswer
+
+    from .features import build_costs
+    from .synthetic import GameSettings, generate_game
+    game = generate_game(seed, GameSettings(frames=90, robots_per_team=1, false_tracklet_rate=0.5))
+    weights = {"loc": 0.5, "team": 0.2, "fallen": 0.1, "duration": 0.1, "cont": 0.1}
+    full = TrackletAssignment.from_costs(build_costs(game), weights, -0.4)
+    problem = full.restricted(np.arange(min(full.num_tracklets, 7)), np.full(full.num_tracklets, -1))
+    best = np.inf
+    for robots in itertools.product(range(-1, problem.num_robots), repeat=problem.num_tracklets):
+        robots = np.array(robots)
+        if problem.is_valid(robots):
+            best = min(best, problem.energy_of(robots))
+    return KnownAnswer(f"tracklet-assignment-{seed}", problem, best)
+
+
+@hookimpl
+def register_known_answers(register):
+    register(_case(3))

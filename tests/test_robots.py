@@ -1,0 +1,391 @@
+"""Tracklet-to-robot assignment (thesis ch. 5): model, front end, metric, baseline, tuning, CLI."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+import qvision
+from qvision.cli import main
+from qvision.errors import MissingDependencyError, ValidationError
+from qvision.problems.robots import (Camera, GameLog, GameSettings, MPIRScorer, TrackletAssignment, Tracklets,
+                                     build_costs, generate_game, greedy_oracle, identify, load_game, save_game,
+                                     solve_windowed, tracklet_truth)
+from qvision.problems.robots.features import _smooth, overlapping_pairs
+from qvision.problems.robots.metrics import box_iou_pairs
+from qvision.problems.robots.weights import EQUAL_WEIGHTS
+
+
+@pytest.fixture(scope="module")
+def game():
+    return generate_game(7, GameSettings(frames=450))
+
+
+@pytest.fixture(scope="module")
+def costs(game):
+    return build_costs(game)
+
+
+@pytest.fixture(scope="module")
+def problem(costs):
+    return TrackletAssignment.from_costs(costs, *EQUAL_WEIGHTS)
+
+
+def direct_energy(problem, robot):
+    """Eq. 5.1 by loops over the definition, independent of the model's vector code."""
+    total = 0.0
+    for j, i in enumerate(robot):
+        if i >= 0:
+            total += problem.offset + sum(problem.weights[n] * c[i, j] for n, c in problem.unary.items())
+            if problem.fixed_cost is not None:
+                total += problem.fixed_cost[i, j]
+    for p, (j, k) in enumerate(zip(problem.pair_j, problem.pair_k)):
+        if robot[j] >= 0 and robot[j] == robot[k]:
+            total += sum(problem.weights[n] * c[p] for n, c in problem.pairwise.items())
+    return total
+
+
+def random_valid(problem, rng):
+    robot = np.full(problem.num_tracklets, -1)
+    for j in rng.permutation(problem.num_tracklets):
+        i = rng.integers(-1, problem.num_robots)
+        robot[j] = i
+        if i >= 0 and not problem.is_valid(robot):
+            robot[j] = -1
+    return robot
+
+
+def small(problem, tracklets, robots=None):
+    sub = problem.restricted(np.arange(tracklets), np.full(problem.num_tracklets, -1))
+    return sub
+
+
+def test_decoded_energy_is_eq_5_1(problem):
+    rng = np.random.default_rng(0)
+    program = problem.compile()
+    for _ in range(5):
+        robot = random_valid(problem, rng)
+        z = problem.encode(robot)
+        assert program.is_feasible(z)[0]
+        assert program.objective(z)[0] == pytest.approx(direct_energy(problem, robot), abs=1e-9)
+        assert np.array_equal(problem.decode(z).robot, robot)
+
+
+def test_feasibility_matches_constraints(problem):
+    """The program's exclusions hold exactly when 5.2, 5.3 and the penalties do."""
+    rng = np.random.default_rng(1)
+    program = problem.compile()
+    checked = 0
+    for _ in range(200):
+        robot = rng.integers(-1, problem.num_robots, problem.num_tracklets)
+        robot[problem.blocked[np.maximum(robot, 0), np.arange(len(robot))] & (robot >= 0)] = -1
+        z = problem.encode(robot)
+        assert program.is_feasible(z)[0] == problem.is_valid(robot)
+        checked += problem.is_valid(robot)
+    # Two robots on one tracklet violate 5.2.
+    z = np.zeros(program.num_variables)
+    j = int(np.flatnonzero((~problem.blocked).sum(axis=0) >= 2)[0])
+    z[problem.variable_index[:, j][problem.variable_index[:, j] >= 0][:2]] = 1
+    assert not program.is_feasible(z)[0]
+
+
+def test_clique_rows_are_implied(problem):
+    """Every implied row holds on every feasible sample, and covers only excluded pairs."""
+    program = problem.compile()
+    rng = np.random.default_rng(2)
+    samples = np.array([problem.encode(random_valid(problem, rng)) for _ in range(20)])
+    assert np.all(samples @ program.implied_matrix.T <= program.implied_rhs + 1e-9)
+    assert len(program.exclusions_outside_implied()) < len(program.exclusions) / 10
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_exhaustive_equals_scip_and_enumeration(problem, seed):
+    game = generate_game(seed, GameSettings(frames=120, robots_per_team=1))
+    full = TrackletAssignment.from_costs(build_costs(game), {"loc": 0.5, "team": 0.2, "duration": 0.1,
+                                                              "fallen": 0.1, "cont": 0.1}, -0.4)
+    sub = small(full, min(9, full.num_tracklets))
+    assert sub.num_variables <= 20
+    best = min(sub.energy_of(np.array(r)) for r in itertools.product(range(-1, 2), repeat=sub.num_tracklets)
+               if sub.is_valid(np.array(r)))
+    for solver in ("exhaustive", "scip"):
+        solution = qvision.solve(sub, solver=solver)
+        assert solution.feasible
+        assert solution.objective == pytest.approx(best, abs=1e-7)
+        assert sub.energy_of(solution.best.robot) == pytest.approx(best, abs=1e-7)
+
+
+def test_restricted_energies_add_up(problem):
+    rng = np.random.default_rng(5)
+    robot = random_valid(problem, rng)
+    keep = np.arange(problem.num_tracklets // 2, problem.num_tracklets)
+    fixed = robot.copy()
+    fixed[keep] = -1
+    decided = problem.energy_of(fixed)
+    sub = problem.restricted(keep, fixed)
+    assert sub.energy_of(robot[keep]) + decided == pytest.approx(problem.energy_of(robot), abs=1e-9)
+    assert direct_energy(sub, robot[keep]) == pytest.approx(sub.energy_of(robot[keep]), abs=1e-9)
+    # A tracklet overlapping a decided one on robot i may not join i.
+    for j, k in problem.overlaps:
+        if j not in keep and k in keep and fixed[j] >= 0:
+            assert sub.blocked[fixed[j], np.flatnonzero(keep == k)[0]]
+
+
+def test_windowed_equals_whole_when_one_window(problem):
+    whole = qvision.solve(problem, solver="scip")
+    robot, records = solve_windowed(problem, "scip", window=10_000, overlap=0)
+    assert len(records) == 1
+    assert problem.energy_of(robot) == pytest.approx(whole.objective, abs=1e-7)
+    robot, records = solve_windowed(problem, "scip", window=150, overlap=50)
+    assert len(records) == 3 and problem.is_valid(robot)
+    assert problem.energy_of(robot) >= whole.objective - 1e-7
+
+
+def test_json_round_trip(problem, tmp_path):
+    path = tmp_path / "p.json"
+    problem.to_json(path)
+    again = qvision.load(path)
+    program, other = problem.compile(), again.compile()
+    z = problem.encode(random_valid(problem, np.random.default_rng(6)))
+    assert other.objective(z)[0] == pytest.approx(program.objective(z)[0])
+    assert np.array_equal(again.blocked, problem.blocked)
+
+
+# ---------------------------------------------------------------- front end
+def test_camera_round_trip():
+    camera = Camera.looking_at([0, -8, 4.5], [0, 0.3, 0])
+    points = np.random.default_rng(0).uniform([-4.5, -3], [4.5, 3], (50, 2))
+    pixels = camera.project(np.column_stack([points, np.zeros(50)]))
+    assert np.allclose(camera.to_field(pixels), points, atol=1e-9)
+
+
+def test_smoother_recovers_constant_velocity():
+    rng = np.random.default_rng(0)
+    times = np.arange(90) / 30.0
+    truth = np.column_stack([0.3 * times - 1, -0.2 * times + 2])
+    noisy = truth + rng.normal(0, 0.05, truth.shape)
+    position, velocity = _smooth(times, noisy, 0.3, 0.0025)
+    differences = np.diff(noisy, axis=0) * 30.0
+    assert np.abs(velocity - [0.3, -0.2]).mean() < 0.1 < np.abs(differences - [0.3, -0.2]).mean()
+    assert np.abs(position - truth).mean() < 0.6 * np.abs(noisy - truth).mean()
+
+
+def test_cost_terms_by_their_formulas(game, costs):
+    t, log = game.tracklets, game.log
+    frames = t.frames_of()
+    j = int(np.argmax([len(f) for f in frames]))
+    rows = t.tracklet == j
+    # eq. 5.5 and 5.6 directly; eq. 5.4 against a loop over the tracklet's boxes.
+    assert costs.unary["team"][0, j] == pytest.approx(1 - t.team_prob[rows, log.teams[0]].mean())
+    assert costs.unary["duration"][3, j] == pytest.approx(min(1.0, 60 / rows.sum()))
+    from qvision.problems.robots.features import field_trajectories
+
+    position, _ = field_trajectories(game)
+    robot = 2
+    stamps = game.frame_time(t.frame[rows])
+    mine = log.robots == robot
+    expected = np.mean([np.hypot(*(position[rows][k] - [np.interp(s, log.times[mine], log.positions[mine, 0]),
+                                                          np.interp(s, log.times[mine], log.positions[mine, 1])]))
+                        for k, s in enumerate(stamps)]) / 3.0
+    assert costs.unary["loc"][robot, j] == pytest.approx(expected)
+    # Self-localisation separates robots: the true robot is usually the cheapest.
+    truth = tracklet_truth(game)
+    long = [k for k in range(t.num_tracklets) if truth[k] >= 0 and len(frames[k]) >= 60]
+    best = costs.unary["loc"][:, long].argmin(axis=0)
+    assert np.mean(best == truth[long]) > 0.6
+    # Continuity pairs start after the earlier one ends, within θ_cont.
+    start = np.array([f[0] for f in frames])
+    end = np.array([f[-1] for f in frames])
+    gap = start[costs.pair_k] - end[costs.pair_j]
+    assert np.all((gap > 0) & (gap < 90))
+
+
+def test_overlapping_pairs_by_sets():
+    frames = [np.array([0, 1, 2]), np.array([2, 3]), np.array([4]), np.array([0, 4])]
+    pairs = {tuple(p) for p in overlapping_pairs(frames, 5)}
+    expected = {(a, b) for a, b in itertools.combinations(range(4), 2) if set(frames[a]) & set(frames[b])}
+    assert pairs == expected
+
+
+def test_penalised_robot_gets_no_tracklet(game, costs):
+    for robot, t0, t1 in game.log.penalties:
+        seen = np.unique(game.tracklets.tracklet[(game.frame_time(game.tracklets.frame) >= t0)
+                                                 & (game.frame_time(game.tracklets.frame) < t1)])
+        assert costs.blocked[int(robot), seen].all()
+
+
+# ---------------------------------------------------------------- metric and baseline
+def naive_mpir(game, robot):
+    from scipy.optimize import linear_sum_assignment
+
+    t, g = game.tracklets, game.truth
+    label = robot[t.tracklet]
+    ratios = []
+    for f in np.unique(g.frame):
+        gi = np.flatnonzero(g.frame == f)
+        bi = np.flatnonzero((t.frame == f) & (label >= 0))
+        iou = np.zeros((len(bi), len(gi)))
+        for a, b in enumerate(bi):
+            for c, d in enumerate(gi):
+                x0, y0 = max(t.box[b, 0], g.box[d, 0]), max(t.box[b, 1], g.box[d, 1])
+                x1 = min(t.box[b, 0] + t.box[b, 2], g.box[d, 0] + g.box[d, 2])
+                y1 = min(t.box[b, 1] + t.box[b, 3], g.box[d, 1] + g.box[d, 3])
+                inter = max(0, x1 - x0) * max(0, y1 - y0)
+                iou[a, c] = inter / (t.box[b, 2] * t.box[b, 3] + g.box[d, 2] * g.box[d, 3] - inter)
+        weight = np.where(iou >= 0.5, iou, 0)
+        r, c = linear_sum_assignment(weight, maximize=True)
+        tp = sum(1 for a, b in zip(r, c) if weight[a, b] > 0 and label[bi[a]] == g.robot[gi[b]])
+        ratios.append(tp / len(gi))
+    return float(np.mean(ratios))
+
+
+def test_mpir_matches_naive_per_frame_loop():
+    game = generate_game(8, GameSettings(frames=150))
+    truth = tracklet_truth(game)
+    scorer = MPIRScorer(game)
+    rng = np.random.default_rng(0)
+    for robot in (truth, rng.integers(-1, 10, len(truth)), np.where(rng.random(len(truth)) < 0.5, truth, -1)):
+        assert scorer.score_tracklets(robot) == pytest.approx(naive_mpir(game, robot), abs=1e-12)
+    assert scorer.score_tracklets(np.full(len(truth), -1)) == 0.0
+
+
+def test_iou_pairs_by_hand():
+    a = np.array([[0, 0, 10, 10], [100, 100, 10, 10]], float)
+    b = np.array([[0, 0, 10, 12], [5, 0, 10, 10]], float)
+    i, j, iou = box_iou_pairs(np.array([0, 0]), a, np.array([0, 0]), b)
+    assert list(zip(i, j)) == [(0, 0)] and iou[0] == pytest.approx(100 / 120)
+
+
+def test_greedy_oracle_rules(game):
+    truth = tracklet_truth(game)
+    robot = greedy_oracle(game, truth, 300)
+    frames = game.tracklets.frames_of()
+    start = np.array([f[0] for f in frames])
+    for r in range(game.log.num_robots):
+        mine = np.flatnonzero(truth == r)
+        if len(mine):
+            assert robot[mine[np.argmin(start[mine])]] == r  # the oracle start
+        held = np.flatnonzero(robot == r)
+        for a, b in itertools.combinations(held, 2):
+            assert not set(frames[a]) & set(frames[b])
+
+
+def test_optimum_is_below_the_true_labelling(game, costs, problem):
+    """The solver's answer costs no more than the ground truth's labelling (made valid),
+    and identifies robots far better than chance."""
+    truth = tracklet_truth(game)
+    valid = truth.copy()
+    valid[(valid >= 0) & problem.blocked[np.maximum(valid, 0), np.arange(len(valid))]] = -1
+    for j, k in problem.overlaps:  # a tracker box on two robots' tracklets: keep the longer
+        if valid[j] >= 0 and valid[j] == valid[k]:
+            valid[j if len(problem.frames[j]) < len(problem.frames[k]) else k] = -1
+    assert problem.is_valid(valid)
+    out = identify(game, weights=problem.weights, offset=problem.offset, costs=costs)
+    assert out.objective <= problem.energy_of(valid) + 1e-7
+    scorer = MPIRScorer(game)
+    chance = scorer.score_tracklets(random_valid(problem, np.random.default_rng(0)))
+    assert out.mpir > chance + 0.3
+
+
+# ---------------------------------------------------------------- bad input
+def test_bad_inputs_name_the_field(problem, costs):
+    cases = [
+        (lambda: TrackletAssignment([0, 1], [np.array([1]), np.array([], int)], {}, [], [], {},
+                                    {"loc": 1.0}, -0.1), "frames"),
+        (lambda: TrackletAssignment.from_costs(costs, {"loc": -0.5, "team": 1.5}, -0.1), "weights"),
+        (lambda: TrackletAssignment.from_costs(costs, {"loc": 0.5, "team": 0.2}, -0.1), "weights"),
+        (lambda: TrackletAssignment.from_costs(costs, *EQUAL_WEIGHTS[:1], 0.2), "offset"),
+        (lambda: TrackletAssignment.from_costs(costs, {"lok": 1.0}, -0.1), "weights"),
+        (lambda: GameLog(["home", "visitors"], [1, 2], [0], [0], [[0, 0]]), "team"),
+        (lambda: GameLog(["home"], [1], [0], [0], [[np.nan, 0]]), "log.messages"),
+        (lambda: GameLog(["home"], [1], [0], [0], [[0, 0]], penalties=[[0, 5, 2]]), "log.penalties"),
+        (lambda: GameLog(["home"], [1], [0], [0], [[0, 0]], penalties=[[0, 1, 5], [0, 3, 8]]), "log.penalties"),
+        (lambda: Tracklets([0], [0], [[np.nan, 0, 5, 5]], [[0.5, 0.5]]), "tracklets.box"),
+        (lambda: Tracklets([0, 0], [1, 1], [[0, 0, 5, 5]] * 2, [[0.5, 0.5]] * 2), "tracklets"),
+    ]
+    for make, field in cases:
+        with pytest.raises(ValidationError) as info:
+            make()
+        assert field in info.value.field
+
+
+def test_log_must_cover_the_video(game):
+    from dataclasses import replace
+
+    log = game.log
+    short = GameLog(log.teams, log.numbers, log.times[log.times < 5], log.robots[log.times < 5],
+                    log.positions[log.times < 5])
+    with pytest.raises(ValidationError, match="synchronise"):
+        replace(game, log=short)
+
+
+# ---------------------------------------------------------------- files and CLI
+def test_game_folder_round_trip(game, tmp_path):
+    save_game(game, tmp_path / "g")
+    again = load_game(tmp_path / "g")
+    assert np.allclose(again.tracklets.box, game.tracklets.box, atol=0.01)
+    assert np.array_equal(again.truth.robot, game.truth.robot)
+    assert np.array_equal(again.log.teams, game.log.teams)
+    with pytest.raises(ValidationError, match="not empty"):
+        save_game(game, tmp_path / "g")
+
+
+def test_cli_generate_solve_baseline(tmp_path, capsys):
+    folder = tmp_path / "game"
+    assert main(["robots", "generate", "--out", str(folder), "--frames", "300", "--seed", "2"]) == 0
+    assert main(["robots", "generate", "--out", str(folder), "--frames", "300"]) == 2
+    assert "exists and is not empty" in capsys.readouterr().err
+    out = tmp_path / "ids.csv"
+    assert main(["robots", "solve", str(folder), "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "MPIR" in printed and out.exists()
+    rows = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
+    assert set(rows[:, 1].astype(int)) <= set(range(10))
+    assert main(["robots", "solve", str(folder), "--out", str(out)]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert main(["robots", "solve", str(folder), "--solver", "sciip"]) == 2
+    assert "sciip" in capsys.readouterr().err
+    assert main(["robots", "solve", str(tmp_path / "nowhere")]) == 2
+    assert "game.json" in capsys.readouterr().err
+    (tmp_path / "w.json").write_text(json.dumps({"weights": {"loc": 2.0}, "offset": -0.1}))
+    assert main(["robots", "solve", str(folder), "--weights", str(tmp_path / "w.json")]) == 2
+    assert "sum to" in capsys.readouterr().err
+    assert main(["robots", "baseline", str(folder), "--window", "300"]) == 0
+    assert "oracle greedy" in capsys.readouterr().out
+    assert main(["robots", "solve", str(folder), "--solver", "neal", "--window", "150",
+                 "--param", "num_reads=20"]) == 0
+    assert "MPIR" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------- tuning
+def test_tuning_returns_what_it_scored():
+    from qvision.problems.robots.tuning import tune_weights
+
+    games = [generate_game(s, GameSettings(frames=150, robots_per_team=2)) for s in (20, 21)]
+    result = tune_weights(games, particles=4, iterations=2, workers=0, progress=False)
+    assert sum(result.weights.values()) == pytest.approx(1.0) and result.offset < 0
+    assert all(v >= 0 for v in result.weights.values())
+    assert result.evaluations == 8 and result.history == sorted(result.history)
+    again = np.mean([identify(g, weights=result.weights, offset=result.offset).mpir for g in games])
+    assert again == pytest.approx(result.score, abs=1e-12)
+    with pytest.raises(ValidationError, match="optimiser"):
+        tune_weights(games, optimiser="pso2")
+
+
+def test_tuning_without_nevergrad(monkeypatch):
+    import builtins
+
+    from qvision.problems.robots.tuning import tune_weights
+
+    real = builtins.__import__
+
+    def no_nevergrad(name, *args, **kwargs):
+        if name == "nevergrad":
+            raise ImportError(name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_nevergrad)
+    with pytest.raises(MissingDependencyError, match="tune"):
+        tune_weights([])
