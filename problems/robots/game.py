@@ -27,7 +27,7 @@ from qvision.errors import ValidationError
 from qvision.files import check_output_folder, write_text_atomic
 
 __all__ = ["Camera", "GameLog", "Tracklets", "GroundTruth", "Game", "load_game", "save_game",
-           "TEAMS"]
+           "boxes_csv", "TEAMS"]
 
 TEAMS = ("home", "away")
 
@@ -343,6 +343,13 @@ class Game:
         return np.asarray(frames, dtype=np.float64) / self.fps
 
 
+def boxes_csv(frame, robot, box) -> str:
+    """``frame,robot,x,y,w,h`` CSV text of labelled boxes (frames written from 1): the
+    format of ``gt.csv`` and of ``qvision robots solve --out``."""
+    return "frame,robot,x,y,w,h\n" + "".join(
+        f"{f + 1},{r},{b[0]:.2f},{b[1]:.2f},{b[2]:.2f},{b[3]:.2f}\n" for f, r, b in zip(frame, robot, box))
+
+
 def save_game(game: Game, folder, *, force: bool = False) -> Path:
     """Write ``game`` in the folder format of this module; refuses a non-empty folder
     unless ``force``; each file is written atomically."""
@@ -359,9 +366,7 @@ def save_game(game: Game, folder, *, force: bool = False) -> Path:
         f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},{r[6]:.3f},{r[7]:.4f},{r[8]:.4f}\n"
         for r in rows))
     if game.truth is not None:
-        g = game.truth
-        write_text_atomic(folder / "gt.csv", "frame,robot,x,y,w,h\n" + "".join(
-            f"{f + 1},{r},{b[0]:.2f},{b[1]:.2f},{b[2]:.2f},{b[3]:.2f}\n" for f, r, b in zip(g.frame, g.robot, g.box)))
+        write_text_atomic(folder / "gt.csv", boxes_csv(game.truth.frame, game.truth.robot, game.truth.box))
     return folder
 
 

@@ -16,6 +16,11 @@ from .model import TrackletAssignment
 __all__ = ["solve_windowed", "identify", "IdentifyOutput"]
 
 
+def _robots_of(solution, count: int) -> np.ndarray:
+    """The decoded robots of a solution, or every tracklet unassigned if none is feasible."""
+    return solution.best.robot if solution.feasible else np.full(count, -1)
+
+
 def solve_windowed(problem: TrackletAssignment, solver: str = "scip", *, window: int = 1000,
                    overlap: int = 300, progress=None, **params) -> tuple[np.ndarray, list[dict]]:
     """Solve ``problem`` in time windows: tracklets are taken in blocks of ``window``
@@ -43,7 +48,7 @@ def solve_windowed(problem: TrackletAssignment, solver: str = "scip", *, window:
         sub = problem.restricted(keep, robot)
         began = time.perf_counter()
         solution = qvision.solve(sub, solver=solver, **params)
-        answer = solution.best.robot if solution.feasible else np.full(len(keep), -1)
+        answer = _robots_of(solution, len(keep))
         decided = core[keep]
         robot[keep[decided]] = answer[decided]
         records.append({"start": int(w0), "tracklets": int(decided.sum()), "variables": sub.num_variables,
@@ -94,14 +99,14 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     costs = costs or build_costs(game)
     problem = TrackletAssignment.from_costs(costs, weights, offset, terms=terms, penalties=penalties)
     began = time.perf_counter()
-    program = problem.compile()
     if window is None:
         solution = qvision.solve(problem, solver=solver, **params)
-        robot = solution.best.robot if solution.feasible else np.full(problem.num_tracklets, -1)
+        robot, program = _robots_of(solution, problem.num_tracklets), solution.program
         status, windows = str(solution.result.info.get("status")), []
     else:
         robot, windows = solve_windowed(problem, solver, window=window, overlap=overlap, progress=progress, **params)
         status = ", ".join(sorted({str(w["status"]) for w in windows}))
+        program = problem.compile()  # for its size only; the windows compiled their own
     seconds = time.perf_counter() - began
     score = None
     if game.truth is not None:

@@ -53,12 +53,13 @@ def _generate(args) -> int:
 def _write_boxes(path: Path, game, robot: np.ndarray, force: bool) -> None:
     from qvision.files import check_output_file, write_text_atomic
 
+    from .game import boxes_csv
+
     check_output_file(path, force=force)
     t = game.tracklets
-    on = robot[t.tracklet] >= 0
-    rows = np.column_stack([t.frame[on] + 1, robot[t.tracklet][on], t.box[on]])
-    write_text_atomic(path, "frame,robot,x,y,w,h\n" + "".join(
-        f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f}\n" for r in rows))
+    label = robot[t.tracklet]
+    on = label >= 0
+    write_text_atomic(path, boxes_csv(t.frame[on], label[on], t.box[on]))
 
 
 def _solve(args) -> int:

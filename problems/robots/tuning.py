@@ -18,7 +18,6 @@ from qvision.errors import MissingDependencyError, ValidationError
 from .features import TERMS, build_costs
 from .game import Game
 from .metrics import MPIRScorer
-from .model import TrackletAssignment
 
 __all__ = ["tune_weights", "TuningResult", "OPTIMISERS", "normalise"]
 
@@ -54,22 +53,12 @@ def normalise(raw, terms) -> dict[str, float]:
 
 def _score(item) -> float:
     """Mean MPIR over the training games of one candidate (runs in a worker)."""
-    import qvision
+    from .pipeline import identify
 
-    weights, offset = item[1], item[2]
     s = _STATE
-    scores = []
-    for costs, scorer in s["games"]:
-        problem = TrackletAssignment.from_costs(costs, weights, offset, terms=s["terms"], penalties=s["penalties"])
-        if s["window"]:
-            from .pipeline import solve_windowed
-
-            robot, _ = solve_windowed(problem, s["solver"], window=s["window"], **s["params"])
-        else:
-            solution = qvision.solve(problem, solver=s["solver"], **s["params"])
-            robot = solution.best.robot if solution.feasible else np.full(problem.num_tracklets, -1)
-        scores.append(scorer.score_tracklets(robot))
-    return float(np.mean(scores))
+    return float(np.mean([identify(game, weights=item[1], offset=item[2], terms=s["terms"], penalties=s["penalties"],
+                                   costs=costs, scorer=scorer, solver=s["solver"], window=s["window"], **s["params"]).mpir
+                          for game, costs, scorer in s["games"]]))
 
 
 def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, optimiser: str = "pso",
@@ -114,7 +103,7 @@ def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, opti
     if not games:
         raise ValidationError("games", "are empty", "give training games with ground truth")
     _STATE.clear()
-    _STATE.update(games=[(build_costs(g), MPIRScorer(g)) for g in games], terms=terms, penalties=penalties,
+    _STATE.update(games=[(g, build_costs(g), MPIRScorer(g)) for g in games], terms=terms, penalties=penalties,
                   solver=solver, window=window, params=params)
     parametrization = ng.p.Dict(raw=ng.p.Array(shape=(len(terms),), lower=0.0, upper=1.0),
                                 offset=ng.p.Scalar(lower=OFFSET_RANGE[0], upper=OFFSET_RANGE[1]))
