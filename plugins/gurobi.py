@@ -48,6 +48,8 @@ class GurobiSolver(MIQPSolver):
                                        (program.implied_matrix, "<", program.implied_rhs)):
                 if matrix.shape[0]:
                     model.addMConstr(matrix, x, sense, rhs)
+            if program.warm_start is not None:
+                x.Start = program.warm_start
             if time_limit is not None:
                 model.Params.TimeLimit = time_limit
             model.Params.MIPGap = mip_gap

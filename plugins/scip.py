@@ -87,6 +87,11 @@ class ScipSolver(MIQPSolver):
             terms.extend(float(b) * x[i] for i, b in enumerate(linear) if b)
             model.setObjective(quicksum(terms), "minimize")
         model.addObjoffset(form.offset)
+        if program.warm_start is not None:  # partial: SCIP completes the auxiliary variables
+            start = model.createPartialSol()
+            for j, value in enumerate(program.warm_start.tolist()):
+                model.setSolVal(start, x[j], value)
+            model.addSol(start)
 
         if time_limit is not None:
             model.setParam("limits/time", time_limit)

@@ -121,6 +121,10 @@ class BinaryProgram:
         clique row ``Σ z <= 1`` standing for many exclusions). They change no feasible set:
         MIQP solvers add them to tighten their relaxation; samplers, penalties and
         feasibility checks ignore them.
+    warm_start : (n,) 0/1 array, optional
+        A good assignment found by other means (a classical tracker, an earlier window).
+        MIQP solvers hand it over as a MIP start, so their incumbent is never worse than it
+        when it is feasible; it changes nothing else.
     """
 
     def __init__(
@@ -143,6 +147,7 @@ class BinaryProgram:
         multiplier_bound: Callable[[], float] | None = None,
         implied_matrix=None,
         implied_rhs=None,
+        warm_start=None,
     ):
         self.variables = list(variables)
         n = len(self.variables)
@@ -181,6 +186,9 @@ class BinaryProgram:
         rows = 0 if implied_matrix is None else sp.csr_matrix(implied_matrix).shape[0]
         self.implied_matrix = _as_csr(implied_matrix, (rows, n), "implied_matrix")
         self.implied_rhs = _as_vector(implied_rhs, rows, "implied_rhs")
+        self.warm_start = None if warm_start is None else _as_vector(warm_start, n, "warm_start")
+        if self.warm_start is not None and not np.isin(self.warm_start, (0.0, 1.0)).all():
+            raise ValidationError("warm_start", "holds a value other than 0 and 1", "give a binary assignment")
 
         names = self.eq_names + self.ineq_names + self.exclusion_names
         if len(set(names)) != len(names):

@@ -173,3 +173,13 @@ def test_implied_rows_change_no_answer_and_cover_their_exclusions():
     best = program.objective(states[program.is_feasible(states)]).min()
     for solver in ("exhaustive", "scip"):
         assert qvision.solve(program, solver=solver).objective == pytest.approx(best, abs=1e-9)
+
+
+def test_warm_start_is_checked_and_kept():
+    program = BinaryProgram(["a", "b"], np.zeros((2, 2)), [1.0, -1.0], warm_start=[0, 1])
+    assert program.warm_start.tolist() == [0.0, 1.0]
+    assert BinaryProgram(["a", "b"]).warm_start is None
+    with pytest.raises(qvision.ValidationError, match="warm_start"):
+        BinaryProgram(["a", "b"], warm_start=[0, 0.5])
+    with pytest.raises(qvision.ValidationError, match="warm_start"):
+        BinaryProgram(["a", "b"], warm_start=[0, 1, 1])

@@ -143,3 +143,87 @@ def test_cli_track_beats_the_hungarian_baseline_on_tud_campus(tmp_path):
         assert evaluate(gt, written)["IDF1"] == pytest.approx(scores[name]["IDF1"], abs=1e-3)
     assert scores["scip"]["IDF1"] >= scores["hungarian"]["IDF1"]
     assert {"HOTA", "MOTA", "IDF1", "IDSW", "FP", "FN"} <= set(scores["scip"])
+
+
+def test_window_slots_never_merge_or_link_tracks():
+    """Another tracker's ids become slots that ``encode`` accepts; no slot holds two tracks
+    closer than the gap, and every output track lies inside one input track."""
+    from qvision.problems.mot import FrameAssignmentMOT
+    from qvision.problems.mot.tracking import window_slots
+
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        counts = rng.integers(0, 4, 12)
+        frames = np.repeat(np.arange(12), counts)
+        labels = np.concatenate([rng.permutation(8)[:c] - (rng.random(c) < 0.2) * 100 for c in counts])
+        labels = np.where(labels < 0, -1, labels)
+        tracks = int(counts.max()) + 1
+        slots = window_slots(labels, frames, tracks, max_gap=2)
+        problem = FrameAssignmentMOT(counts, np.zeros((0, 3)), tracks, max_gap=2)
+        problem.encode(slots)  # raises on a slot used twice in a frame
+        assert np.all(slots[labels < 0] == -1)
+        for slot in np.unique(slots[slots >= 0]):
+            owners = labels[slots == slot]
+            starts = [frames[(slots == slot) & (labels == o)].min() for o in np.unique(owners)]
+            ends = [frames[(slots == slot) & (labels == o)].max() for o in np.unique(owners)]
+            order = np.argsort(starts)
+            assert all(np.array(starts)[order][1:] - np.array(ends)[order][:-1] > 2)
+        for t in np.unique(labels[labels >= 0]):  # a track is kept whole or dropped whole
+            assert len(np.unique(slots[labels == t])) == 1
+
+
+def test_a_window_never_answers_worse_than_its_warm_start():
+    """With the true tracks as warm start: SCIP stopped almost at once (MIP start or
+    fallback) and a one-sweep sampler (fallback) answer no worse than the start; SCIP given
+    time proves an optimum no worse than it."""
+    pytest.importorskip("pyscipopt")
+    from qvision.problems.mot import FrameAssignmentMOT
+    from qvision.problems.mot.tracking import window_slots
+
+    scenario = synthetic_scenario(24, 4, sigma=0.3, max_gap=3, seed=4)
+    p = scenario.problem
+    similarity = np.column_stack([p.pair_a, p.pair_b, p.pair_score])
+    warm = scenario.objects.copy()
+    warm_objective = float(p.compile().objective(p.encode(window_slots(warm, p.frame_of, p.num_tracks, 3)))[0])
+    runs = {}
+    for name, solver, params in (("stopped", "scip", {"time_limit": 1e-3}), ("proven", "scip", {"time_limit": 60.0}),
+                                 ("sampler", "neal", {"num_reads": 1, "num_sweeps": 1, "seed": 0})):
+        result = track(p.frame_of, similarity, solver=solver, window=24, max_gap=3, tracks=p.num_tracks,
+                       workers=0, progress=False, warm_start=warm, **params)
+        (window,) = result.windows
+        assert window["objective"] <= warm_objective + 1e-9
+        runs[name] = window, result.labels
+    assert runs["stopped"][0]["status"] != "optimal"
+    assert runs["proven"][0]["status"] == "optimal" and not runs["proven"][0]["fallback"]
+    sampled, labels = runs["sampler"]
+    assert sampled["fallback"] and adjusted_rand_score(scenario.objects, labels) == 1.0
+    with pytest.raises(qvision.ValidationError, match="warm_start"):
+        track(p.frame_of, similarity, workers=0, progress=False, warm_start=warm[:-1])
+    with pytest.raises(qvision.ValidationError, match="warm_start"):
+        FrameAssignmentMOT(p.counts, similarity, p.num_tracks, warm_start=np.full(p.num_detections, p.num_tracks))
+
+
+@needs_sample
+@needs_trackeval
+def test_cli_windows_at_their_time_limit_keep_the_warm_start(tmp_path):
+    """Windows stopped at once say so and answer with the Hungarian tracks (the same IDF1
+    as the baseline), not with an empty tracking; --no-warm-start shows the difference."""
+    pytest.importorskip("pyscipopt")
+    seq = tmp_path / "TUD-Campus"
+    run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
+                                       capture_output=True, text=True, timeout=600)
+    assert run("sample", "TUD-Campus", "--out", str(seq)).returncode == 0
+    idf1 = {}
+    for name, args in [("stopped", ["--param", "time_limit=0.001"]),
+                       ("cold", ["--param", "time_limit=0.001", "--no-warm-start"]),
+                       ("hungarian", ["--baseline", "hungarian"])]:
+        done = run("track", str(seq), "--workers", "0", *args)
+        assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+        line = done.stdout.strip().splitlines()[-1].split()
+        idf1[name] = dict(zip(line[::2], map(float, line[1::2])))["IDF1"]
+        if name != "hungarian":
+            assert "windows stopped at their time limit" in done.stderr
+        if name == "stopped":
+            assert "kept the Hungarian warm start" in done.stderr
+    assert idf1["stopped"] >= idf1["hungarian"] - 1e-9
+    assert idf1["cold"] < idf1["stopped"]

@@ -159,12 +159,15 @@ class FrameAssignmentMOT(Problem):
         weak detection unassigned slightly rewarding.
     allow_any_scores : bool
         Accept scores outside ``[-1, 1]``.
+    warm_start : (N,) int array, optional
+        Track labels from another method (``-1``: false positive), given to MIQP solvers as
+        a MIP start (:attr:`BinaryProgram.warm_start`); see ``tracking.window_slots``.
     """
 
     kind = "frame-assignment-mot"
 
     def __init__(self, detections_per_frame, similarity, num_tracks: int, *, max_gap: int = DEFAULT_MAX_GAP,
-                 beta: float = -0.1, allow_any_scores: bool = False):
+                 beta: float = -0.1, allow_any_scores: bool = False, warm_start=None):
         self.counts = _counts(detections_per_frame)
         if not float(num_tracks).is_integer() or num_tracks < 1:
             raise ValidationError("num_tracks", f"is {num_tracks!r}", "use at least one real track")
@@ -179,6 +182,14 @@ class FrameAssignmentMOT(Problem):
         self.pair_a, self.pair_b, self.pair_score = validate_similarity(
             similarity, self.frame_of, allow_any_scores=allow_any_scores)
         self._layout()
+        self.warm_start = None
+        if warm_start is not None:
+            warm_start = np.asarray(warm_start, dtype=np.int64)
+            if warm_start.shape != (self.num_detections,) or warm_start.max(initial=-1) >= self.num_tracks:
+                raise ValidationError("warm_start", f"has shape {warm_start.shape} or a label >= {self.num_tracks}",
+                                      f"give one label in -1..{self.num_tracks - 1} per detection")
+            self.encode(warm_start)  # refuses a track used twice in a frame
+            self.warm_start = warm_start
 
     # ------------------------------------------------------------------ variables
     def _layout(self) -> None:
@@ -247,6 +258,7 @@ class FrameAssignmentMOT(Problem):
             eq_rhs=np.ones(num_track_rows + self.num_detections), eq_names=names,
             feasible_space=FrameAssignments(self.encode, self.counts, T),
             feasible_point=lambda: self.encode(np.full(self.num_detections, -1)),
+            warm_start=None if self.warm_start is None else self.encode(self.warm_start),
             multiplier_bound=lambda: self._multiplier_bound(quadratic))
 
     def _multiplier_bound(self, quadratic: sp.csr_matrix) -> float:

@@ -21,6 +21,7 @@ __all__ = ["TrackOutput", "track_detections", "write_sample"]
 
 BASELINE = Choice(None, ("hungarian",), doc="a classical tracker instead of the QUBO one")
 DETECTIONS = Choice("test", ("test", "gt-noise"), doc="where the sample's detections come from")
+DEFAULT_MAX_AGE = 10  # the Hungarian tracker's own default, independent of --max-gap
 
 
 @dataclass
@@ -40,15 +41,24 @@ class TrackOutput:
 def track_detections(detections: MOTData, *, solver: str = "scip", window: int = 20,
                      max_gap: int = DEFAULT_MAX_GAP, tracks: int | None = None, beta: float = -0.1,
                      model: SimilarityModel | str | Path | None = None,
-                     baseline: str | None = None, workers: int | None = None,
+                     baseline: str | None = None, max_age: int = DEFAULT_MAX_AGE,
+                     warm_start: bool = True, workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
                      **solver_params) -> TrackOutput:
-    """Track detections with the QUBO tracker (or a baseline) and return MOT rows."""
+    """Track detections with the QUBO tracker (or a baseline) and return MOT rows.
+
+    ``max_age`` is the Hungarian tracker's: frames a track may go unseen, whether it runs
+    as the baseline or as the warm start of every window (``warm_start``, on by default: a
+    window that ends without a proven optimum keeps the better of its incumbent and the
+    Hungarian tracks, see :func:`~.tracking.track`).
+    """
     BASELINE.ensure(baseline, "track_detections", "baseline")
+    if not float(max_age).is_integer() or max_age < 1:
+        raise ValidationError("max_age", f"is {max_age!r}", "use at least 1 frame")
     start = time.perf_counter()
     windows: list[dict[str, Any]] = []
     if baseline is not None:
-        labels = hungarian_tracker(detections, max_age=max_gap)
+        labels = hungarian_tracker(detections, max_age=int(max_age))
     else:
         if not isinstance(model, SimilarityModel):
             model = default_model() if model is None else SimilarityModel.load(model)
@@ -56,7 +66,9 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
         outcome = track(detections.frames, similarity, solver=solver, window=window,
                         max_gap=max_gap,
                         tracks=tracks, beta=beta, workers=workers, scheduler=scheduler,
-                        progress=progress, **solver_params)
+                        progress=progress,
+                        warm_start=hungarian_tracker(detections, max_age=int(max_age)) if warm_start else None,
+                        **solver_params)
         labels, windows = outcome.labels, outcome.windows
     seconds = time.perf_counter() - start
     kept = labels >= 0

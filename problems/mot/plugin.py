@@ -9,7 +9,7 @@ from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
-from .pipeline import BASELINE, DETECTIONS
+from .pipeline import BASELINE, DEFAULT_MAX_AGE, DETECTIONS
 from .stitching import TrackStitching
 
 
@@ -43,7 +43,8 @@ def _track(args) -> int:
     detections, gt = load_sequence(args.seq, clip=args.clip)
     output = track_detections(detections, solver=args.solver, window=args.window,
                               max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
-                              model=args.model, baseline=args.baseline, workers=args.workers,
+                              model=args.model, baseline=args.baseline, max_age=args.max_age,
+                              warm_start=not args.no_warm_start, workers=args.workers,
                               scheduler=args.scheduler, **params)
     name = args.baseline or args.solver
     if args.out:
@@ -54,6 +55,15 @@ def _track(args) -> int:
     if output.windows:
         statuses = sorted({w["status"] for w in output.windows})
         print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}")
+        stopped = sum(w["status"] == "time_limit" for w in output.windows)
+        fell_back = sum(bool(w.get("fallback")) for w in output.windows)
+        if stopped:
+            print(f"qvision: {stopped} of {len(output.windows)} windows stopped at their time limit; their "
+                  "answers are the solver's incumbent or the Hungarian warm start, whichever scored better. "
+                  "A larger --param time_limit=... or a smaller --window lets the solver finish", file=sys.stderr)
+        if fell_back:
+            print(f"qvision: {fell_back} of {len(output.windows)} windows kept the Hungarian warm start "
+                  f"(the {name} answer scored worse)", file=sys.stderr)
     if len(detections) and not len(output.result):
         print(f"qvision: all {len(detections)} detections were judged false positives: none has a "
               f"partner within --max-gap {args.max_gap} frames to link to; pass --beta 0.1 (a cost "
@@ -85,6 +95,10 @@ def register_commands(cli):
                      default=DEFAULT_MAX_GAP, help="maximum frame gap Δf_max")
     trk.add_argument("--tracks", type=int_at_least(1), default=None,
                      help="real tracks per window (default: densest frame + 1)")
+    trk.add_argument("--max-age", type=int_at_least(1), default=DEFAULT_MAX_AGE,
+                     help="frames the Hungarian tracker (baseline and warm start) keeps an unseen track")
+    trk.add_argument("--no-warm-start", action="store_true",
+                     help="do not fall back to the Hungarian tracks in windows without a proven optimum")
     trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,
                      help="objective per false positive (negative: a small reward, as in the thesis)")
     trk.add_argument("--model", default=None, help="similarity model JSON (default: shipped)")

@@ -13,7 +13,7 @@ from qvision.errors import QvisionError, ValidationError
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT, split_interrupted
 from .stitching import TrackStitching
 
-__all__ = ["SequenceTracking", "plan_windows", "track", "WINDOW_TIME_LIMIT", "WindowError"]
+__all__ = ["SequenceTracking", "plan_windows", "track", "window_slots", "WINDOW_TIME_LIMIT", "WindowError"]
 
 # Seconds per window for solvers that take a time limit, unless the caller gives one.
 WINDOW_TIME_LIMIT = 60.0
@@ -57,23 +57,58 @@ def _as_triples(similarity, n: int) -> np.ndarray:
     return np.asarray(similarity, dtype=float).reshape(-1, 3)
 
 
+def window_slots(labels, frames, num_tracks: int, max_gap: int) -> np.ndarray:
+    """Another tracker's labels in one window as the window problem's track slots.
+
+    Tracks are taken by first frame; each gets the slot free longest, provided that slot's
+    previous track ended more than ``max_gap`` frames earlier (so the problem does not link
+    the two). A track finding no such slot becomes false positives. The result is a valid
+    labelling for :meth:`FrameAssignmentMOT.encode` with ``num_tracks`` tracks.
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    frames = np.asarray(frames, dtype=np.int64)
+    out = np.full(len(labels), -1, dtype=np.int64)
+    ids = np.unique(labels[labels >= 0])
+    if not len(ids):
+        return out
+    first = np.array([frames[labels == t].min() for t in ids])
+    last = np.array([frames[labels == t].max() for t in ids])
+    slot_end = np.full(num_tracks, np.iinfo(np.int64).min // 2)
+    for k in np.argsort(first, kind="stable"):
+        free = np.flatnonzero(slot_end < first[k] - max_gap)
+        if len(free):
+            slot = free[np.argmin(slot_end[free])]
+            out[labels == ids[k]] = slot
+            slot_end[slot] = last[k]
+    return out
+
+
 def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
-    """Build and solve one window's problem (a top-level function, so pools can send it)."""
+    """Build and solve one window's problem (a top-level function, so pools can send it).
+
+    With a warm start (``job["warm"]``: slot labels from another tracker), MIQP solvers get it
+    as a MIP start, and a window whose solver returns nothing feasible, or stops without a
+    proven optimum at a worse objective, answers with the warm start (``fallback``).
+    """
     import time
 
     from qvision.solve import solve
 
+    warm = job.get("warm")
     problem = FrameAssignmentMOT(job["counts"], job["similarity"], job["tracks"],
                                  max_gap=job["max_gap"], beta=job["beta"],
-                                 allow_any_scores=job["allow_any_scores"])
+                                 allow_any_scores=job["allow_any_scores"], warm_start=warm)
     start = time.perf_counter()
     solution = solve(problem, solver=job["solver"], **job["params"])
-    if solution.best is None:
-        labels = np.full(problem.num_detections, -1)
-    else:
-        labels = solution.best.labels
-    return {"index": job["index"], "labels": labels, "objective": solution.objective,
-            "status": solution.info.get("status"), "time": time.perf_counter() - start,
+    labels = solution.best.labels if solution.best is not None else np.full(problem.num_detections, -1)
+    objective, status, fallback = solution.objective, solution.info.get("status"), False
+    if warm is not None:  # MIQP solvers had it as a MIP start; samplers did not
+        warm_objective = float(solution.program.objective(problem.encode(warm))[0])
+        proven = status == "optimal"
+        if objective is None or (not proven and warm_objective < objective - 1e-9):
+            labels, objective, fallback = problem.tracking_from_labels(warm).labels, warm_objective, True
+    return {"index": job["index"], "labels": labels, "objective": objective,
+            "status": status, "fallback": fallback, "time": time.perf_counter() - start,
             "variables": solution.program.num_variables}
 
 
@@ -81,7 +116,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20,
           max_gap: int = DEFAULT_MAX_GAP,
           tracks: int | None = None, beta: float = -0.1, allow_any_scores: bool = False,
           workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-          **solver_params) -> SequenceTracking:
+          warm_start=None, **solver_params) -> SequenceTracking:
     """Track a sequence in overlapping windows.
 
     Parameters
@@ -100,6 +135,10 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20,
         Real tracks per window; default: the densest frame's detections plus one.
     workers, scheduler
         Where windows run (see :func:`qvision.executors.executor`); ``workers=0`` in-process.
+    warm_start : (N,) int array, optional
+        Another tracker's labels (``-1``: none); a window that ends without a proven optimum
+        keeps whichever of the solver's incumbent and this start scores better, so a time
+        limit never leaves a window empty (:func:`window_slots`).
 
     A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per window
     unless one is given, so one hard window cannot stall a sequence; such a window reports
@@ -124,6 +163,11 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20,
     num_frames = int(frames.max()) - first + 1 if n else 0
     local_frame = frames - first
     triples = _as_triples(similarity, n)
+    if warm_start is not None:
+        warm_start = np.asarray(warm_start, dtype=np.int64)
+        if warm_start.shape != (n,):
+            raise ValidationError("warm_start", f"has shape {warm_start.shape}, expected ({n},)",
+                                  "give one label per detection (-1 for none)")
     counts_all = np.bincount(local_frame, minlength=num_frames)
     tracks = tracks or int(counts_all.max(initial=0)) + 1
 
@@ -141,7 +185,9 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20,
         jobs.append({"index": index, "members": members, "counts": counts_all[lo:hi],
                      "similarity": local, "tracks": tracks, "max_gap": max_gap, "beta": beta,
                      "allow_any_scores": allow_any_scores, "solver": solver,
-                     "params": solver_params, "frames": (lo + first, hi - 1 + first)})
+                     "params": solver_params, "frames": (lo + first, hi - 1 + first),
+                     "warm": None if warm_start is None else
+                     window_slots(warm_start[members], local_frame[members] - lo, tracks, max_gap)})
     results: dict[int, dict] = {}
     with tqdm(total=len(jobs), desc=f"windows ({solver})", unit="window",
               disable=not progress) as bar, executor(workers, scheduler) as pool:
@@ -172,5 +218,6 @@ def track(frames, similarity, *, solver: str = "scip", window: int = 20,
         windows.append({"frames": job["frames"], "detections": int(len(members)),
                         "tracks": tracks, "variables": outcome["variables"],
                         "objective": outcome["objective"], "status": outcome["status"],
+                        "fallback": outcome.get("fallback", False),
                         "time": outcome["time"], "stitched": int(shared.sum())})
     return SequenceTracking(split_interrupted(labels, frames, max_gap), windows)
