@@ -227,3 +227,35 @@ def test_cli_windows_at_their_time_limit_keep_the_warm_start(tmp_path):
             assert "kept the Hungarian warm start" in done.stderr
     assert idf1["stopped"] >= idf1["hungarian"] - 1e-9
     assert idf1["cold"] < idf1["stopped"]
+
+
+def test_fill_gaps_against_a_loop_over_tracks():
+    """Every missed frame inside a track gets the linear interpolation of its neighbours,
+    marked FILLED_CONF; detections are kept as they are; max_fill leaves long gaps empty."""
+    from qvision.problems.mot.filling import FILLED_CONF, fill_gaps
+
+    rng = np.random.default_rng(3)
+    rows = []
+    for track in range(1, 5):
+        frames = np.sort(rng.choice(np.arange(1, 40), 12, replace=False))
+        rows += [(f, track, *rng.uniform(0, 100, 4)) for f in frames]
+    rows = np.array(sorted(rows))
+    tracks = MOTData(rows[:, 0].astype(int), rows[:, 1].astype(int), rows[:, 2:6], np.ones(len(rows)))
+    for max_fill in (None, 2):
+        filled = fill_gaps(tracks, max_fill)
+        expected = {}
+        for t in np.unique(tracks.ids):
+            mine = np.flatnonzero(tracks.ids == t)
+            for a, b in zip(mine[:-1], mine[1:]):
+                fa, fb = tracks.frames[a], tracks.frames[b]
+                if max_fill is None or fb - fa - 1 <= max_fill:
+                    for f in range(fa + 1, fb):
+                        w = (f - fa) / (fb - fa)
+                        expected[(f, t)] = (1 - w) * tracks.boxes[a] + w * tracks.boxes[b]
+        new = filled.conf == FILLED_CONF
+        assert int(new.sum()) == len(expected)
+        for f, t, box in zip(filled.frames[new], filled.ids[new], filled.boxes[new]):
+            assert box == pytest.approx(expected[(f, t)])
+        kept = {(f, t): tuple(b) for f, t, b in zip(filled.frames[~new], filled.ids[~new], filled.boxes[~new])}
+        assert kept == {(f, t): tuple(b) for f, t, b in zip(tracks.frames, tracks.ids, tracks.boxes)}
+        assert np.all(np.diff(filled.frames) >= 0)

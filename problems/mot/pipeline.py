@@ -13,6 +13,7 @@ from qvision.params import Choice
 
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
+from .filling import fill_gaps
 from .model import DEFAULT_MAX_GAP
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
 from .tracking import track
@@ -42,7 +43,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                      max_gap: int = DEFAULT_MAX_GAP, tracks: int | None = None, beta: float = -0.1,
                      model: SimilarityModel | str | Path | None = None,
                      baseline: str | None = None, max_age: int = DEFAULT_MAX_AGE,
-                     warm_start: bool = True, workers: int | None = None,
+                     warm_start: bool = True, fill: bool = True, workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
                      **solver_params) -> TrackOutput:
     """Track detections with the QUBO tracker (or a baseline) and return MOT rows.
@@ -50,7 +51,8 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     ``max_age`` is the Hungarian tracker's: frames a track may go unseen, whether it runs
     as the baseline or as the warm start of every window (``warm_start``, on by default: a
     window that ends without a proven optimum keeps the better of its incumbent and the
-    Hungarian tracks, see :func:`~.tracking.track`).
+    Hungarian tracks, see :func:`~.tracking.track`). ``fill`` adds interpolated boxes for
+    the frames missed inside each track (:func:`~.filling.fill_gaps`, confidence −1).
     """
     BASELINE.ensure(baseline, "track_detections", "baseline")
     if not float(max_age).is_integer() or max_age < 1:
@@ -74,6 +76,8 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     kept = labels >= 0
     result = MOTData(detections.frames[kept], labels[kept] + 1, detections.boxes[kept],
                      detections.conf[kept])
+    if fill:
+        result = fill_gaps(result)
     lo, hi = detections.frame_range
     return TrackOutput(result, seconds, hi - lo + 1, windows)
 

@@ -8,6 +8,7 @@ from pathlib import Path
 from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
+from .filling import FILLED_CONF
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
 from .pipeline import BASELINE, DEFAULT_MAX_AGE, DETECTIONS
 from .stitching import TrackStitching
@@ -44,13 +45,16 @@ def _track(args) -> int:
     output = track_detections(detections, solver=args.solver, window=args.window,
                               max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
                               model=args.model, baseline=args.baseline, max_age=args.max_age,
-                              warm_start=not args.no_warm_start, workers=args.workers,
+                              warm_start=not args.no_warm_start, fill=not args.no_fill,
+                              workers=args.workers,
                               scheduler=args.scheduler, **params)
     name = args.baseline or args.solver
     if args.out:
         write_mot(args.out, output.result, force=args.force)
         print(f"tracks written to {args.out}")
-    print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes, "
+    filled = int((output.result.conf == FILLED_CONF).sum())
+    print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes "
+          f"({filled} filled in gaps), "
           f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
     if output.windows:
         statuses = sorted({w["status"] for w in output.windows})
@@ -97,6 +101,8 @@ def register_commands(cli):
                      help="real tracks per window (default: densest frame + 1)")
     trk.add_argument("--max-age", type=int_at_least(1), default=DEFAULT_MAX_AGE,
                      help="frames the Hungarian tracker (baseline and warm start) keeps an unseen track")
+    trk.add_argument("--no-fill", action="store_true",
+                     help="only label the given boxes: no interpolated boxes (confidence -1) in a track's gaps")
     trk.add_argument("--no-warm-start", action="store_true",
                      help="do not fall back to the Hungarian tracks in windows without a proven optimum")
     trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,
