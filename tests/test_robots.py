@@ -202,6 +202,27 @@ def test_cost_terms_by_their_formulas(game, costs):
     assert np.all((gap > 0) & (gap < 90))
 
 
+def test_capped_loc_against_the_thesis_form(game, costs):
+    """``loc_cap`` clips each frame's distance before the mean of eq. 5.4: it only lowers
+    costs, bounds them by ``loc_cap / loc_scale``, and equals the clipped mean by hand."""
+    from qvision.problems.robots.features import CostSettings, field_trajectories
+
+    plain = build_costs(game, CostSettings(loc_cap=None))
+    capped = build_costs(game, CostSettings(loc_cap=0.5))
+    assert np.all(capped.unary["loc"] <= plain.unary["loc"] + 1e-12)
+    assert np.all(capped.unary["loc"] <= 0.5 / 3.0 + 1e-12)
+    assert np.any(capped.unary["loc"] < plain.unary["loc"] - 1e-3)
+    position, _ = field_trajectories(game)
+    t, log = game.tracklets, game.log
+    j = int(np.argmax(np.diff(t.bounds())))
+    rows = t.tracklet == j
+    distance = np.hypot(*(position[rows] - log.interpolate(0, game.frame_time(t.frame[rows]))).T)
+    assert capped.unary["loc"][0, j] == pytest.approx(np.minimum(distance, 0.5).mean() / 3.0)
+    assert plain.unary["loc"][0, j] == pytest.approx(distance.mean() / 3.0)
+    with pytest.raises(ValidationError, match="loc_cap"):
+        CostSettings(loc_cap=0)
+
+
 def test_overlapping_pairs_by_sets():
     frames = [np.array([0, 1, 2]), np.array([2, 3]), np.array([4]), np.array([0, 4])]
     pairs = {tuple(p) for p in overlapping_pairs(frames, 5)}
@@ -357,6 +378,27 @@ def test_cli_generate_solve_baseline(tmp_path, capsys):
     assert main(["robots", "solve", str(folder), "--solver", "neal", "--window", "150",
                  "--param", "num_reads=20"]) == 0
     assert "MPIR" in capsys.readouterr().out
+
+
+def test_cli_gurobi_licence_points_to_windows(tmp_path, capsys):
+    """The PyPI licence refuses a whole game with one line that names --window; the
+    windowed solve then runs under the licence and matches SCIP window for window."""
+    pytest.importorskip("gurobipy")
+    folder = tmp_path / "game"
+    assert main(["robots", "generate", "--out", str(folder), "--frames", "300", "--seed", "2"]) == 0
+    capsys.readouterr()
+    whole = main(["robots", "solve", str(folder), "--solver", "gurobi"])
+    if whole == 0:
+        pytest.skip("a full Gurobi licence is installed")
+    assert whole == 2
+    err = capsys.readouterr().err
+    assert "--window" in err and "200" in err and "Traceback" not in err
+    objectives = {}
+    for solver in ("gurobi", "scip"):
+        assert main(["robots", "solve", str(folder), "--solver", solver, "--window", "60", "--overlap", "0"]) == 0
+        printed = capsys.readouterr().out
+        objectives[solver] = float(printed.split("objective ")[1].split(",")[0])
+    assert objectives["gurobi"] == pytest.approx(objectives["scip"], abs=1e-3)
 
 
 # ---------------------------------------------------------------- tuning

@@ -236,9 +236,9 @@ def test_fill_gaps_against_a_loop_over_tracks():
 
     rng = np.random.default_rng(3)
     rows = []
-    for track in range(1, 5):
+    for track_id in range(1, 5):
         frames = np.sort(rng.choice(np.arange(1, 40), 12, replace=False))
-        rows += [(f, track, *rng.uniform(0, 100, 4)) for f in frames]
+        rows += [(f, track_id, *rng.uniform(0, 100, 4)) for f in frames]
     rows = np.array(sorted(rows))
     tracks = MOTData(rows[:, 0].astype(int), rows[:, 1].astype(int), rows[:, 2:6], np.ones(len(rows)))
     for max_fill in (None, 2):

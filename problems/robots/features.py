@@ -32,6 +32,9 @@ class CostSettings:
     Attributes
     ----------
     loc_scale : metres of mean self-localisation error that cost 1 (``1 / β_loc``, eq. 5.4).
+    loc_cap : metres at which one frame's self-localisation distance stops growing, so a
+        divergence episode or a robot reporting the field centre costs a bounded amount
+        (``None``: the thesis' plain mean).
     duration_frames : ``μ`` of eq. 5.6: tracklets at least this long cost nothing.
     cont_frames : ``θ_cont`` of eq. 5.8, in frames.
     cont_scale : metres of extrapolation error that cost 1 (eq. 5.8).
@@ -43,6 +46,7 @@ class CostSettings:
     """
 
     loc_scale: float = 3.0
+    loc_cap: float | None = 2.0
     duration_frames: int = 60
     cont_frames: int = 90
     cont_scale: float = 3.0
@@ -51,6 +55,10 @@ class CostSettings:
     fallen_slack: float = 1.0
     process_noise: float = 0.3
     measurement_noise: float = 0.01
+
+    def __post_init__(self):
+        if self.loc_cap is not None and not self.loc_cap > 0:
+            raise ValidationError("loc_cap", f"is {self.loc_cap}", "use a positive distance in metres, or None")
 
 
 @dataclass(frozen=True)
@@ -157,6 +165,8 @@ def build_costs(game: Game, settings: CostSettings | None = None) -> CostTerms:
     # eq. 5.4: mean distance to each robot's interpolated self-localisation.
     distance = np.column_stack([np.linalg.norm(position - log.interpolate(i, times), axis=1) for i in range(N)])
     distance = np.nan_to_num(distance, nan=2 * s.loc_scale)  # a robot that never reported
+    if s.loc_cap is not None:
+        distance = np.minimum(distance, s.loc_cap)
     loc = (np.add.reduceat(distance, bounds[:-1], axis=0) / lengths[:, None]).T / s.loc_scale
 
     # eq. 5.5: mean jersey probabilities.

@@ -65,6 +65,7 @@ def _write_boxes(path: Path, game, robot: np.ndarray, force: bool) -> None:
 def _solve(args) -> int:
     from tqdm import tqdm
 
+    from qvision.errors import LicenceError
     from qvision.files import check_output_file
     from qvision.params import parse_assignments
     from qvision.registry import get_solver
@@ -84,6 +85,12 @@ def _solve(args) -> int:
     try:
         out = identify(game, solver=args.solver, weights=weights, offset=offset, window=args.window,
                        overlap=args.overlap, progress=progress, **params)
+    except LicenceError as error:
+        if args.window:
+            raise
+        # The general advice names other solvers; this family can also cut the model down.
+        raise LicenceError(f"{error} Or keep {args.solver} and pass --window 60 --overlap 0 (time windows "
+                           "small enough for the licence).") from None
     finally:
         if progress is not None:
             progress.close()

@@ -15,7 +15,7 @@ import numpy as np
 
 from qvision.errors import MissingDependencyError, ValidationError
 
-from .features import TERMS, build_costs
+from .features import TERMS, CostSettings, build_costs
 from .game import Game
 from .metrics import MPIRScorer
 
@@ -63,7 +63,8 @@ def _score(item) -> float:
 
 def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, optimiser: str = "pso",
                  particles: int = 50, iterations: int = 100, solver: str = "scip", window: int | None = None,
-                 workers: int | None = None, seed: int = 0, progress: bool = True, **params) -> TuningResult:
+                 workers: int | None = None, seed: int = 0, progress: bool = True,
+                 settings: CostSettings | None = None, **params) -> TuningResult:
     """Weights and offset maximising mean MPIR over ``games`` (thesis 5.2.8: 50 particles,
     100 iterations, cognitive = social = 2).
 
@@ -83,6 +84,8 @@ def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, opti
         How each candidate's games are solved.
     workers : int, optional
         Parallel evaluations (default: all cores; 0 in-process).
+    settings : CostSettings, optional
+        Scales and forms of the cost terms (default: the shipped ones).
     """
     try:
         import nevergrad as ng
@@ -103,7 +106,7 @@ def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, opti
     if not games:
         raise ValidationError("games", "are empty", "give training games with ground truth")
     _STATE.clear()
-    _STATE.update(games=[(g, build_costs(g), MPIRScorer(g)) for g in games], terms=terms, penalties=penalties,
+    _STATE.update(games=[(g, build_costs(g, settings), MPIRScorer(g)) for g in games], terms=terms, penalties=penalties,
                   solver=solver, window=window, params=params)
     parametrization = ng.p.Dict(raw=ng.p.Array(shape=(len(terms),), lower=0.0, upper=1.0),
                                 offset=ng.p.Scalar(lower=OFFSET_RANGE[0], upper=OFFSET_RANGE[1]))
