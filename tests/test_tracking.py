@@ -259,3 +259,23 @@ def test_fill_gaps_against_a_loop_over_tracks():
         kept = {(f, t): tuple(b) for f, t, b in zip(filled.frames[~new], filled.ids[~new], filled.boxes[~new])}
         assert kept == {(f, t): tuple(b) for f, t, b in zip(tracks.frames, tracks.ids, tracks.boxes)}
         assert np.all(np.diff(filled.frames) >= 0)
+
+
+def test_plot_tracks_draws_one_line_per_track(tmp_path):
+    """A PNG of the three tracks is written (into a folder it creates); the CLI refuses an
+    existing --plot path before any work and leaves the file as it was."""
+    from qvision.cli import main
+    from qvision.problems.mot.filling import fill_gaps
+    from qvision.problems.mot.plot import plot_tracks
+
+    rng = np.random.default_rng(1)
+    frames = np.repeat(np.arange(1, 30, 2), 3)
+    tracks = MOTData(frames, np.tile([1, 2, 3], 15), rng.uniform(10, 200, (45, 4)), np.ones(45))
+    path = tmp_path / "sub" / "tracks.png"
+    assert plot_tracks(fill_gaps(tracks), path) == 3
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    seq = tmp_path / "seq"
+    write_mot(seq / "det" / "det.txt", MOTData(tracks.frames, np.full(45, -1), tracks.boxes, tracks.conf))
+    before = path.read_bytes()
+    assert main(["track", str(seq), "--baseline", "hungarian", "--plot", str(path)]) == 2
+    assert path.read_bytes() == before

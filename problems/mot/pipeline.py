@@ -52,7 +52,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     as the baseline or as the warm start of every window (``warm_start``, on by default: a
     window that ends without a proven optimum keeps the better of its incumbent and the
     Hungarian tracks, see :func:`~.tracking.track`). ``fill`` adds interpolated boxes for
-    the frames missed inside each track (:func:`~.filling.fill_gaps`, confidence −1).
+    the frames missed inside each track (:func:`~.filling.fill_gaps`, confidence −2).
     """
     BASELINE.ensure(baseline, "track_detections", "baseline")
     if not float(max_age).is_integer() or max_age < 1:

@@ -41,6 +41,8 @@ def _track(args) -> int:
     params = {} if args.baseline else parse_assignments(args.param or [], get_solver(args.solver))
     if args.out:  # before hours of work, not after
         check_output_file(Path(args.out), force=args.force)
+    if args.plot:
+        check_output_file(Path(args.plot), force=args.force, flag="--plot")
     detections, gt = load_sequence(args.seq, clip=args.clip)
     output = track_detections(detections, solver=args.solver, window=args.window,
                               max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
@@ -56,6 +58,11 @@ def _track(args) -> int:
     print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes "
           f"({filled} filled in gaps), "
           f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
+    if args.plot:
+        from .plot import plot_tracks
+
+        drawn = plot_tracks(output.result, args.plot, title=f"{Path(args.seq).name}: {name}")
+        print(f"plot of {drawn} tracks written to {args.plot}")
     if output.windows:
         statuses = sorted({w["status"] for w in output.windows})
         print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}")
@@ -102,7 +109,7 @@ def register_commands(cli):
     trk.add_argument("--max-age", type=int_at_least(1), default=DEFAULT_MAX_AGE,
                      help="frames the Hungarian tracker (baseline and warm start) keeps an unseen track")
     trk.add_argument("--no-fill", action="store_true",
-                     help="only label the given boxes: no interpolated boxes (confidence -1) in a track's gaps")
+                     help="only label the given boxes: no interpolated boxes (confidence -2) in a track's gaps")
     trk.add_argument("--no-warm-start", action="store_true",
                      help="do not fall back to the Hungarian tracks in windows without a proven optimum")
     trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,
@@ -113,6 +120,7 @@ def register_commands(cli):
                      help="worker processes (default: all cores; 0 runs in-process)")
     trk.add_argument("--scheduler", default=None, help="Dask scheduler address or 'local'")
     trk.add_argument("--out", default=None, help="write tracks in MOTChallenge format")
-    trk.add_argument("--force", action="store_true", help="replace an existing --out file")
+    trk.add_argument("--plot", default=None, help="save an x-t picture of the tracks as PNG")
+    trk.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")
     trk.add_argument("--clip", action="store_true",
                      help="drop detections with NaN or non-positive boxes instead of refusing them")
