@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .errors import ValidationError
 
-__all__ = ["check_output_file", "check_output_folder", "write_text_atomic"]
+__all__ = ["check_output_file", "check_output_folder", "write_atomic", "write_text_atomic"]
 
 
 def check_output_file(path: Path, *, force: bool = False, flag: str = "--out") -> None:
@@ -30,17 +30,26 @@ def check_output_folder(path: Path, *, force: bool = False, flag: str = "--out")
                               "choose a new folder, or pass --force to write into it")
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to a temporary file beside ``path``, then rename it into place: a kill
-    mid-write leaves the old file (or none), never half of the new one."""
+def write_atomic(path: Path, write, *, suffix: str = ".tmp") -> None:
+    """Call ``write(temporary_path)``, then rename the file into ``path``: a kill mid-write
+    leaves the old file (or none), never half of the new one."""
     path = Path(path)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(handle)
     try:
-        with os.fdopen(handle, "w") as out:
-            out.write(text)
-            out.flush()
-            os.fsync(out.fileno())
+        write(temporary)
         os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (:func:`write_atomic`), synced to disk first."""
+    def write(temporary: str) -> None:
+        with open(temporary, "w") as out:
+            out.write(text)
+            out.flush()
+            os.fsync(out.fileno())
+
+    write_atomic(path, write)

@@ -182,13 +182,13 @@ class FrameAssignmentMOT(Problem):
         self.pair_a, self.pair_b, self.pair_score = validate_similarity(
             similarity, self.frame_of, allow_any_scores=allow_any_scores)
         self._layout()
-        self.warm_start = None
+        self.warm_start, self._warm_sample = None, None
         if warm_start is not None:
             warm_start = np.asarray(warm_start, dtype=np.int64)
             if warm_start.shape != (self.num_detections,) or warm_start.max(initial=-1) >= self.num_tracks:
                 raise ValidationError("warm_start", f"has shape {warm_start.shape} or a label >= {self.num_tracks}",
                                       f"give one label in -1..{self.num_tracks - 1} per detection")
-            self.encode(warm_start)  # refuses a track used twice in a frame
+            self._warm_sample = self.encode(warm_start)  # refuses a track used twice in a frame
             self.warm_start = warm_start
 
     # ------------------------------------------------------------------ variables
@@ -258,7 +258,7 @@ class FrameAssignmentMOT(Problem):
             eq_rhs=np.ones(num_track_rows + self.num_detections), eq_names=names,
             feasible_space=FrameAssignments(self.encode, self.counts, T),
             feasible_point=lambda: self.encode(np.full(self.num_detections, -1)),
-            warm_start=None if self.warm_start is None else self.encode(self.warm_start),
+            warm_start=self._warm_sample,
             multiplier_bound=lambda: self._multiplier_bound(quadratic))
 
     def _multiplier_bound(self, quadratic: sp.csr_matrix) -> float:

@@ -4,11 +4,11 @@ colours) show at a glance."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from qvision.files import write_atomic
 
 from .filling import FILLED_CONF
 from .motchallenge import MOTData
@@ -43,14 +43,8 @@ def plot_tracks(tracks: MOTData, path: str | Path, *, title: str = "") -> int:
         ax.legend(title="track", fontsize=7, ncol=2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(handle)
     try:
-        fig.savefig(temporary, dpi=110, format="png")
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+        write_atomic(path, lambda temporary: fig.savefig(temporary, dpi=110, format="png"), suffix=".png")
     finally:
         plt.close(fig)
     return len(ids)

@@ -67,19 +67,21 @@ def window_slots(labels, frames, num_tracks: int, max_gap: int) -> np.ndarray:
     """
     labels = np.asarray(labels, dtype=np.int64)
     frames = np.asarray(frames, dtype=np.int64)
-    out = np.full(len(labels), -1, dtype=np.int64)
-    ids = np.unique(labels[labels >= 0])
-    if not len(ids):
-        return out
-    first = np.array([frames[labels == t].min() for t in ids])
-    last = np.array([frames[labels == t].max() for t in ids])
+    tracked = labels >= 0
+    ids, member = np.unique(labels[tracked], return_inverse=True)
+    first = np.full(len(ids), np.iinfo(np.int64).max)
+    last = np.full(len(ids), np.iinfo(np.int64).min)
+    np.minimum.at(first, member, frames[tracked])
+    np.maximum.at(last, member, frames[tracked])
+    slot_of = np.full(len(ids), -1, dtype=np.int64)
     slot_end = np.full(num_tracks, np.iinfo(np.int64).min // 2)
-    for k in np.argsort(first, kind="stable"):
+    for k in np.argsort(first, kind="stable"):  # one step per track, not per detection
         free = np.flatnonzero(slot_end < first[k] - max_gap)
         if len(free):
-            slot = free[np.argmin(slot_end[free])]
-            out[labels == ids[k]] = slot
-            slot_end[slot] = last[k]
+            slot_of[k] = free[np.argmin(slot_end[free])]
+            slot_end[slot_of[k]] = last[k]
+    out = np.full(len(labels), -1, dtype=np.int64)
+    out[tracked] = slot_of[member]
     return out
 
 
@@ -103,7 +105,7 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     labels = solution.best.labels if solution.best is not None else np.full(problem.num_detections, -1)
     objective, status, fallback = solution.objective, solution.info.get("status"), False
     if warm is not None:  # MIQP solvers had it as a MIP start; samplers did not
-        warm_objective = float(solution.program.objective(problem.encode(warm))[0])
+        warm_objective = float(solution.program.objective(solution.program.warm_start)[0])
         proven = status == "optimal"
         if objective is None or (not proven and warm_objective < objective - 1e-9):
             labels, objective, fallback = problem.tracking_from_labels(warm).labels, warm_objective, True
