@@ -278,6 +278,8 @@ class MIQPSolver(Solver):
         form = regularise(program, regularisation)
         outcome = self.solve_form(program, form, time_limit=time_limit, **options)
         status = self.status_map.get(outcome.status, f"{self.name}_status_{outcome.status}")
+        if status == "interrupted":  # the backend caught Ctrl-C itself; the user still wants out
+            raise KeyboardInterrupt
         return miqp_result(program, form, outcome.solutions, status=status, bound=outcome.bound,
                            runtime=outcome.runtime, time_limit=time_limit, **outcome.extra)
 

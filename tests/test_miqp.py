@@ -80,3 +80,25 @@ def test_qcr_gives_the_tightest_valid_relaxation_bound():
 def test_unknown_regularisation_lists_the_valid_ones():
     with pytest.raises(qvision.ValidationError, match="qcr"):
         regularise(constrained_program(0), "cholesky")
+
+
+def test_a_backend_that_caught_ctrl_c_raises_keyboard_interrupt():
+    """SCIP and Gurobi catch SIGINT themselves and report it as a status; qvision turns that
+    back into KeyboardInterrupt, so a windowed run stops instead of going on to the next window."""
+    from qvision import BinaryProgram
+    from qvision.miqp import MIQPOutcome, MIQPSolver
+
+    class Interrupted(MIQPSolver):
+        name = "interrupted-test"
+        status_map = {"userinterrupt": "interrupted", "done": "optimal"}
+        answer = "userinterrupt"
+
+        def solve_form(self, program, form, **options):
+            return MIQPOutcome([np.zeros(program.num_variables)], self.answer, None, 0.0, {})
+
+    program = BinaryProgram(["a", "b"], np.zeros((2, 2)), [1.0, 1.0])
+    with pytest.raises(KeyboardInterrupt):
+        Interrupted().run(program, regularisation="none", time_limit=None, mip_gap=0.0, threads=None, seed=None)
+    Interrupted.answer = "done"
+    result = Interrupted().run(program, regularisation="none", time_limit=None, mip_gap=0.0, threads=None, seed=None)
+    assert result.info["status"] == "optimal"
