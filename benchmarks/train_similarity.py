@@ -30,9 +30,10 @@ def pair_accuracy(model: SimilarityModel, data) -> dict[str, float]:
 def main() -> None:
     campus = read_mot(sample_sequence("TUD-Campus")["gt"])
     sequences = {"TUD-Campus gt": campus}
-    for seed in range(8):
-        sequences[f"TUD-Campus gt noise seed {seed}"] = noisy_detections(
-            campus, drop_rate=0.1, jitter=0.05, false_positives=0.1, seed=seed, keep_ids=True)
+    for seed in range(8):  # seeds 0-7 here; the benchmarks' noisy copies use 2026
+        for drop in (0.1, 0.25):
+            sequences[f"TUD-Campus gt noise seed {seed} drop {drop}"] = noisy_detections(
+                campus, drop_rate=drop, jitter=0.05, false_positives=0.1, seed=seed, keep_ids=True)
     model = SimilarityModel.train(sequences, max_gap=MAX_GAP)
     held_out = read_mot(sample_sequence("TUD-Stadtmitte")["gt"])
     model.metrics["held_out_TUD-Stadtmitte"] = pair_accuracy(model, held_out)

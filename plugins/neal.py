@@ -15,6 +15,7 @@ class NealSolver(AnnealingSolver):
     name = "neal"
     summary = "simulated annealing of the penalised BQM (dwave-samplers)"
     required_modules = ("dwave.samplers",)
+    takes_initial_states = True
 
     def sampler(self):
         from dwave.samplers import SimulatedAnnealingSampler

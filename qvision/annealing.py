@@ -13,7 +13,14 @@ from .interrupt import deferred_interrupt, read_progress
 from .params import Float, Int, Seq
 from .solver import Solver
 
-__all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS", "logical_beta_range"]
+__all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS", "logical_beta_range", "warm_start_beta_range",
+           "WARM_START_COOLING"]
+
+# Where on the log-β scale between the hot and the cold end an anneal from a warm start
+# begins: hot enough to leave a local optimum, too cold to forget the start. On TUD-Campus
+# tracking windows (motion-tracker warm start), 0.5 melted the start in 9 of 10 windows
+# and neal kept the warm start; 0.8 improved on it in all of them.
+WARM_START_COOLING = 0.8
 
 # The parameter block of every annealer (dimod's annealing interface).
 ANNEALING_PARAMETERS = {
@@ -49,6 +56,12 @@ def logical_beta_range(program, bqm, quantile: float = 0.1) -> list[float]:
     return [hot, max(hot, cold)]
 
 
+def warm_start_beta_range(hot: float, cold: float, cooling: float = WARM_START_COOLING) -> list[float]:
+    """``[β_hot^(1−c) β_cold^c, β_cold]``: the cold part of a schedule, for reads that
+    start from a warm start rather than from random states."""
+    return [hot ** (1 - cooling) * cold ** cooling, cold]
+
+
 class AnnealingSolver(Solver):
     """Base class of samplers with dimod's annealing interface (``num_reads``,
     ``num_sweeps``, ``beta_range``, ``seed``, ``interrupt_function``).
@@ -74,13 +87,17 @@ class AnnealingSolver(Solver):
                              params["budget_seconds"])
 
     def run(self, bqm, *, num_reads: int, num_sweeps: int, beta_range: list[float] | None,
-            seed: int | None, budget_seconds: float):
+            seed: int | None, budget_seconds: float, initial_state=None):
+        start = {}
+        if initial_state is not None:  # every read starts from the warm start
+            start = {"initial_states": (np.asarray(initial_state, dtype=np.int8)[None], list(bqm.variables)),
+                     "initial_states_generator": "tile"}
         # Ctrl-C ends after the current read; a terminal sees the reads go by.
         with deferred_interrupt() as interrupted, read_progress(num_reads, self.name) as tick:
             sampleset = self.sampler().sample(
                 bqm, num_reads=num_reads, num_sweeps=num_sweeps,
                 beta_range=None if beta_range is None else tuple(beta_range), seed=seed,
-                interrupt_function=lambda: tick() or interrupted())
+                interrupt_function=lambda: tick() or interrupted(), **start)
         facts = {key: sampleset.info[key] for key in self.kept_info if key in sampleset.info}
         if "beta_range" in facts:
             facts["beta_range"] = list(facts["beta_range"])

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .annealing import logical_beta_range
+from .annealing import logical_beta_range, warm_start_beta_range
 from .errors import PluginError
 from .jsonable import jsonable
 from .multipliers import escalate
@@ -55,6 +55,10 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
             schedule = {}
             if cls.temperature_schedule and run_params.get("beta_range", ...) is None:
                 schedule["beta_range"] = logical_beta_range(program, bqm)  # not the BQM's alone
+            if cls.takes_initial_states and program.warm_start is not None:
+                schedule["initial_state"] = program.warm_start
+                if "beta_range" in schedule:  # refine the start, do not melt it
+                    schedule["beta_range"] = warm_start_beta_range(*schedule["beta_range"])
             result = _as_result(cls, solver.run(bqm, **{**run_params, **schedule}), program)
             result.info["multipliers"] = _multiplier_summary(lam)
             return result

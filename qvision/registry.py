@@ -163,6 +163,8 @@ def _check_parameters(cls, expected_in_run: set[str]) -> None:
             raise PluginError(f"the default {param.default!r} of parameter {key!r} breaks its "
                               f"own rule ({param.rule()})") from None
     names, catch_all = _keyword_names(cls.run)
+    if not getattr(cls, "takes_initial_states", True):
+        names.discard("initial_state")  # an inherited run may take it; this solver is not given it
     if not catch_all and names != expected_in_run:
         missing, extra = sorted(expected_in_run - names), sorted(names - expected_in_run)
         raise PluginError(f"run's keyword-only arguments do not match the declared parameters "
@@ -180,7 +182,7 @@ def _check_solver(cls) -> str:
         raise PluginError(f"consumes is {consumes!r}{hint}; use one of {', '.join(CONSUMES)}")
     if consumes == "problem" and not cls.problem_types:
         raise PluginError("consumes 'problem' but declares no problem_types")
-    _check_parameters(cls, cls.run_parameters())
+    _check_parameters(cls, cls.run_parameters() | ({"initial_state"} if cls.takes_initial_states else set()))
     return cls.name
 
 

@@ -120,6 +120,9 @@ class Solver(_Plugin, abc.ABC):
     # Takes ``beta_range=[hot, cold]`` inverse temperatures (annealers), so a post-processor
     # can ask for samples that stop at a temperature of its choosing.
     temperature_schedule: ClassVar[bool] = False
+    # ``run`` takes ``initial_state=`` (the program's warm start, a 0/1 vector over its
+    # variables) and starts some of its reads there (annealers with dimod initial states).
+    takes_initial_states: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -124,7 +124,7 @@ def test_hungarian_baseline_follows_clean_ground_truth():
 
 @needs_sample
 @needs_trackeval
-def test_cli_track_beats_the_hungarian_baseline_on_tud_campus(tmp_path):
+def test_cli_track_beats_the_motion_baseline_on_tud_campus(tmp_path):
     pytest.importorskip("pyscipopt")
     seq = tmp_path / "TUD-Campus"
     run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
@@ -133,7 +133,7 @@ def test_cli_track_beats_the_hungarian_baseline_on_tud_campus(tmp_path):
     assert (read_mot(seq / "det" / "det.txt").ids == -1).all()
     scores = {}
     for name, args in [("scip", ["--solver", "scip", "--window", "20", "--max-gap", "3"]),
-                       ("hungarian", ["--baseline", "hungarian"])]:
+                       ("motion", ["--baseline", "motion"])]:
         done = run("track", str(seq), *args, "--out", str(tmp_path / f"{name}.txt"))
         assert done.returncode == 0, done.stderr
         line = done.stdout.strip().splitlines()[-1].split()
@@ -141,7 +141,7 @@ def test_cli_track_beats_the_hungarian_baseline_on_tud_campus(tmp_path):
         written = read_mot(tmp_path / f"{name}.txt")
         gt = read_mot(seq / "gt" / "gt.txt")
         assert evaluate(gt, written)["IDF1"] == pytest.approx(scores[name]["IDF1"], abs=1e-3)
-    assert scores["scip"]["IDF1"] >= scores["hungarian"]["IDF1"]
+    assert scores["scip"]["IDF1"] >= scores["motion"]["IDF1"]
     assert {"HOTA", "MOTA", "IDF1", "IDSW", "FP", "FN"} <= set(scores["scip"])
 
 
@@ -174,8 +174,8 @@ def test_window_slots_never_merge_or_link_tracks():
 
 def test_a_window_never_answers_worse_than_its_warm_start():
     """With the true tracks as warm start: SCIP stopped almost at once (MIP start or
-    fallback) and a one-sweep sampler (fallback) answer no worse than the start; SCIP given
-    time proves an optimum no worse than it."""
+    fallback) and a one-sweep sampler (its reads start there) answer no worse than the
+    start; SCIP given time proves an optimum no worse than it."""
     pytest.importorskip("pyscipopt")
     from qvision.problems.mot import FrameAssignmentMOT
     from qvision.problems.mot.tracking import window_slots
@@ -196,7 +196,7 @@ def test_a_window_never_answers_worse_than_its_warm_start():
     assert runs["stopped"][0]["status"] != "optimal"
     assert runs["proven"][0]["status"] == "optimal" and not runs["proven"][0]["fallback"]
     sampled, labels = runs["sampler"]
-    assert sampled["fallback"] and adjusted_rand_score(scenario.objects, labels) == 1.0
+    assert adjusted_rand_score(scenario.objects, labels) == 1.0
     with pytest.raises(qvision.ValidationError, match="warm_start"):
         track(p.frame_of, similarity, workers=0, progress=False, warm_start=warm[:-1])
     with pytest.raises(qvision.ValidationError, match="warm_start"):
@@ -206,8 +206,8 @@ def test_a_window_never_answers_worse_than_its_warm_start():
 @needs_sample
 @needs_trackeval
 def test_cli_windows_at_their_time_limit_keep_the_warm_start(tmp_path):
-    """Windows stopped at once say so and answer with the Hungarian tracks (the same IDF1
-    as the baseline), not with an empty tracking; --no-warm-start shows the difference."""
+    """Windows stopped at once say so and answer with the motion tracker's tracks (the IDF1
+    of that baseline), not with an empty tracking; --no-warm-start shows the difference."""
     pytest.importorskip("pyscipopt")
     seq = tmp_path / "TUD-Campus"
     run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
@@ -216,16 +216,16 @@ def test_cli_windows_at_their_time_limit_keep_the_warm_start(tmp_path):
     idf1 = {}
     for name, args in [("stopped", ["--param", "time_limit=0.001"]),
                        ("cold", ["--param", "time_limit=0.001", "--no-warm-start"]),
-                       ("hungarian", ["--baseline", "hungarian"])]:
+                       ("motion", ["--baseline", "motion"])]:
         done = run("track", str(seq), "--workers", "0", *args)
         assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
         line = done.stdout.strip().splitlines()[-1].split()
         idf1[name] = dict(zip(line[::2], map(float, line[1::2])))["IDF1"]
-        if name != "hungarian":
+        if name != "motion":
             assert "windows stopped at their time limit" in done.stderr
         if name == "stopped":
-            assert "kept the Hungarian warm start" in done.stderr
-    assert idf1["stopped"] >= idf1["hungarian"] - 1e-9
+            assert "kept the motion-tracker warm start" in done.stderr
+    assert idf1["stopped"] >= idf1["motion"] - 1e-9
     assert idf1["cold"] < idf1["stopped"]
 
 
@@ -279,3 +279,27 @@ def test_plot_tracks_draws_one_line_per_track(tmp_path):
     before = path.read_bytes()
     assert main(["track", str(seq), "--baseline", "hungarian", "--plot", str(path)]) == 2
     assert path.read_bytes() == before
+
+
+@needs_sample
+@needs_trackeval
+def test_cli_motion_baseline_beats_iou_on_noisy_ground_truth_and_bad_min_score(tmp_path):
+    """On TUD-Campus with a quarter of the boxes dropped (seed 7, not a benchmark seed) the
+    motion tracker keeps people through missed stretches, where the IoU tracker loses them;
+    a --min-score outside [-1, 1] is one line and exit code 2."""
+    from qvision.problems.mot import evaluate, noisy_detections, read_mot, sample_sequence
+    from qvision.problems.mot.pipeline import track_detections
+
+    gt = read_mot(sample_sequence("TUD-Campus")["gt"])
+    detections = noisy_detections(gt, drop_rate=0.25, seed=7)
+    idf1 = {name: evaluate(gt, track_detections(detections, baseline=name, fill=False).result)["IDF1"]
+            for name in ("motion", "hungarian")}
+    assert idf1["motion"] > idf1["hungarian"] + 0.1
+    seq = tmp_path / "TUD-Campus"
+    run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
+                                       capture_output=True, text=True, timeout=600)
+    assert run("sample", "TUD-Campus", "--out", str(seq)).returncode == 0
+    for bad in ("-3", "nan"):
+        done = run("track", str(seq), "--min-score", bad)
+        assert done.returncode == 2 and "Traceback" not in done.stderr
+        assert "--min-score" in done.stderr and len(done.stderr.strip().splitlines()) <= 2

@@ -16,7 +16,7 @@ from .motchallenge import MOTData
 __all__ = ["FEATURES", "candidate_pairs", "box_iou", "pair_features", "SimilarityModel",
            "default_model", "DEFAULT_MODEL_PATH"]
 
-FEATURES = ("iou", "centre_distance", "height_ratio", "frame_gap", "confidence")
+FEATURES = ("iou", "centre_distance", "height_ratio", "frame_gap", "confidence", "predicted_iou")
 DEFAULT_MODEL_PATH = Path(__file__).with_name("data") / "similarity_tud_campus.json"
 
 
@@ -41,9 +41,17 @@ def box_iou(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
 
 
-def pair_features(data: MOTData, a: np.ndarray, b: np.ndarray, gap_scale: int) -> np.ndarray:
-    """``(m, 5)`` features of pairs: IoU, centre distance over mean height, height ratio,
-    frame gap over ``gap_scale``, and the lower confidence (an unknown ``-1`` counts as 1)."""
+def pair_features(data: MOTData, a: np.ndarray, b: np.ndarray, gap_scale: int,
+                  velocity: np.ndarray | None = None) -> np.ndarray:
+    """``(m, 6)`` features of pairs: IoU, centre distance over mean height, height ratio,
+    frame gap over ``gap_scale``, the lower confidence (an unknown ``-1`` counts as 1), and
+    the predicted IoU: each box moved across the gap by its own velocity (``velocity``,
+    ``(N, 4)`` per frame; default: from the :func:`~.motion.motion_tracker` tracks, see
+    :func:`~.motion.track_velocities`), the better of the two directions."""
+    from .motion import motion_tracker, to_cxcywh, to_xywh, track_velocities
+
+    if velocity is None:
+        velocity = track_velocities(data, motion_tracker(data))
     ba, bb = data.boxes[a], data.boxes[b]
     centre = lambda box: box[:, :2] + box[:, 2:] / 2  # noqa: E731
     height = (ba[:, 3] + bb[:, 3]) / 2
@@ -52,7 +60,12 @@ def pair_features(data: MOTData, a: np.ndarray, b: np.ndarray, gap_scale: int) -
     gap = (data.frames[b] - data.frames[a]) / gap_scale
     known = np.where(data.conf < 0, 1.0, data.conf)  # -1 marks an unknown confidence
     conf = np.clip(np.minimum(known[a], known[b]), 0, 1)
-    return np.column_stack([box_iou(ba, bb), distance, ratio, gap, conf])
+    steps = (data.frames[b] - data.frames[a])[:, None]
+    moved = lambda state: to_xywh(np.hstack([state[:, :2], np.maximum(state[:, 2:], 1e-3)]))  # noqa: E731
+    forward = moved(to_cxcywh(ba) + velocity[a] * steps)
+    backward = moved(to_cxcywh(bb) - velocity[b] * steps)
+    predicted = np.maximum(box_iou(forward, bb), box_iou(backward, ba))
+    return np.column_stack([box_iou(ba, bb), distance, ratio, gap, conf, predicted])
 
 
 def _expand(features: np.ndarray) -> np.ndarray:
@@ -78,14 +91,15 @@ class SimilarityModel:
         x = (_expand(np.asarray(features, dtype=float)) - self.mean) / self.scale
         return 2.0 / (1.0 + np.exp(-(x @ np.asarray(self.coef) + self.intercept))) - 1.0
 
-    def similarity(self, data: MOTData, max_gap: int | None = None) -> np.ndarray:
+    def similarity(self, data: MOTData, max_gap: int | None = None,
+                   velocity: np.ndarray | None = None) -> np.ndarray:
         """``(m, 3)`` rows ``(a, b, score)`` for every pair within ``max_gap`` frames.
 
         The frame-gap feature is scaled by the gap the model was trained with, whatever
-        ``max_gap`` is asked for here.
+        ``max_gap`` is asked for here. ``velocity``: see :func:`pair_features`.
         """
         a, b = candidate_pairs(data.frames, max_gap or self.max_gap)
-        scores = self.score(pair_features(data, a, b, self.max_gap)) if len(a) else np.zeros(0)
+        scores = self.score(pair_features(data, a, b, self.max_gap, velocity)) if len(a) else np.zeros(0)
         return np.column_stack([a, b, scores])
 
     @classmethod

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import time
+
+import numpy as np
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,15 +16,22 @@ from qvision.params import Choice
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
 from .filling import fill_gaps
+from .linking import link_tracks
 from .model import DEFAULT_MAX_GAP
+from .motion import motion_tracker, track_velocities
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
-from .tracking import track
+from .tracking import DEFAULT_WINDOW, track
 
 __all__ = ["TrackOutput", "track_detections", "write_sample"]
 
-BASELINE = Choice(None, ("hungarian",), doc="a classical tracker instead of the QUBO one")
+BASELINE = Choice(None, ("motion", "hungarian"), doc="a classical tracker instead of the QUBO one")
+BASELINES = {"motion": motion_tracker, "hungarian": hungarian_tracker}
 DETECTIONS = Choice("test", ("test", "gt-noise"), doc="where the sample's detections come from")
-DEFAULT_MAX_AGE = 10  # the Hungarian tracker's own default, independent of --max-gap
+DEFAULT_MAX_AGE = 10  # the classical trackers' own default, independent of --max-gap
+# Pairs scored below this are left out of the problem (no coupling): the similarity rules
+# them out (p < 0.05), and a pair only shares a track through its attraction to others.
+# On TUD-Campus windows this cut SCIP's time 2-3x at the same IDF1 on noisy ground truth.
+DEFAULT_MIN_SCORE = -0.9
 
 
 @dataclass
@@ -39,39 +48,51 @@ class TrackOutput:
         return self.seconds / max(self.num_frames, 1)
 
 
-def track_detections(detections: MOTData, *, solver: str = "scip", window: int = 20,
+def track_detections(detections: MOTData, *, solver: str = "scip", window: int = DEFAULT_WINDOW,
                      max_gap: int = DEFAULT_MAX_GAP, tracks: int | None = None, beta: float = -0.1,
                      model: SimilarityModel | str | Path | None = None,
                      baseline: str | None = None, max_age: int = DEFAULT_MAX_AGE,
-                     warm_start: bool = True, fill: bool = True, workers: int | None = None,
+                     min_score: float = DEFAULT_MIN_SCORE,
+                     warm_start: bool = True, link: bool = True, fill: bool = True,
+                     workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
                      **solver_params) -> TrackOutput:
     """Track detections with the QUBO tracker (or a baseline) and return MOT rows.
 
-    ``max_age`` is the Hungarian tracker's: frames a track may go unseen, whether it runs
-    as the baseline or as the warm start of every window (``warm_start``, on by default: a
-    window that ends without a proven optimum keeps the better of its incumbent and the
-    Hungarian tracks, see :func:`~.tracking.track`). ``fill`` adds interpolated boxes for
-    the frames missed inside each track (:func:`~.filling.fill_gaps`, confidence −2).
+    The motion tracker (:func:`~.motion.motion_tracker`, Kalman-predicted IoU) runs first:
+    its tracks give every detection a velocity for the similarity's predicted-IoU feature,
+    are the warm start of every window (``warm_start``: MIQP solvers take it as a MIP
+    start, annealers start their reads there, and a window that ends without a proven
+    optimum keeps the better of its answer and the start, see :func:`~.tracking.track`),
+    and join tracks across gaps longer than ``max_gap`` (``link``,
+    :func:`~.linking.link_tracks`). ``max_age`` is the classical trackers': frames a track
+    may go unseen. Pairs scored below ``min_score`` get no coupling. ``fill`` adds
+    interpolated boxes for the frames missed inside each track
+    (:func:`~.filling.fill_gaps`, confidence −2).
     """
     BASELINE.ensure(baseline, "track_detections", "baseline")
+    if not (np.isfinite(min_score) and -1.0 <= min_score <= 1.0):
+        raise ValidationError("min_score", f"is {min_score!r}", "use a score in [-1, 1], e.g. -0.9")
     if not float(max_age).is_integer() or max_age < 1:
         raise ValidationError("max_age", f"is {max_age!r}", "use at least 1 frame")
     start = time.perf_counter()
     windows: list[dict[str, Any]] = []
     if baseline is not None:
-        labels = hungarian_tracker(detections, max_age=int(max_age))
+        labels = BASELINES[baseline](detections, max_age=int(max_age))
     else:
         if not isinstance(model, SimilarityModel):
             model = default_model() if model is None else SimilarityModel.load(model)
-        similarity = model.similarity(detections, max_gap)
+        motion = motion_tracker(detections, max_age=int(max_age))
+        similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
+        similarity = similarity[similarity[:, 2] >= min_score]
         outcome = track(detections.frames, similarity, solver=solver, window=window,
                         max_gap=max_gap,
                         tracks=tracks, beta=beta, workers=workers, scheduler=scheduler,
-                        progress=progress,
-                        warm_start=hungarian_tracker(detections, max_age=int(max_age)) if warm_start else None,
+                        progress=progress, warm_start=motion if warm_start else None,
                         **solver_params)
         labels, windows = outcome.labels, outcome.windows
+        if link:
+            labels = link_tracks(labels, detections.frames, motion, int(max_age), min_gap=max_gap)
     seconds = time.perf_counter() - start
     kept = labels >= 0
     result = MOTData(detections.frames[kept], labels[kept] + 1, detections.boxes[kept],

@@ -10,7 +10,8 @@ from qvision.hookspecs import hookimpl
 
 from .filling import FILLED_CONF
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
-from .pipeline import BASELINE, DEFAULT_MAX_AGE, DETECTIONS
+from .pipeline import BASELINE, DEFAULT_MAX_AGE, DEFAULT_MIN_SCORE, DETECTIONS
+from .tracking import DEFAULT_WINDOW
 from .stitching import TrackStitching
 
 
@@ -47,7 +48,8 @@ def _track(args) -> int:
     output = track_detections(detections, solver=args.solver, window=args.window,
                               max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
                               model=args.model, baseline=args.baseline, max_age=args.max_age,
-                              warm_start=not args.no_warm_start, fill=not args.no_fill,
+                              min_score=args.min_score, warm_start=not args.no_warm_start,
+                              link=not args.no_link, fill=not args.no_fill,
                               workers=args.workers,
                               scheduler=args.scheduler, **params)
     name = args.baseline or args.solver
@@ -65,15 +67,18 @@ def _track(args) -> int:
         print(f"plot of {drawn} tracks written to {args.plot}")
     if output.windows:
         statuses = sorted({w["status"] for w in output.windows})
-        print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}")
+        print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}; largest: "
+              f"{max(w['variables'] for w in output.windows)} variables, "
+              f"{max(w['couplings'] for w in output.windows)} couplings, "
+              f"{max(w['time'] for w in output.windows):.1f} s")
         stopped = sum(w["status"] == "time_limit" for w in output.windows)
         fell_back = sum(bool(w.get("fallback")) for w in output.windows)
         if stopped:
             print(f"qvision: {stopped} of {len(output.windows)} windows stopped at their time limit; their "
-                  "answers are the solver's incumbent or the Hungarian warm start, whichever scored better. "
+                  "answers are the solver's incumbent or the motion-tracker warm start, whichever scored better. "
                   "A larger --param time_limit=... or a smaller --window lets the solver finish", file=sys.stderr)
         if fell_back:
-            print(f"qvision: {fell_back} of {len(output.windows)} windows kept the Hungarian warm start "
+            print(f"qvision: {fell_back} of {len(output.windows)} windows kept the motion-tracker warm start "
                   f"(the {name} answer scored worse)", file=sys.stderr)
     if len(detections) and not len(output.result):
         print(f"qvision: all {len(detections)} detections were judged false positives: none has a "
@@ -101,17 +106,22 @@ def register_commands(cli):
     trk.add_argument("seq", help="sequence folder (det/det.txt, optional gt/gt.txt) or det file")
     trk.add_argument("--solver", default="scip", help="solver of every window")
     trk.add_argument("--baseline", choices=BASELINE.choices, help="run a classical baseline instead")
-    trk.add_argument("--window", type=int_at_least(2), default=20, help="frames per window")
+    trk.add_argument("--window", type=int_at_least(2), default=DEFAULT_WINDOW, help="frames per window")
     trk.add_argument("--max-gap", "--gap", dest="max_gap", type=int_at_least(1),
                      default=DEFAULT_MAX_GAP, help="maximum frame gap Δf_max")
     trk.add_argument("--tracks", type=int_at_least(1), default=None,
                      help="real tracks per window (default: densest frame + 1)")
     trk.add_argument("--max-age", type=int_at_least(1), default=DEFAULT_MAX_AGE,
-                     help="frames the Hungarian tracker (baseline and warm start) keeps an unseen track")
+                     help="frames the motion and Hungarian trackers (baselines, warm start, linking) "
+                     "keep an unseen track")
+    trk.add_argument("--min-score", type=number_at_least(-1.0), default=DEFAULT_MIN_SCORE,
+                     help="leave pairs scored below this out of the problem (fewer couplings)")
+    trk.add_argument("--no-link", action="store_true",
+                     help="do not join tracks across gaps longer than --max-gap by the motion tracker")
     trk.add_argument("--no-fill", action="store_true",
                      help="only label the given boxes: no interpolated boxes (confidence -2) in a track's gaps")
     trk.add_argument("--no-warm-start", action="store_true",
-                     help="do not fall back to the Hungarian tracks in windows without a proven optimum")
+                     help="do not start windows from the motion tracker's tracks (nor fall back to them)")
     trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,
                      help="objective per false positive (negative: a small reward, as in the thesis)")
     trk.add_argument("--model", default=None, help="similarity model JSON (default: shipped)")
