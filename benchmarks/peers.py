@@ -23,6 +23,7 @@ from pathlib import Path
 
 from _peers import FILLS, PEERS, run_peer
 from _report import machine, pyplot, write_section
+from qvision.files import write_text_atomic
 from qvision.problems.mot import (evaluate, noisy_detections, read_mot, sample_sequence,
                                   strip_ids, track_detections)
 
@@ -69,15 +70,19 @@ def run_one(name: str, detections, workers: int):
 
 
 def load_rows(fresh: bool) -> dict[tuple[str, str], dict]:
+    """Rows of earlier runs. A line cut short by a kill is dropped from the file (that run
+    is redone), so the next row is not appended onto it."""
     if fresh or not RESULTS.exists():
         return {}
-    rows = {}
+    rows, good = {}, []
     for line in RESULTS.read_text().splitlines():
         try:
             row = json.loads(line)
             rows[(row["data"], row["tracker"])] = row
-        except (json.JSONDecodeError, KeyError):
-            continue  # a line cut short by a kill: that run is redone
+            good.append(line)
+        except (json.JSONDecodeError, KeyError, TypeError):
+            continue
+    write_text_atomic(RESULTS, "".join(f"{line}\n" for line in good))
     return rows
 
 
@@ -90,11 +95,10 @@ def table(rows: dict, data_names: list[str]) -> list[str]:
                   "|---|:-:|---:|---:|---:|---:|---:|---:|---:|"]
         here = [r for (d, _), r in rows.items() if d == data]
         for r in sorted(here, key=lambda r: -r["IDF1"]):
-            s = r
             filled = "yes" if fills(r["tracker"]) else ""
             note = f" ({r['time_limit']} windows at time limit)" if r.get("time_limit") else ""
-            lines.append(f"| {r['tracker']}{note} | {filled} | {100 * s['IDF1']:.1f} | {100 * s['MOTA']:.1f} "
-                         f"| {100 * s['HOTA']:.1f} | {s['IDSW']} | {s['FP']} | {s['FN']} | {s['ms_per_frame']:.1f} |")
+            lines.append(f"| {r['tracker']}{note} | {filled} | {100 * r['IDF1']:.1f} | {100 * r['MOTA']:.1f} "
+                         f"| {100 * r['HOTA']:.1f} | {r['IDSW']} | {r['FP']} | {r['FN']} | {r['ms_per_frame']:.1f} |")
         ours = next((r for r in here if r["tracker"] == "qvision (default)"), None)
         if ours is None:
             continue
@@ -143,6 +147,9 @@ def main(argv=None) -> int:
     names = list(OURS) + list(PEERS)
     if args.only:
         names = [n for n in names if any(o in n for o in args.only)]
+        if not names:
+            parser.error(f"no tracker name contains {' or '.join(map(repr, args.only))}; "
+                         f"names: {', '.join(list(OURS) + list(PEERS))}")
     data_names, missing = [], set()
     for data, detections, gt in datasets():
         data_names.append(data)
@@ -156,7 +163,7 @@ def main(argv=None) -> int:
                 print(f"skipping {name}: {error} (see the module docstring to install it)", file=sys.stderr)
                 missing.add(name)
                 continue
-            row = {"data": data, "tracker": name, "fills": fills(name),
+            row = {"data": data, "tracker": name,
                    "ms_per_frame": 1000 * seconds / num_frames, **evaluate(gt, result), **extra}
             rows[(data, name)] = row
             with RESULTS.open("a") as out:

@@ -38,19 +38,21 @@ def int_at_least(low: int) -> Callable[[str], int]:
     return convert
 
 
-def number_at_least(low: float, *, strict: bool = False) -> Callable[[str], float]:
-    """An argparse ``type`` accepting finite numbers ``>= low`` (``> low`` when strict)."""
+def number_at_least(low: float, *, strict: bool = False,
+                    high: float | None = None) -> Callable[[str], float]:
+    """An argparse ``type`` accepting finite numbers ``>= low`` (``> low`` when strict),
+    and ``<= high`` where given."""
     def convert(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
         if not value == value or value in (float("inf"), float("-inf")) or value < low or (
-                strict and value == low):
-            raise argparse.ArgumentTypeError(
-                f"{text} is not a finite number {'>' if strict else '>='} {low:g}")
+                strict and value == low) or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"{text} is not a finite {convert.__name__}")
         return value
-    convert.__name__ = f"number {'>' if strict else '>='} {low:g}"
+    convert.__name__ = f"number {'>' if strict else '>='} {low:g}" + (
+        "" if high is None else f" and <= {high:g}")
     return convert
 
 

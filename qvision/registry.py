@@ -148,7 +148,7 @@ def _keyword_names(method) -> tuple[set[str], bool]:
     return names, any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
 
 
-def _check_parameters(cls, expected_in_run: set[str]) -> None:
+def _check_parameters(cls, expected_in_run: set[str], ignored: frozenset[str] = frozenset()) -> None:
     from .params import Param, _Reject
 
     if not isinstance(cls.parameters, Mapping):
@@ -163,8 +163,7 @@ def _check_parameters(cls, expected_in_run: set[str]) -> None:
             raise PluginError(f"the default {param.default!r} of parameter {key!r} breaks its "
                               f"own rule ({param.rule()})") from None
     names, catch_all = _keyword_names(cls.run)
-    if not getattr(cls, "takes_initial_states", True):
-        names.discard("initial_state")  # an inherited run may take it; this solver is not given it
+    names -= ignored
     if not catch_all and names != expected_in_run:
         missing, extra = sorted(expected_in_run - names), sorted(names - expected_in_run)
         raise PluginError(f"run's keyword-only arguments do not match the declared parameters "
@@ -182,7 +181,9 @@ def _check_solver(cls) -> str:
         raise PluginError(f"consumes is {consumes!r}{hint}; use one of {', '.join(CONSUMES)}")
     if consumes == "problem" and not cls.problem_types:
         raise PluginError("consumes 'problem' but declares no problem_types")
-    _check_parameters(cls, cls.run_parameters() | ({"initial_state"} if cls.takes_initial_states else set()))
+    # An annealer's inherited run takes initial_state even where the solver is never given one.
+    _check_parameters(cls, cls.run_parameters(),
+                      ignored=frozenset() if cls.takes_initial_states else frozenset({"initial_state"}))
     return cls.name
 
 

@@ -143,10 +143,13 @@ class Solver(_Plugin, abc.ABC):
 
     @classmethod
     def run_parameters(cls) -> set[str]:
-        """The declared names ``run`` receives (``bqm`` solvers get no ``multipliers``)."""
+        """The names ``run`` receives: the declared ones (``bqm`` solvers get no
+        ``multipliers``), and ``initial_state`` where the solver takes initial states."""
         names = set(cls.declared_parameters())
         if cls.consumes == "bqm":
             names.discard("multipliers")
+        if cls.takes_initial_states:
+            names.add("initial_state")  # not a user parameter: the program's warm start
         return names
 
     @classmethod

@@ -299,7 +299,7 @@ def test_cli_motion_baseline_beats_iou_on_noisy_ground_truth_and_bad_min_score(t
     run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
                                        capture_output=True, text=True, timeout=600)
     assert run("sample", "TUD-Campus", "--out", str(seq)).returncode == 0
-    for bad in ("-3", "nan"):
+    for bad in ("-3", "nan", "2"):
         done = run("track", str(seq), "--min-score", bad)
         assert done.returncode == 2 and "Traceback" not in done.stderr
         assert "--min-score" in done.stderr and len(done.stderr.strip().splitlines()) <= 2

@@ -53,19 +53,17 @@ def pair_features(data: MOTData, a: np.ndarray, b: np.ndarray, gap_scale: int,
     if velocity is None:
         velocity = track_velocities(data, motion_tracker(data))
     ba, bb = data.boxes[a], data.boxes[b]
-    centre = lambda box: box[:, :2] + box[:, 2:] / 2  # noqa: E731
+    sa, sb = to_cxcywh(ba), to_cxcywh(bb)
     height = (ba[:, 3] + bb[:, 3]) / 2
-    distance = np.linalg.norm(centre(ba) - centre(bb), axis=1) / np.maximum(height, 1e-6)
+    distance = np.linalg.norm(sa[:, :2] - sb[:, :2], axis=1) / np.maximum(height, 1e-6)
     ratio = np.minimum(ba[:, 3], bb[:, 3]) / np.maximum(np.maximum(ba[:, 3], bb[:, 3]), 1e-6)
-    gap = (data.frames[b] - data.frames[a]) / gap_scale
+    steps = data.frames[b] - data.frames[a]
     known = np.where(data.conf < 0, 1.0, data.conf)  # -1 marks an unknown confidence
     conf = np.clip(np.minimum(known[a], known[b]), 0, 1)
-    steps = (data.frames[b] - data.frames[a])[:, None]
-    moved = lambda state: to_xywh(np.hstack([state[:, :2], np.maximum(state[:, 2:], 1e-3)]))  # noqa: E731
-    forward = moved(to_cxcywh(ba) + velocity[a] * steps)
-    backward = moved(to_cxcywh(bb) - velocity[b] * steps)
+    forward = to_xywh(sa + velocity[a] * steps[:, None])
+    backward = to_xywh(sb - velocity[b] * steps[:, None])
     predicted = np.maximum(box_iou(forward, bb), box_iou(backward, ba))
-    return np.column_stack([box_iou(ba, bb), distance, ratio, gap, conf, predicted])
+    return np.column_stack([box_iou(ba, bb), distance, ratio, steps / gap_scale, conf, predicted])
 
 
 def _expand(features: np.ndarray) -> np.ndarray:

@@ -26,7 +26,10 @@ def to_cxcywh(boxes: np.ndarray) -> np.ndarray:
 
 
 def to_xywh(state: np.ndarray) -> np.ndarray:
-    return np.hstack([state[:, :2] - state[:, 2:4] / 2, state[:, 2:4]])
+    """``(left, top, w, h)`` of ``(cx, cy, w, h, ...)`` rows; sizes a motion shrank below
+    zero become 1e-3, so the box stays a box."""
+    size = np.maximum(state[:, 2:4], 1e-3)
+    return np.hstack([state[:, :2] - size / 2, size])
 
 
 class BoxKalman:
@@ -47,11 +50,9 @@ class BoxKalman:
     def predict(self, rows: np.ndarray | None = None) -> None:
         """One frame forward for ``rows`` (default: every track)."""
         rows = np.arange(len(self.mean)) if rows is None else rows
-        m, c = self.mean[rows], self.cov[rows]
+        m, c = self.mean[rows], self.cov[rows]  # copies (fancy indexing)
         h = np.maximum(m[:, 3:4], 1e-6)
-        m = m.copy()
         m[:, :4] += m[:, 4:]
-        c = c.copy()
         # F P F^T with F = [[I, I], [0, I]], written out on the blocks
         c[:, :4, :] += c[:, 4:, :]
         c[:, :, :4] += c[:, :, 4:]
@@ -72,10 +73,7 @@ class BoxKalman:
         self.cov[rows] = c - gain @ c[:, :4, :]
 
     def boxes(self, rows: np.ndarray | None = None) -> np.ndarray:
-        rows = np.arange(len(self.mean)) if rows is None else rows
-        state = self.mean[rows]
-        state = np.hstack([state[:, :2], np.maximum(state[:, 2:4], 1e-3)])
-        return to_xywh(state)
+        return to_xywh(self.mean if rows is None else self.mean[rows])
 
 
 def motion_tracker(detections: MOTData, *, iou_threshold: float = 0.3, max_age: int = 10) -> np.ndarray:

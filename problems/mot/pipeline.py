@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import time
-
-import numpy as np
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from qvision.errors import ValidationError
 from qvision.files import check_output_folder

@@ -114,7 +114,7 @@ def register_commands(cli):
     trk.add_argument("--max-age", type=int_at_least(1), default=DEFAULT_MAX_AGE,
                      help="frames the motion and Hungarian trackers (baselines, warm start, linking) "
                      "keep an unseen track")
-    trk.add_argument("--min-score", type=number_at_least(-1.0), default=DEFAULT_MIN_SCORE,
+    trk.add_argument("--min-score", type=number_at_least(-1.0, high=1.0), default=DEFAULT_MIN_SCORE,
                      help="leave pairs scored below this out of the problem (fewer couplings)")
     trk.add_argument("--no-link", action="store_true",
                      help="do not join tracks across gaps longer than --max-gap by the motion tracker")
