@@ -15,7 +15,6 @@ jitter and 5 % false positives (``noisy``, seed 2026, a seed used for nothing el
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 import warnings
@@ -23,7 +22,7 @@ from pathlib import Path
 
 from _peers import FILLS, PEERS, run_peer
 from _report import machine, pyplot, write_section
-from qvision.files import write_text_atomic
+from qvision.bench import append_row, read_rows
 from qvision.problems.mot import (evaluate, noisy_detections, read_mot, sample_sequence,
                                   strip_ids, track_detections)
 
@@ -70,20 +69,12 @@ def run_one(name: str, detections, workers: int):
 
 
 def load_rows(fresh: bool) -> dict[tuple[str, str], dict]:
-    """Rows of earlier runs. A line cut short by a kill is dropped from the file (that run
-    is redone), so the next row is not appended onto it."""
-    if fresh or not RESULTS.exists():
+    """Rows of earlier runs, keyed by (data, tracker); a line cut short by a kill is set
+    aside by :func:`qvision.bench.read_rows` and that run is redone."""
+    if fresh:
         return {}
-    rows, good = {}, []
-    for line in RESULTS.read_text().splitlines():
-        try:
-            row = json.loads(line)
-            rows[(row["data"], row["tracker"])] = row
-            good.append(line)
-        except (json.JSONDecodeError, KeyError, TypeError):
-            continue
-    write_text_atomic(RESULTS, "".join(f"{line}\n" for line in good))
-    return rows
+    return {(row["data"], row["tracker"]): row for row in read_rows(RESULTS)
+            if isinstance(row, dict) and {"data", "tracker"} <= set(row)}
 
 
 def table(rows: dict, data_names: list[str]) -> list[str]:
@@ -166,8 +157,7 @@ def main(argv=None) -> int:
             row = {"data": data, "tracker": name,
                    "ms_per_frame": 1000 * seconds / num_frames, **evaluate(gt, result), **extra}
             rows[(data, name)] = row
-            with RESULTS.open("a") as out:
-                out.write(json.dumps(row) + "\n")
+            append_row(RESULTS, row)
             print(f"{data:22s} {name:42s} IDF1 {100 * row['IDF1']:5.1f} MOTA {100 * row['MOTA']:5.1f} "
                   f"{row['ms_per_frame']:8.1f} ms/frame", flush=True)
     lines = [f"Machine: {machine()}.", "",
