@@ -34,6 +34,8 @@ OURS = {
     "qvision (default)": dict(),
     "qvision, --no-fill": dict(fill=False),
     "qvision --solver neal": dict(solver="neal", seed=0),
+    "qvision --model logistic": dict(model="logistic"),
+    "qvision --model logistic --solver neal": dict(model="logistic", solver="neal", seed=0),
     "qvision --baseline motion": dict(baseline="motion"),
     "qvision --baseline hungarian": dict(baseline="hungarian"),
 }
@@ -52,6 +54,15 @@ def datasets():
         yield f"{sequence} test", strip_ids(read_mot(files["test"])), gt
         yield f"{sequence} noisy", noisy_detections(gt, drop_rate=0.25, jitter=0.05,
                                                     false_positives=0.05, seed=NOISE_SEED), gt
+
+
+def check_default_similarity() -> None:
+    """The table's "default" rows are the NMP similarity's: refuse to label logistic rows so."""
+    from qvision.problems.mot.pipeline import default_similarity
+
+    if default_similarity() != "nmp":
+        raise SystemExit("peers.py: torch is not installed, so qvision's default similarity would be "
+                         "the logistic one; pip install -e \".[torch]\" first")
 
 
 def run_one(name: str, detections, workers: int):
@@ -131,6 +142,7 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore")
+    check_default_similarity()
     rows = load_rows(args.fresh)
     RESULTS.parent.mkdir(exist_ok=True)
     if args.fresh and RESULTS.exists():

@@ -12,6 +12,7 @@ from qvision.problems.mot import (MOTData, SimilarityModel, TrackStitching, cand
                                   default_model, evaluate, hungarian_tracker, noisy_detections,
                                   plan_windows, read_mot, sample_sequence, strip_ids, track,
                                   write_mot)
+from qvision.problems.mot.tracking import split_window
 from sklearn.metrics import adjusted_rand_score
 
 # The real sequences ship in the motmetrics wheel; the metrics are TrackEval's (extra "eval").
@@ -189,7 +190,7 @@ def test_a_window_never_answers_worse_than_its_warm_start():
     for name, solver, params in (("stopped", "scip", {"time_limit": 1e-3}), ("proven", "scip", {"time_limit": 60.0}),
                                  ("sampler", "neal", {"num_reads": 1, "num_sweeps": 1, "seed": 0})):
         result = track(p.frame_of, similarity, solver=solver, window=24, max_gap=3, tracks=p.num_tracks,
-                       workers=0, progress=False, warm_start=warm, **params)
+                       workers=0, progress=False, warm_start=warm, split=False, **params)
         (window,) = result.windows
         assert window["objective"] <= warm_objective + 1e-9
         runs[name] = window, result.labels
@@ -201,6 +202,41 @@ def test_a_window_never_answers_worse_than_its_warm_start():
         track(p.frame_of, similarity, workers=0, progress=False, warm_start=warm[:-1])
     with pytest.raises(qvision.ValidationError, match="warm_start"):
         FrameAssignmentMOT(p.counts, similarity, p.num_tracks, warm_start=np.full(p.num_detections, p.num_tracks))
+
+
+def test_split_window_halves_overlap_like_planned_windows():
+    for lo, hi, overlap in [(0, 10, 3), (5, 12, 3), (0, 24, 5), (3, 9, 2)]:
+        first, second = split_window(lo, hi, overlap)
+        assert first[0] == lo and second[1] == hi and first[1] - second[0] == overlap
+        assert min(first[1] - first[0], second[1] - second[0]) > overlap
+    assert split_window(0, 4, 3) is None and split_window(0, 5, 3) == ((0, 4), (1, 5))
+
+
+def test_windows_that_stop_at_their_limit_are_split_until_they_cannot_be():
+    """With a limit SCIP cannot meet, every window is halved down to the shortest windows
+    that still overlap by the gap; the final windows cover every frame, neighbours share
+    exactly max_gap frames, and every detection keeps the warm start's tracking (ARI 1 on a
+    clean scenario). With time to spare no window is split, and the answer is the same."""
+    pytest.importorskip("pyscipopt")
+    scenario = synthetic_scenario(40, 3, sigma=0.1, max_gap=3, seed=2)
+    p = scenario.problem
+    similarity = np.column_stack([p.pair_a, p.pair_b, p.pair_score])
+    stopped = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False,
+                    warm_start=scenario.objects, time_limit=1e-4)
+    spans = [w["frames"] for w in stopped.windows]
+    assert len(spans) > 4 and all(w["split_from"] for w in stopped.windows)
+    assert spans[0][0] == 0 and spans[-1][1] == 39
+    for (lo, hi), (next_lo, _) in zip(spans, spans[1:]):
+        assert hi - next_lo + 1 == 3 and split_window(lo, hi + 1, 3) is None
+    assert adjusted_rand_score(scenario.objects, stopped.labels) == 1.0
+    proven = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False,
+                   warm_start=scenario.objects)
+    assert not any(w["split_from"] for w in proven.windows)
+    assert {w["status"] for w in proven.windows} == {"optimal"}
+    assert adjusted_rand_score(stopped.labels, proven.labels) == 1.0
+    kept = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False,
+                 warm_start=scenario.objects, time_limit=1e-4, split=False)
+    assert len(kept.windows) == len(proven.windows)
 
 
 @needs_sample
@@ -279,6 +315,29 @@ def test_plot_tracks_draws_one_line_per_track(tmp_path):
     before = path.read_bytes()
     assert main(["track", str(seq), "--baseline", "hungarian", "--plot", str(path)]) == 2
     assert path.read_bytes() == before
+
+
+def test_plot_snapshots_show_every_box_of_their_frames():
+    """Below the x-t plot, each snapshot panel draws one rectangle per box of its frame,
+    at the box's place; the frames are spread over the sequence."""
+    from matplotlib.patches import Rectangle
+
+    from qvision.problems.mot.plot import snapshot_frames, tracks_figure
+
+    rng = np.random.default_rng(2)
+    frames = np.sort(rng.integers(1, 60, 80))
+    tracks = MOTData(frames, rng.integers(0, 5, 80), rng.uniform(10, 200, (80, 4)), np.ones(80))
+    shown = snapshot_frames(tracks, 4)
+    assert len(shown) == 4 and shown[0] == frames.min() and shown[-1] == frames.max()
+    fig = tracks_figure(tracks, snapshots=4)
+    panels = fig.axes[1:]
+    assert len(panels) == 4
+    for frame, panel in zip(shown, panels):
+        drawn = sorted((p.get_x(), p.get_y()) for p in panel.patches if isinstance(p, Rectangle))
+        expected = sorted(map(tuple, tracks.boxes[tracks.frames == frame][:, :2]))
+        np.testing.assert_allclose(drawn, expected)
+    assert len(snapshot_frames(tracks.subset(tracks.frames == frames[0]), 4)) == 1
+    assert len(tracks_figure(tracks.subset(np.zeros(80, bool))).axes) == 1
 
 
 @needs_sample

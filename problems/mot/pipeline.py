@@ -19,10 +19,11 @@ from .filling import fill_gaps
 from .linking import link_tracks
 from .model import DEFAULT_MAX_GAP
 from .motion import motion_tracker, track_velocities
+from .nmp import NMPSimilarity, default_nmp
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
 from .tracking import DEFAULT_WINDOW, track
 
-__all__ = ["TrackOutput", "track_detections", "write_sample"]
+__all__ = ["TrackOutput", "track_detections", "write_sample", "similarity_model", "default_similarity"]
 
 BASELINE = Choice(None, ("motion", "hungarian"), doc="a classical tracker instead of the QUBO one")
 BASELINES = {"motion": motion_tracker, "hungarian": hungarian_tracker}
@@ -34,6 +35,41 @@ DEFAULT_MAX_AGE = 10  # the classical trackers' own default, independent of --ma
 DEFAULT_MIN_SCORE = -0.9
 
 
+SHIPPED_MODELS = {"logistic": default_model, "nmp": default_nmp}
+
+
+def default_similarity() -> str:
+    """``"nmp"`` where torch is installed (the better model on every development set:
+    synthetic walkers and TUD-Campus), else ``"logistic"``: torch is an optional extra."""
+    from importlib.util import find_spec
+
+    return "nmp" if find_spec("torch") is not None else "logistic"
+
+
+def similarity_name(model) -> str:
+    """What a run reports as its similarity: a shipped name or the model file."""
+    if isinstance(model, (SimilarityModel, NMPSimilarity)):
+        return type(model).__name__
+    return default_similarity() if model is None else str(model)
+
+
+def similarity_model(model: "SimilarityModel | NMPSimilarity | str | Path | None" = None):
+    """A similarity model: given, shipped by name (``"logistic"``, ``"nmp"``; default
+    :func:`default_similarity`), or loaded from a file (``.pt``: NMP, else logistic JSON)."""
+    if isinstance(model, (SimilarityModel, NMPSimilarity)):
+        return model
+    model = default_similarity() if model is None else model
+    if str(model) in SHIPPED_MODELS:
+        return SHIPPED_MODELS[str(model)]()
+    if not Path(model).exists():
+        raise ValidationError("model", f"{str(model)!r} does not exist as a file, nor is it a "
+                              f"shipped model ({', '.join(SHIPPED_MODELS)})",
+                              "give one of those names or the path of a model file")
+    if Path(model).suffix == ".pt":
+        return NMPSimilarity.load(model)
+    return SimilarityModel.load(model)
+
+
 @dataclass
 class TrackOutput:
     """Tracks as MOTChallenge rows (false positives removed) and how they were made."""
@@ -42,6 +78,7 @@ class TrackOutput:
     seconds: float
     num_frames: int
     windows: list[dict[str, Any]] = field(default_factory=list)
+    similarity: str | None = None  # the similarity model used (None for a baseline)
 
     @property
     def seconds_per_frame(self) -> float:
@@ -50,10 +87,11 @@ class TrackOutput:
 
 def track_detections(detections: MOTData, *, solver: str = "scip", window: int = DEFAULT_WINDOW,
                      max_gap: int = DEFAULT_MAX_GAP, tracks: int | None = None, beta: float = -0.1,
-                     model: SimilarityModel | str | Path | None = None,
+                     model: SimilarityModel | NMPSimilarity | str | Path | None = None,
                      baseline: str | None = None, max_age: int = DEFAULT_MAX_AGE,
                      min_score: float = DEFAULT_MIN_SCORE,
-                     warm_start: bool = True, link: bool = True, fill: bool = True,
+                     warm_start: bool = True, split: bool = True, link: bool = True,
+                     fill: bool = True,
                      workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
                      **solver_params) -> TrackOutput:
@@ -66,7 +104,8 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     optimum keeps the better of its answer and the start, see :func:`~.tracking.track`),
     and join tracks across gaps longer than ``max_gap`` (``link``,
     :func:`~.linking.link_tracks`). ``max_age`` is the classical trackers': frames a track
-    may go unseen. Pairs scored below ``min_score`` get no coupling. ``fill`` adds
+    may go unseen. Pairs scored below ``min_score`` get no coupling. ``split``: a window
+    that stops at its time limit is solved again in halves (see :func:`~.tracking.track`). ``fill`` adds
     interpolated boxes for the frames missed inside each track
     (:func:`~.filling.fill_gaps`, confidence −2).
     """
@@ -76,19 +115,19 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     if not float(max_age).is_integer() or max_age < 1:
         raise ValidationError("max_age", f"is {max_age!r}", "use at least 1 frame")
     start = time.perf_counter()
+    model_given = model
     windows: list[dict[str, Any]] = []
     if baseline is not None:
         labels = BASELINES[baseline](detections, max_age=int(max_age))
     else:
-        if not isinstance(model, SimilarityModel):
-            model = default_model() if model is None else SimilarityModel.load(model)
+        model = similarity_model(model)
         motion = motion_tracker(detections, max_age=int(max_age))
         similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
         similarity = similarity[similarity[:, 2] >= min_score]
         outcome = track(detections.frames, similarity, solver=solver, window=window,
                         max_gap=max_gap,
                         tracks=tracks, beta=beta, workers=workers, scheduler=scheduler,
-                        progress=progress, warm_start=motion if warm_start else None,
+                        progress=progress, warm_start=motion if warm_start else None, split=split,
                         **solver_params)
         labels, windows = outcome.labels, outcome.windows
         if link:
@@ -100,7 +139,8 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     if fill:
         result = fill_gaps(result)
     lo, hi = detections.frame_range
-    return TrackOutput(result, seconds, hi - lo + 1, windows)
+    return TrackOutput(result, seconds, hi - lo + 1, windows,
+                       None if baseline is not None else similarity_name(model_given))
 
 
 def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: int = 0,

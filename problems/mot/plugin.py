@@ -49,6 +49,7 @@ def _track(args) -> int:
                               max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
                               model=args.model, baseline=args.baseline, max_age=args.max_age,
                               min_score=args.min_score, warm_start=not args.no_warm_start,
+                              split=not args.no_split,
                               link=not args.no_link, fill=not args.no_fill,
                               workers=args.workers,
                               scheduler=args.scheduler, **params)
@@ -57,6 +58,8 @@ def _track(args) -> int:
         write_mot(args.out, output.result, force=args.force)
         print(f"tracks written to {args.out}")
     filled = int((output.result.conf == FILLED_CONF).sum())
+    if output.similarity:
+        name = f"{name} (similarity {output.similarity})"
     print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes "
           f"({filled} filled in gaps), "
           f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
@@ -71,12 +74,16 @@ def _track(args) -> int:
               f"{max(w['variables'] for w in output.windows)} variables, "
               f"{max(w['couplings'] for w in output.windows)} couplings, "
               f"{max(w['time'] for w in output.windows):.1f} s")
+        split = len({w["split_from"] for w in output.windows if w.get("split_from")})
+        if split:
+            print(f"qvision: {split} windows stopped at their time limit and were solved again "
+                  "in shorter windows", file=sys.stderr)
         stopped = sum(w["status"] == "time_limit" for w in output.windows)
         fell_back = sum(bool(w.get("fallback")) for w in output.windows)
         if stopped:
             print(f"qvision: {stopped} of {len(output.windows)} windows stopped at their time limit; their "
                   "answers are the solver's incumbent or the motion-tracker warm start, whichever scored better. "
-                  "A larger --param time_limit=... or a smaller --window lets the solver finish", file=sys.stderr)
+                  "They were too short to split; a larger --param time_limit=... lets the solver finish", file=sys.stderr)
         if fell_back:
             print(f"qvision: {fell_back} of {len(output.windows)} windows kept the motion-tracker warm start "
                   f"(the {name} answer scored worse)", file=sys.stderr)
@@ -120,11 +127,15 @@ def register_commands(cli):
                      help="do not join tracks across gaps longer than --max-gap by the motion tracker")
     trk.add_argument("--no-fill", action="store_true",
                      help="only label the given boxes: no interpolated boxes (confidence -2) in a track's gaps")
+    trk.add_argument("--no-split", action="store_true",
+                     help="keep a window that stops at its time limit as it is, instead of solving it again in halves")
     trk.add_argument("--no-warm-start", action="store_true",
                      help="do not start windows from the motion tracker's tracks (nor fall back to them)")
     trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,
                      help="objective per false positive (negative: a small reward, as in the thesis)")
-    trk.add_argument("--model", default=None, help="similarity model JSON (default: shipped)")
+    trk.add_argument("--model", default=None,
+                     help="similarity: 'nmp' (message passing; the default where torch is installed), "
+                     "'logistic' (the default without torch) or a model file (.json logistic, .pt NMP)")
     trk.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
     trk.add_argument("--workers", type=int_at_least(0), default=None,
                      help="worker processes (default: all cores; 0 runs in-process)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -13,11 +14,14 @@ from qvision.errors import QvisionError, ValidationError
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT, split_interrupted
 from .stitching import TrackStitching
 
-__all__ = ["SequenceTracking", "plan_windows", "track", "window_slots", "WINDOW_TIME_LIMIT", "WindowError",
-           "DEFAULT_WINDOW"]
+__all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
+           "WINDOW_TIME_LIMIT", "WindowError", "DEFAULT_WINDOW"]
 
-# Seconds per window for solvers that take a time limit, unless the caller gives one.
-WINDOW_TIME_LIMIT = 60.0
+# Seconds per window for solvers that take a time limit, unless the caller gives one. A
+# window that stops there is split in two (see ``track``): hardness, not size, makes the
+# slow windows (on synthetic crowds of 20 walkers, one window of 34 took SCIP 15.7 s and
+# the rest at most 2.1 s, windows of the same size among them), and halves close quickly.
+WINDOW_TIME_LIMIT = 10.0
 # Frames per window. On TUD-Campus noisy ground truth, windows of 20 frames took SCIP up
 # to 40 s each (one stopped at 60 s); windows of 10 closed in at most 4 s at the same IDF1
 # on tracker-output detections (62.1 vs 59.6).
@@ -36,7 +40,8 @@ class SequenceTracking:
     ----------
     labels : (N,) int array — global track of every detection, ``-1`` for a false positive.
     windows : list of dict — per window: frames, detections, tracks, variables, couplings,
-        objective, status, gap (MIQP solvers' relative gap), fallback, time.
+        objective, status, gap (MIQP solvers' relative gap), fallback, time, split_from
+        (the frames of the window that stopped at its time limit and was split, or None).
     """
 
     labels: np.ndarray
@@ -54,6 +59,15 @@ def plan_windows(num_frames: int, window: int, overlap: int) -> list[tuple[int, 
                               "use a window longer than the frame gap")
     starts = list(range(0, max(num_frames - overlap, 1), window - overlap))
     return [(s, min(s + window, num_frames)) for s in starts]
+
+
+def split_window(lo: int, hi: int, overlap: int) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """Two halves of the frames ``[lo, hi)`` that share ``overlap`` frames, each longer
+    than the overlap (so they stitch like planned windows), or ``None`` if too short."""
+    middle = (lo + hi - overlap) // 2
+    if not lo < middle < hi - overlap:
+        return None
+    return (lo, middle + overlap), (middle, hi)
 
 
 def _as_triples(similarity, n: int) -> np.ndarray:
@@ -125,7 +139,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
           max_gap: int = DEFAULT_MAX_GAP,
           tracks: int | None = None, beta: float = -0.1, allow_any_scores: bool = False,
           workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-          warm_start=None, **solver_params) -> SequenceTracking:
+          warm_start=None, split: bool = True, **solver_params) -> SequenceTracking:
     """Track a sequence in overlapping windows.
 
     Parameters
@@ -148,6 +162,11 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         Another tracker's labels (``-1``: none); a window that ends without a proven optimum
         keeps whichever of the solver's incumbent and this start scores better, so a time
         limit never leaves a window empty (:func:`window_slots`).
+    split : bool
+        A window that stops at its time limit is solved again as two overlapping halves
+        (:func:`split_window`), recursively, so the solver's budget sets the window sizes
+        where the problem is hard; only a window too short to split keeps its time-limited
+        answer. Its records say ``split_from`` (the frames of the window it came from).
 
     A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per window
     unless one is given, so one hard window cannot stall a sequence; such a window reports
@@ -180,40 +199,55 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     counts_all = np.bincount(local_frame, minlength=num_frames)
     tracks = tracks or int(counts_all.max(initial=0)) + 1
 
-    jobs = []
-    plan = plan_windows(num_frames, window, max_gap) if n else []
     a, b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
-    for index, (lo, hi) in enumerate(plan):
+    count = itertools.count()
+
+    def window_job(lo: int, hi: int, split_from=None) -> dict[str, Any] | None:
         members = np.flatnonzero((local_frame >= lo) & (local_frame < hi))
         if not len(members):
-            continue
+            return None
         position = np.full(n, -1)
         position[members] = np.arange(len(members))
         inside = (position[a] >= 0) & (position[b] >= 0)
         local = np.column_stack([position[a[inside]], position[b[inside]], triples[inside, 2]])
-        jobs.append({"index": index, "members": members, "counts": counts_all[lo:hi],
-                     "similarity": local, "tracks": tracks, "max_gap": max_gap, "beta": beta,
-                     "allow_any_scores": allow_any_scores, "solver": solver,
-                     "params": solver_params, "frames": (lo + first, hi - 1 + first),
-                     "warm": None if warm_start is None else
-                     window_slots(warm_start[members], local_frame[members] - lo, tracks, max_gap)})
-    results: dict[int, dict] = {}
-    with tqdm(total=len(jobs), desc=f"windows ({solver})", unit="window",
+        return {"index": next(count), "span": (lo, hi), "split_from": split_from,
+                "members": members, "counts": counts_all[lo:hi],
+                "similarity": local, "tracks": tracks, "max_gap": max_gap, "beta": beta,
+                "allow_any_scores": allow_any_scores, "solver": solver,
+                "params": solver_params, "frames": (lo + first, hi - 1 + first),
+                "warm": None if warm_start is None else
+                window_slots(warm_start[members], local_frame[members] - lo, tracks, max_gap)}
+
+    plan = plan_windows(num_frames, window, max_gap) if n else []
+    pending = [job for job in (window_job(lo, hi) for lo, hi in plan) if job is not None]
+    solved: list[tuple[dict, dict]] = []
+    with tqdm(total=len(pending), desc=f"windows ({solver})", unit="window",
               disable=not progress) as bar, executor(workers, scheduler) as pool:
-        for job, outcome in pool.map_unordered(_solve_window, jobs):
-            if isinstance(outcome, BaseException):
-                raise WindowError(f"window {job['index']} (frames {job['frames'][0]}–"
-                                  f"{job['frames'][1]}) failed: {type(outcome).__name__}: "
-                                  f"{outcome}") from outcome
-            results[job["index"]] = outcome
-            bar.update(1)
+        while pending:  # rounds: the windows of a round, then the halves of those that stopped
+            halves = []
+            for job, outcome in pool.map_unordered(_solve_window, pending):
+                if isinstance(outcome, BaseException):
+                    raise WindowError(f"window {job['index']} (frames {job['frames'][0]}–"
+                                      f"{job['frames'][1]}) failed: {type(outcome).__name__}: "
+                                      f"{outcome}") from outcome
+                spans = split_window(*job["span"], max_gap) if split and outcome["status"] == "time_limit" else None
+                parts = [window_job(*span, split_from=job["frames"]) for span in spans or ()]
+                parts = [part for part in parts if part is not None]
+                if parts:
+                    halves += parts
+                    bar.total += len(parts)
+                    bar.refresh()
+                else:
+                    solved.append((job, outcome))
+                bar.update(1)
+            pending = halves
+    solved.sort(key=lambda pair: pair[0]["span"])
 
     labels = np.full(n, -1, dtype=np.int64)
     next_id = 0
     owned_until = 0  # frames before this already carry labels from an earlier window
     windows = []
-    for job in jobs:
-        outcome = results[job["index"]]
+    for job, outcome in solved:
         members, local = job["members"], outcome["labels"]
         shared = local_frame[members] < owned_until
         mapping = TrackStitching(labels[members[shared]], local[shared]).match().pairs
@@ -229,5 +263,6 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
                         "couplings": outcome["couplings"], "gap": outcome["gap"],
                         "objective": outcome["objective"], "status": outcome["status"],
                         "fallback": outcome.get("fallback", False),
-                        "time": outcome["time"], "stitched": int(shared.sum())})
+                        "time": outcome["time"], "stitched": int(shared.sum()),
+                        "split_from": job["split_from"]})
     return SequenceTracking(split_interrupted(labels, frames, max_gap), windows)

@@ -1,0 +1,103 @@
+"""Synthetic pedestrian sequences with ground truth: people walking at constant velocity
+seen by an imperfect detector (occlusions, missed stretches, jitter, false positives).
+
+They are training data for the learned similarities besides TUD-Campus, and test data with
+known identities. The camera looks down a street: boxes lower in the image are nearer,
+taller, and hide the boxes behind them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from qvision.errors import ValidationError
+
+from .features import box_iou
+from .motchallenge import MOTData
+
+__all__ = ["walker_sequence"]
+
+
+def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0,
+                    height: float = 480.0, speed: float = 0.006, drop_rate: float = 0.1,
+                    stretches: float = 1.0, jitter: float = 0.04,
+                    false_positives: float = 0.05, occlusion: float = 0.5,
+                    seed: int | None = None) -> MOTData:
+    """Detections of ``people`` walkers over ``frames`` frames, with their ids.
+
+    Each person enters at a random frame (a third are there from the start), walks with a
+    constant velocity (``speed`` × image width per frame on average, slowly drifting) and
+    leaves when out of the image or at the end of a random lifetime. A box is hidden while
+    a nearer box covers more than ``occlusion`` of it. The detector then misses each box
+    with ``drop_rate``, misses ``stretches`` runs of 3–15 frames per person on average,
+    jitters corners by ``jitter`` × size, and adds ``false_positives`` boxes per true box
+    (id −1, lower confidence).
+
+    Returns
+    -------
+    MOTData
+        Rows sorted by frame (first frame 1); ids ``0..people−1`` and ``−1``.
+    """
+    if frames < 1 or people < 0:
+        raise ValidationError("frames/people", f"are {frames}/{people}", "use frames >= 1, people >= 0")
+    for name, value in (("drop_rate", drop_rate), ("occlusion", occlusion)):
+        if not 0 <= value <= 1:
+            raise ValidationError(name, f"is {value!r}", "use a share in [0, 1]")
+    if min(speed, stretches, jitter, false_positives) < 0:
+        raise ValidationError("speed/stretches/jitter/false_positives", "has a negative value",
+                              "use values >= 0")
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames)
+    enter = np.where(rng.random(people) < 1 / 3, 0, rng.integers(0, frames, people))
+    leave = enter + rng.integers(frames // 4 + 1, frames + 1, people)
+    start = rng.uniform([0.05 * width, 0.35 * height], [0.95 * width, 0.95 * height], (people, 2))
+    velocity = rng.normal(0, 1, (people, 2)) * speed * width * np.array([1.0, 0.25])
+    drift = rng.normal(0, 0.02 * speed * width, (people, frames, 2)).cumsum(axis=1)
+    steps = np.clip(t[None] - enter[:, None], 0, None)
+    feet = start[:, None] + velocity[:, None] * steps[..., None] + drift   # (people, frames, 2)
+    # perspective: people lower in the image (larger y) are nearer and taller
+    tall = rng.uniform(0.8, 1.2, people)[:, None] * height * (0.1 + 0.35 * feet[..., 1] / height)
+    wide = tall * rng.uniform(0.35, 0.45, people)[:, None]
+    boxes = np.stack([feet[..., 0] - wide / 2, feet[..., 1] - tall, wide, tall], axis=-1)
+    inside = (feet[..., 0] > 0) & (feet[..., 0] < width) & (feet[..., 1] < height * 1.05)
+    present = (t[None] >= enter[:, None]) & (t[None] < leave[:, None]) & inside
+
+    seen = present & (rng.random(present.shape) >= drop_rate)
+    for person in range(people):  # missed stretches: the detector loses someone for a while
+        for _ in range(rng.poisson(stretches)):
+            first = rng.integers(0, frames)
+            seen[person, first:first + rng.integers(3, 16)] = False
+    for frame in range(frames):  # occlusion by nearer people
+        here = np.flatnonzero(present[:, frame])
+        if len(here) < 2:
+            continue
+        box = boxes[here, frame]
+        lo = np.maximum(box[:, None, :2], box[None, :, :2])
+        hi = np.minimum(box[:, None, :2] + box[:, None, 2:], box[None, :, :2] + box[None, :, 2:])
+        covered = np.prod(np.clip(hi - lo, 0, None), axis=-1) / np.prod(box[:, 2:], axis=-1)[:, None]
+        nearer = feet[here, frame, 1][None, :] > feet[here, frame, 1][:, None]
+        seen[here[((covered > occlusion) & nearer).any(axis=1)], frame] = False
+
+    person, frame = np.nonzero(seen)
+    true = boxes[person, frame]
+    true = true + rng.normal(0, jitter, true.shape) * np.tile(true[:, 2:], 2)
+    true[:, 2:] = np.maximum(true[:, 2:], 1.0)
+    n_fp = rng.binomial(len(true), false_positives) if len(true) else 0
+    fp_size = true[rng.integers(len(true), size=n_fp), 2:] if n_fp else np.zeros((0, 2))
+    fp_corner = rng.uniform(0, 1, (n_fp, 2)) * (np.array([width, height]) - fp_size)
+    fp = np.hstack([fp_corner, fp_size])
+    # a false positive on top of a real box would be a double detection, not clutter
+    if n_fp and len(true):
+        fp_frame = rng.integers(0, frames, n_fp)
+        same_frame = fp_frame[:, None] == frame[None]
+        clash = (box_iou(fp[:, None], true[None]) * same_frame).max(axis=1) > 0.3
+        fp, fp_frame = fp[~clash], fp_frame[~clash]
+    else:
+        fp_frame = np.zeros(0, dtype=np.int64)
+    all_frames = np.concatenate([frame, fp_frame]) + 1
+    ids = np.concatenate([person, np.full(len(fp), -1)])
+    conf = np.concatenate([np.clip(rng.normal(0.85, 0.08, len(true)), 0, 1),
+                           np.clip(rng.normal(0.5, 0.15, len(fp)), 0, 1)])
+    order = np.argsort(all_frames, kind="stable")
+    return MOTData(all_frames[order].astype(np.int64), ids[order].astype(np.int64),
+                   np.vstack([true, fp])[order], conf[order])
