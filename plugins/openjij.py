@@ -65,12 +65,16 @@ class OpenJijSolver(Solver):
             seeds = np.random.SeedSequence(seed).generate_state(num_reads) % (2**31 - 1)
             calls = [(1, int(s)) for s in seeds]
         parts = []
+        # cimod types its labels by the first one: labels of mixed types (a tuple of an int
+        # and a string, say) fail in its constructor, so OpenJij sees integers only (dimod
+        # leaves integer labels as they are and maps only the others)
+        numbered, label_of = bqm.relabel_variables_as_integers(inplace=False)
         with deferred_interrupt() as interrupted, read_progress(num_reads, self.name) as tick:
             for reads, call_seed in calls:
-                response = sampler.sample(bqm, num_reads=reads, num_sweeps=num_sweeps,
+                response = sampler.sample(numbered, num_reads=reads, num_sweeps=num_sweeps,
                                           seed=call_seed, **options)
                 parts.append(dimod.SampleSet.from_samples_bqm(
-                    (response.record.sample, list(response.variables)), bqm))
+                    (response.record.sample, [label_of.get(v, v) for v in response.variables]), bqm))
                 for _ in range(reads):
                     tick()
                 if interrupted():

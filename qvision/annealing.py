@@ -44,11 +44,14 @@ def logical_beta_range(program, bqm, quantile: float = 0.1) -> list[float]:
     by β ≈ 8 — and most sweeps are spent frozen. The cold end is therefore capped where the
     objective's own ``quantile`` coupling or bias is accepted 1 % of the time. On balanced
     k-means the cap lies above dwave-samplers' end and changes nothing; on TUD-Campus
-    windows it raises neal's IDF1 from 0.467 to 0.6 at the same sweeps.
+    windows it raises neal's IDF1 from 0.467 to 0.6 at the same sweeps. A program that
+    states its ``energy_resolution`` gets the cold end where that difference is a 1 % move.
     """
     from dwave.samplers.sa.sampler import default_beta_range
 
     hot, cold = (float(b) for b in default_beta_range(bqm))
+    if program.energy_resolution is not None:  # the problem says what must be resolved
+        return [hot, max(hot, math.log(100) / program.energy_resolution)]
     scale = np.abs(np.concatenate([program.couplings.data, program.linear]))
     scale = scale[scale > 1e-12]
     if len(scale):

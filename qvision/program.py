@@ -125,6 +125,11 @@ class BinaryProgram:
         A good assignment found by other means (a classical tracker, an earlier window).
         MIQP solvers hand it over as a MIP start, so their incumbent is never worse than it
         when it is feasible; it changes nothing else.
+    energy_resolution : float, optional
+        The smallest objective difference between answers that the problem wants told
+        apart. Annealers end their default schedule where it is accepted 1 % of the time
+        (see :func:`qvision.annealing.logical_beta_range`); without it they read a scale off
+        the couplings and biases.
     """
 
     def __init__(
@@ -148,6 +153,7 @@ class BinaryProgram:
         implied_matrix=None,
         implied_rhs=None,
         warm_start=None,
+        energy_resolution: float | None = None,
     ):
         self.variables = list(variables)
         n = len(self.variables)
@@ -189,6 +195,9 @@ class BinaryProgram:
         self.warm_start = None if warm_start is None else _as_vector(warm_start, n, "warm_start")
         if self.warm_start is not None and not np.isin(self.warm_start, (0.0, 1.0)).all():
             raise ValidationError("warm_start", "holds a value other than 0 and 1", "give a binary assignment")
+        if energy_resolution is not None and not (np.isfinite(energy_resolution) and energy_resolution > 0):
+            raise ValidationError("energy_resolution", f"is {energy_resolution!r}", "use a positive number")
+        self.energy_resolution = None if energy_resolution is None else float(energy_resolution)
 
         names = self.eq_names + self.ineq_names + self.exclusion_names
         if len(set(names)) != len(names):

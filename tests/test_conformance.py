@@ -15,6 +15,7 @@ SOLVER_PARAMS = {
     "openjij": {"num_reads": 100, "seed": 0},
     "feasible-anneal": {"num_reads": 20, "num_sweeps": 100, "seed": 0},
     "balanced-kmeans": {"n_init": 10, "seed": 0},
+    "viterbi": {},
     "gurobi": {"seed": 0},
     "scip": {},
     "dwave": {"emulate": "pegasus", "seed": 0, "num_reads": 200},

@@ -1,0 +1,144 @@
+"""Annotating many trajectories: files in and out, any solver, metrics against truth.
+
+Trajectory file (JSON)::
+
+    {"trajectories": [{"id": "t0", "positions": [[x, y], ...],
+                       "actions": ["cruise", ...],      # optional truth, one per sample
+                       "segments": ["r3l0p1", ...]}]}   # optional truth
+
+Positions are metres in the map's frame, 10 Hz, in time order.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from qvision.errors import ValidationError
+from qvision.files import write_text_atomic
+
+from .actions import (action_probabilities, extract_actions, likely_sequences, ordered_sequence,
+                      path_posterior)
+from .generator import ACTIONS, Trajectory
+from .lanemap import LaneMap
+from .model import LaneAssignment
+
+__all__ = ["read_trajectories", "write_trajectories", "annotate_one", "annotate_all", "action_metrics",
+           "Annotated"]
+
+
+def write_trajectories(path: str | Path, trajectories: list[Trajectory]) -> Path:
+    rows = [{"id": f"t{k}", "positions": t.positions.round(4).tolist(),
+             "actions": [ACTIONS[a] for a in t.actions], "segments": list(t.segments)}
+            for k, t in enumerate(trajectories)]
+    path = Path(path)
+    write_text_atomic(path, json.dumps({"trajectories": rows}))
+    return path
+
+
+def read_trajectories(path: str | Path) -> list[dict[str, Any]]:
+    """Rows ``{"id", "positions" (T, 2) array, "actions" (T,) indices or None}``."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValidationError("trajectories", f"{path} does not exist", "give a trajectory JSON file") from None
+    except (json.JSONDecodeError, UnicodeDecodeError, IsADirectoryError) as error:
+        raise ValidationError("trajectories", f"{path} is not a JSON file ({type(error).__name__})",
+                              "give a trajectory JSON file (see qvision.problems.lanes.annotate)") from None
+    if not isinstance(data, dict) or not isinstance(data.get("trajectories"), list):
+        raise ValidationError("trajectories", f"{path} has no \"trajectories\" list",
+                              "see the format in qvision.problems.lanes.annotate")
+    rows = []
+    for k, row in enumerate(data["trajectories"]):
+        if not isinstance(row, dict) or "positions" not in row:
+            raise ValidationError("trajectories", f"entry {k} of {path} has no positions",
+                                  "give each trajectory a \"positions\" list of [x, y]")
+        actions = row.get("actions")
+        if actions is not None:
+            unknown = sorted(set(actions) - set(ACTIONS))
+            if unknown:
+                raise ValidationError("trajectories", f"entry {k} names actions {unknown}", f"use {', '.join(ACTIONS)}")
+            actions = np.array([ACTIONS.index(a) for a in actions])
+        rows.append({"id": str(row.get("id", k)), "positions": row["positions"], "actions": actions})
+    return rows
+
+
+@dataclass
+class Annotated:
+    """One trajectory's annotation, or the reason it has none."""
+
+    id: str
+    actions: np.ndarray | None = None
+    segments: list = field(default_factory=list)
+    valid: bool = False
+    likely: list = field(default_factory=list)
+    probabilities: np.ndarray | None = None
+    error: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        if self.error:
+            return {"id": self.id, "error": self.error}
+        return {"id": self.id, "segments": self.segments, "actions": [ACTIONS[a] for a in self.actions],
+                "valid": self.valid, "ordered": list(ordered_sequence(self.actions)),
+                "likely": [{"sequence": list(seq), "probability": p} for seq, p in self.likely]}
+
+
+def annotate_one(lane_map: LaneMap, row: dict, *, solver: str = "viterbi", top: int = 3,
+                 paths: int = 10, problem_params=None, **solver_params) -> Annotated:
+    """Decode one trajectory with ``solver`` and read its actions; a trajectory the
+    problem refuses (off the map, NaN) comes back with ``error`` set, not raised."""
+    import qvision
+
+    try:
+        problem = LaneAssignment(lane_map, row["positions"], **(problem_params or {}))
+    except ValidationError as error:
+        return Annotated(row["id"], error=str(error))
+    if solver == "viterbi":
+        from .viterbi import viterbi
+
+        choice = viterbi(problem)[0]
+    else:
+        solution = qvision.solve(problem, solver=solver, **solver_params)
+        sample = solution.best_sample
+        choice = None if sample is None else problem.choices(sample)[0]
+        if choice is None:
+            return Annotated(row["id"], error=f"{solver} returned no path with one segment per sample")
+    annotation = extract_actions(problem, choice)
+    path = problem.decode(problem.encode(choice))
+    posterior = path_posterior(problem, paths) if paths else []
+    likely = likely_sequences(problem, top, posterior=posterior) if top and paths else []
+    probabilities = action_probabilities(problem, posterior=posterior)[0] if paths else None
+    return Annotated(row["id"], annotation.actions, path.segments, annotation.valid, likely, probabilities)
+
+
+def annotate_all(lane_map: LaneMap, rows: list[dict], *, progress: bool = True, **kwargs) -> list[Annotated]:
+    from tqdm import tqdm
+
+    return [annotate_one(lane_map, row, **kwargs)
+            for row in tqdm(rows, desc="annotating", unit="trajectory", disable=not progress)]
+
+
+def action_metrics(truth: list[np.ndarray], annotated: list[Annotated]) -> dict[str, Any]:
+    """Per-step accuracy, per-class AP (scores: the action posteriors over the best paths)
+    and the share of trajectories with a valid path, over trajectories that have truth and
+    an annotation."""
+    from sklearn.metrics import average_precision_score
+
+    pairs = [(t, a) for t, a in zip(truth, annotated) if t is not None and a.error is None]
+    if not pairs:
+        return {"trajectories": 0}
+    y = np.concatenate([t for t, _ in pairs])
+    predicted = np.concatenate([a.actions for _, a in pairs])
+    out: dict[str, Any] = {"trajectories": len(pairs), "steps": int(len(y)),
+                           "step_accuracy": float(np.mean(y == predicted)),
+                           "valid_share": float(np.mean([a.valid for _, a in pairs]))}
+    if all(a.probabilities is not None for _, a in pairs):
+        scores = np.vstack([a.probabilities for _, a in pairs])
+        out["average_precision"] = {name: float(average_precision_score(y == c, scores[:, c]))
+                                    if (y == c).any() else None for c, name in enumerate(ACTIONS)}
+    return out

@@ -1,0 +1,301 @@
+"""``lane-assignment``: the lane-graph HMM of thesis 2.3.3 as a problem family.
+
+The hidden state at step ``t`` is the lane segment the vehicle is on, among the segments
+within ``gate`` metres of its position (5 m in the thesis). Costs are negative logs:
+
+- unary ``u_t(s) = d²/(2σ²) + log(σ√(2π))``, the Gaussian emission of the distance ``d``
+  of the sample to the segment's centre line;
+- pairwise ``w(s, s') = −log A[s, s']`` between consecutive steps, with ``A`` from the
+  graph: staying 1.0, successor 1.0, predecessor 0.5, neighbour 0.3, and ``alpha``
+  (0.001) between unconnected segments. A change straight into a neighbour's successor
+  (or a successor's neighbour) counts as a neighbour transition: the vehicle changed lanes
+  just where the segments end. Rows of ``A`` are not normalised (thesis): a segment with
+  many continuations does not make paths through it dearer.
+
+The objective of a path is ``−log`` of the HMM's joint density of states and samples, so
+the Boltzmann distribution at temperature 1 is the HMM posterior over paths. Compiled, it
+is a one-hot row per step and chain couplings between consecutive steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from qvision.budget import ProblemSize
+from qvision.errors import ValidationError
+from qvision.problem import Problem
+from qvision.program import BinaryProgram
+
+from .lanemap import LaneMap
+
+__all__ = ["LaneAssignment", "LanePath", "DEFAULT_WEIGHTS", "transition_matrix"]
+
+DEFAULT_WEIGHTS = {"stay": 1.0, "successor": 1.0, "predecessor": 0.5, "neighbour": 0.3}
+DEFAULT_ALPHA = 0.001
+DEFAULT_GATE = 5.0
+DEFAULT_SIGMA = 1.0
+# Paths whose costs differ by this many nats (a likelihood ratio of 1.16) should be told
+# apart: annealers end their schedules cold enough for it. The generic cold-end cap reads
+# the emission constant in every linear term as the scale and ends 8x too hot (neal found
+# Viterbi's path on 45-75 % of 50-step development trajectories, seed 77; with this, 20 of 20).
+ENERGY_RESOLUTION = 0.15
+
+
+def transition_matrix(lane_map: LaneMap, weights: dict[str, float] = DEFAULT_WEIGHTS) -> sp.csr_matrix:
+    """``A`` without ``alpha``: ``(S, S)`` sparse, the weight of every connected pair
+    (zero: unconnected). A pair that is both (say a neighbour's successor that is also a
+    predecessor) takes the larger weight."""
+    index, entries = lane_map.index, {}
+
+    def put(u, v, weight):
+        key = (index[u], index[v])
+        entries[key] = max(entries.get(key, 0.0), weight)
+
+    graph = lane_map.graph
+    for u, v, relation in graph.edges(data="relation"):
+        put(u, v, weights["neighbour"] if relation in ("left", "right") else weights[relation])
+    for u in graph.nodes:  # lane changes across a segment boundary
+        for v, relation in graph[u].items():
+            if relation["relation"] in ("left", "right"):
+                for w, r2 in graph[v].items():
+                    if r2["relation"] == "successor" and w != u:
+                        put(u, w, weights["neighbour"])
+            if relation["relation"] == "successor":
+                for w, r2 in graph[v].items():
+                    if r2["relation"] in ("left", "right") and w != u:
+                        put(u, w, weights["neighbour"])
+    for k in range(lane_map.num_segments):
+        put(lane_map.ids[k], lane_map.ids[k], weights["stay"])
+    keys = np.array(list(entries), dtype=np.int64).reshape(-1, 2)
+    return sp.csr_matrix((list(entries.values()), (keys[:, 0], keys[:, 1])),
+                         shape=(lane_map.num_segments,) * 2)
+
+
+def cached_transitions(lane_map: LaneMap, weights: dict[str, float]) -> sp.csr_matrix:
+    """:func:`transition_matrix`, built once per map and weights (trajectories share it)."""
+    cache = lane_map.__dict__.setdefault("_transitions", {})
+    key = tuple(sorted(weights.items()))
+    if key not in cache:
+        cache[key] = transition_matrix(lane_map, weights)
+    return cache[key]
+
+
+@dataclass
+class LanePath:
+    """A decoded path: per step the segment's index in the map and its id (``""`` where a
+    sample was not one-hot at that step)."""
+
+    states: np.ndarray
+    segments: list
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"segments": self.segments}
+
+
+class LaneAssignment(Problem):
+    """Assign every sample of a trajectory to a lane segment (see the module docstring).
+
+    Parameters
+    ----------
+    lane_map : LaneMap
+    positions : (T, 2) array
+        Samples in metres, in time order.
+    sigma : float
+        Standard deviation of the emission, metres.
+    gate : float
+        Only segments this close to a sample are its candidates. A sample with none is an
+        error (it is off the map): cut the trajectory there, or raise the gate.
+    alpha : float
+        Weight of a transition between unconnected segments, in (0, 1].
+    weights : dict, optional
+        ``stay``, ``successor``, ``predecessor``, ``neighbour`` weights (the thesis' 1.0,
+        1.0, 0.5, 0.3 by default).
+    """
+
+    kind = "lane-assignment"
+
+    def __init__(self, lane_map: LaneMap, positions, *, sigma: float = DEFAULT_SIGMA,
+                 gate: float = DEFAULT_GATE, alpha: float = DEFAULT_ALPHA, weights=None):
+        if not isinstance(lane_map, LaneMap):
+            raise ValidationError("lane_map", f"is a {type(lane_map).__name__}", "give a LaneMap")
+        positions = np.asarray(positions, dtype=float)
+        if positions.ndim != 2 or positions.shape[1] != 2 or len(positions) == 0:
+            raise ValidationError("positions", f"has shape {positions.shape}",
+                                  "give a non-empty (T, 2) array of x, y in metres")
+        bad = np.flatnonzero(~np.isfinite(positions).all(axis=1))
+        if len(bad):
+            raise ValidationError("positions", f"sample {bad[0]} is NaN or infinite",
+                                  "drop or interpolate the missing samples first")
+        for name, value in (("sigma", sigma), ("gate", gate)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValidationError(name, f"is {value!r}", "use a positive number of metres")
+        if not (np.isfinite(alpha) and 0 < alpha <= 1):
+            raise ValidationError("alpha", f"is {alpha!r}", "use a weight in (0, 1], e.g. 0.001")
+        self.weights = dict(DEFAULT_WEIGHTS, **(weights or {}))
+        for name, value in self.weights.items():
+            if name not in DEFAULT_WEIGHTS or not (np.isfinite(value) and value > 0):
+                raise ValidationError("weights", f"{name}={value!r}",
+                                      f"give positive weights for {', '.join(DEFAULT_WEIGHTS)}")
+        self.lane_map, self.positions = lane_map, positions
+        self.sigma, self.gate, self.alpha = float(sigma), float(gate), float(alpha)
+        self.transitions = cached_transitions(lane_map, self.weights)
+
+        distance, lateral, _ = lane_map.project(positions, within=gate)
+        near = distance <= gate
+        empty = np.flatnonzero(~near.any(axis=1))
+        if len(empty):
+            t = empty[0]
+            raise ValidationError("positions", f"sample {t} at ({positions[t, 0]:.1f}, {positions[t, 1]:.1f}) "
+                                  f"has no lane segment within the {gate:g} m gate (it is off the map)",
+                                  "cut the trajectory where it leaves the map, or raise gate")
+        self.step, self.segment = np.nonzero(near)        # candidates, step-major
+        self.counts = np.bincount(self.step, minlength=len(positions))
+        self.offsets = np.concatenate([[0], np.cumsum(self.counts)])
+        d = distance[self.step, self.segment]
+        self.lateral = lateral[self.step, self.segment]  # signed offset from each candidate's centre line
+        self.emission_constant = math.log(self.sigma * math.sqrt(2 * math.pi))
+        self.unary = d ** 2 / (2 * self.sigma ** 2) + self.emission_constant
+        self.pair_a, self.pair_b = self._chain_pairs()
+        weight = np.asarray(self.transitions[self.segment[self.pair_a], self.segment[self.pair_b]]).ravel()
+        self.pair_cost = -np.log(np.where(weight > 0, weight, self.alpha))
+
+    def _chain_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every (candidate at t, candidate at t+1), vectorised."""
+        k_now, k_next = self.counts[:-1], self.counts[1:]
+        sizes = k_now * k_next
+        step = np.repeat(np.arange(len(sizes)), sizes)
+        within = np.arange(sizes.sum()) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+        return (self.offsets[step] + within // k_next[step],
+                self.offsets[step + 1] + within % k_next[step])
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def num_steps(self) -> int:
+        return len(self.positions)
+
+    @property
+    def num_variables(self) -> int:
+        return len(self.step)
+
+    def size_estimate(self) -> ProblemSize:
+        rows = int((self.counts * (self.counts - 1) // 2).sum())
+        return ProblemSize(self.num_variables, len(self.pair_a) + rows,
+                           math.prod(int(k) for k in self.counts), items=self.num_steps)
+
+    # ------------------------------------------------------------------ program
+    def compile(self) -> BinaryProgram:
+        n = self.num_variables
+        quadratic = sp.csr_matrix((self.pair_cost, (self.pair_a, self.pair_b)), shape=(n, n))
+        rows = sp.csr_matrix((np.ones(n), (self.step, np.arange(n))), shape=(self.num_steps, n))
+        labels = [(int(t), self.lane_map.ids[s]) for t, s in zip(self.step, self.segment)]
+        return BinaryProgram(labels, quadratic, self.unary, eq_matrix=rows, eq_rhs=np.ones(self.num_steps),
+                             eq_names=[f"step[{t}]" for t in range(self.num_steps)],
+                             feasible_space=PathSpace(self),
+                             feasible_point=lambda: self.encode(self._nearest()),
+                             energy_resolution=ENERGY_RESOLUTION)
+
+    def _nearest(self) -> np.ndarray:
+        """Per step, the candidate (local index) with the lowest unary cost."""
+        best = np.minimum.reduceat(self.unary, self.offsets[:-1])
+        first = np.where(self.unary == best[self.step], np.arange(self.num_variables), self.num_variables)
+        return np.minimum.reduceat(first, self.offsets[:-1]) - self.offsets[:-1]
+
+    def encode(self, choice) -> np.ndarray:
+        """Samples from per-step candidate choices (local indices, ``(T,)`` or ``(m, T)``)."""
+        single = np.ndim(choice) == 1
+        choice = np.atleast_2d(np.asarray(choice, dtype=np.int64))
+        if choice.shape[1] != self.num_steps or (choice < 0).any() or (choice >= self.counts).any():
+            raise ValidationError("choice", f"has shape {choice.shape} or a choice outside a step's candidates",
+                                  "give one candidate index in 0..counts[t]-1 per step")
+        z = np.zeros((len(choice), self.num_variables), dtype=np.uint8)
+        z[np.arange(len(choice))[:, None], self.offsets[:-1] + choice] = 1
+        return z[0] if single else z
+
+    def encode_states(self, states) -> np.ndarray:
+        """A sample from per-step segment indices of the map (each must be a candidate)."""
+        states = np.asarray(states, dtype=np.int64)
+        key = self.step * self.lane_map.num_segments + self.segment
+        want = np.arange(self.num_steps) * self.lane_map.num_segments + states
+        where = np.searchsorted(key, want)
+        if states.shape != (self.num_steps,) or (where >= len(key)).any() or (key[np.minimum(where, len(key) - 1)] != want).any():
+            raise ValidationError("states", "holds a segment that is no candidate of its step",
+                                  "give segments within the gate of each sample")
+        return self.encode(where - self.offsets[:-1])
+
+    def choices(self, samples) -> np.ndarray:
+        """Per sample and step the chosen candidate's local index (``-1`` unless one-hot)."""
+        z = np.atleast_2d(np.asarray(samples)).astype(np.int64)
+        ones = np.add.reduceat(z, self.offsets[:-1], axis=1)
+        local = np.arange(self.num_variables) - self.offsets[self.step]
+        picked = np.add.reduceat(z * local, self.offsets[:-1], axis=1)
+        return np.where(ones == 1, picked, -1)
+
+    def decode(self, sample) -> LanePath:
+        choice = self.choices(sample)[0]
+        states = np.where(choice >= 0, self.segment[self.offsets[:-1] + np.maximum(choice, 0)], -1)
+        return LanePath(states, [self.lane_map.ids[s] if s >= 0 else "" for s in states])
+
+    def objective_of(self, states) -> float:
+        """``−log`` joint density of a path given as map segment indices, from the map
+        directly (not the compiled program)."""
+        return float(self.compile().objective(self.encode_states(states))[0])
+
+    # ------------------------------------------------------------------ posterior hooks
+    def item_answer(self, sample) -> np.ndarray:
+        return self.decode(sample).states
+
+    def agreement_marginals(self, samples, probabilities) -> np.ndarray:
+        """Per step, the posterior probability of the MAP path's segment."""
+        choice = self.choices(samples)
+        return np.asarray(probabilities) @ (choice == choice[0])
+
+    def posterior_temperature(self, sigma: float) -> float:
+        """``sigma`` (1 gives the HMM posterior: the objective is already ``−log p``)."""
+        return float(sigma)
+
+    # ------------------------------------------------------------------ persistence
+    def to_dict(self) -> dict[str, Any]:
+        return {"map": self.lane_map.to_dict(), "positions": self.positions.tolist(), "sigma": self.sigma,
+                "gate": self.gate, "alpha": self.alpha, "weights": self.weights}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "LaneAssignment":
+        return cls(LaneMap.from_dict(data["map"]), data["positions"], sigma=data["sigma"], gate=data["gate"],
+                   alpha=data["alpha"], weights=data.get("weights"))
+
+    @classmethod
+    def generate(cls, *, seed: int | None = None, steps: int = 20, **params: Any) -> "LaneAssignment":
+        """A generated trajectory of ``steps`` samples on the default synthetic map."""
+        from .generator import drive, urban_map
+
+        world = urban_map()
+        trajectory = drive(world, np.random.default_rng(seed), steps=steps)
+        return cls(world.lane_map, trajectory.positions, **params)
+
+    def __repr__(self) -> str:
+        return (f"LaneAssignment({self.num_steps} steps, {self.num_variables} candidates, "
+                f"map of {self.lane_map.num_segments} segments)")
+
+
+class PathSpace:
+    """Every path through the candidates (one per step), for the exhaustive solver."""
+
+    symmetry = 1
+
+    def __init__(self, problem: LaneAssignment):
+        self.problem = problem
+
+    def count(self) -> int:
+        return math.prod(int(k) for k in self.problem.counts)
+
+    def chunks(self, chunk_size: int = 1 << 16):
+        sizes = [int(k) for k in self.problem.counts]
+        total = self.count()
+        for lo in range(0, total, chunk_size):
+            flat = np.arange(lo, min(lo + chunk_size, total), dtype=np.int64)
+            yield self.problem.encode(np.column_stack(np.unravel_index(flat, sizes)))
