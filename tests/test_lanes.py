@@ -92,10 +92,15 @@ def test_bad_trajectories_and_settings_get_one_clear_error():
              (([[5, 0], [5, 40]],), {}, "off the map"), (([[5, 0]],), {"alpha": 0}, "alpha"),
              (([[5, 0]],), {"alpha": 1.5}, "alpha"), (([[5, 0]],), {"sigma": -1}, "sigma"),
              (([[5, 0]],), {"gate": 0}, "gate"), (([[5, 0]],), {"weights": {"stay": -1}}, "weights"),
-             (([[5, 0, 1]],), {}, "positions")]
+             (([[5, 0, 1]],), {}, "positions"), (([["x", 0]],), {}, "numbers"),
+             (([[5, 0], [5]],), {}, "numbers")]
     for args, kwargs, words in cases:
         with pytest.raises(ValidationError, match=words):
             LaneAssignment(lane_map, *args, **kwargs)
+    single = LaneAssignment(lane_map, [[5, 0.4]])   # one sample: no transitions, still a path
+    assert single.decode(single.encode(viterbi(single)[0])).segments == ["a"]
+    with pytest.raises(ValidationError, match="numbers"):
+        LaneMap({"a": ([["p", 0], [1, 0]], "straight")})
 
 
 def test_qubo_optimum_equals_viterbi_on_a_hundred_trajectories():

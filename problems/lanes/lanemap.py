@@ -46,7 +46,11 @@ class LaneMap:
     def __init__(self, segments, successors=(), neighbours=()):
         graph = nx.DiGraph()
         for sid, (polyline, turn) in segments.items():
-            line = np.asarray(polyline, dtype=float)
+            try:
+                line = np.asarray(polyline, dtype=float)
+            except (TypeError, ValueError):
+                raise ValidationError(f"segment {sid!r}", "has a polyline of something other than numbers",
+                                      "give a list of [x, y] points") from None
             if line.ndim != 2 or line.shape[1] != 2 or len(line) < 2:
                 raise ValidationError(f"segment {sid!r}", f"has a polyline of shape {line.shape}",
                                       "give at least two (x, y) points")

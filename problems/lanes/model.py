@@ -123,7 +123,11 @@ class LaneAssignment(Problem):
                  gate: float = DEFAULT_GATE, alpha: float = DEFAULT_ALPHA, weights=None):
         if not isinstance(lane_map, LaneMap):
             raise ValidationError("lane_map", f"is a {type(lane_map).__name__}", "give a LaneMap")
-        positions = np.asarray(positions, dtype=float)
+        try:
+            positions = np.asarray(positions, dtype=float)
+        except (TypeError, ValueError):
+            raise ValidationError("positions", "holds something other than numbers, or rows of "
+                                  "different lengths", "give a (T, 2) array of x, y in metres") from None
         if positions.ndim != 2 or positions.shape[1] != 2 or len(positions) == 0:
             raise ValidationError("positions", f"has shape {positions.shape}",
                                   "give a non-empty (T, 2) array of x, y in metres")
@@ -161,7 +165,8 @@ class LaneAssignment(Problem):
         self.emission_constant = math.log(self.sigma * math.sqrt(2 * math.pi))
         self.unary = d ** 2 / (2 * self.sigma ** 2) + self.emission_constant
         self.pair_a, self.pair_b = self._chain_pairs()
-        weight = np.asarray(self.transitions[self.segment[self.pair_a], self.segment[self.pair_b]]).ravel()
+        weight = (np.asarray(self.transitions[self.segment[self.pair_a], self.segment[self.pair_b]]).ravel()
+                  if len(self.pair_a) else np.zeros(0))  # one sample: no transitions
         self.pair_cost = -np.log(np.where(weight > 0, weight, self.alpha))
 
     def _chain_pairs(self) -> tuple[np.ndarray, np.ndarray]:
