@@ -251,3 +251,24 @@ def test_annealers_end_where_the_programs_energy_resolution_is_resolved():
     assert logical_beta_range(program, program.to_bqm(program.multiplier_vector(None)))[1] < cold / 4
     with pytest.raises(ValidationError, match="energy_resolution"):
         qvision.BinaryProgram(range(2), energy_resolution=-1.0)
+
+
+def test_block_sequences_follow_eq_2_5_to_2_7_against_a_loop():
+    """The two-block ranking equals a plain loop over action pairs and switch steps."""
+    from qvision.problems.lanes.actions import ABBREVIATIONS, block_sequences
+
+    rng = np.random.default_rng(3)
+    p = rng.dirichlet(np.ones(5), size=12)
+    ranked = block_sequences(p, count=30)
+    scores = {}
+    for a in range(5):
+        scores[(a,)] = p[:, a].min()
+        for b in range(5):
+            if a != b:
+                scores[(a, b)] = max(p[:s + 1, a].min() * p[s + 1:, b].min() for s in range(11))
+    expected = sorted(scores.items(), key=lambda item: -item[1])[:30]
+    assert [seq for seq, _ in ranked] == [tuple(ABBREVIATIONS[ACTIONS[a]] for a in k) for k, _ in expected]
+    np.testing.assert_allclose([s for _, s in ranked], [s for _, s in expected])
+    sure = np.zeros((10, 5))
+    sure[:6, 0], sure[6:, 3] = 1, 1                      # cruise, then a left lane change
+    assert block_sequences(sure, 1)[0] == (("c", "ll"), 1.0)

@@ -12,7 +12,9 @@
 
 Ordered action sequences drop the timing: ``(c, c, ll, ll, c) → (c, ll, c)``. The N most
 likely ordered sequences come from the N best paths (list Viterbi) weighted by their exact
-posterior probability (forward algorithm), so each probability is a lower bound.
+posterior probability (forward algorithm), so each probability is a lower bound; or, as the
+thesis ranks a network's per-step predictions, by the two-block model of eq. 2.5–2.7 over
+per-step action probabilities (:func:`block_sequences`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from .generator import ACTIONS, CHANGE_LEFT, CHANGE_RIGHT, CRUISE, TURN_LEFT, TU
 from .model import LaneAssignment
 
 __all__ = ["Annotation", "extract_actions", "ordered_sequence", "likely_sequences", "action_probabilities",
-           "path_posterior",
+           "path_posterior", "block_sequences",
            "ABBREVIATIONS"]
 
 ABBREVIATIONS = {"cruise": "c", "turn_left": "tl", "turn_right": "tr", "lane_change_left": "ll",
@@ -226,3 +228,29 @@ def likely_sequences(problem: LaneAssignment, count: int = 3, paths: int = 10,
         key = annotation.ordered()
         totals[key] = totals.get(key, 0.0) + p
     return sorted(totals.items(), key=lambda item: -item[1])[:count]
+
+
+def block_sequences(probabilities: np.ndarray, count: int = 3) -> list[tuple[tuple[str, ...], float]]:
+    """The ``count`` most likely ordered sequences of at most two actions by the block
+    model of thesis eq. 2.5–2.7, from per-step action probabilities ``(T, 5)``.
+
+    A block of one action is as likely as its least likely step (eq. 2.6); a sequence
+    ``(a1, a2)`` switching after step ``t_s`` scores the product of its two blocks (eq. 2.5),
+    maximised over ``t_s`` (eq. 2.7). Sequences are ranked by that score, which is not
+    normalised (the thesis ranks, it does not sum).
+    """
+    p = np.asarray(probabilities, dtype=float)
+    T, K = p.shape
+    prefix = np.minimum.accumulate(p, axis=0)                       # min over steps 0..t
+    suffix = np.minimum.accumulate(p[::-1], axis=0)[::-1]           # min over steps t..T-1
+    scores = {(ACTIONS[a],): float(prefix[-1, a]) for a in range(K)}
+    if T > 1:
+        # (a1, a2) switching after t: prefix[t, a1] * suffix[t + 1, a2], for t in 0..T-2
+        pair = prefix[:-1, :, None] * suffix[1:, None, :]           # (T-1, K, K)
+        best = pair.max(axis=0)
+        for a1 in range(K):
+            for a2 in range(K):
+                if a1 != a2:
+                    scores[(ACTIONS[a1], ACTIONS[a2])] = float(best[a1, a2])
+    ranked = sorted(scores.items(), key=lambda item: -item[1])[:count]
+    return [(tuple(ABBREVIATIONS[a] for a in key), score) for key, score in ranked]

@@ -21,8 +21,8 @@ import numpy as np
 from qvision.errors import ValidationError
 from qvision.files import write_text_atomic
 
-from .actions import (action_probabilities, extract_actions, likely_sequences, ordered_sequence,
-                      path_posterior)
+from .actions import (action_probabilities, block_sequences, extract_actions, likely_sequences,
+                      ordered_sequence, path_posterior)
 from .generator import ACTIONS, Trajectory
 from .lanemap import LaneMap
 from .model import LaneAssignment
@@ -79,13 +79,15 @@ class Annotated:
     likely: list = field(default_factory=list)
     probabilities: np.ndarray | None = None
     error: str | None = None
+    blocks: list = field(default_factory=list)   # eq. 2.5-2.7 on the action probabilities
 
     def to_dict(self) -> dict[str, Any]:
         if self.error:
             return {"id": self.id, "error": self.error}
         return {"id": self.id, "segments": self.segments, "actions": [ACTIONS[a] for a in self.actions],
                 "valid": self.valid, "ordered": list(ordered_sequence(self.actions)),
-                "likely": [{"sequence": list(seq), "probability": p} for seq, p in self.likely]}
+                "likely": [{"sequence": list(seq), "probability": p} for seq, p in self.likely],
+                "blocks": [{"sequence": list(seq), "score": p} for seq, p in self.blocks]}
 
 
 def annotate_one(lane_map: LaneMap, row: dict, *, solver: str = "viterbi", top: int = 3,
@@ -113,7 +115,9 @@ def annotate_one(lane_map: LaneMap, row: dict, *, solver: str = "viterbi", top: 
     posterior = path_posterior(problem, paths) if paths else []
     likely = likely_sequences(problem, top, posterior=posterior) if top and paths else []
     probabilities = action_probabilities(problem, posterior=posterior)[0] if paths else None
-    return Annotated(row["id"], annotation.actions, path.segments, annotation.valid, likely, probabilities)
+    blocks = block_sequences(probabilities, top) if top and probabilities is not None else []
+    return Annotated(row["id"], annotation.actions, path.segments, annotation.valid, likely, probabilities,
+                     blocks=blocks)
 
 
 def annotate_all(lane_map: LaneMap, rows: list[dict], *, progress: bool = True, **kwargs) -> list[Annotated]:
