@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from qvision.files import write_text_atomic
 from qvision.problems.mot import noisy_detections, read_mot, sample_sequence
 from qvision.problems.mot.nmp import DEFAULT_NMP_PATH, EDGE_FEATURES, NODE_FEATURES, NMPSimilarity
 from qvision.problems.mot.walkers import walker_sequence
@@ -91,7 +92,7 @@ def main() -> None:
     model.trained_on = ["TUD-Campus", "walkers seeds 0-23"]
     model.save(DEFAULT_NMP_PATH)
     text = card(model, seconds, len(sequences))
-    DEFAULT_NMP_PATH.with_suffix(".md").write_text(text)
+    write_text_atomic(DEFAULT_NMP_PATH.with_suffix(".md"), text)
     print(text)
 
 

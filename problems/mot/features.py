@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from qvision.errors import ValidationError
+from qvision.files import write_text_atomic
 
 from .motchallenge import MOTData
 
@@ -126,7 +127,7 @@ class SimilarityModel:
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
-        path.write_text(json.dumps(asdict(self), indent=1))
+        write_text_atomic(path, json.dumps(asdict(self), indent=1))  # a kill keeps the old file
         return path
 
     @classmethod

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from qvision.errors import MissingDependencyError, ValidationError
+from qvision.files import write_atomic
 
 from .features import FEATURES, candidate_pairs, pair_features
 from .motchallenge import MOTData
@@ -236,8 +237,8 @@ class NMPSimilarity:
         torch = _torch()
         path = Path(path)
         fields = {key: getattr(self, key) for key in self.__dataclass_fields__ if key != "state"}
-        torch.save({"state": {k: torch.as_tensor(v) for k, v in self.state.items()},
-                    "fields": fields}, path)
+        saved = {"state": {k: torch.as_tensor(v) for k, v in self.state.items()}, "fields": fields}
+        write_atomic(path, lambda temporary: torch.save(saved, temporary), suffix=".pt")  # a kill keeps the old file
         return path
 
     @classmethod
