@@ -26,7 +26,7 @@ from .sparse import row_entries, row_ids
 if TYPE_CHECKING:
     import dimod
 
-__all__ = ["BinaryProgram", "FeasibleSpace", "Multipliers"]
+__all__ = ["BinaryProgram", "FeasibleSpace", "Multipliers", "product_chunks"]
 
 Multipliers = Union[float, Sequence[float], np.ndarray, Mapping[str, float], None]
 
@@ -47,6 +47,17 @@ class FeasibleSpace(Protocol):
 
     def chunks(self, chunk_size: int) -> Iterator[np.ndarray]:
         """Yield ``(m, n)`` binary matrices of feasible states, ``m <= chunk_size``."""
+
+
+def product_chunks(sizes: Sequence[int], chunk_size: int) -> Iterator[tuple[np.ndarray, ...]]:
+    """Every combination of one option per group (``sizes[g]`` options in group ``g``), in
+    lexicographic order, as per-group index arrays of at most ``chunk_size`` combinations:
+    the enumeration a product-shaped :class:`FeasibleSpace` needs."""
+    total = 1
+    for size in sizes:
+        total *= int(size)
+    for lo in range(0, total, chunk_size):
+        yield np.unravel_index(np.arange(lo, min(lo + chunk_size, total), dtype=np.int64), sizes)
 
 
 def _as_csr(matrix, shape: tuple[int, int], field: str) -> sp.csr_matrix:

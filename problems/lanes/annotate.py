@@ -100,7 +100,7 @@ def annotate_one(lane_map: LaneMap, row: dict, *, solver: str = "viterbi", top: 
         problem = LaneAssignment(lane_map, row["positions"], **(problem_params or {}))
     except ValidationError as error:
         return Annotated(row["id"], error=str(error))
-    if solver == "viterbi":
+    if solver == "viterbi":  # the same answer as qvision.solve(..., "viterbi"), without compiling
         from .viterbi import viterbi
 
         choice = viterbi(problem)[0]

@@ -12,7 +12,7 @@ truth kept per sample: the segment it is on, its action, and each maneuver's sta
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,7 +44,6 @@ class UrbanMap:
     roads: list
     connectors: dict       # (road_in, road_out, lane) -> (segment id, turn, polyline)
     lane_width: float
-    settings: dict = field(default_factory=dict)
 
     def lane_point(self, road: int, x: np.ndarray, lane: np.ndarray) -> np.ndarray:
         """Points at arc length ``x`` along ``road``, ``lane`` lanes (float) from the left."""
@@ -115,9 +114,7 @@ def urban_map(blocks: tuple[int, int] = (3, 3), *, spacing: float = 100.0, lanes
                 segments[sid] = (line, turn)
                 successors += [(rin.lanes[lane][-1], sid), (sid, rout.lanes[lane][0])]
                 connectors[(i, o, lane)] = (sid, turn, line)
-    settings = {"blocks": list(blocks), "spacing": spacing, "lanes": lanes, "lane_width": lane_width,
-                "piece": piece, "radius": radius}
-    return UrbanMap(LaneMap(segments, successors, neighbours), roads, connectors, lane_width, settings)
+    return UrbanMap(LaneMap(segments, successors, neighbours), roads, connectors, lane_width)
 
 
 @dataclass
@@ -155,7 +152,7 @@ def drive(world: UrbanMap, rng: np.random.Generator, *, steps: int = 50, dt: flo
     lane = int(rng.integers(lanes))
     x0 = rng.uniform(0, 0.6 * world.roads[road].length)
     positions = np.zeros((steps, 2))
-    segment_of = [""] * steps
+    segment_of = np.full(steps, "", dtype=object)
     actions = np.zeros(steps, dtype=np.int64)
     done, offset = 0, -x0                              # arc length where the current leg starts
     while done < steps:
@@ -192,8 +189,7 @@ def drive(world: UrbanMap, rng: np.random.Generator, *, steps: int = 50, dt: flo
         pieces = len(r.lanes[0])
         piece = np.minimum((x / r.length * pieces).astype(int), pieces - 1)
         on_lane = np.rint(lateral).astype(int)
-        for k, step in enumerate(here):
-            segment_of[step] = r.lanes[on_lane[k]][piece[k]]
+        segment_of[here] = np.array(r.lanes, dtype=object)[on_lane, piece]
         if change is not None:
             moving = (x >= change[0]) & (x <= change[0] + change[1])
             actions[here[moving]] = CHANGE_LEFT if target < lane else CHANGE_RIGHT
@@ -207,14 +203,13 @@ def drive(world: UrbanMap, rng: np.random.Generator, *, steps: int = 50, dt: flo
         here = np.flatnonzero((travel - offset >= 0) & (travel - offset < cum[-1]))
         x = travel[here] - offset
         positions[here] = np.column_stack([np.interp(x, cum, line[:, 0]), np.interp(x, cum, line[:, 1])])
-        for step in here:
-            segment_of[step] = sid
+        segment_of[here] = sid
         actions[here] = {"straight": CRUISE, "left": TURN_LEFT, "right": TURN_RIGHT}[turn]
         done += len(here)
         offset += cum[-1]
         road = nxt
     positions = positions + rng.normal(0, noise, positions.shape)
-    return Trajectory(positions, segment_of, actions, _maneuvers(actions), dt)
+    return Trajectory(positions, segment_of.tolist(), actions, _maneuvers(actions), dt)
 
 
 def _maneuvers(actions: np.ndarray) -> list:

@@ -111,13 +111,6 @@ class LaneMap:
     def num_segments(self) -> int:
         return len(self.ids)
 
-    def relation_matrix(self) -> np.ndarray:
-        """``(S, S)`` object array: the relation of every ordered pair, ``""`` if none."""
-        out = np.full((self.num_segments, self.num_segments), "", dtype=object)
-        for u, v, relation in self.graph.edges(data="relation"):
-            out[self.index[u], self.index[v]] = relation
-        return out
-
     def project(self, points: np.ndarray, within: float | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Distance ``(m, S)`` of every point to every segment, the signed lateral offset

@@ -29,7 +29,7 @@ import scipy.sparse as sp
 from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
-from qvision.program import BinaryProgram
+from qvision.program import BinaryProgram, product_chunks
 
 from .lanemap import LaneMap
 
@@ -245,11 +245,6 @@ class LaneAssignment(Problem):
         states = np.where(choice >= 0, self.segment[self.offsets[:-1] + np.maximum(choice, 0)], -1)
         return LanePath(states, [self.lane_map.ids[s] if s >= 0 else "" for s in states])
 
-    def objective_of(self, states) -> float:
-        """``−log`` joint density of a path given as map segment indices, from the map
-        directly (not the compiled program)."""
-        return float(self.compile().objective(self.encode_states(states))[0])
-
     # ------------------------------------------------------------------ posterior hooks
     def item_answer(self, sample) -> np.ndarray:
         return self.decode(sample).states
@@ -299,8 +294,5 @@ class PathSpace:
         return math.prod(int(k) for k in self.problem.counts)
 
     def chunks(self, chunk_size: int = 1 << 16):
-        sizes = [int(k) for k in self.problem.counts]
-        total = self.count()
-        for lo in range(0, total, chunk_size):
-            flat = np.arange(lo, min(lo + chunk_size, total), dtype=np.int64)
-            yield self.problem.encode(np.column_stack(np.unravel_index(flat, sizes)))
+        for picks in product_chunks([int(k) for k in self.problem.counts], chunk_size):
+            yield self.problem.encode(np.column_stack(picks))

@@ -8,6 +8,8 @@ from collections.abc import Iterator, Sequence
 
 import numpy as np
 
+from qvision.program import product_chunks
+
 __all__ = ["FrameAssignments", "frame_options", "frame_option_count"]
 
 
@@ -63,10 +65,5 @@ class FrameAssignments:
         return self._options
 
     def chunks(self, chunk_size: int = 1 << 16) -> Iterator[np.ndarray]:
-        sizes = [len(o) for o in self.options]
-        total = self.count()
-        for lo in range(0, total, chunk_size):
-            flat = np.arange(lo, min(lo + chunk_size, total), dtype=np.int64)
-            picks = np.unravel_index(flat, sizes)
-            labels = np.hstack([opt[p] for opt, p in zip(self.options, picks)])
-            yield self.encode(labels)
+        for picks in product_chunks([len(o) for o in self.options], chunk_size):
+            yield self.encode(np.hstack([opt[p] for opt, p in zip(self.options, picks)]))

@@ -115,11 +115,12 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     if not float(max_age).is_integer() or max_age < 1:
         raise ValidationError("max_age", f"is {max_age!r}", "use at least 1 frame")
     start = time.perf_counter()
-    model_given = model
     windows: list[dict[str, Any]] = []
+    name = None
     if baseline is not None:
         labels = BASELINES[baseline](detections, max_age=int(max_age))
     else:
+        name = similarity_name(model)
         model = similarity_model(model)
         motion = motion_tracker(detections, max_age=int(max_age))
         similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
@@ -139,8 +140,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     if fill:
         result = fill_gaps(result)
     lo, hi = detections.frame_range
-    return TrackOutput(result, seconds, hi - lo + 1, windows,
-                       None if baseline is not None else similarity_name(model_given))
+    return TrackOutput(result, seconds, hi - lo + 1, windows, name)
 
 
 def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: int = 0,
