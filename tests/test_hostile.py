@@ -273,8 +273,11 @@ def test_ctrl_c_during_a_bench_keeps_the_rows_and_the_next_run_resumes(tmp_path)
 
 
 def test_ctrl_c_during_tracking_stops_the_workers(world):
+    # Whole windows, no warm start (whose parts can be proven optimal without a solver):
+    # long enough a run to interrupt.
     process = run_cli("track", "seq", "--solver", "neal", "--param", "num_reads=200000",
-                      "--workers", "2", cwd=world, start_new_session=True)
+                      "--whole-windows", "--no-warm-start", "--workers", "2", cwd=world,
+                      start_new_session=True)
     time.sleep(5.0)
     sent = time.perf_counter()
     os.killpg(process.pid, signal.SIGINT)  # as a terminal sends it: to the whole group

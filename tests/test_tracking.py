@@ -190,10 +190,17 @@ def test_a_window_never_answers_worse_than_its_warm_start():
     for name, solver, params in (("stopped", "scip", {"time_limit": 1e-3}), ("proven", "scip", {"time_limit": 60.0}),
                                  ("sampler", "neal", {"num_reads": 1, "num_sweeps": 1, "seed": 0})):
         result = track(p.frame_of, similarity, solver=solver, window=24, max_gap=3, tracks=p.num_tracks,
-                       workers=0, progress=False, warm_start=warm, split=False, **params)
+                       workers=0, progress=False, warm_start=warm, split=False, components=False,
+                       **params)
         (window,) = result.windows
         assert window["objective"] <= warm_objective + 1e-9
         runs[name] = window, result.labels
+        # As independent parts, each part keeps the better of its answer and its start, and
+        # cutting the start between parts only drops repelling pairs: still no worse.
+        parts = track(p.frame_of, similarity, solver=solver, window=24, max_gap=3, workers=0,
+                      progress=False, warm_start=warm, split=False, max_part=np.inf, **params)
+        (window,) = parts.windows
+        assert window["components"] > 1 and window["objective"] <= warm_objective + 1e-9
     assert runs["stopped"][0]["status"] != "optimal"
     assert runs["proven"][0]["status"] == "optimal" and not runs["proven"][0]["fallback"]
     sampled, labels = runs["sampler"]
@@ -214,28 +221,28 @@ def test_split_window_halves_overlap_like_planned_windows():
 
 def test_windows_that_stop_at_their_limit_are_split_until_they_cannot_be():
     """With a limit SCIP cannot meet, every window is halved down to the shortest windows
-    that still overlap by the gap; the final windows cover every frame, neighbours share
-    exactly max_gap frames, and every detection keeps the warm start's tracking (ARI 1 on a
-    clean scenario). With time to spare no window is split, and the answer is the same."""
+    that still overlap by the gap; the final windows cover every frame and neighbours share
+    exactly max_gap frames. With time to spare no window is split and SCIP finds the truth
+    of a clean scenario. (No warm start: the truth as one would meet the objective's bound
+    and need no solver; the CLI test below covers the fallback.)"""
     pytest.importorskip("pyscipopt")
     scenario = synthetic_scenario(40, 3, sigma=0.1, max_gap=3, seed=2)
     p = scenario.problem
     similarity = np.column_stack([p.pair_a, p.pair_b, p.pair_score])
     stopped = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False,
-                    warm_start=scenario.objects, time_limit=1e-4)
+                    time_limit=1e-4)
     spans = [w["frames"] for w in stopped.windows]
-    assert len(spans) > 4 and all(w["split_from"] for w in stopped.windows)
+    assert len(spans) > 4 and all(w["split_reason"] == "time_limit" for w in stopped.windows)
+    assert {w["status"] for w in stopped.windows} == {"time_limit"}
     assert spans[0][0] == 0 and spans[-1][1] == 39
     for (lo, hi), (next_lo, _) in zip(spans, spans[1:]):
         assert hi - next_lo + 1 == 3 and split_window(lo, hi + 1, 3) is None
-    assert adjusted_rand_score(scenario.objects, stopped.labels) == 1.0
-    proven = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False,
-                   warm_start=scenario.objects)
+    proven = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False)
     assert not any(w["split_from"] for w in proven.windows)
     assert {w["status"] for w in proven.windows} == {"optimal"}
-    assert adjusted_rand_score(stopped.labels, proven.labels) == 1.0
+    assert adjusted_rand_score(scenario.objects, proven.labels) == 1.0
     kept = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False,
-                 warm_start=scenario.objects, time_limit=1e-4, split=False)
+                 time_limit=1e-4, split=False)
     assert len(kept.windows) == len(proven.windows)
 
 

@@ -3,6 +3,7 @@ tracking, MOTChallenge files, the learned similarities (logistic and message pas
 synthetic walkers, metrics and the classical baselines."""
 
 from .baseline import hungarian_tracker
+from .components import attraction_components
 from .features import (DEFAULT_MODEL_PATH, SimilarityModel, candidate_pairs, default_model,
                        pair_features)
 from .metrics import evaluate
@@ -23,4 +24,4 @@ __all__ = ["FrameAssignmentMOT", "Tracking", "split_interrupted", "TrackStitchin
            "DEFAULT_MODEL_PATH",
            "default_model", "evaluate", "hungarian_tracker", "TrackOutput", "track_detections",
            "write_sample", "NMPSimilarity", "default_nmp", "default_similarity", "similarity_model",
-           "split_window", "walker_sequence"]
+           "split_window", "walker_sequence", "attraction_components"]

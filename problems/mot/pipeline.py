@@ -21,7 +21,7 @@ from .model import DEFAULT_MAX_GAP
 from .motion import motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
-from .tracking import DEFAULT_WINDOW, track
+from .tracking import DEFAULT_MAX_PART, DEFAULT_WINDOW, track
 
 __all__ = ["TrackOutput", "track_detections", "write_sample", "similarity_model", "default_similarity"]
 
@@ -90,7 +90,9 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                      model: SimilarityModel | NMPSimilarity | str | Path | None = None,
                      baseline: str | None = None, max_age: int = DEFAULT_MAX_AGE,
                      min_score: float = DEFAULT_MIN_SCORE,
-                     warm_start: bool = True, split: bool = True, link: bool = True,
+                     warm_start: bool = True, split: bool = True, components: bool = True,
+                     max_part: int | float = DEFAULT_MAX_PART,
+                     link: bool = True,
                      fill: bool = True,
                      workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
@@ -105,7 +107,9 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     and join tracks across gaps longer than ``max_gap`` (``link``,
     :func:`~.linking.link_tracks`). ``max_age`` is the classical trackers': frames a track
     may go unseen. Pairs scored below ``min_score`` get no coupling. ``split``: a window
-    that stops at its time limit is solved again in halves (see :func:`~.tracking.track`). ``fill`` adds
+    that stops at its time limit is solved again in halves, and ``components`` solves each
+    window as its independent parts, halving windows with a part over ``max_part``
+    detections (see :func:`~.tracking.track`). ``fill`` adds
     interpolated boxes for the frames missed inside each track
     (:func:`~.filling.fill_gaps`, confidence −2).
     """
@@ -129,6 +133,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                         max_gap=max_gap,
                         tracks=tracks, beta=beta, workers=workers, scheduler=scheduler,
                         progress=progress, warm_start=motion if warm_start else None, split=split,
+                        components=components, max_part=max_part,
                         **solver_params)
         labels, windows = outcome.labels, outcome.windows
         if link:

@@ -49,7 +49,7 @@ def _track(args) -> int:
                               max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
                               model=args.model, baseline=args.baseline, max_age=args.max_age,
                               min_score=args.min_score, warm_start=not args.no_warm_start,
-                              split=not args.no_split,
+                              split=not args.no_split, components=not args.whole_windows,
                               link=not args.no_link, fill=not args.no_fill,
                               workers=args.workers,
                               scheduler=args.scheduler, **params)
@@ -70,11 +70,16 @@ def _track(args) -> int:
         print(f"plot of {drawn} tracks written to {args.plot}")
     if output.windows:
         statuses = sorted({w["status"] for w in output.windows})
-        print(f"windows: {len(output.windows)}, statuses: {', '.join(map(str, statuses))}; largest: "
+        parts = sum(w["components"] for w in output.windows)
+        halved = sum(w.get("split_reason") == "part_size" for w in output.windows)
+        halved = f", {halved} of them halves of windows with a larger part" if halved else ""
+        print(f"windows: {len(output.windows)}{halved} ({parts} independent parts, the largest "
+              f"{max(w['largest'] for w in output.windows)} detections), statuses: "
+              f"{', '.join(map(str, statuses))}; most per window: "
               f"{max(w['variables'] for w in output.windows)} variables, "
               f"{max(w['couplings'] for w in output.windows)} couplings, "
               f"{max(w['time'] for w in output.windows):.1f} s")
-        split = len({w["split_from"] for w in output.windows if w.get("split_from")})
+        split = len({w["split_from"] for w in output.windows if w.get("split_reason") == "time_limit"})
         if split:
             print(f"qvision: {split} windows stopped at their time limit and were solved again "
                   "in shorter windows", file=sys.stderr)
@@ -129,6 +134,9 @@ def register_commands(cli):
                      help="only label the given boxes: no interpolated boxes (confidence -2) in a track's gaps")
     trk.add_argument("--no-split", action="store_true",
                      help="keep a window that stops at its time limit as it is, instead of solving it again in halves")
+    trk.add_argument("--whole-windows", action="store_true",
+                     help="solve each window as one problem (as the thesis does), not as its "
+                     "independent parts; slower, and the same optimum where tracks suffice")
     trk.add_argument("--no-warm-start", action="store_true",
                      help="do not start windows from the motion tracker's tracks (nor fall back to them)")
     trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,

@@ -11,21 +11,39 @@ import scipy.sparse as sp
 
 from qvision.errors import QvisionError, ValidationError
 
+from .components import attraction_components, labelling_objective, objective_lower_bound
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT, split_interrupted
 from .stitching import TrackStitching
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
-           "WINDOW_TIME_LIMIT", "WindowError", "DEFAULT_WINDOW"]
+           "WINDOW_TIME_LIMIT", "WindowError", "DEFAULT_WINDOW", "DEFAULT_MAX_PART",
+           "SOLVER_DEFAULTS"]
 
 # Seconds per window for solvers that take a time limit, unless the caller gives one. A
 # window that stops there is split in two (see ``track``): hardness, not size, makes the
 # slow windows (on synthetic crowds of 20 walkers, one window of 34 took SCIP 15.7 s and
 # the rest at most 2.1 s, windows of the same size among them), and halves close quickly.
 WINDOW_TIME_LIMIT = 10.0
-# Frames per window. On TUD-Campus noisy ground truth, windows of 20 frames took SCIP up
-# to 40 s each (one stopped at 60 s); windows of 10 closed in at most 4 s at the same IDF1
-# on tracker-output detections (62.1 vs 59.6).
-DEFAULT_WINDOW = 10
+# Frames per window. Windows are solved as their independent parts (:mod:`.components`),
+# which stay small as windows grow, so the length is set by accuracy: on the development
+# sets (synthetic walkers seeds 100-103, TUD-Campus) windows of 30 frames gave mean IDF1
+# 82.3 on walkers against 80.8 at 10 and 81.4 at 20, and 62.7 against 62.2 on TUD-Campus
+# tracker output; a window as long as the sequence lost (81.2, Campus noisy 87.0 vs 90.9).
+DEFAULT_WINDOW = 30
+# Tracks of a part beyond its densest frame's detections: one lets a track end and another
+# start within the gap.
+SPARE_TRACKS = 1
+# Solver parameters for window parts unless the caller gives them. SCIP's MILP form (one
+# product variable per coupling) took 10.4 s where the quadratic epigraph took 22.7 s over
+# the 108 parts SCIP needed longest for on development sequences (TUD-Campus noisy at
+# drop rates 0.05 and 0.1, seeds 5-8; walkers of 30 people), at the same proven optima.
+SOLVER_DEFAULTS = {"scip": {"formulation": "linearised"}}
+# Detections of a window's largest part above which the window is halved (``track``).
+# SCIP's time per part on development windows (TUD-Campus noisy, walkers): at most 0.2 s
+# up to 44 detections, 0.4-2 s from 49 to 62, 7 s at 86. Over TUD-Campus (tracker output,
+# noisy at two drop rates) and walkers, 30 gave a mean 7 ms/frame and a worst 13; 45 a
+# mean 11 and a worst 32, at mean IDF1 88.4 and 88.6.
+DEFAULT_MAX_PART = 30
 
 
 class WindowError(QvisionError, RuntimeError):
@@ -40,8 +58,12 @@ class SequenceTracking:
     ----------
     labels : (N,) int array — global track of every detection, ``-1`` for a false positive.
     windows : list of dict — per window: frames, detections, tracks, variables, couplings,
-        objective, status, gap (MIQP solvers' relative gap), fallback, time, split_from
-        (the frames of the window that stopped at its time limit and was split, or None).
+        objective, status, gap (MIQP solvers' relative gap), fallback, time, components
+        (independent parts solved), largest (detections of the largest part), certified
+        (parts whose warm start met the objective's lower bound, so no solver ran), split_from
+        (the frames of the window this one is part of, or None) and split_reason
+        (``"time_limit"``: that window stopped there; ``"part_size"``: it had a part over
+        ``max_part`` detections).
     """
 
     labels: np.ndarray
@@ -105,41 +127,106 @@ def window_slots(labels, frames, num_tracks: int, max_gap: int) -> np.ndarray:
     return out
 
 
-def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
-    """Build and solve one window's problem (a top-level function, so pools can send it).
+def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
+                tracks: int) -> dict[str, Any]:
+    """Solve the window's problem over ``members`` (window detection indices, sorted) with
+    ``tracks`` real tracks; labels are ``0..tracks−1`` or ``-1``.
 
-    With a warm start (``job["warm"]``: slot labels from another tracker), MIQP solvers get it
-    as a MIP start, and a window whose solver returns nothing feasible, or stops without a
-    proven optimum at a worse objective, answers with the warm start (``fallback``).
+    With warm-start labels (``job["warm"]``, another tracker's), MIQP solvers get them as a
+    MIP start (:func:`window_slots`), and a part whose solver returns nothing feasible, or
+    stops without a proven optimum at a worse objective, answers with them (``fallback``).
     """
-    import time
-
     from qvision.solve import solve
 
-    warm = job.get("warm")
-    problem = FrameAssignmentMOT(job["counts"], job["similarity"], job["tracks"],
-                                 max_gap=job["max_gap"], beta=job["beta"],
-                                 allow_any_scores=job["allow_any_scores"], warm_start=warm)
-    start = time.perf_counter()
+    frames = frame_of[members] - frame_of[members[0]]
+    position = np.full(len(frame_of), -1)
+    position[members] = np.arange(len(members))
+    triples = job["similarity"]
+    a, b = position[triples[:, 0].astype(np.int64)], position[triples[:, 1].astype(np.int64)]
+    inside = (a >= 0) & (b >= 0)
+    # A sparse matrix, not (m, 3) rows: three pairs of three detections would read as a matrix.
+    similarity = sp.coo_matrix((triples[inside, 2], (a[inside], b[inside])),
+                               shape=(len(members), len(members)))
+    warm = None if job["warm"] is None else window_slots(job["warm"][members], frames, tracks,
+                                                         job["max_gap"])
+    if warm is not None:  # a start that meets the bound is optimal: no solver needed
+        pairs = np.column_stack([a[inside], b[inside], triples[inside, 2]])
+        start = labelling_objective(warm, frames, pairs, job["beta"], job["max_gap"])
+        if start <= objective_lower_bound(frames, pairs, job["beta"], job["max_gap"]) + 1e-9:
+            return {"labels": split_interrupted(warm, frames, job["max_gap"]), "objective": start,
+                    "status": "optimal", "fallback": False, "variables": 0, "couplings": 0,
+                    "gap": 0.0, "certified": True}
+    problem = FrameAssignmentMOT(np.bincount(frames), similarity, tracks, max_gap=job["max_gap"],
+                                 beta=job["beta"], allow_any_scores=job["allow_any_scores"],
+                                 warm_start=warm)
     solution = solve(problem, solver=job["solver"], **job["params"])
-    labels = solution.best.labels if solution.best is not None else np.full(problem.num_detections, -1)
+    labels = solution.best.labels if solution.best is not None else np.full(len(members), -1)
     objective, status, fallback = solution.objective, solution.info.get("status"), False
     if warm is not None:  # MIQP solvers had it as a MIP start; samplers did not
         warm_objective = float(solution.program.objective(solution.program.warm_start)[0])
         proven = status == "optimal"
         if objective is None or (not proven and warm_objective < objective - 1e-9):
             labels, objective, fallback = problem.tracking_from_labels(warm).labels, warm_objective, True
-    return {"index": job["index"], "labels": labels, "objective": objective,
-            "status": status, "fallback": fallback, "time": time.perf_counter() - start,
+    return {"labels": labels, "objective": objective, "status": status, "fallback": fallback,
             "variables": solution.program.num_variables,
-            "couplings": int(solution.program.couplings.nnz), "gap": solution.info.get("gap")}
+            "couplings": int(solution.program.couplings.nnz), "gap": solution.info.get("gap"),
+            "certified": False}
+
+
+def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
+    """Build and solve one window's problem (a top-level function, so pools can send it).
+
+    With ``job["components"]`` the window is solved as its parts (``job["parts"]``,
+    :func:`attraction_components`),
+    each with its densest frame's detections plus one tracks (at most ``job["tracks"]``);
+    a lone detection needs no solver (a false positive when ``β < 0``). The record sums
+    variables, couplings and objectives over the parts; its status is ``time_limit`` if
+    any part stopped there, ``optimal`` if all were proven.
+    """
+    import time
+
+    start = time.perf_counter()
+    counts = np.asarray(job["counts"])
+    frame_of = np.repeat(np.arange(len(counts)), counts)
+    parts = job["parts"]
+    labels = np.full(len(frame_of), -1, dtype=np.int64)
+    outcomes, objectives, next_track = [], [], 0
+    for members in parts:
+        if job["components"] and len(members) == 1:
+            objectives.append(min(job["beta"], 0.0))
+            labels[members] = -1 if job["beta"] < 0 else next_track
+            next_track += job["beta"] >= 0
+            continue
+        tracks = job["tracks"]
+        if job["components"]:
+            tracks = min(tracks, int(np.bincount(frame_of[members]).max()) + SPARE_TRACKS)
+        outcome = _solve_part(job, members, frame_of, tracks)
+        local = outcome["labels"]
+        labels[members] = np.where(local >= 0, local + next_track, -1)
+        next_track += int(local.max(initial=-1)) + 1
+        objectives.append(outcome["objective"])
+        outcomes.append(outcome)
+    objective = None if None in objectives else float(sum(objectives))
+    statuses = sorted({str(outcome["status"]) for outcome in outcomes})
+    status = "time_limit" if "time_limit" in statuses else ", ".join(statuses) or "optimal"
+    gaps = [outcome["gap"] for outcome in outcomes if outcome["gap"] is not None]
+    return {"index": job["index"], "labels": labels, "objective": objective, "status": status,
+            "fallback": any(outcome["fallback"] for outcome in outcomes),
+            "time": time.perf_counter() - start, "components": len(parts),
+            "certified": sum(outcome["certified"] for outcome in outcomes),
+            "largest": max(map(len, parts), default=0),
+            "variables": sum(outcome["variables"] for outcome in outcomes),
+            "couplings": sum(outcome["couplings"] for outcome in outcomes),
+            "gap": max(gaps) if gaps else None}
 
 
 def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WINDOW,
           max_gap: int = DEFAULT_MAX_GAP,
           tracks: int | None = None, beta: float = -0.1, allow_any_scores: bool = False,
           workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-          warm_start=None, split: bool = True, **solver_params) -> SequenceTracking:
+          warm_start=None, split: bool = True, components: bool = True,
+          max_part: int | float = DEFAULT_MAX_PART,
+          **solver_params) -> SequenceTracking:
     """Track a sequence in overlapping windows.
 
     Parameters
@@ -155,7 +242,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     max_gap : int
         ``Δf_max``; neighbouring windows overlap by this many frames.
     tracks : int, optional
-        Real tracks per window; default: the densest frame's detections plus one.
+        Real tracks per window; default: the densest frame's detections plus one. With
+        ``components`` a cap: each part gets its own densest frame's detections plus one.
     workers, scheduler
         Where windows run (see :func:`qvision.executors.executor`); ``workers=0`` in-process.
     warm_start : (N,) int array, optional
@@ -167,10 +255,19 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         (:func:`split_window`), recursively, so the solver's budget sets the window sizes
         where the problem is hard; only a window too short to split keeps its time-limited
         answer. Its records say ``split_from`` (the frames of the window it came from).
+    components : bool
+        Solve each window as its independent parts (:mod:`.components`: detections joined
+        by attracting pairs), which gives the same optimum with enough tracks and far
+        smaller problems; ``False`` solves every window as one problem, as the thesis does.
+    max_part : int
+        With ``components``, a window whose largest part has more detections than this is
+        solved as two overlapping halves instead, recursively (records: ``split_from``), as
+        long as it can be split: the solver's time grows steeply with a part's size.
 
-    A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per window
-    unless one is given, so one hard window cannot stall a sequence; such a window reports
-    status ``time_limit`` and its incumbent. Windows without detections are skipped: tracks
+    A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per part
+    (per window with ``components=False``) unless one is given, so one hard window cannot
+    stall a sequence; such a window reports status ``time_limit`` and its incumbent. Other
+    parameters the caller does not give come from :data:`SOLVER_DEFAULTS`. Windows without detections are skipped: tracks
     end before the gap and new ones start after it.
     """
     from tqdm import tqdm
@@ -182,6 +279,10 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     solver_cls.resolve_parameters(solver_params)  # fail here, not in every worker
     if "time_limit" in solver_cls.declared_parameters() and "time_limit" not in solver_params:
         solver_params = {**solver_params, "time_limit": WINDOW_TIME_LIMIT}
+    solver_params = {**SOLVER_DEFAULTS.get(solver, {}), **solver_params}
+    if not max_part >= 1:
+        raise ValidationError("max_part", f"is {max_part!r}",
+                              "use at least 1 detection (float('inf'): never halve for size)")
 
     frames = np.asarray(getattr(frames, "frames", frames), dtype=np.int64)
     if len(frames) and np.any(np.diff(frames) < 0):
@@ -202,7 +303,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     a, b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
     count = itertools.count()
 
-    def window_job(lo: int, hi: int, split_from=None) -> dict[str, Any] | None:
+    def window_job(lo: int, hi: int, split_from=None, reason=None) -> dict[str, Any] | None:
         members = np.flatnonzero((local_frame >= lo) & (local_frame < hi))
         if not len(members):
             return None
@@ -210,16 +311,29 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         position[members] = np.arange(len(members))
         inside = (position[a] >= 0) & (position[b] >= 0)
         local = np.column_stack([position[a[inside]], position[b[inside]], triples[inside, 2]])
-        return {"index": next(count), "span": (lo, hi), "split_from": split_from,
-                "members": members, "counts": counts_all[lo:hi],
+        parts = (attraction_components(local_frame[members] - lo, local, max_gap) if components
+                 else [np.arange(len(members))])
+        return {"index": next(count), "span": (lo, hi), "split_from": split_from, "split_reason": reason,
+                "members": members, "counts": counts_all[lo:hi], "parts": parts,
                 "similarity": local, "tracks": tracks, "max_gap": max_gap, "beta": beta,
                 "allow_any_scores": allow_any_scores, "solver": solver,
                 "params": solver_params, "frames": (lo + first, hi - 1 + first),
-                "warm": None if warm_start is None else
-                window_slots(warm_start[members], local_frame[members] - lo, tracks, max_gap)}
+                "components": components,
+                "warm": None if warm_start is None else warm_start[members]}
+
+    def sized_jobs(lo: int, hi: int, split_from=None) -> list[dict[str, Any]]:
+        """The window's job, or its halves' (recursively) while a part is over ``max_part``."""
+        job = window_job(lo, hi, split_from, "part_size" if split_from else None)
+        if job is None:
+            return []
+        too_large = components and max(map(len, job["parts"])) > max_part
+        spans = split_window(lo, hi, max_gap) if too_large else None
+        if spans is None:
+            return [job]
+        return [part for span in spans for part in sized_jobs(*span, split_from or job["frames"])]
 
     plan = plan_windows(num_frames, window, max_gap) if n else []
-    pending = [job for job in (window_job(lo, hi) for lo, hi in plan) if job is not None]
+    pending = [job for lo, hi in plan for job in sized_jobs(lo, hi)]
     solved: list[tuple[dict, dict]] = []
     with tqdm(total=len(pending), desc=f"windows ({solver})", unit="window",
               disable=not progress) as bar, executor(workers, scheduler) as pool:
@@ -231,7 +345,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
                                       f"{job['frames'][1]}) failed: {type(outcome).__name__}: "
                                       f"{outcome}") from outcome
                 spans = split_window(*job["span"], max_gap) if split and outcome["status"] == "time_limit" else None
-                parts = [window_job(*span, split_from=job["frames"]) for span in spans or ()]
+                parts = [window_job(*span, split_from=job["frames"], reason="time_limit")
+                         for span in spans or ()]
                 parts = [part for part in parts if part is not None]
                 if parts:
                     halves += parts
@@ -264,5 +379,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
                         "objective": outcome["objective"], "status": outcome["status"],
                         "fallback": outcome.get("fallback", False),
                         "time": outcome["time"], "stitched": int(shared.sum()),
-                        "split_from": job["split_from"]})
+                        "components": outcome["components"], "largest": outcome["largest"],
+                        "certified": outcome["certified"],
+                        "split_from": job["split_from"], "split_reason": job["split_reason"]})
     return SequenceTracking(split_interrupted(labels, frames, max_gap), windows)
