@@ -34,6 +34,10 @@ def _rows(model, x, matrix, rhs, sense):
         model.addCons(lhs == float(rhs[r]) if sense == "==" else lhs <= float(rhs[r]))
 
 
+# SCIP's parameter-group settings, as in its setSeparating / setHeuristics.
+SETTINGS = ("default", "aggressive", "fast", "off")
+
+
 class ScipSolver(MIQPSolver):
     """SCIP on the constrained program."""
 
@@ -43,15 +47,19 @@ class ScipSolver(MIQPSolver):
     extra = "scip"
     parameters = {**MIQPSolver.parameters,
                   "formulation": Choice("epigraph", ("epigraph", "linearised"),
-                                        doc="how the quadratic objective is carried (module docstring)")}
+                                        doc="how the quadratic objective is carried (module docstring)"),
+                  "separating": Choice("default", SETTINGS,
+                                       doc="SCIP's cutting-plane separators (setSeparating)"),
+                  "heuristics": Choice("default", SETTINGS,
+                                       doc="SCIP's primal heuristics (setHeuristics)")}
     status_map = {"optimal": "optimal", "timelimit": "time_limit", "infeasible": "infeasible",
                   "unbounded": "unbounded", "inforunbd": "infeasible_or_unbounded",
                   "gaplimit": "gap_limit", "userinterrupt": "interrupted", "nodelimit": "node_limit",
                   "sollimit": "solution_limit", "bestsollimit": "solution_limit"}
 
     def solve_form(self, program: BinaryProgram, form: ConvexForm, *, time_limit, mip_gap,
-                   threads, seed, formulation) -> MIQPOutcome:
-        from pyscipopt import Model, quicksum
+                   threads, seed, formulation, separating, heuristics) -> MIQPOutcome:
+        from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
 
         model = Model()
         model.hideOutput()
@@ -93,6 +101,10 @@ class ScipSolver(MIQPSolver):
                 model.setSolVal(start, x[j], value)
             model.addSol(start)
 
+        if separating != "default":
+            model.setSeparating(getattr(SCIP_PARAMSETTING, separating.upper()))
+        if heuristics != "default":
+            model.setHeuristics(getattr(SCIP_PARAMSETTING, heuristics.upper()))
         if time_limit is not None:
             model.setParam("limits/time", time_limit)
         model.setParam("limits/gap", mip_gap)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
+import dimod
 import numpy as np
 
 from .budget import ProblemSize, check_annealing_size
@@ -14,13 +15,20 @@ from .params import Float, Int, Seq
 from .solver import Solver
 
 __all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS", "logical_beta_range", "warm_start_beta_range",
-           "WARM_START_COOLING"]
+           "WARM_START_COOLING", "WARM_SHARE"]
 
 # Where on the log-β scale between the hot and the cold end an anneal from a warm start
 # begins: hot enough to leave a local optimum, too cold to forget the start. On TUD-Campus
 # tracking windows (motion-tracker warm start), 0.5 melted the start in 9 of 10 windows
 # and neal kept the warm start; 0.8 improved on it in all of them.
 WARM_START_COOLING = 0.8
+# Share of the reads that start from a warm start; the others start from random states on
+# the full schedule. All from the start, neal could not leave it where a better answer
+# lies many single flips away (identities swapped along a track): over 51 development
+# tracking parts (TUD-Campus noisy, walkers) it ended above SCIP's optimum on 14, by 82.8
+# in total; half and half, on 11 by 35.3, and on development sequences its worst IDF1
+# against SCIP went from -13.0 to -2.1.
+WARM_SHARE = 0.5
 
 # The parameter block of every annealer (dimod's annealing interface).
 ANNEALING_PARAMETERS = {
@@ -90,18 +98,31 @@ class AnnealingSolver(Solver):
                              params["budget_seconds"])
 
     def run(self, bqm, *, num_reads: int, num_sweeps: int, beta_range: list[float] | None,
-            seed: int | None, budget_seconds: float, initial_state=None):
-        start = {}
-        if initial_state is not None:  # every read starts from the warm start
+            seed: int | None, budget_seconds: float, initial_state=None,
+            start_beta_range: list[float] | None = None, warm_share: float = 1.0):
+        """Sample ``bqm``. With ``initial_state``, ``warm_share`` of the reads (at least
+        one) start there, on ``start_beta_range`` if given (the cold part of the schedule),
+        and the rest start from random states on ``beta_range`` (seed + 1)."""
+        runs = [(num_reads, beta_range, seed, {})]
+        if initial_state is not None:
+            warm = max(1, int(round(num_reads * warm_share)))
             start = {"initial_states": (np.asarray(initial_state, dtype=np.int8)[None], list(bqm.variables)),
                      "initial_states_generator": "tile"}
+            runs = [(warm, start_beta_range or beta_range, seed, start)]
+            if warm < num_reads:
+                runs.append((num_reads - warm, beta_range, None if seed is None else seed + 1, {}))
+        samplesets = []
         # Ctrl-C ends after the current read; a terminal sees the reads go by.
         with deferred_interrupt() as interrupted, read_progress(num_reads, self.name) as tick:
-            sampleset = self.sampler().sample(
-                bqm, num_reads=num_reads, num_sweeps=num_sweeps,
-                beta_range=None if beta_range is None else tuple(beta_range), seed=seed,
-                interrupt_function=lambda: tick() or interrupted(), **start)
-        facts = {key: sampleset.info[key] for key in self.kept_info if key in sampleset.info}
+            for reads, schedule, run_seed, states in runs:
+                if samplesets and interrupted():
+                    break
+                samplesets.append(self.sampler().sample(
+                    bqm, num_reads=reads, num_sweeps=num_sweeps,
+                    beta_range=None if schedule is None else tuple(schedule), seed=run_seed,
+                    interrupt_function=lambda: tick() or interrupted(), **states))
+        sampleset = samplesets[0] if len(samplesets) == 1 else dimod.concatenate(samplesets)
+        facts = {key: samplesets[-1].info[key] for key in self.kept_info if key in samplesets[-1].info}
         if "beta_range" in facts:
             facts["beta_range"] = list(facts["beta_range"])
         sampleset.info.clear()

@@ -57,8 +57,8 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
                 schedule["beta_range"] = logical_beta_range(program, bqm)  # not the BQM's alone
             if cls.takes_initial_states and program.warm_start is not None:
                 schedule["initial_state"] = program.warm_start
-                if "beta_range" in schedule:  # refine the start, do not melt it
-                    schedule["beta_range"] = warm_start_beta_range(*schedule["beta_range"])
+                if "beta_range" in schedule:  # reads from the start refine it, not melt it
+                    schedule["start_beta_range"] = warm_start_beta_range(*schedule["beta_range"])
             result = _as_result(cls, solver.run(bqm, **{**run_params, **schedule}), program)
             result.info["multipliers"] = _multiplier_summary(lam)
             return result

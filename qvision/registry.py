@@ -181,9 +181,13 @@ def _check_solver(cls) -> str:
         raise PluginError(f"consumes is {consumes!r}{hint}; use one of {', '.join(CONSUMES)}")
     if consumes == "problem" and not cls.problem_types:
         raise PluginError("consumes 'problem' but declares no problem_types")
-    # An annealer's inherited run takes initial_state even where the solver is never given one.
+    # An annealer's inherited run takes a warm start (initial_state, its start_beta_range,
+    # from the dispatcher, and warm_share, declared by the annealers that take one) even
+    # where the solver is never given one.
+    start = frozenset({"start_beta_range"})
     _check_parameters(cls, cls.run_parameters(),
-                      ignored=frozenset() if cls.takes_initial_states else frozenset({"initial_state"}))
+                      ignored=start if cls.takes_initial_states else
+                      start | {"initial_state", "warm_share"})
     return cls.name
 
 

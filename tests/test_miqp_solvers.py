@@ -44,6 +44,17 @@ def test_scip_finds_the_exhaustive_optimum(twelve_points, regularisation, formul
     check_report(sol, optimum)
 
 
+@pytest.mark.parametrize("setting", ["off", "fast", "aggressive"])
+def test_scip_without_or_with_more_cuts_and_heuristics_finds_the_exhaustive_optimum(twelve_points, setting):
+    pytest.importorskip("pyscipopt")
+    problem, optimum = twelve_points
+    sol = qvision.solve(problem, solver="scip", formulation="linearised", separating=setting,
+                        heuristics=setting)
+    check_report(sol, optimum)
+    with pytest.raises(qvision.ValidationError, match="separating"):
+        qvision.solve(problem, solver="scip", separating="none")
+
+
 def test_scip_proves_optimality_on_thirty_points():
     pytest.importorskip("pyscipopt")
     problem = generate_clusters((10, 10, 10), seed=0).problem()

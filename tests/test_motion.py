@@ -147,3 +147,31 @@ def test_neal_starts_from_the_warm_start():
     cold = solve(started, **params)
     assert cold.best is not None and cold.objective <= warm_energy + 1e-9
     assert hot.best is None or hot.objective > warm_energy + 1.0
+
+
+def test_neal_starts_its_warm_share_of_reads_from_the_warm_start():
+    """Of 20 one-sweep reads, the warm share stay at the start's energy (or below), bar a
+    read or two, and the others, from random states, end above it."""
+    from qvision import solve
+    from qvision.problems.mot import FrameAssignmentMOT, synthetic_scenario
+    from qvision.problems.mot.tracking import window_slots
+
+    scenario = synthetic_scenario(12, 4, sigma=0.2, max_gap=3, seed=2)
+    p = scenario.problem
+    warm = window_slots(scenario.objects, p.frame_of, p.num_tracks, 3)
+    similarity = np.column_stack([p.pair_a, p.pair_b, p.pair_score])
+    started = FrameAssignmentMOT(p.counts, similarity, p.num_tracks, warm_start=warm)
+    program = started.compile()
+    warm_energy = float(program.objective(started.encode(warm))[0])
+    for share, near in ((0.25, 5), (0.5, 10), (1.0, 20)):
+        solution = solve(started, solver="neal", num_reads=20, num_sweeps=1, seed=0,
+                         warm_share=share)
+        objectives = program.objective(solution.result.samples)
+        feasible = solution.result.feasible
+        at_start = np.count_nonzero(feasible & (objectives <= warm_energy + 1e-9))
+        # A cold sweep may still leave the start (a penalty row is cheap at the first
+        # multipliers); a random start never reaches it in one sweep.
+        assert near - 2 <= at_start <= near, (share, at_start)
+    from qvision import ValidationError
+    with pytest.raises(ValidationError, match="warm_share"):
+        solve(started, solver="neal", warm_share=1.5)

@@ -37,7 +37,10 @@ SPARE_TRACKS = 1
 # product variable per coupling) took 10.4 s where the quadratic epigraph took 22.7 s over
 # the 108 parts SCIP needed longest for on development sequences (TUD-Campus noisy at
 # drop rates 0.05 and 0.1, seeds 5-8; walkers of 30 people), at the same proven optima.
-SOLVER_DEFAULTS = {"scip": {"formulation": "linearised"}}
+# Over the 51 such parts left then, separators and primal heuristics off (the warm start
+# is the incumbent) cut SCIP's time from 8.5 s to 3.3 s (symmetry handling off: 19.6 s);
+# over all development sequences, 8.2 to 6.7 ms/frame on average, 19 to 14 at worst.
+SOLVER_DEFAULTS = {"scip": {"formulation": "linearised", "separating": "off", "heuristics": "off"}}
 # Detections of a window's largest part above which the window is halved (``track``).
 # SCIP's time per part on development windows (TUD-Campus noisy, walkers): at most 0.2 s
 # up to 44 detections, 0.4-2 s from 49 to 62, 7 s at 86. Over TUD-Campus (tracker output,
