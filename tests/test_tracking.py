@@ -139,6 +139,7 @@ def test_cli_track_beats_the_motion_baseline_on_tud_campus(tmp_path):
         assert done.returncode == 0, done.stderr
         line = done.stdout.strip().splitlines()[-1].split()
         scores[name] = dict(zip(line[::2], map(float, line[1::2])))
+        assert ("independent parts" in done.stdout) == (name == "scip")
         written = read_mot(tmp_path / f"{name}.txt")
         gt = read_mot(seq / "gt" / "gt.txt")
         assert evaluate(gt, written)["IDF1"] == pytest.approx(scores[name]["IDF1"], abs=1e-3)

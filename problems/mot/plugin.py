@@ -11,7 +11,7 @@ from qvision.hookspecs import hookimpl
 from .filling import FILLED_CONF
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
 from .pipeline import BASELINE, DEFAULT_MAX_AGE, DEFAULT_MIN_SCORE, DETECTIONS
-from .tracking import DEFAULT_WINDOW
+from .tracking import DEFAULT_MAX_PART, DEFAULT_WINDOW
 from .stitching import TrackStitching
 
 
@@ -72,7 +72,8 @@ def _track(args) -> int:
         statuses = sorted({w["status"] for w in output.windows})
         parts = sum(w["components"] for w in output.windows)
         halved = sum(w.get("split_reason") == "part_size" for w in output.windows)
-        halved = f", {halved} of them halves of windows with a larger part" if halved else ""
+        halved = (f", {halved} of them cut from windows with a part over {DEFAULT_MAX_PART} detections"
+                  if halved else "")
         print(f"windows: {len(output.windows)}{halved} ({parts} independent parts, the largest "
               f"{max(w['largest'] for w in output.windows)} detections), statuses: "
               f"{', '.join(map(str, statuses))}; most per window: "

@@ -184,7 +184,8 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     each with its densest frame's detections plus one tracks (at most ``job["tracks"]``);
     a lone detection needs no solver (a false positive when ``β < 0``). The record sums
     variables, couplings and objectives over the parts; its status is ``time_limit`` if
-    any part stopped there, ``optimal`` if all were proven.
+    any part stopped there, ``optimal`` if all were proven, else the other parts' statuses
+    (``sampled`` where a sampler answered).
     """
     import time
 
@@ -210,8 +211,9 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
         objectives.append(outcome["objective"])
         outcomes.append(outcome)
     objective = None if None in objectives else float(sum(objectives))
-    statuses = sorted({str(outcome["status"]) for outcome in outcomes})
-    status = "time_limit" if "time_limit" in statuses else ", ".join(statuses) or "optimal"
+    # The window is as good as its weakest part: proven only if every part is.
+    statuses = {str(outcome["status"]) for outcome in outcomes} - {"optimal"}
+    status = "time_limit" if "time_limit" in statuses else ", ".join(sorted(statuses)) or "optimal"
     gaps = [outcome["gap"] for outcome in outcomes if outcome["gap"] is not None]
     return {"index": job["index"], "labels": labels, "objective": objective, "status": status,
             "fallback": any(outcome["fallback"] for outcome in outcomes),
