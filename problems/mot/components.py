@@ -7,6 +7,9 @@ and the pairs cut are repelling or unscored, whose terms are ``≥ 0``. The cut 
 never worse, so with enough tracks the optimum of the whole is the union of the optima of
 those sets, each a problem of its own with a few tracks — far smaller, and free of the
 symmetry between the window's many interchangeable tracks that makes MIQP solvers slow.
+
+A part's warm start is often optimal already; :func:`objective_lower_bound` proves it when
+:func:`labelling_objective` of the start meets it, and then no solver runs.
 """
 
 from __future__ import annotations
