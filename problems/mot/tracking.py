@@ -154,9 +154,9 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
                                                          job["max_gap"])
     if warm is not None:  # a start that meets the bound is optimal: no solver needed
         pairs = np.column_stack([a[inside], b[inside], triples[inside, 2]])
-        start = labelling_objective(warm, frames, pairs, job["beta"], job["max_gap"])
-        if start <= objective_lower_bound(frames, pairs, job["beta"], job["max_gap"]) + 1e-9:
-            return {"labels": split_interrupted(warm, frames, job["max_gap"]), "objective": start,
+        warm_objective = labelling_objective(warm, frames, pairs, job["beta"], job["max_gap"])
+        if warm_objective <= objective_lower_bound(frames, pairs, job["beta"], job["max_gap"]) + 1e-9:
+            return {"labels": split_interrupted(warm, frames, job["max_gap"]), "objective": warm_objective,
                     "status": "optimal", "fallback": False, "variables": 0, "couplings": 0,
                     "gap": 0.0, "certified": True}
     problem = FrameAssignmentMOT(np.bincount(frames), similarity, tracks, max_gap=job["max_gap"],
@@ -166,7 +166,6 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
     labels = solution.best.labels if solution.best is not None else np.full(len(members), -1)
     objective, status, fallback = solution.objective, solution.info.get("status"), False
     if warm is not None:  # MIQP solvers had it as a MIP start; samplers did not
-        warm_objective = float(solution.program.objective(solution.program.warm_start)[0])
         proven = status == "optimal"
         if objective is None or (not proven and warm_objective < objective - 1e-9):
             labels, objective, fallback = problem.tracking_from_labels(warm).labels, warm_objective, True
