@@ -271,8 +271,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per part
     (per window with ``components=False``) unless one is given, so one hard window cannot
     stall a sequence; such a window reports status ``time_limit`` and its incumbent. Other
-    parameters the caller does not give come from :data:`SOLVER_DEFAULTS`. Windows without detections are skipped: tracks
-    end before the gap and new ones start after it.
+    parameters the caller does not give come from :data:`SOLVER_DEFAULTS`. Windows without
+    detections are skipped: tracks end before the gap and new ones start after it.
     """
     from tqdm import tqdm
 
