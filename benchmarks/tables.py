@@ -39,6 +39,8 @@ if __name__ == "__main__":
     section("samplers.toml", "`qvision bench benchmarks/samplers.toml --workers 2` (two pairs "
             "at a time, so times include some contention).")
     section("samplers_mot.toml", "`qvision bench benchmarks/samplers_mot.toml --workers 2`.")
+    section("samplers_mot_exclusion.toml",
+            "`qvision bench benchmarks/samplers_mot_exclusion.toml --workers 2`.")
     section("regularisation.toml", "`qvision bench benchmarks/regularisation.toml --workers 1`.")
     section("regularisation_mot.toml",
             "`qvision bench benchmarks/regularisation_mot.toml --workers 1`.")

@@ -118,13 +118,13 @@ def _cmd_solvers(args) -> int:
 def _cmd_problems(args) -> int:
     from .registry import get_problem_class, problem_kinds
 
-    kinds = problem_kinds()
-    width = max((len(k) for k in kinds), default=4)
-    print(f"{'kind':<{width}}  {'class':<22}  generator  module")
-    for kind in kinds:
-        cls = get_problem_class(kind)
+    classes = {kind: get_problem_class(kind) for kind in problem_kinds()}
+    width = max((len(k) for k in classes), default=4)
+    named = max((len(c.__name__) for c in classes.values()), default=5)
+    print(f"{'kind':<{width}}  {'class':<{named}}  generator  module")
+    for kind, cls in classes.items():
         generator = "yes" if cls.has_generator() else "no"
-        print(f"{kind:<{width}}  {cls.__name__:<22}  {generator:<9}  {cls.__module__}")
+        print(f"{kind:<{width}}  {cls.__name__:<{named}}  {generator:<9}  {cls.__module__}")
     return 0
 
 

@@ -1,6 +1,6 @@
 """Default penalty multipliers for samplers: a cheap estimate, raised until it holds.
 
-The provable bound (:meth:`BinaryProgram.default_multiplier`) guarantees that the feasible
+The provable bound (:meth:`BinaryProgram.provable_multipliers`) guarantees that the feasible
 optimum is the ground state, but it is about ten times what samplers need, and the barrier
 between feasible states grows with it (about 2λ), so simulated annealing at that bound
 lands far from the optimum. The default ``"auto"`` starts instead from the first-order
@@ -59,10 +59,10 @@ def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
         # Rise by GROWTH, or faster where that is needed to reach the provable bound by the
         # last round, which is the bound itself: the escalation never ends below it.
         remaining = MAX_ROUNDS - round_
-        bound = program.default_multiplier() if bound is None else bound
+        bound = program.provable_multipliers() if bound is None else bound
         if remaining == 1:
-            lam = np.full(len(program.penalty_rows), bound)
+            lam = bound
         else:
             top = max(float(lam.max(initial=0)), 1e-12)
-            lam = lam * max(GROWTH, (bound / top) ** (1.0 / remaining))
+            lam = lam * max(GROWTH, (float(bound.max(initial=0)) / top) ** (1.0 / remaining))
     return best[1], history

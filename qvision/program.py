@@ -127,6 +127,11 @@ class BinaryProgram:
         A problem-specific proof: returns a multiplier above which the feasible optimum is
         the ground state. :meth:`default_multiplier` takes the smaller of it and the
         generic bound.
+    row_multipliers : callable, optional
+        A problem-specific proof per penalty row: returns one multiplier per row of
+        :attr:`penalty_rows` under which the feasible optimum is the ground state. The
+        provable multipliers (:meth:`provable_multipliers`) take the smaller of it and
+        :meth:`default_multiplier`, row by row.
     implied_matrix, implied_rhs : (s, n) array and (s,) array, optional
         Valid inequalities ``C z <= f`` that the constraints already imply (for example one
         clique row ``Σ z <= 1`` standing for many exclusions). They change no feasible set:
@@ -161,6 +166,7 @@ class BinaryProgram:
         feasible_space: FeasibleSpace | None = None,
         feasible_point: Callable[[], np.ndarray] | np.ndarray | None = None,
         multiplier_bound: Callable[[], float] | None = None,
+        row_multipliers: Callable[[], np.ndarray] | None = None,
         implied_matrix=None,
         implied_rhs=None,
         warm_start=None,
@@ -218,6 +224,7 @@ class BinaryProgram:
         self.feasible_space = feasible_space
         self._feasible_point = feasible_point
         self._multiplier_bound = multiplier_bound
+        self._row_multipliers = row_multipliers
         self._eq_matrix_t = self.eq_matrix.T.tocsr()
 
     # ------------------------------------------------------------------ sizes and names
@@ -305,11 +312,11 @@ class BinaryProgram:
 
         ``multipliers`` may be a scalar (the same for every row), a sequence with one value
         per penalty row, or a mapping from row name to value. ``None`` takes
-        :meth:`default_multiplier`.
+        :meth:`provable_multipliers`.
         """
         count = len(self.penalty_rows)
         if multipliers is None:
-            return np.full(count, self.default_multiplier())
+            return self.provable_multipliers()
         if isinstance(multipliers, Mapping):
             unknown = set(multipliers) - set(self.penalty_rows)
             missing = [n for n in self.penalty_rows if n not in multipliers]
@@ -389,6 +396,20 @@ class BinaryProgram:
         if self._multiplier_bound is not None:
             bound = min(bound, float(self._multiplier_bound()))
         return bound * (1 + 1e-6) + 1e-9
+
+    def provable_multipliers(self) -> np.ndarray:
+        """One multiplier per penalty row under which the feasible optimum is the ground
+        state: :meth:`default_multiplier`, lowered row by row where the problem proves a
+        smaller one (``row_multipliers``)."""
+        lam = np.full(len(self.penalty_rows), self.default_multiplier())
+        if self._row_multipliers is not None:
+            rows = np.asarray(self._row_multipliers(), dtype=np.float64).reshape(-1)
+            if rows.shape != lam.shape or not np.all(np.isfinite(rows)) or np.any(rows < 0):
+                raise ValidationError("row_multipliers", f"returned {rows.size} values for "
+                                      f"{lam.size} penalty rows, or a negative or non-finite one",
+                                      "return one non-negative multiplier per penalty row")
+            lam = np.minimum(lam, rows)
+        return lam
 
     def marginal_objective(self, z: np.ndarray) -> np.ndarray:
         """``m_k``: the objective change of switching variable ``k`` on, given the rest of ``z``."""

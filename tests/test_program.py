@@ -92,6 +92,22 @@ def test_default_multiplier_refuses_fractional_rows():
         program.default_multiplier()
 
 
+def test_row_multipliers_lower_the_provable_ones_row_by_row_and_are_checked():
+    # One exclusion and one equality row; the problem's own proof is smaller on the first.
+    program = BinaryProgram(range(3), quadratic=[[0, -1, 0], [0, 0, 0], [0, 0, 0]],
+                            eq_matrix=[[0, 1, 1]], eq_rhs=[1], exclusions=[[0, 1]],
+                            row_multipliers=lambda: np.array([0.5, 100.0]))
+    scalar = program.default_multiplier()
+    assert scalar < 100
+    np.testing.assert_allclose(program.multiplier_vector(None), [0.5, scalar])
+    np.testing.assert_allclose(program.provable_multipliers(), [0.5, scalar])
+    for bad in (np.array([1.0]), np.array([1.0, -1.0]), np.array([np.nan, 1.0])):
+        broken = BinaryProgram(range(2), exclusions=[[0, 1]], eq_matrix=[[1, 1]], eq_rhs=[1],
+                               row_multipliers=lambda bad=bad: bad)
+        with pytest.raises(qvision.ValidationError, match="row_multipliers"):
+            broken.multiplier_vector(None)
+
+
 def test_violations_and_feasibility():
     program = BinaryProgram(range(4), eq_matrix=[[1, 1, 1, 1]], eq_rhs=[2], eq_names=["two"],
                             ineq_matrix=[[1, 1, 0, 0]], ineq_rhs=[1], ineq_names=["atmost"],

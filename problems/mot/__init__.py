@@ -4,6 +4,7 @@ synthetic walkers, metrics and the classical baselines."""
 
 from .baseline import hungarian_tracker
 from .components import attraction_components
+from .exclusion import ExclusionFrameAssignmentMOT
 from .features import (DEFAULT_MODEL_PATH, SimilarityModel, candidate_pairs, default_model,
                        pair_features)
 from .metrics import evaluate
@@ -17,7 +18,7 @@ from .synthetic import SyntheticScenario, synthetic_scenario
 from .tracking import SequenceTracking, plan_windows, split_window, track
 from .walkers import walker_sequence
 
-__all__ = ["FrameAssignmentMOT", "Tracking", "split_interrupted", "TrackStitching", "Matching",
+__all__ = ["FrameAssignmentMOT", "ExclusionFrameAssignmentMOT", "Tracking", "split_interrupted", "TrackStitching", "Matching",
            "SyntheticScenario", "synthetic_scenario", "SequenceTracking", "plan_windows", "track",
            "MOTData", "read_mot", "write_mot", "load_sequence", "sample_sequence",
            "noisy_detections", "strip_ids", "SimilarityModel", "candidate_pairs", "pair_features",

@@ -91,7 +91,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                      baseline: str | None = None, max_age: int = DEFAULT_MAX_AGE,
                      min_score: float = DEFAULT_MIN_SCORE,
                      warm_start: bool = True, split: bool = True, components: bool = True,
-                     max_part: int | float = DEFAULT_MAX_PART,
+                     max_part: int | float = DEFAULT_MAX_PART, encoding: str = "auto",
                      link: bool = True,
                      fill: bool = True,
                      workers: int | None = None,
@@ -109,7 +109,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     may go unseen. Pairs scored below ``min_score`` get no coupling. ``split``: a window
     that stops at its time limit is solved again in halves, and ``components`` solves each
     window as its independent parts, halving windows with a part over ``max_part``
-    detections (see :func:`~.tracking.track`). ``fill`` adds
+    detections; ``encoding`` picks the parts' binary programs (see :func:`~.tracking.track`). ``fill`` adds
     interpolated boxes for the frames missed inside each track
     (:func:`~.filling.fill_gaps`, confidence −2).
     """
@@ -133,7 +133,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                         max_gap=max_gap,
                         tracks=tracks, beta=beta, workers=workers, scheduler=scheduler,
                         progress=progress, warm_start=motion if warm_start else None, split=split,
-                        components=components, max_part=max_part,
+                        components=components, max_part=max_part, encoding=encoding,
                         **solver_params)
         labels, windows = outcome.labels, outcome.windows
         if link:

@@ -9,6 +9,7 @@ from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
 from .filling import FILLED_CONF
+from .exclusion import ExclusionFrameAssignmentMOT
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
 from .pipeline import BASELINE, DEFAULT_MAX_AGE, DEFAULT_MIN_SCORE, DETECTIONS
 from .tracking import DEFAULT_MAX_PART, DEFAULT_WINDOW
@@ -18,6 +19,7 @@ from .stitching import TrackStitching
 @hookimpl
 def register_problems(register):
     register(FrameAssignmentMOT)
+    register(ExclusionFrameAssignmentMOT)
     register(TrackStitching)
 
 
@@ -50,6 +52,7 @@ def _track(args) -> int:
                               model=args.model, baseline=args.baseline, max_age=args.max_age,
                               min_score=args.min_score, warm_start=not args.no_warm_start,
                               split=not args.no_split, components=not args.whole_windows,
+                              encoding=args.encoding,
                               link=not args.no_link, fill=not args.no_fill,
                               workers=args.workers,
                               scheduler=args.scheduler, **params)
@@ -138,6 +141,10 @@ def register_commands(cli):
     trk.add_argument("--whole-windows", action="store_true",
                      help="solve each window as one problem (as the thesis does), not as its "
                      "independent parts; slower, and the same optimum where tracks suffice")
+    trk.add_argument("--encoding", choices=["auto", "thesis", "exclusion"], default="auto",
+                     help="binary program of a window part: the thesis' one-hot rows with dummy "
+                     "variables, or one variable per detection and track with pairwise exclusions; "
+                     "auto: exclusions for samplers, the thesis' for the rest")
     trk.add_argument("--no-warm-start", action="store_true",
                      help="do not start windows from the motion tracker's tracks (nor fall back to them)")
     trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,

@@ -12,12 +12,13 @@ import scipy.sparse as sp
 from qvision.errors import QvisionError, ValidationError
 
 from .components import attraction_components, labelling_objective, objective_lower_bound
+from .exclusion import ExclusionFrameAssignmentMOT
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT, split_interrupted
 from .stitching import TrackStitching
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
            "WINDOW_TIME_LIMIT", "WindowError", "DEFAULT_WINDOW", "DEFAULT_MAX_PART",
-           "SOLVER_DEFAULTS"]
+           "SOLVER_DEFAULTS", "ENCODINGS", "encoding_for"]
 
 # Seconds per window for solvers that take a time limit, unless the caller gives one. A
 # window that stops there is split in two (see ``track``): hardness, not size, makes the
@@ -41,6 +42,25 @@ SPARE_TRACKS = 1
 # is the incumbent) cut SCIP's time from 8.5 s to 3.3 s (symmetry handling off: 19.6 s);
 # over all development sequences, 8.2 to 6.7 ms/frame on average, 19 to 14 at worst.
 SOLVER_DEFAULTS = {"scip": {"formulation": "linearised", "separating": "off", "heuristics": "off"}}
+# How a window part becomes a binary program. The thesis' one-hot rows with dummy variables
+# suit MIQP solvers (SCIP's relaxation is tight); samplers get the exclusion encoding, whose
+# moves pass through feasible states (:mod:`.exclusion`): over the 51 development parts
+# SCIP needed longest for, neal ended above SCIP's optimum on 11 (35.3 in total) in the
+# thesis encoding and on none in the exclusion encoding, with its per-exclusion provable
+# multipliers in 3.4 s (17.0 s at "auto", which needs several rounds to reach them).
+ENCODINGS = {"thesis": FrameAssignmentMOT, "exclusion": ExclusionFrameAssignmentMOT}
+
+
+def encoding_for(solver: str, encoding: str = "auto") -> str:
+    """The encoding a window part gets: ``encoding`` itself, or for ``"auto"``
+    ``"exclusion"`` where the solver samples a BQM and ``"thesis"`` otherwise."""
+    from qvision.registry import get_solver
+
+    if encoding == "auto":
+        return "exclusion" if get_solver(solver).consumes == "bqm" else "thesis"
+    if not isinstance(encoding, str) or encoding not in ENCODINGS:
+        raise ValidationError("encoding", f"is {encoding!r}", f"use one of: auto, {', '.join(ENCODINGS)}")
+    return encoding
 # Detections of a window's largest part above which the window is halved (``track``).
 # SCIP's time per part on development windows (TUD-Campus noisy, walkers): at most 0.2 s
 # up to 44 detections, 0.4-2 s from 49 to 62, 7 s at 86. Over TUD-Campus (tracker output,
@@ -159,10 +179,13 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
             return {"labels": split_interrupted(warm, frames, job["max_gap"]), "objective": warm_objective,
                     "status": "optimal", "fallback": False, "variables": 0, "couplings": 0,
                     "gap": 0.0, "certified": True}
-    problem = FrameAssignmentMOT(np.bincount(frames), similarity, tracks, max_gap=job["max_gap"],
-                                 beta=job["beta"], allow_any_scores=job["allow_any_scores"],
-                                 warm_start=warm)
-    solution = solve(problem, solver=job["solver"], **job["params"])
+    problem = ENCODINGS[job["encoding"]](np.bincount(frames), similarity, tracks, max_gap=job["max_gap"],
+                                         beta=job["beta"], allow_any_scores=job["allow_any_scores"],
+                                         warm_start=warm)
+    params = job["params"]
+    if job["encoding"] == "exclusion" and "multipliers" not in params and job["multipliers"]:
+        params = {**params, "multipliers": "provable"}  # per exclusion, tight: one round
+    solution = solve(problem, solver=job["solver"], **params)
     labels = solution.best.labels if solution.best is not None else np.full(len(members), -1)
     objective, status, fallback = solution.objective, solution.info.get("status"), False
     if warm is not None:  # MIQP solvers had it as a MIP start; samplers did not
@@ -229,7 +252,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
           tracks: int | None = None, beta: float = -0.1, allow_any_scores: bool = False,
           workers: int | None = None, scheduler: str | None = None, progress: bool = True,
           warm_start=None, split: bool = True, components: bool = True,
-          max_part: int | float = DEFAULT_MAX_PART,
+          max_part: int | float = DEFAULT_MAX_PART, encoding: str = "auto",
           **solver_params) -> SequenceTracking:
     """Track a sequence in overlapping windows.
 
@@ -267,6 +290,11 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         With ``components``, a window whose largest part has more detections than this is
         solved as two overlapping halves instead, recursively (records: ``split_from``), as
         long as it can be split: the solver's time grows steeply with a part's size.
+    encoding : {"auto", "thesis", "exclusion"}
+        How parts become binary programs (:data:`ENCODINGS`, :func:`encoding_for`): by
+        default the exclusion encoding for samplers, which also get its per-exclusion
+        provable multipliers (``multipliers="provable"``) unless ``multipliers`` is given,
+        and the thesis' otherwise.
 
     A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per part
     (per window with ``components=False``) unless one is given, so one hard window cannot
@@ -284,6 +312,9 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     if "time_limit" in solver_cls.declared_parameters() and "time_limit" not in solver_params:
         solver_params = {**solver_params, "time_limit": WINDOW_TIME_LIMIT}
     solver_params = {**SOLVER_DEFAULTS.get(solver, {}), **solver_params}
+    encoding = encoding_for(solver, encoding)
+    # A solver that cannot take the encoding's problems says so here, not in every worker.
+    solver_cls.check_problem(ENCODINGS[encoding]([1], np.zeros((0, 3)), 1))
     if not max_part >= 1:
         raise ValidationError("max_part", f"is {max_part!r}",
                               "use at least 1 detection (float('inf'): never halve for size)")
@@ -322,7 +353,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
                 "similarity": local, "tracks": tracks, "max_gap": max_gap, "beta": beta,
                 "allow_any_scores": allow_any_scores, "solver": solver,
                 "params": solver_params, "frames": (lo + first, hi - 1 + first),
-                "components": components,
+                "components": components, "encoding": encoding,
+                "multipliers": "multipliers" in solver_cls.declared_parameters(),
                 "warm": None if warm_start is None else warm_start[members]}
 
     def sized_jobs(lo: int, hi: int, split_from=None) -> list[dict[str, Any]]:
