@@ -26,7 +26,7 @@ from qvision.problem import Problem
 from qvision.program import BinaryProgram
 
 from .enumeration import FrameAssignments
-from .model import FrameAssignmentMOT
+from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
 
 __all__ = ["ExclusionFrameAssignmentMOT"]
 
@@ -105,21 +105,15 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
     def _release(self) -> np.ndarray:
         """Per detection, the most the objective rises when it leaves its track: its
         attractions ``Σ 2s`` (``s > 0``, within the gap), plus ``β``; at least 0."""
-        fa, fb = self.frame_of[self.pair_a], self.frame_of[self.pair_b]
-        used = (np.abs(fb - fa) <= self.max_gap) & (self.pair_score > 0)
-        weights = 2.0 * self.pair_score[used]
-        attraction = (np.bincount(self.pair_a[used], weights, minlength=self.num_detections)
-                      + np.bincount(self.pair_b[used], weights, minlength=self.num_detections))
+        a, b, s = self.pairs_in_gap()
+        weights = 2.0 * np.maximum(s, 0.0)
+        attraction = (np.bincount(a, weights, minlength=self.num_detections)
+                      + np.bincount(b, weights, minlength=self.num_detections))
         return np.maximum(attraction + self.beta, 0.0)
 
     def compile(self) -> BinaryProgram:
         n, T = self.num_variables, self.num_tracks
-        fa, fb = self.frame_of[self.pair_a], self.frame_of[self.pair_b]
-        used = np.abs(fb - fa) <= self.max_gap
-        a, b, s = self.pair_a[used], self.pair_b[used], self.pair_score[used]
-        tracks = np.arange(T)
-        rows, cols = (a[:, None] * T + tracks).ravel(), (b[:, None] * T + tracks).ravel()
-        quadratic = sp.csr_matrix((np.repeat(-2.0 * s, T), (rows, cols)), shape=(n, n))
+        quadratic = self._track_couplings()
         # Clique rows (a detection's tracks, a frame's detections on one track) tighten a
         # MIQP relaxation; they change nothing for samplers.
         detection_rows = sp.csr_matrix((np.ones(n), (np.repeat(np.arange(self.num_detections), T),
@@ -183,9 +177,13 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
         return self.tracking_from_labels(labels)
 
     @classmethod
-    def generate(cls, **params) -> "ExclusionFrameAssignmentMOT":
+    def generate(cls, *, frames: int = 5, detections: int = 3, tracks: int | None = None,
+                 max_gap: int = DEFAULT_MAX_GAP, sigma: float = 0.2,
+                 seed: int | None = None) -> "ExclusionFrameAssignmentMOT":
         """A synthetic scenario of thesis 6.4.1 (:meth:`FrameAssignmentMOT.generate`)."""
-        return cls.from_dict(FrameAssignmentMOT.generate(**params).to_dict())
+        thesis = FrameAssignmentMOT.generate(frames=frames, detections=detections, tracks=tracks,
+                                             max_gap=max_gap, sigma=sigma, seed=seed)
+        return cls.from_dict(thesis.to_dict())
 
     def __repr__(self) -> str:
         return "Exclusion" + super().__repr__()

@@ -226,16 +226,24 @@ class FrameAssignmentMOT(Problem):
         return int(self.counts.sum())
 
     # ------------------------------------------------------------------ compile
-    def compile(self) -> BinaryProgram:
-        n, T = self.num_variables, self.num_tracks
-        fa, fb = self.frame_of[self.pair_a], self.frame_of[self.pair_b]
-        used = np.abs(fb - fa) <= self.max_gap
-        a, b, s = self.pair_a[used], self.pair_b[used], self.pair_score[used]
-        tracks = np.arange(T)
+    def pairs_in_gap(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(a, b, s)`` of the scored pairs at most ``max_gap`` frames apart."""
+        used = np.abs(self.frame_of[self.pair_b] - self.frame_of[self.pair_a]) <= self.max_gap
+        return self.pair_a[used], self.pair_b[used], self.pair_score[used]
+
+    def _track_couplings(self) -> sp.csr_matrix:
+        """The objective's couplings: ``−2s`` between the variables putting a pair's two
+        detections on the same real track, for every real track (in either layout)."""
+        a, b, s = self.pairs_in_gap()
+        tracks = np.arange(self.num_tracks)
         rows = self.variable(self.frame_of[a][:, None], (a - self.first[self.frame_of[a]])[:, None], tracks)
         cols = self.variable(self.frame_of[b][:, None], (b - self.first[self.frame_of[b]])[:, None], tracks)
-        weights = np.repeat(-2.0 * s, T)  # q = −similarity in both Q_ij and Q_ji
-        quadratic = sp.csr_matrix((weights, (rows.ravel(), cols.ravel())), shape=(n, n))
+        weights = np.repeat(-2.0 * s, self.num_tracks)  # q = −similarity in both Q_ij and Q_ji
+        return sp.csr_matrix((weights, (rows.ravel(), cols.ravel())), shape=(self.num_variables,) * 2)
+
+    def compile(self) -> BinaryProgram:
+        n, T = self.num_variables, self.num_tracks
+        quadratic = self._track_couplings()
 
         real_det = self.var_det < self.counts[self.var_frame]
         linear = np.where(real_det & (self.var_track == T), self.beta, 0.0)
