@@ -77,8 +77,9 @@ def _track(args) -> int:
         halved = sum(w.get("split_reason") == "part_size" for w in output.windows)
         halved = (f", {halved} of them cut from windows with a part over {DEFAULT_MAX_PART} detections"
                   if halved else "")
+        encodings = "/".join(sorted({w["encoding"] for w in output.windows}))
         print(f"windows: {len(output.windows)}{halved} ({parts} independent parts, the largest "
-              f"{max(w['largest'] for w in output.windows)} detections), statuses: "
+              f"{max(w['largest'] for w in output.windows)} detections, {encodings} encoding), statuses: "
               f"{', '.join(map(str, statuses))}; most per window: "
               f"{max(w['variables'] for w in output.windows)} variables, "
               f"{max(w['couplings'] for w in output.windows)} couplings, "

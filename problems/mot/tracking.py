@@ -83,7 +83,8 @@ class SequenceTracking:
     windows : list of dict — per window: frames, detections, tracks, variables, couplings,
         objective, status, gap (MIQP solvers' relative gap), fallback, time, components
         (independent parts solved), largest (detections of the largest part), certified
-        (parts whose warm start met the objective's lower bound, so no solver ran), split_from
+        (parts whose warm start met the objective's lower bound, so no solver ran), encoding
+        (``"thesis"`` or ``"exclusion"``, :data:`ENCODINGS`), split_from
         (the frames of the window this one is part of, or None) and split_reason
         (``"time_limit"``: that window stopped there; ``"part_size"``: it had a part over
         ``max_part`` detections).
@@ -239,7 +240,7 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     gaps = [outcome["gap"] for outcome in outcomes if outcome["gap"] is not None]
     return {"index": job["index"], "labels": labels, "objective": objective, "status": status,
             "fallback": any(outcome["fallback"] for outcome in outcomes),
-            "time": time.perf_counter() - start, "components": len(parts),
+            "time": time.perf_counter() - start, "components": len(parts), "encoding": job["encoding"],
             "certified": sum(outcome["certified"] for outcome in outcomes),
             "largest": max(map(len, parts), default=0),
             "variables": sum(outcome["variables"] for outcome in outcomes),
@@ -416,6 +417,6 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
                         "fallback": outcome.get("fallback", False),
                         "time": outcome["time"], "stitched": int(shared.sum()),
                         "components": outcome["components"], "largest": outcome["largest"],
-                        "certified": outcome["certified"],
+                        "certified": outcome["certified"], "encoding": outcome["encoding"],
                         "split_from": job["split_from"], "split_reason": job["split_reason"]})
     return SequenceTracking(split_interrupted(labels, frames, max_gap), windows)
