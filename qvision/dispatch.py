@@ -50,8 +50,15 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
     run_params = {k: v for k, v in params.items() if k in cls.run_parameters()}
     solver = cls()
     if cls.consumes == "bqm":
+        import dimod
+
         def sample(lam: np.ndarray) -> Result:
             bqm = program.to_bqm(lam)
+            if not bqm.num_variables:  # one state, the empty one (some samplers return none)
+                returned = dimod.SampleSet.from_samples_bqm((np.zeros((1, 0), dtype=np.int8), []), bqm)
+                if program.is_feasible(np.zeros((1, 0)))[0]:
+                    returned.info["status"] = "optimal"
+                return _as_result(cls, returned, program)
             schedule = {}
             if cls.temperature_schedule and run_params.get("beta_range", ...) is None:
                 schedule["beta_range"] = logical_beta_range(program, bqm)  # not the BQM's alone
@@ -59,7 +66,8 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
                 schedule["initial_state"] = program.warm_start
                 if "beta_range" in schedule:  # reads from the start refine it, not melt it
                     schedule["start_beta_range"] = warm_start_beta_range(*schedule["beta_range"])
-            result = _as_result(cls, solver.run(bqm, **{**run_params, **schedule}), program)
+            returned = solver.run(bqm, **{**run_params, **schedule})
+            result = _as_result(cls, returned, program)
             result.info["multipliers"] = _multiplier_summary(lam)
             return result
 

@@ -211,7 +211,7 @@ def miqp_result(program: BinaryProgram, form: ConvexForm, solutions: list[np.nda
     ``bound`` is the solver's bound on the regularised objective; subtracting the
     regularisation's constant makes it a bound on the original objective.
     """
-    samples = np.array(solutions, dtype=np.float64).reshape(-1, program.num_variables)
+    samples = np.array(solutions, dtype=np.float64).reshape(len(solutions), program.num_variables)
     samples = np.round(samples)  # solvers return binaries within their integrality tolerance
     result = Result.from_samples(program, samples)
     best = result.best_index

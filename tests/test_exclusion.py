@@ -172,3 +172,12 @@ def test_cli_names_a_bad_encoding_or_one_the_solver_cannot_take_in_one_line(tmp_
         assert proc.returncode == 2, proc.stderr
         assert message in proc.stderr and "Traceback" not in proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1 or "usage:" in proc.stderr
+
+
+@pytest.mark.parametrize("cls", [FrameAssignmentMOT, ExclusionFrameAssignmentMOT])
+@pytest.mark.parametrize("solver", ["exhaustive", "scip", "neal", "tabu"])
+def test_frames_without_detections_have_one_answer_in_either_encoding(cls, solver):
+    if solver == "scip":
+        pytest.importorskip("pyscipopt")
+    sol = qvision.solve(cls([0, 0], np.zeros((0, 3)), 2), solver=solver)
+    assert sol.objective == 0.0 and sol.best.tracks == [] and sol.feasible

@@ -108,6 +108,16 @@ def test_row_multipliers_lower_the_provable_ones_row_by_row_and_are_checked():
             broken.multiplier_vector(None)
 
 
+@pytest.mark.parametrize("solver", ["exhaustive", "scip", "neal", "tabu", "sqa"])
+def test_a_program_without_variables_has_its_offset_as_the_one_answer(solver):
+    if solver == "scip":
+        pytest.importorskip("pyscipopt")
+    sol = qvision.solve(BinaryProgram([], offset=1.5), solver=solver)
+    assert sol.objective == 1.5 and sol.info["status"] == "optimal"
+    impossible = BinaryProgram([], offset=1.5, eq_matrix=np.zeros((1, 0)), eq_rhs=[1])
+    assert not qvision.solve(impossible, solver=solver).feasible
+
+
 def test_violations_and_feasibility():
     program = BinaryProgram(range(4), eq_matrix=[[1, 1, 1, 1]], eq_rhs=[2], eq_names=["two"],
                             ineq_matrix=[[1, 1, 0, 0]], ineq_rhs=[1], ineq_names=["atmost"],

@@ -66,4 +66,5 @@ class FrameAssignments:
 
     def chunks(self, chunk_size: int = 1 << 16) -> Iterator[np.ndarray]:
         for picks in product_chunks([len(o) for o in self.options], chunk_size):
-            yield self.encode(np.hstack([opt[p] for opt, p in zip(self.options, picks)]))
+            # encode answers one labelling as one row: a chunk stays a matrix
+            yield np.atleast_2d(self.encode(np.hstack([opt[p] for opt, p in zip(self.options, picks)])))
