@@ -164,3 +164,54 @@ def test_max_part_below_one_is_refused():
     for bad in (0, -3, float("nan")):
         with pytest.raises(qvision.ValidationError, match="max_part"):
             track(p.frame_of, similarity, workers=0, progress=False, max_part=bad)
+
+
+def random_labelling(rng, frame_of, tracks):
+    """Per frame, distinct tracks (or -1) for its detections."""
+    labels = np.full(len(frame_of), -1)
+    for f in np.unique(frame_of):
+        dets = np.flatnonzero(frame_of == f)
+        options = rng.permutation(np.r_[np.arange(tracks), np.full(len(dets), -1)])
+        labels[dets] = options[:len(dets)]
+    return labels
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_cutting_tracks_into_attracted_pieces_never_raises_the_objective(seed):
+    from qvision.problems.mot.components import cut_unattracted, labelling_objective
+
+    rng = np.random.default_rng(seed)
+    frame_of = np.sort(rng.integers(0, 10, 30))
+    pairs = random_pairs(rng, frame_of, density=0.3)
+    graph = nx.Graph()
+    graph.add_edges_from((int(a), int(b)) for a, b, s in pairs
+                         if s > 0 and abs(frame_of[int(a)] - frame_of[int(b)]) <= 2)
+    for _ in range(20):
+        labels = random_labelling(rng, frame_of, 4)
+        cut = cut_unattracted(labels, frame_of, pairs, 2)
+        assert (labelling_objective(cut, frame_of, pairs, -0.1, 2)
+                <= labelling_objective(labels, frame_of, pairs, -0.1, 2) + 1e-12)
+        assert np.array_equal(cut < 0, labels < 0)
+        assert np.array_equal(cut_unattracted(cut, frame_of, pairs, 2), cut)  # canonical
+        for piece in np.unique(cut[cut >= 0]):
+            members = np.flatnonzero(cut == piece)
+            assert len(np.unique(labels[members])) == 1  # pieces of one track only
+            assert len(np.unique(frame_of[members])) == len(members)
+            # joined by attracting pairs on the original track (networkx, independently)
+            assert len(members) == 1 or nx.is_connected(graph.subgraph(members.tolist()))
+        assert [np.flatnonzero(cut == k)[0] for k in range(cut.max() + 1)] == sorted(
+            np.flatnonzero(cut == k)[0] for k in range(cut.max() + 1))
+
+
+def test_a_tie_between_one_track_and_two_is_settled_as_two():
+    from qvision.problems.mot.components import cut_unattracted, labelling_objective
+
+    # Detections 0 and 1 have no scored pair (pruned): together or apart they score the same.
+    frame_of = np.array([0, 1, 2])
+    pairs = np.array([[1, 2, 0.8]])
+    together, apart = np.array([0, 0, 0]), np.array([0, 1, 1])
+    assert labelling_objective(together, frame_of, pairs, -0.1, 3) == labelling_objective(
+        apart, frame_of, pairs, -0.1, 3)
+    assert cut_unattracted(together, frame_of, pairs, 3).tolist() == [0, 1, 1]
+    assert cut_unattracted(apart, frame_of, pairs, 3).tolist() == [0, 1, 1]
+    assert cut_unattracted(np.array([-1, 0, 0]), frame_of, pairs, 3).tolist() == [-1, 0, 0]

@@ -160,6 +160,8 @@ def test_track_solves_parts_in_either_encoding_to_the_same_optimum():
                  workers=0, seed=0)
     assert np.allclose([w["objective"] for w in neal.windows], objectives["thesis"])
     assert {w["encoding"] for w in neal.windows} == {"exclusion"}
+    # Ties are cut the same way whichever solver found the optimum.
+    assert all(np.array_equal(neal.labels, r.labels) for r in runs.values())
 
 
 def test_cli_names_a_bad_encoding_or_one_the_solver_cannot_take_in_one_line(tmp_path):

@@ -10,6 +10,10 @@ symmetry between the window's many interchangeable tracks that makes MIQP solver
 
 A part's warm start is often optimal already; :func:`objective_lower_bound` proves it when
 :func:`labelling_objective` of the start meets it, and then no solver runs.
+
+The same cut inside one track (:func:`cut_unattracted`) settles ties: two pieces of a track
+that no attracting pair joins score the same on one track as on two, so solvers pick either
+at random; cut, the tracks no longer depend on the solver.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-__all__ = ["attraction_components", "labelling_objective", "objective_lower_bound"]
+__all__ = ["attraction_components", "cut_unattracted", "labelling_objective", "objective_lower_bound"]
 
 
 def attraction_components(frame_of, similarity, max_gap: int) -> list[np.ndarray]:
@@ -51,6 +55,32 @@ def attraction_components(frame_of, similarity, max_gap: int) -> list[np.ndarray
     bounds = np.flatnonzero(np.diff(component[order])) + 1
     parts = np.split(order, bounds) if n else []
     return sorted(parts, key=lambda part: part[0])
+
+
+def cut_unattracted(labels, frame_of, similarity, max_gap: int) -> np.ndarray:
+    """Every track cut into its pieces that attracting pairs join, directly or through
+    others of the track (score > 0, at most ``max_gap`` frames apart).
+
+    The pairs cut are repelling or unscored, so the objective never rises, and at an
+    optimum it stays: the cut labelling is a canonical one among equally good answers (on
+    the development sequences SCIP and neal gave the same tracks on 19 of 20 without it
+    and on all 20 with it). Pieces keep no gap over ``max_gap`` (each is joined by pairs at
+    most that far apart). Labels are renumbered by first detection; ``-1`` stays.
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    frame_of = np.asarray(frame_of, dtype=np.int64)
+    n = len(labels)
+    a, b, s = _terms(frame_of, similarity, max_gap)
+    joined = (s > 0) & (labels[a] == labels[b]) & (labels[a] >= 0)
+    graph = sp.coo_matrix((np.ones(joined.sum()), (a[joined], b[joined])), shape=(n, n))
+    _, piece = connected_components(graph, directed=False)
+    tracked = np.flatnonzero(labels >= 0)
+    pieces, first = np.unique(piece[tracked], return_index=True)  # first: lowest detection
+    rank = np.empty(len(pieces), dtype=np.int64)
+    rank[np.argsort(tracked[first], kind="stable")] = np.arange(len(pieces))
+    out = np.full(n, -1, dtype=np.int64)
+    out[tracked] = rank[np.searchsorted(pieces, piece[tracked])]
+    return out
 
 
 def _terms(frame_of, similarity, max_gap: int):

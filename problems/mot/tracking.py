@@ -11,7 +11,7 @@ import scipy.sparse as sp
 
 from qvision.errors import QvisionError, ValidationError
 
-from .components import attraction_components, labelling_objective, objective_lower_bound
+from .components import attraction_components, cut_unattracted, labelling_objective, objective_lower_bound
 from .exclusion import ExclusionFrameAssignmentMOT
 from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT, split_interrupted
 from .stitching import TrackStitching
@@ -171,13 +171,13 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
     # A sparse matrix, not (m, 3) rows: three pairs of three detections would read as a matrix.
     similarity = sp.coo_matrix((triples[inside, 2], (a[inside], b[inside])),
                                shape=(len(members), len(members)))
+    pairs = np.column_stack([a[inside], b[inside], triples[inside, 2]])
     warm = None if job["warm"] is None else window_slots(job["warm"][members], frames, tracks,
                                                          job["max_gap"])
     if warm is not None:  # a start that meets the bound is optimal: no solver needed
-        pairs = np.column_stack([a[inside], b[inside], triples[inside, 2]])
         warm_objective = labelling_objective(warm, frames, pairs, job["beta"], job["max_gap"])
         if warm_objective <= objective_lower_bound(frames, pairs, job["beta"], job["max_gap"]) + 1e-9:
-            return {"labels": split_interrupted(warm, frames, job["max_gap"]), "objective": warm_objective,
+            return {"labels": cut_unattracted(warm, frames, pairs, job["max_gap"]), "objective": warm_objective,
                     "status": "optimal", "fallback": False, "variables": 0, "couplings": 0,
                     "gap": 0.0, "certified": True}
     problem = ENCODINGS[job["encoding"]](np.bincount(frames), similarity, tracks, max_gap=job["max_gap"],
@@ -192,7 +192,12 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
     if warm is not None:  # MIQP solvers had it as a MIP start; samplers did not
         proven = status == "optimal"
         if objective is None or (not proven and warm_objective < objective - 1e-9):
-            labels, objective, fallback = problem.tracking_from_labels(warm).labels, warm_objective, True
+            labels, objective, fallback = warm, warm_objective, True
+    # Equally good answers differ by where unattracted pieces of a track sit: cut them apart,
+    # so the tracks do not depend on the solver (the objective can only fall).
+    labels = cut_unattracted(labels, frames, pairs, job["max_gap"])
+    if objective is not None:
+        objective = labelling_objective(labels, frames, pairs, job["beta"], job["max_gap"])
     return {"labels": labels, "objective": objective, "status": status, "fallback": fallback,
             "variables": solution.program.num_variables,
             "couplings": int(solution.program.couplings.nnz), "gap": solution.info.get("gap"),
