@@ -302,6 +302,10 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         provable multipliers (``multipliers="provable"``) unless ``multipliers`` is given,
         and the thesis' otherwise.
 
+    Each part's answer is cut where no attracting pair joins two pieces of a track
+    (:func:`~.components.cut_unattracted`): such pieces score the same together or apart,
+    and cut, the tracks do not depend on which solver found the optimum.
+
     A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per part
     (per window with ``components=False``) unless one is given, so one hard window cannot
     stall a sequence; such a window reports status ``time_limit`` and its incumbent. Other
