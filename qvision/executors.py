@@ -96,17 +96,27 @@ class ProcessExecutor:
     def map_unordered(self, fn: Callable, items: Iterable) -> Iterator[tuple[Any, Any]]:
         pending = iter(items)
         running: dict = {}
+        unsent = []  # refused by a pool that broke before they started: they run in the next
         exhausted = False
         while True:
+            broken = False
             while not exhausted and len(running) < self.workers:
-                item = next(pending, _END)
+                item = unsent.pop() if unsent else next(pending, _END)
                 if item is _END:
                     exhausted = True
                     break
-                running[self.pool.submit(fn, item)] = item
-            if not running:
+                try:
+                    running[self.pool.submit(fn, item)] = item
+                except BrokenProcessPool:  # a worker died since the last wait
+                    unsent.append(item)
+                    broken = True
+                    break
+            if not running and not broken:
                 return
-            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            if broken:  # what finished before the pool broke still counts
+                done = {future for future in running if future.done()}
+            else:
+                done = wait(running, return_when=FIRST_COMPLETED)[0]
             lost = []
             for future in done:
                 item = running.pop(future)
@@ -115,7 +125,7 @@ class ProcessExecutor:
                     lost.append(item)
                 else:
                     yield item, error if error is not None else future.result()
-            if lost:
+            if lost or broken:
                 # Every job in flight is lost with the pool: report each, go on in a fresh one.
                 lost += list(running.values())
                 running.clear()
