@@ -19,15 +19,21 @@ def random_pairs(rng, frame_of, density=0.5):
     return np.column_stack([a[keep], b[keep], rng.uniform(-1, 1, keep.sum())])
 
 
+def attraction_graph(frame_of, pairs, max_gap):
+    """The attracting pairs within the gap as a networkx graph over every detection."""
+    graph = nx.Graph()
+    graph.add_nodes_from(range(len(frame_of)))
+    graph.add_edges_from((int(a), int(b)) for a, b, s in pairs
+                         if s > 0 and abs(frame_of[int(a)] - frame_of[int(b)]) <= max_gap)
+    return graph
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_parts_are_the_connected_components_of_the_attracting_pairs(seed):
     rng = np.random.default_rng(seed)
     frame_of = np.sort(rng.integers(0, 12, 40))
     pairs = random_pairs(rng, frame_of, density=0.08)
-    graph = nx.Graph()
-    graph.add_nodes_from(range(len(frame_of)))
-    graph.add_edges_from((int(a), int(b)) for a, b, s in pairs
-                         if s > 0 and abs(frame_of[int(a)] - frame_of[int(b)]) <= 3)
+    graph = attraction_graph(frame_of, pairs, 3)
     expected = sorted(sorted(c) for c in nx.connected_components(graph))
     parts = attraction_components(frame_of, pairs, 3)
     assert [part.tolist() for part in parts] == expected
@@ -183,9 +189,7 @@ def test_cutting_tracks_into_attracted_pieces_never_raises_the_objective(seed):
     rng = np.random.default_rng(seed)
     frame_of = np.sort(rng.integers(0, 10, 30))
     pairs = random_pairs(rng, frame_of, density=0.3)
-    graph = nx.Graph()
-    graph.add_edges_from((int(a), int(b)) for a, b, s in pairs
-                         if s > 0 and abs(frame_of[int(a)] - frame_of[int(b)]) <= 2)
+    graph = attraction_graph(frame_of, pairs, 2)
     for _ in range(20):
         labels = random_labelling(rng, frame_of, 4)
         cut = cut_unattracted(labels, frame_of, pairs, 2)
