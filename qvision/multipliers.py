@@ -9,7 +9,9 @@ times ``GROWTH``, and raises them by that factor while the lowest-energy sample 
 infeasible — faster where needed so that the last of ``MAX_ROUNDS`` rounds is the provable
 bound itself, so a problem whose estimate is far too small still ends with a feasible
 answer. The answer is the round holding the best feasible sample; every round is in the
-history.
+history. A problem that proves multipliers row by row (``row_multipliers``, for example
+the exclusion encoding of frame assignment, whose moves pass through feasible states) gets
+them at once, in one round.
 
 Measured on balanced k-means with 3 clusters of 30, 45 and 60 points, 3 seeds each, neal
 at its defaults: within 1 % of the best known objective on 9 of 9 instances (mean 1.1 s),
@@ -35,11 +37,13 @@ MAX_ROUNDS = 6
 def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
              ) -> tuple[Result, list[dict[str, Any]]]:
     """Sample at rising multipliers (see the module docstring); return the best round's
-    Result and the history. Without a feasible point the provable bound is used once."""
+    Result and the history. Without a feasible point, or with the problem's own per-row
+    proof, the provable multipliers are used once."""
     point = program.feasible_point()
-    if point is None or not len(program.penalty_rows):
+    if program.has_row_multipliers or point is None or not len(program.penalty_rows):
         lam = program.multiplier_vector(None)
-        return sample(lam), [{"round": 1, "source": "provable", "max": float(lam.max(initial=0))}]
+        source = "row proof" if program.has_row_multipliers else "provable"
+        return sample(lam), [{"round": 1, "source": source, "max": float(lam.max(initial=0))}]
     lam = program.first_order_multipliers(point) * GROWTH
     bound = None  # the provable bound, computed only if the estimate does not hold
     best, history = None, []

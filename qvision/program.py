@@ -397,6 +397,11 @@ class BinaryProgram:
             bound = min(bound, float(self._multiplier_bound()))
         return bound * (1 + 1e-6) + 1e-9
 
+    @property
+    def has_row_multipliers(self) -> bool:
+        """Whether the problem proves multipliers row by row (``row_multipliers``)."""
+        return self._row_multipliers is not None
+
     def provable_multipliers(self) -> np.ndarray:
         """One multiplier per penalty row under which the feasible optimum is the ground
         state: :meth:`default_multiplier`, lowered row by row where the problem proves a

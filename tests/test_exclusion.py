@@ -115,9 +115,13 @@ def test_neal_on_the_exclusion_encoding_finds_the_exact_optimum(seed):
     scenario = synthetic_scenario(5, 3, sigma=0.3, max_gap=3, num_tracks=4, seed=seed)
     exclusion = ExclusionFrameAssignmentMOT.from_dict(scenario.problem.to_dict())
     exact = qvision.solve(scenario.problem, solver="scip").objective
-    sampled = qvision.solve(exclusion, solver="neal", seed=seed, num_reads=20,
-                            multipliers="provable")
+    sampled = qvision.solve(exclusion, solver="neal", seed=seed, num_reads=20)
     assert sampled.objective == pytest.approx(exact)
+    # At the default ("auto") the encoding's own proof is used at once, in one round.
+    assert [h["source"] for h in sampled.info["multiplier_history"]] == ["row proof"]
+    lam = sampled.program.multiplier_vector(None)
+    assert np.allclose(lam, exclusion.exclusion_multipliers())
+    assert sampled.info["multipliers"] == pytest.approx(lam.tolist())
 
 
 def test_feasible_anneal_refuses_the_exclusion_encoding_before_any_window():

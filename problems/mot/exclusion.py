@@ -43,10 +43,11 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
 
     The per-exclusion multipliers of :meth:`exclusion_multipliers` provably keep the
     feasible optimum the ground state at a fraction of the one provable bound
-    (:meth:`BinaryProgram.default_multiplier`); they are the program's
-    ``multipliers="provable"``, which tracking gives samplers. At ``"auto"`` a sampler
-    starts far lower (the first-order estimate at the all-false-positive point, where no
-    move pays) and needs several rounds to reach them.
+    (:meth:`BinaryProgram.default_multiplier`); they are the program's row proof, so
+    samplers get them both at ``"provable"`` and at ``"auto"``, in one round. (The
+    first-order estimate ``"auto"`` starts from elsewhere is near zero here, since at the
+    all-false-positive point no move pays: over the 51 development parts neal took 17.7 s
+    to climb from it against 3.6 s at these, for the same answers.)
     """
 
     kind = "frame-assignment-mot-exclusion"

@@ -47,7 +47,7 @@ SOLVER_DEFAULTS = {"scip": {"formulation": "linearised", "separating": "off", "h
 # moves pass through feasible states (:mod:`.exclusion`): over the 51 development parts
 # SCIP needed longest for, neal ended above SCIP's optimum on 11 (35.3 in total) in the
 # thesis encoding and on none in the exclusion encoding, with its per-exclusion provable
-# multipliers in 3.4 s (17.0 s at "auto", which needs several rounds to reach them).
+# multipliers in 3.6 s (48.9 s in the thesis encoding).
 ENCODINGS = {"thesis": FrameAssignmentMOT, "exclusion": ExclusionFrameAssignmentMOT}
 
 
@@ -183,10 +183,7 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
     problem = ENCODINGS[job["encoding"]](np.bincount(frames), similarity, tracks, max_gap=job["max_gap"],
                                          beta=job["beta"], allow_any_scores=job["allow_any_scores"],
                                          warm_start=warm)
-    params = job["params"]
-    if job["encoding"] == "exclusion" and "multipliers" not in params and job["multipliers"]:
-        params = {**params, "multipliers": "provable"}  # per exclusion, tight: one round
-    solution = solve(problem, solver=job["solver"], **params)
+    solution = solve(problem, solver=job["solver"], **job["params"])
     labels = solution.best.labels if solution.best is not None else np.full(len(members), -1)
     objective, status, fallback = solution.objective, solution.info.get("status"), False
     if warm is not None:  # MIQP solvers had it as a MIP start; samplers did not
@@ -298,9 +295,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         long as it can be split: the solver's time grows steeply with a part's size.
     encoding : {"auto", "thesis", "exclusion"}
         How parts become binary programs (:data:`ENCODINGS`, :func:`encoding_for`): by
-        default the exclusion encoding for samplers, which also get its per-exclusion
-        provable multipliers (``multipliers="provable"``) unless ``multipliers`` is given,
-        and the thesis' otherwise.
+        default the exclusion encoding for samplers (whose default multipliers are then its
+        per-exclusion proof, one round) and the thesis' otherwise.
 
     Each part's answer is cut where no attracting pair joins two pieces of a track
     (:func:`~.components.cut_unattracted`): such pieces score the same together or apart,
@@ -364,7 +360,6 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
                 "allow_any_scores": allow_any_scores, "solver": solver,
                 "params": solver_params, "frames": (lo + first, hi - 1 + first),
                 "components": components, "encoding": encoding,
-                "multipliers": "multipliers" in solver_cls.declared_parameters(),
                 "warm": None if warm_start is None else warm_start[members]}
 
     def sized_jobs(lo: int, hi: int, split_from=None) -> list[dict[str, Any]]:
