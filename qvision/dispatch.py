@@ -66,8 +66,7 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
                 schedule["initial_state"] = program.warm_start
                 if "beta_range" in schedule:  # reads from the start refine it, not melt it
                     schedule["start_beta_range"] = warm_start_beta_range(*schedule["beta_range"])
-            returned = solver.run(bqm, **{**run_params, **schedule})
-            result = _as_result(cls, returned, program)
+            result = _as_result(cls, solver.run(bqm, **{**run_params, **schedule}), program)
             result.info["multipliers"] = _multiplier_summary(lam)
             return result
 

@@ -61,6 +61,8 @@ def encoding_for(solver: str, encoding: str = "auto") -> str:
     if not isinstance(encoding, str) or encoding not in ENCODINGS:
         raise ValidationError("encoding", f"is {encoding!r}", f"use one of: auto, {', '.join(ENCODINGS)}")
     return encoding
+
+
 # Detections of a window's largest part above which the window is halved (``track``).
 # SCIP's time per part on development windows (TUD-Campus noisy, walkers): at most 0.2 s
 # up to 44 detections, 0.4-2 s from 49 to 62, 7 s at 86. Over TUD-Campus (tracker output,
