@@ -75,13 +75,13 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
     # ------------------------------------------------------------------ compile
     def _exclusion_pairs(self) -> np.ndarray:
         """Pairs of columns that must not both be 1: a detection's tracks, then each frame's
-        detections on one track (the order of :meth:`_exclusion_names`)."""
+        detections on one track."""
         T = self.num_tracks
         t, u = np.triu_indices(T, 1)
         detections = np.arange(self.num_detections)[:, None] * T
         pairs = [np.column_stack([(detections + t).ravel(), (detections + u).ravel()])]
         tracks = np.arange(T)
-        for count in self._crowded_counts():  # frames of equal size at once
+        for count in np.unique(self.counts[self.counts > 1]):  # frames of equal size at once
             frames = np.flatnonzero(self.counts == count)
             d, e = np.triu_indices(int(count), 1)
             first = self.first[frames][:, None]
@@ -89,19 +89,14 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
                                           ((first + e)[:, :, None] * T + tracks).ravel()]))
         return np.vstack(pairs).astype(np.int64)
 
-    def _crowded_counts(self) -> np.ndarray:
-        return np.unique(self.counts[self.counts > 1])
-
-    def _exclusion_names(self) -> list[str]:
-        T = self.num_tracks
-        t, u = np.triu_indices(T, 1)
-        local = np.arange(self.num_detections) - self.first[self.frame_of]
-        names = [f"det[{f},{d};{a},{b}]" for f, d in zip(self.frame_of, local) for a, b in zip(t, u)]
-        for count in self._crowded_counts():
-            d, e = np.triu_indices(int(count), 1)
-            names += [f"track[{f},{k};{x},{y}]" for f in np.flatnonzero(self.counts == count)
-                      for x, y in zip(d, e) for k in range(T)]
-        return names
+    def _exclusion_names(self, pairs: np.ndarray) -> list[str]:
+        """``det[f,d;t,u]`` for a detection's two tracks, ``track[f,t;d,e]`` for a track's
+        two detections of one frame, read off the pairs' columns."""
+        i, j = pairs[:, 0], pairs[:, 1]
+        columns = zip(self.var_frame[i].tolist(), self.var_det[i].tolist(), self.var_det[j].tolist(),
+                      self.var_track[i].tolist(), self.var_track[j].tolist())
+        return [f"det[{f},{d};{t},{u}]" if d == e else f"track[{f},{t};{d},{e}]"
+                for f, d, e, t, u in columns]
 
     def _release(self) -> np.ndarray:
         """Per detection, the most the objective rises when it leaves its track: its
@@ -123,14 +118,15 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
                                    shape=(self.num_frames * T, n))
         implied = sp.vstack([detection_rows, track_rows], format="csr")
         labels = list(zip(self.var_frame.tolist(), self.var_det.tolist(), self.var_track.tolist()))
+        pairs = self._exclusion_pairs()
         return BinaryProgram(
             labels, quadratic, np.full(n, -self.beta), offset=self.beta * self.num_detections,
-            exclusions=self._exclusion_pairs(), exclusion_names=self._exclusion_names(),
+            exclusions=pairs, exclusion_names=self._exclusion_names(pairs),
             implied_matrix=implied, implied_rhs=np.ones(implied.shape[0]),
             feasible_space=FrameAssignments(self.encode, self.counts, T),
             feasible_point=np.zeros(n), warm_start=self._warm_sample,
             multiplier_bound=lambda: float(self._release().max(initial=0.0)),
-            row_multipliers=self.exclusion_multipliers)
+            row_multipliers=lambda: self._multipliers_of(pairs))
 
     def exclusion_multipliers(self) -> np.ndarray:
         """Per exclusion ``(i, j)`` (the compiled program's penalty rows, in order):
@@ -142,9 +138,12 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
         by at least ``λ_ij``, so the energy falls. The ground state is therefore feasible,
         and it is the feasible optimum. Tested by brute force.
         """
+        return self._multipliers_of(self._exclusion_pairs())
+
+    def _multipliers_of(self, pairs: np.ndarray) -> np.ndarray:
         release = self._release()
-        pairs = self._exclusion_pairs() // self.num_tracks
-        return np.minimum(release[pairs[:, 0]], release[pairs[:, 1]]) * (1 + 1e-6) + 1e-9
+        detections = pairs // self.num_tracks
+        return np.minimum(release[detections[:, 0]], release[detections[:, 1]]) * (1 + 1e-6) + 1e-9
 
     # ------------------------------------------------------------------ samples and answers
     def encode(self, labels) -> np.ndarray:
