@@ -187,3 +187,12 @@ def test_frames_without_detections_have_one_answer_in_either_encoding(cls, solve
         pytest.importorskip("pyscipopt")
     sol = qvision.solve(cls([0, 0], np.zeros((0, 3)), 2), solver=solver)
     assert sol.objective == 0.0 and sol.best.tracks == [] and sol.feasible
+
+
+@pytest.mark.parametrize("cls", [FrameAssignmentMOT, ExclusionFrameAssignmentMOT])
+def test_both_encodings_refuse_a_track_twice_in_a_frame_row_by_row(cls):
+    problem = cls.generate(frames=3, detections=2, seed=1)
+    # Two labellings may each use track 0 in frame 0; one may not use it twice there.
+    assert problem.encode(np.array([[0, 1, 1, 0, -1, -1], [1, 0, 0, 1, 0, 1]])).shape[0] == 2
+    with pytest.raises(ValidationError, match="two detections in a frame"):
+        problem.encode(np.array([[0, 1, 1, 0, -1, -1], [1, 1, 0, 1, 0, 1]]))

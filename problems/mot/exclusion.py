@@ -155,10 +155,7 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
             raise ValidationError("labels", f"have shape {labels.shape} or a label outside -1..{T}",
                                   f"give one label in -1..{T} per detection")
         rows, dets = np.nonzero((labels >= 0) & (labels < T))
-        slots = (rows * self.num_frames + self.frame_of[dets]) * T + labels[rows, dets]
-        if len(np.unique(slots)) < len(slots):
-            raise ValidationError("labels", "give one track two detections in a frame",
-                                  "use each real track at most once per frame")
+        self._refuse_shared_tracks(rows, dets, labels[rows, dets])
         z = np.zeros((len(labels), self.num_variables), dtype=np.uint8)
         z[rows, dets * T + labels[rows, dets]] = 1
         return z[0] if len(labels) == 1 else z

@@ -309,14 +309,19 @@ class FrameAssignmentMOT(Problem):
         # Tracks with no detection in a frame hold that frame's dummy detection.
         active = np.zeros((m, self.num_frames, T), dtype=bool)
         rows, dets = np.nonzero(labels < T)
+        self._refuse_shared_tracks(rows, dets, labels[rows, dets])
         active[rows, self.frame_of[dets], labels[rows, dets]] = True
-        if np.any(np.bincount(np.ravel_multi_index((rows, self.frame_of[dets], labels[rows, dets]),
-                                                   active.shape), minlength=active.size) > 1):
-            raise ValidationError("labels", "give one track two detections in a frame",
-                                  "use each real track at most once per frame")
         rows, frames, tracks = np.nonzero(~active)
         z[rows, self.variable(frames, self.counts[frames], tracks)] = 1
         return z[0] if m == 1 else z
+
+    def _refuse_shared_tracks(self, rows, dets, tracks) -> None:
+        """Raise if a labelling (row of a label matrix) puts two detections of one frame on
+        one real track; ``rows, dets, tracks`` are its real assignments."""
+        slots = (np.asarray(rows) * self.num_frames + self.frame_of[dets]) * self.num_tracks + tracks
+        if len(np.unique(slots)) < len(slots):
+            raise ValidationError("labels", "give one track two detections in a frame",
+                                  "use each real track at most once per frame")
 
     def decode(self, sample) -> Tracking:
         z = np.asarray(sample).reshape(-1)
