@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -23,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from .bench_spec import BenchSpec, Pair, load_spec
-from .errors import QvisionError, ValidationError
+from .errors import OutputError, QvisionError, ValidationError
 from .executors import WorkerDiedError
-from .files import write_text_atomic
+from .files import describe_os_error, numbered_backup, write_text_atomic
 from .jsonable import jsonable
 
 __all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row",
@@ -105,16 +107,18 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
         if not line.strip():
             continue
         try:
-            rows.append(json.loads(line))
-        except (json.JSONDecodeError, UnicodeDecodeError):
+            row = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
+            row = None
+        if isinstance(row, dict) and "config" in row:
+            rows.append(row)
+        else:
             bad.append((number, line))
     if bad:
         with open(path.with_name(path.name + ".corrupt"), "ab") as quarantine:
             for number, line in bad:
                 quarantine.write(f"{path.name}:{number}: ".encode() + line + b"\n")
         write_text_atomic(path, "".join(json.dumps(r) + "\n" for r in rows))
-        import warnings
-
         where = ", ".join(str(n) for n, _ in bad[:5]) + (" ..." if len(bad) > 5 else "")
         warnings.warn(f"{path}: line {where} is not JSON (a run killed mid-write?); moved to "
                       f"{path.name}.corrupt, and that work is redone", stacklevel=2)
@@ -122,11 +126,23 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
 
 
 def append_row(path: Path, row: dict[str, Any]) -> None:
-    """Append one row as a JSON line, flushed to disk before returning."""
-    with open(path, "a") as handle:
-        handle.write(json.dumps(row) + "\n")
-        handle.flush()
-        os.fsync(handle.fileno())
+    """Append one row as a JSON line, synced to disk before returning. A write that fails
+    (a full disk) leaves no cut line behind: the file is truncated back to where it was."""
+    data = (json.dumps(row) + "\n").encode()
+    handle = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    try:
+        start = os.lseek(handle, 0, os.SEEK_END)
+        try:
+            written = 0
+            while written < len(data):
+                written += os.write(handle, data[written:])
+            os.fsync(handle)
+        except OSError as error:
+            os.ftruncate(handle, start)
+            raise OutputError(describe_os_error(error, path) + "; the rows recorded so far are "
+                              "kept, and the same command resumes from them") from None
+    finally:
+        os.close(handle)
 
 
 def current_rows(spec: BenchSpec, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -151,10 +167,8 @@ def run_bench(spec: BenchSpec, *, workers: int | None = None, scheduler: str | N
     _check_rows_file(spec.output)
     spec.output.parent.mkdir(parents=True, exist_ok=True)
     with _exclusive(spec.output):
-        if fresh and spec.output.exists():
-            spec.output.replace(spec.output.with_name(spec.output.name + ".previous"))
         try:
-            return _run_locked(spec, workers, scheduler, progress)
+            return _run_locked(spec, workers, scheduler, progress, fresh)
         except KeyboardInterrupt:
             raise BenchInterrupted(f"interrupted; the rows recorded so far are in {spec.output}, "
                                    "and the same command resumes from them") from None
@@ -202,9 +216,7 @@ def _exclusive(output: Path):
         lock.seek(0)
         previous = lock.read().strip()
         if previous and previous.isdigit() and not _alive(int(previous)):
-            import warnings
-
-            warnings.warn(f"the run of PID {previous} on {output} ended without finishing; "
+                warnings.warn(f"the run of PID {previous} on {output} ended without finishing; "
                           "resuming from its rows", stacklevel=3)
         lock.seek(0)
         lock.truncate()
@@ -230,24 +242,35 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _run_locked(spec: BenchSpec, workers, scheduler, progress) -> list[dict[str, Any]]:
+def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
     from .executors import executor
 
-    recorded = current_rows(spec, read_rows(spec.output))
-    done = {r["config"] for r in recorded if r.get("error_kind") not in RETRIED}
     written = []
     pairs = spec.pairs()
-    todo = [p for p in pairs if p.config not in done]
-    with tqdm(total=len(pairs), initial=len(pairs) - len(todo), desc="bench", unit="pair",
-              disable=not progress) as bar, executor(workers, scheduler) as pool:
-        for pair, row in pool.map_unordered(run_pair, todo):
-            if isinstance(row, WorkerDiedError):
-                row = error_row(pair, row, "infrastructure")
-            elif isinstance(row, BaseException):  # not a qvision error: keep it, go on
-                row = error_row(pair, row, "crash")
-            append_row(spec.output, row)
-            written.append(row)
-            bar.update(1)
+    with executor(workers, scheduler, jobs=len(pairs)) as pool:
+        # Only once the workers are up has the run really started: a --fresh run that
+        # fails before this point leaves the recorded rows where they were.
+        if fresh and spec.output.exists():
+            kept = numbered_backup(spec.output)
+            spec.output.replace(kept)
+            print(f"bench: the previous rows moved to {kept}", file=sys.stderr)
+        recorded = current_rows(spec, read_rows(spec.output))
+        done = {r["config"] for r in recorded if r.get("error_kind") not in RETRIED}
+        todo = [p for p in pairs if p.config not in done]
+        if progress:
+            print(f"bench: {len(pairs)} pairs, {len(pairs) - len(todo)} recorded, {len(todo)} to run "
+                  "(the bar shows the time left)", file=sys.stderr)
+        bar = tqdm(total=len(pairs), initial=len(pairs) - len(todo), desc="bench", unit="pair",
+                   disable=not progress, leave=False)
+        with bar:
+            for pair, row in pool.map_unordered(run_pair, todo):
+                if isinstance(row, WorkerDiedError):
+                    row = error_row(pair, row, "infrastructure")
+                elif isinstance(row, BaseException):  # not a qvision error: keep it, go on
+                    row = error_row(pair, row, "crash")
+                append_row(spec.output, row)
+                written.append(row)
+                bar.update(1)
     return current_rows(spec, recorded + written)  # a later row of a pair replaces its earlier

@@ -11,7 +11,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["annotate", "summarise", "format_table", "plot_summary", "write_reports"]
+from .files import write_atomic, write_text_atomic
+
+__all__ = ["annotate", "summarise", "format_table", "plot_summary", "write_reports", "report_paths"]
 
 SOLVED_GAP = 1e-7
 
@@ -101,7 +103,10 @@ def grouping_axes(rows: list[dict[str, Any]], x: str) -> list[str]:
         for key, value in {"seed": row.get("seed"), **row["instance_params"]}.items():
             values[key].add(json.dumps(value, sort_keys=True))
     others = [k for k in values if k != x and k != "seed" and len(values[k]) > 1]
-    return [x] + sorted(others)
+    # Rows of different problem kinds are never averaged together, even where an axis of
+    # the same name (points, frames) means something else in each.
+    kinds = ["kind"] if len({row.get("kind") for row in rows}) > 1 else []
+    return [x] + kinds + sorted(others)
 
 
 def summarise(rows: list[dict[str, Any]], x: str) -> list[dict[str, Any]]:
@@ -111,7 +116,9 @@ def summarise(rows: list[dict[str, Any]], x: str) -> list[dict[str, Any]]:
     axes = grouping_axes(rows, x)
 
     def value_of(row, axis):
-        return row.get("seed") if axis == "seed" else row["instance_params"].get(axis)
+        if axis in ("seed", "kind"):
+            return row.get(axis)
+        return row["instance_params"].get(axis)
 
     groups = defaultdict(list)
     for row in rows:
@@ -150,18 +157,33 @@ def _fmt_time(value):
     return "∞" if value is not None and math.isinf(value) else _fmt(value)
 
 
+def _cell(value) -> str:
+    """A table cell: a pipe or a line break in a label would end the cell or the row."""
+    text = "–" if value is None else str(value)
+    return text.replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ")
+
+
+def _fmt_gap(value):
+    # A gap below the solved tolerance is rounding, not a gap: 5.99e-17 reads as 0.
+    return "0" if value is not None and abs(value) <= SOLVED_GAP else _fmt(value)
+
+
+_COLUMNS = ("instances", "errors", "time (s)", "gap to best", "solved", "proven optimal",
+            "p(optimum)", "feasible", "TTS99 (s)")
+
+
 def format_table(summary: list[dict[str, Any]], x: str) -> str:
     """The summary as a Markdown table, one column per grouping axis."""
     axes = [x] + _other_axes(summary, x)
-    lines = [f"| solver | {' | '.join(axes)} | instances | errors | time (s) | gap to best | "
-             "solved | proven optimal | p(optimum) | feasible | TTS99 (s) |",
-             "|---|" + "---:|" * (len(axes) + 10)]
+    header = ["solver", *axes, *_COLUMNS]
+    lines = ["| " + " | ".join(_cell(h) for h in header) + " |",
+             "|---|" + "---:|" * (len(header) - 1)]
     for s in summary:
-        values = " | ".join(str(s[a]) for a in axes)
+        values = " | ".join(_cell(s[a]) for a in axes)
         errors = f"{s['errors']}" + (f" ({s['infrastructure_errors']} lost)"
                                      if s["infrastructure_errors"] else "")
-        lines.append(f"| {s['label']} | {values} | {s['instances']} | {errors} | "
-                     f"{_fmt(s['wall_time'])} | {_fmt(s['gap_to_best'])} | {_fmt(s['solved'], '.0%')} | "
+        lines.append(f"| {_cell(s['label'])} | {values} | {s['instances']} | {errors} | "
+                     f"{_fmt(s['wall_time'])} | {_fmt_gap(s['gap_to_best'])} | {_fmt(s['solved'], '.0%')} | "
                      f"{_fmt(s['proven'], '.0%')} | "
                      f"{_fmt(s['p_optimum'], '.3f')} | {_fmt(s['feasible_fraction'], '.2f')} | "
                      f"{_fmt_time(s['tts99'])} |")
@@ -185,6 +207,7 @@ def plot_summary(summary: list[dict[str, Any]], x: str, path: Path) -> Path:
         style = {"color": colours[index % len(colours)], "marker": markers[index % len(markers)]}
         points = [s for s in summary if (s["label"], *(s[k] for k in others)) == line]
         label = line[0] + "".join(f", {k}={v}" for k, v in zip(others, line[1:]))
+        points = [s for s in points if s[x] is not None]  # a kind without the x axis
         xs = [s[x] for s in points]
         times = [s["wall_time"] for s in points]
         gaps = [s["gap_to_best"] for s in points]
@@ -197,9 +220,18 @@ def plot_summary(summary: list[dict[str, Any]], x: str, path: Path) -> Path:
     ax_gap.set_ylim(bottom=0)
     ax_time.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        write_atomic(path, lambda temporary: fig.savefig(temporary, dpi=120, format="png"), suffix=".png")
+    finally:
+        plt.close(fig)
     return path
+
+
+def report_paths(output: Path) -> dict[str, Path]:
+    """Where :func:`write_reports` writes beside the rows file ``output``."""
+    stem = Path(output).with_suffix("")
+    return {"csv": Path(f"{stem}.rows.csv"), "table": Path(f"{stem}.summary.md"),
+            "plot": Path(f"{stem}.png")}
 
 
 def write_reports(rows: list[dict[str, Any]], output: Path, x: str, plots: bool = True) -> dict:
@@ -207,14 +239,19 @@ def write_reports(rows: list[dict[str, Any]], output: Path, x: str, plots: bool 
     annotated = annotate(rows)
     summary = summarise(annotated, x)
     table = format_table(summary, x)
-    stem = output.with_suffix("")
     fields = sorted({k for r in annotated for k in r})
-    with open(f"{stem}.rows.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(annotated)
-    Path(f"{stem}.summary.md").write_text(table + "\n")
-    paths = {"csv": Path(f"{stem}.rows.csv"), "table": Path(f"{stem}.summary.md")}
+    paths = report_paths(output)
+
+    def write_csv(temporary: str) -> None:
+        with open(temporary, "w", newline="", encoding="utf-8") as handle:
+            writer = csv.DictWriter(handle, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(annotated)
+
+    write_atomic(paths["csv"], write_csv)
+    write_text_atomic(paths["table"], table + "\n")
     if plots and summary:
-        paths["plot"] = plot_summary(summary, x, Path(f"{stem}.png"))
+        plot_summary(summary, x, paths["plot"])
+    else:
+        del paths["plot"]
     return {"summary": summary, "table": table, "paths": paths}

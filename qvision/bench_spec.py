@@ -28,14 +28,18 @@ from __future__ import annotations
 import difflib
 import hashlib
 import inspect
+import collections.abc
 import itertools
 import json
 import sys
+import types
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .errors import ValidationError
+from .files import read_text
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -155,11 +159,21 @@ def _check_table(entry: Any, where: str, keys: tuple[str, ...], required: str, f
         raise ValidationError(where, f"lacks {required}", fix)
 
 
+_TOML_NAMES = {str: "a string", dict: "a table", int: "an integer", list: "a list"}
+
+
+def _check_type(value: Any, expected: type, where: str, example: str) -> None:
+    if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
+        raise ValidationError(where, f"is {value!r}, not {_TOML_NAMES.get(expected, expected.__name__)}",
+                              f"write it as {example}")
+
+
 def _check_problem(entry: Any, index: int) -> None:
     from .registry import get_problem_class
 
     where = f"problems[{index}]"
     _check_table(entry, where, PROBLEM_KEYS, "kind", "name a registered problem kind (qvision problems)")
+    _check_type(entry["kind"], str, f"{where}.kind", 'kind = "<a kind from qvision problems>"')
     cls = get_problem_class(entry["kind"])
     if not cls.has_generator():
         raise ValidationError(f"{where}.kind", f"{entry['kind']!r} has no instance generator",
@@ -181,6 +195,65 @@ def _check_problem(entry: Any, index: int) -> None:
                                   f"{cls.__name__}.generate does not take",
                                   f"{hint}axes: {', '.join(accepted)}")
         _check_list(values, f"{where}.grid.{axis}", "value")
+        declared = _declared_type(cls, axis)
+        for value in values:
+            _check_grid_value(value, declared, f"{where}.grid.{axis}", cls.__name__, axis)
+
+
+def _declared_type(cls, axis: str):
+    """The type ``cls.generate`` (or, for what it passes on, ``cls.__init__``) declares for
+    ``axis``; ``None`` where it declares none."""
+    for function in (cls.generate, cls.__init__):
+        try:
+            hints = typing.get_type_hints(function)
+        except Exception:  # an annotation that does not evaluate here: no check
+            continue
+        if axis in hints:
+            return hints[axis]
+    return None
+
+
+def _accepts(value: Any, declared) -> bool | None:
+    """Whether a TOML value fits a declared type; ``None`` where the type is not one we read."""
+    if declared is Any:
+        return True
+    origin = typing.get_origin(declared)
+    if origin in (typing.Union, types.UnionType):
+        answers = [_accepts(value, arm) for arm in typing.get_args(declared)]
+        return True if any(answers) else (None if None in answers else False)
+    if declared is type(None):
+        return value is None
+    if declared is bool:
+        return isinstance(value, bool)
+    if declared is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if declared is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if declared is str:
+        return isinstance(value, str)
+    if declared in (dict,) or origin is dict:
+        return isinstance(value, dict)
+    if declared in (list, tuple) or origin in (list, tuple, collections.abc.Sequence):
+        return isinstance(value, list)
+    return None
+
+
+def _check_grid_value(value: Any, declared, where: str, owner: str, axis: str) -> None:
+    if declared is None:
+        return
+    if _accepts(value, declared) is False:
+        name = getattr(declared, "__name__", None) or str(declared).replace("typing.", "")
+        raise ValidationError(where, f"has the value {value!r} ({type(value).__name__}), but "
+                              f"{owner}.generate takes {axis}: {name}",
+                              f"give {axis} values of that type, e.g. {axis} = [{_example(declared)}]")
+
+
+def _example(declared) -> str:
+    arms = typing.get_args(declared) or (declared,)
+    for kind, text in ((int, "10, 20"), (float, "0.5, 1.0"), (bool, "true, false"), (str, '"a", "b"')):
+        if kind in arms:
+            return text
+    return "..."
 
 
 def _check_solver(entry: Any, index: int) -> None:
@@ -188,9 +261,16 @@ def _check_solver(entry: Any, index: int) -> None:
 
     where = f"solvers[{index}]"
     _check_table(entry, where, SOLVER_KEYS, "name", "name a registered solver (qvision solvers)")
+    _check_type(entry["name"], str, f"{where}.name", 'name = "<a solver from qvision solvers>"')
+    _check_type(entry.get("label", ""), str, f"{where}.label", 'label = "my-label"')
+    _check_type(entry.get("params", {}), dict, f"{where}.params", "params = { key = value }")
+    _check_type(entry.get("post_params", {}), dict, f"{where}.post_params",
+                "post_params = { <post-processor> = { key = value } }")
+    for name, table in entry.get("post_params", {}).items():
+        _check_type(table, dict, f"{where}.post_params.{name}", f"{name} = {{ key = value }}")
     get_solver(entry["name"]).resolve_parameters(entry.get("params", {}))
     post = entry.get("post", [])
-    if not isinstance(post, list):
+    if not isinstance(post, list) or not all(isinstance(p, str) for p in post):
         raise ValidationError(f"{where}.post", f"is {post!r}", 'write post = ["name", ...]')
     post_params = entry.get("post_params", {})
     unused = set(post_params) - set(post)
@@ -204,16 +284,22 @@ def _check_solver(entry: Any, index: int) -> None:
 def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
     """Read a benchmark spec and check all of it (see the module docstring)."""
     path = Path(path)
-    if path.is_dir():
-        raise ValidationError("spec", f"{path} is a folder", "give the path of a TOML spec file")
+    text = read_text(path, "spec", "give the path of a TOML spec file")
     try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValidationError("spec", f"{path} does not exist", "give the path of a TOML spec") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
         raise ValidationError("spec", f"{path} is not valid TOML ({error})", "fix the file") from None
+    except RecursionError:
+        raise ValidationError("spec", f"{path} is nested too deeply to read", "fix the file") from None
     _unknown_keys(data, TOP_KEYS, "spec")
+    for key, example in (("output", 'output = "results/rows.jsonl"'), ("title", 'title = "..."')):
+        if key in data:
+            _check_type(data[key], str, key, example)
+            if not data[key].strip():
+                raise ValidationError(key, "is empty", f"write it as {example}, or leave it out")
     problems, solvers = data.get("problems", []), data.get("solvers", [])
+    _check_type(problems, list, "problems", "[[problems]] tables")
+    _check_type(solvers, list, "solvers", "[[solvers]] tables")
     if not problems or not solvers:
         raise ValidationError("spec", "needs at least one [[problems]] and one [[solvers]] table",
                               "see the example in qvision/bench_spec.py")
@@ -229,7 +315,16 @@ def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
     spec = BenchSpec(path, Path(output) if output else (
         path.parent / data["output"] if "output" in data else path.with_suffix(".jsonl")),
         problems, solvers, data.get("x"), data.get("title"))
+    if spec.x is not None and not isinstance(spec.x, str):
+        raise ValidationError("x", f"is {spec.x!r}, not a name", 'write x = "axis", a grid axis or "seed"')
     if spec.x is not None and spec.x not in spec.axes + ["seed"]:
         raise ValidationError("x", f"is {spec.x!r}, not a grid axis",
                               f"use one of {', '.join(spec.axes + ['seed'])}")
+    if spec.x not in (None, "seed"):
+        lacking = [f"problems[{i}] ({p['kind']})" for i, p in enumerate(problems)
+                   if spec.x not in p.get("grid", {})]
+        if lacking:
+            raise ValidationError("x", f"is {spec.x!r}, which {', '.join(lacking)} has no grid axis of",
+                                  'plot along an axis every [[problems]] entry has, or x = "seed"; '
+                                  "or bench the kinds in separate specs")
     return spec

@@ -3,9 +3,10 @@
 The core commands are ``solvers``, ``problems``, ``solve`` and ``bench``; problem families
 add their own through the ``register_commands(cli)`` hook (``demo``, ``track``, ...).
 
-Exit codes: 0 success, 1 incomplete (bench pairs lost to a dead worker; rerun to retry),
-2 a usage or input error (one line on stderr), 3 no feasible answer, 130 interrupted
-(Ctrl-C).
+Exit codes: 0 success, 1 incomplete (bench pairs lost to a dead worker, rerun to retry;
+or every pair failed), 2 a usage or input error (one line on stderr), 3 no feasible answer,
+4 an output could not be written (a full or read-only disk; one line naming the path),
+130 interrupted (Ctrl-C), 141 the reader of the output went away (a closed pipe).
 """
 
 from __future__ import annotations
@@ -15,17 +16,19 @@ import json
 import sys
 import warnings
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
-from .errors import PluginError, QvisionError, ValidationError
+from .errors import OutputError, PluginError, QvisionError, ValidationError
 from .jsonable import jsonable
 
 __all__ = ["main", "build_parser", "CommandLine", "int_at_least", "number_at_least"]
 
-EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INFEASIBLE, EXIT_INTERRUPTED = 1, 2, 3, 130
+EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INFEASIBLE, EXIT_OUTPUT, EXIT_INTERRUPTED, EXIT_PIPE = 1, 2, 3, 4, 130, 141
 
 
-def int_at_least(low: int) -> Callable[[str], int]:
-    """An argparse ``type`` accepting integers ``>= low`` (with a one-line refusal)."""
+def int_at_least(low: int, high: int | None = None, *, why: str = "") -> Callable[[str], int]:
+    """An argparse ``type`` accepting integers ``>= low`` (and ``<= high`` where given: a
+    budget on a size knob, ``why`` saying what it protects), with a one-line refusal."""
     def convert(text: str) -> int:
         try:
             value = int(text)
@@ -33,8 +36,12 @@ def int_at_least(low: int) -> Callable[[str], int]:
             raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
         if value < low:
             raise argparse.ArgumentTypeError(f"{value} is below {low}; use an integer >= {low}")
+        if high is not None and value > high:
+            reason = f" ({why})" if why else ""
+            raise argparse.ArgumentTypeError(f"{value} is above {high:,}{reason}; use an integer "
+                                             f"from {low} to {high:,}")
         return value
-    convert.__name__ = f"integer >= {low}"
+    convert.__name__ = f"integer >= {low}" + ("" if high is None else f" and <= {high}")
     return convert
 
 
@@ -64,6 +71,11 @@ class _Parser(argparse.ArgumentParser):
     """Usage errors in one line, with where to read more, instead of the whole usage."""
 
     def error(self, message: str):
+        # A file whose name starts with '-' reads as an option: say how to pass it.
+        dashed = [a for a in sys.argv[1:] if a.startswith("-") and len(a) > 1 and Path(a).exists()]
+        if dashed:
+            message += (f"; {dashed[0]!r} is read as an option: write ./{dashed[0]}, or put -- "
+                        "before it")
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
@@ -77,6 +89,9 @@ class CommandLine:
     def __init__(self, subparsers):
         self._subparsers = subparsers
         self.handlers: dict[str, Callable[[argparse.Namespace], int]] = {}
+        # For a family's own subcommands (cli.subcommands(parser)), so that their help shows
+        # every default and their usage errors are one line, like the core commands'.
+        self.formatter = _Formatter
         self.owners: dict[str, str] = {}
         self.plugin = "qvision"
 
@@ -91,6 +106,20 @@ class CommandLine:
         self.handlers[name] = handler
         self.owners[name] = self.plugin
         return parser
+
+    def subcommands(self, parser: argparse.ArgumentParser, dest: str, names: Sequence[str]):
+        """Subcommands under a command (``qvision robots generate``): returns an object whose
+        ``add_parser(name, help=...)`` gives a parser with defaults in its help."""
+        sub = parser.add_subparsers(dest=dest, required=True, metavar="{" + ",".join(names) + "}")
+        plain = sub.add_parser
+
+        def add_parser(name: str, **kwargs):
+            kwargs.setdefault("formatter_class", _Formatter)
+            kwargs.setdefault("description", kwargs.get("help"))
+            return plain(name, **kwargs)
+
+        sub.add_parser = add_parser
+        return sub
 
 
 def _cmd_solvers(args) -> int:
@@ -110,7 +139,7 @@ def _cmd_solvers(args) -> int:
             print(f"\n{name}:")
             for key, param in get_solver(name).declared_parameters().items():
                 print(f"  {key} = {param.default!r}  ({param.rule()})  {param.doc}")
-    for name, why in plugin_errors().items():
+    for name, why in plugin_errors("register_solvers").items():
         print(f"skipped plugin {name}: {why}")
     return 0
 
@@ -154,6 +183,9 @@ def _cmd_solve(args) -> int:
     post_params = _post_params(args.post_param or [], post)
     problem = load(args.file)
     solution = solve(problem, solver=args.solver, post=post, post_params=post_params, **params)
+    if not args.json:
+        _print_solution(problem, solution)
+        return 0 if solution.feasible else EXIT_INFEASIBLE
     output = {
         "problem": problem.kind,
         "solver": args.solver,
@@ -170,11 +202,46 @@ def _cmd_solve(args) -> int:
     return 0 if solution.feasible else EXIT_INFEASIBLE
 
 
+SHOWN_ANSWER = 300  # characters of the answer the summary shows; --json shows all
+
+
+def _print_solution(problem, solution) -> None:
+    """The human summary of ``qvision solve``: what was found, how, and the answer."""
+    info = solution.info
+    status = info.get("status", "?")
+    seconds = info.get("wall_time")
+    took = f", {seconds:.2f} s" if isinstance(seconds, (int, float)) else ""
+    print(f"{solution.message}; status {status}{took}")
+    for name, report in solution.reports().items():
+        facts = ", ".join(f"{k} {_short(v)}" for k, v in report.items()
+                          if isinstance(v, (bool, int, float, str)))
+        print(f"{name}: {facts}")
+    if solution.best is not None:
+        answer = json.dumps(jsonable(problem.answer_to_dict(solution.best)))
+        cut = answer if len(answer) <= SHOWN_ANSWER else answer[:SHOWN_ANSWER] + " ... (--json for all)"
+        print(f"answer: {cut}")
+    else:
+        print(f"qvision: {solution.message}", file=sys.stderr)
+
+
+def _short(value) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
 def _cmd_bench(args) -> int:
     from .bench import load_spec, run_bench
-    from .bench_report import write_reports
+    from .bench_report import report_paths, write_reports
+    from .files import Output, check_outputs
 
+    if args.output is not None and not args.output.strip():
+        raise ValidationError("--output", "is empty", "give --output a rows file path, or leave it out")
     spec = load_spec(args.spec, output=args.output)
+    flag = "--output" if args.output is not None else "output (of the spec)"
+    outputs = [Output(flag, args.output if args.output is not None else spec.output)] + [
+        Output(f"{name} report", path) for name, path in report_paths(spec.output).items()
+        if name != "plot" or not args.no_plots]
+    # The rows file is appended to (that is how a run resumes); the reports are rewritten.
+    check_outputs(outputs, inputs=[spec.path], force=True)
     rows = run_bench(spec, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh)
     x = spec.x or (spec.axes[0] if spec.axes else "seed")
     report = write_reports(rows, spec.output, x, plots=not args.no_plots)
@@ -182,10 +249,23 @@ def _cmd_bench(args) -> int:
     print(f"\nrows: {spec.output}  ({len(rows)} recorded)")
     for name, path in report["paths"].items():
         print(f"{name}: {path}")
+    failed = [row for row in rows if row.get("status") == "error"]
+    reasons: dict[str, int] = {}
+    for row in failed:
+        reasons[str(row.get("error", "?"))] = reasons.get(str(row.get("error", "?")), 0) + 1
+    for reason, count in sorted(reasons.items(), key=lambda item: -item[1])[:10]:
+        print(f"qvision: {count} pair{'s' if count > 1 else ''} failed: {reason}", file=sys.stderr)
+    if len(reasons) > 10:
+        print(f"qvision: and {len(reasons) - 10} other errors; see the error field of {spec.output}",
+              file=sys.stderr)
     lost = sum(row.get("error_kind") == "infrastructure" for row in rows)
     if lost:
         print(f"qvision: {lost} pairs failed because a worker process died; run the same command "
               "again to retry them", file=sys.stderr)
+        return EXIT_INCOMPLETE
+    if rows and len(failed) == len(rows):
+        print(f"qvision: error: every one of the {len(rows)} pairs failed (reasons above); fix the "
+              "spec and run again", file=sys.stderr)
         return EXIT_INCOMPLETE
     return 0
 
@@ -215,6 +295,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
                        help="post-processors applied in order (see `qvision solvers --parameters`)")
     solve.add_argument("--post-param", action="append", metavar="NAME.KEY=VALUE",
                        help="a parameter of one of the --post post-processors")
+    solve.add_argument("--json", action="store_true",
+                       help="print everything (answer, info, post-processor reports) as JSON")
 
     bench = cli.add_command("bench", _cmd_bench, help="run a solver comparison from a TOML spec")
     bench.add_argument("spec", help="benchmark spec (TOML)")
@@ -224,7 +306,8 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
                        help="Dask scheduler address, or 'local' for a new LocalCluster")
     bench.add_argument("--output", default=None, help="rows file (default: from the spec)")
     bench.add_argument("--fresh", action="store_true",
-                       help="start over: the recorded rows move to <rows>.previous")
+                       help="start over: once the run has started, the recorded rows move to "
+                       "<rows>.previous (then .previous.2, ...: none is overwritten)")
     bench.add_argument("--no-plots", action="store_true", help="skip the PNG plot")
 
     for plugin, function in hook_implementations("register_commands"):
@@ -241,20 +324,70 @@ def _one_line_warning(message, category, filename, lineno, file=None, line=None)
     print(f"qvision: warning: {message}", file=sys.stderr)
 
 
+def _tolerant_streams() -> None:
+    """A terminal or pipe that cannot encode a character gets a replacement, not a traceback."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="replace")
+            except (ValueError, OSError):  # pragma: no cover - a stream that cannot change
+                pass
+
+
+def _say(line: str) -> None:
+    """An error line on stderr, on its own line even when a progress bar was drawn there."""
+    clear = "\r\x1b[K" if getattr(sys.stderr, "isatty", lambda: False)() else ""
+    print(f"{clear}{line}", file=sys.stderr)
+
+
+def _quiet_pipe() -> int:
+    """The reader of stdout went away (``qvision solvers | head -1``): end quietly, as
+    ``yes | head`` does, instead of a BrokenPipeError at exit."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # pragma: no cover - stdout without a descriptor
+        pass
+    return EXIT_PIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
     warnings.showwarning = _one_line_warning
+    _tolerant_streams()
+    arguments = sys.argv[1:] if argv is None else list(argv)
     try:
+        if arguments in (["--version"], ["-V"]):  # without loading a single plugin
+            from . import __version__
+
+            print(f"qvision {__version__}")
+            return 0
         parser, cli = build_parser()
-        args = parser.parse_args(argv)
-        return cli.handlers[args.command](args)
+        args = parser.parse_args(arguments)
+        code = cli.handlers[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handlers below
+        return code
     except KeyboardInterrupt as interrupt:  # before QvisionError: BenchInterrupted is both
-        detail = f": {interrupt}" if str(interrupt) else ""
-        print(f"qvision: interrupted{detail}", file=sys.stderr)
+        detail = str(interrupt)
+        _say(f"qvision: {detail}" if detail.startswith("interrupted") else
+             f"qvision: interrupted{': ' + detail if detail else ''}")
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return _quiet_pipe()
     except QvisionError as error:
-        print(f"qvision: error: {error}", file=sys.stderr)
+        _say(f"qvision: error: {error}")
+        return EXIT_OUTPUT if isinstance(error, OutputError) else EXIT_USAGE
+    except RecursionError:
+        _say("qvision: error: an input is nested too deeply to read; give a flatter file")
         return EXIT_USAGE
+    except OSError as error:  # a write that failed outside qvision's own writers
+        from .files import describe_os_error
+
+        _say(f"qvision: error: {describe_os_error(error, verb='read or write')}")
+        return EXIT_OUTPUT
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,6 +24,7 @@ __all__ = [
     "SolverUnavailableError",
     "PluginError",
     "MissingExtraError",
+    "OutputError",
 ]
 
 
@@ -145,3 +146,15 @@ class PluginError(QvisionError, TypeError):
 
 class MissingExtraError(QvisionError, AttributeError):
     """A solution accessor whose post-processor did not run on this solution."""
+
+
+class OutputError(QvisionError, OSError):
+    """An output cannot be written: a read-only or full disk, no permission. The message
+    names the user's path and the fix."""
+
+    def __init__(self, message: str):
+        self.message = message
+        super().__init__(message)
+
+    def __str__(self) -> str:  # OSError would otherwise print its errno fields
+        return self.message

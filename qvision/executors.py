@@ -200,17 +200,38 @@ class DaskExecutor:
             self.cluster.close()
 
 
+def capped_workers(workers: int | None, jobs: int | None = None) -> int:
+    """Local worker processes for ``jobs`` pieces of work: at most the jobs and the cores
+    (more only start idle processes, each with its own imports). An explicit request that is
+    cut says so in one line; the default (``None``) is all cores, cut silently."""
+    cores = os.cpu_count() or 1
+    wanted = cores if workers is None else workers
+    limit = min(cores, jobs if jobs is not None else cores)
+    if wanted <= max(limit, 1) or wanted == 0:
+        return wanted
+    chosen = max(limit, 1)
+    if workers is not None:
+        import warnings
+
+        work = f"{jobs} pieces of work, " if jobs is not None and jobs < cores else ""
+        warnings.warn(f"{workers} workers asked for; {chosen} started ({work}{cores} cores here)",
+                      stacklevel=3)
+    return chosen
+
+
 @contextmanager
-def executor(workers: int | None = None, scheduler: str | None = None):
+def executor(workers: int | None = None, scheduler: str | None = None, *, jobs: int | None = None):
     """The executor for ``workers`` local processes, or for a Dask ``scheduler``.
 
     ``scheduler="local"`` starts a Dask ``LocalCluster`` of ``workers`` processes; any other
     string is a scheduler address (``tcp://host:8786``). ``workers=0`` runs in-process. On
-    Ctrl-C (or any error) the workers are stopped at once, not waited for.
+    Ctrl-C (or any error) the workers are stopped at once, not waited for. Local workers
+    are capped at ``jobs`` (the work there is) and at the cores (:func:`capped_workers`).
     """
-    workers = (os.cpu_count() or 1) if workers is None else workers
-    if workers < 0:
-        raise ValidationError("workers", f"is {workers}", "use 0 (in-process) or more workers")
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 0):
+        raise ValidationError("workers", f"is {workers!r}", "use 0 (in-process) or more workers")
+    if not scheduler:
+        workers = capped_workers(workers, jobs)
     if scheduler:
         chosen = DaskExecutor(scheduler, max(workers, 1))
     elif workers == 0:
