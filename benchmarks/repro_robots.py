@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from _report import machine, pyplot, write_section
+from _report import machine, write_section
 from qvision.bench import append_row, read_rows
-from qvision.problems.robots import (GameSettings, build_costs, field_trajectories, generate_game, identify,
-                                     tracklet_truth)
+from qvision.problems.robots import GameSettings, build_costs, generate_game, identify, tracklet_truth
 from qvision.problems.robots.baseline import WINDOWS, greedy_oracle
 from qvision.problems.robots.features import TERMS, CostSettings
 from qvision.problems.robots.metrics import MPIRScorer
+from qvision.problems.robots.plot import plot_identification
 from qvision.problems.robots.tuning import tune_weights
 
 HERE = Path(__file__).parent
@@ -84,31 +84,6 @@ def evaluated(rows, key, test, weights, offset, **options):
     append_row(RESULTS, row)
     rows.append(row)
     return row
-
-
-def top_view(game, robot, path: Path) -> None:
-    """Fig. 5.3: log trajectories (dotted), tracklets in field coordinates, matches."""
-    plt = pyplot()
-    position, _ = field_trajectories(game)
-    t, log = game.tracklets, game.log
-    fig, ax = plt.subplots(figsize=(9, 6))
-    colours = plt.cm.tab10(np.arange(log.num_robots) % 10)
-    window = t.frame < 450  # the first 15 s, as the figure shows a moment of play
-    for i in range(log.num_robots):
-        mine = (log.robots == i) & (log.times < 15)
-        ax.plot(log.positions[mine, 0], log.positions[mine, 1], ":", color=colours[i], lw=1.5)
-    for j in np.unique(t.tracklet[window]):
-        rows = window & (t.tracklet == j)
-        colour = colours[robot[j]] if robot[j] >= 0 else (0.6, 0.6, 0.6, 1)
-        ax.plot(position[rows, 0], position[rows, 1], "-", color=colour, lw=2)
-        ax.annotate(f"{j}→{robot[j] if robot[j] >= 0 else '–'}", position[rows][0], fontsize=6)
-    ax.set_xlim(-4.8, 4.8)
-    ax.set_ylim(-3.3, 3.3)
-    ax.set_aspect("equal")
-    ax.set_title(f"{game.name}, first 15 s: log (dotted) and matched tracklets (solid, robot colour; grey: unassigned)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def full_game(rows):
@@ -184,7 +159,7 @@ def main() -> None:
         row = tuned(rows, f"per-game-{game.name}", [game], small, workers=args.workers)
         per_game[game.name] = row
 
-    top_view(test[0], identify(test[0], weights=shipped["weights"], offset=shipped["offset"], **SOLVE).robot,
+    plot_identification(test[0], identify(test[0], weights=shipped["weights"], offset=shipped["offset"], **SOLVE).robot,
              FIGURES / "robots_top_view.png")
     timing = None if args.skip_full_game else full_game(rows)
 

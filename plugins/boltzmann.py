@@ -5,14 +5,16 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.special import logsumexp
 
 from qvision.errors import ValidationError
 from qvision.hookspecs import hookimpl
+from qvision.lazy import lazy_module
 from qvision.params import Bool, Float, Int
 from qvision.posterior import Posterior
 from qvision.result import Result
 from qvision.solver import PostProcessor
+
+special = lazy_module("scipy.special")
 
 
 def boltzmann_posterior(result: Result, problem, *, sigma: float = 1.0,
@@ -34,7 +36,7 @@ def boltzmann_posterior(result: Result, problem, *, sigma: float = 1.0,
     order = np.argsort(energies, kind="stable")
     samples, objectives, energies = samples[order], objectives[order], energies[order]
     exact = log_partition is not None
-    log_a = float(log_partition) if exact else float(logsumexp(-energies)) if len(energies) else 0.0
+    log_a = float(log_partition) if exact else float(special.logsumexp(-energies)) if len(energies) else 0.0
     probabilities = np.exp(-energies - log_a)
     marginals = problem.agreement_marginals(samples, probabilities) if len(samples) else np.zeros(0)
     return Posterior(samples, objectives, energies, probabilities, log_a, exact, marginals,

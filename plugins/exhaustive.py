@@ -5,16 +5,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.special import logsumexp
 
 from qvision.budget import ProblemSize, magnitude
 from qvision.errors import StateBudgetError
 from qvision.hookspecs import hookimpl
+from qvision.lazy import lazy_module
 from qvision.params import Bool, Float, Int
 from qvision.program import BinaryProgram
 from qvision.result import Result
 from qvision.solver import Solver
+
+special = lazy_module("scipy.special")
+sp = lazy_module("scipy.sparse")
 
 
 class _Lowest:
@@ -197,7 +199,7 @@ class Enumeration:
         return keys if self.space is not None else self.all_states.states(keys)
 
     def remember(self, temperature: float, log_terms: list[float]) -> float:
-        log_z = float(logsumexp(log_terms)) + math.log(self.symmetry) if log_terms else -math.inf
+        log_z = float(special.logsumexp(log_terms)) + math.log(self.symmetry) if log_terms else -math.inf
         self._log_partition[float(temperature)] = log_z
         return log_z
 
@@ -205,7 +207,7 @@ class Enumeration:
         """``log Σ_{z feasible} exp(−objective(z)/T)`` (one more pass at a new ``T``)."""
         temperature = float(temperature)
         if temperature not in self._log_partition:
-            terms = [logsumexp(-(objective if mask is None else objective[mask]) / temperature)
+            terms = [special.logsumexp(-(objective if mask is None else objective[mask]) / temperature)
                      for _, objective, _, mask in self.chunks() if mask is None or mask.any()]
             self.remember(temperature, terms)
         log_z = self._log_partition[temperature]
@@ -254,11 +256,11 @@ class ExhaustiveSolver(Solver):
             lowest.offer(keys, objective if energy is None else energy)
             if feasible is None:
                 num_feasible += len(keys) * enumeration.symmetry
-                log_terms.append(logsumexp(-objective / temperature))
+                log_terms.append(special.logsumexp(-objective / temperature))
             else:
                 num_feasible += int(feasible.sum())
                 if feasible.any():
-                    log_terms.append(logsumexp(-objective[feasible] / temperature))
+                    log_terms.append(special.logsumexp(-objective[feasible] / temperature))
         log_z = enumeration.remember(temperature, log_terms)
         keys, energies = lowest.sorted()
         samples = enumeration.states(keys)

@@ -75,7 +75,7 @@ class FeasibleAnnealSolver(Solver):
         **ANNEALING_PARAMETERS,
         "num_reads": Int(100, low=1, doc="chains, annealed together"),
         "num_sweeps": Int(300, low=1, doc="sweeps per chain; a sweep is one move per item"),
-        "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
+        "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True, increasing=True,
                           doc="inverse temperatures at start and end (default: from the "
                               "energy changes of the move set)"),
     }

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvision.errors import LicenceError
+from qvision.errors import LicenceError, ValidationError
 from qvision.hookspecs import hookimpl
 from qvision.miqp import ConvexForm, MIQPOutcome, MIQPSolver, quadratic_variable_count
 from qvision.program import BinaryProgram
@@ -54,7 +54,11 @@ class GurobiSolver(MIQPSolver):
                 model.Params.TimeLimit = time_limit
             model.Params.MIPGap = mip_gap
             if threads is not None:
-                model.Params.Threads = threads
+                try:
+                    model.Params.Threads = threads
+                except gp.GurobiError as error:  # above Gurobi's own range
+                    raise ValidationError("threads", f"is {threads}; Gurobi refused it ({error})",
+                                          "give at most the machine's cores, or leave it out") from None
             if seed is not None:
                 model.Params.Seed = seed
             try:

@@ -17,6 +17,9 @@ from qvision.interrupt import deferred_interrupt, read_progress
 from qvision.params import Choice, Float, Int, Seq
 from qvision.solver import Solver
 
+MAX_TROTTER = 10_000
+DEFAULT_TROTTER = 4  # OpenJij's own default number of slices
+
 
 class OpenJijSolver(Solver):
     """OpenJij's ``SASampler`` (``method="sa"``) or ``SQASampler`` (``method="sqa"``)."""
@@ -35,13 +38,16 @@ class OpenJijSolver(Solver):
         "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
                           doc="sa: inverse temperatures at start and end (default: OpenJij's "
                               "from the BQM); sqa: the end value is its fixed β"),
-        "trotter": Int(None, low=2, doc="sqa: Trotter slices (OpenJij's default when None)"),
+        "trotter": Int(None, low=2, high=MAX_TROTTER,
+                       doc="sqa: Trotter slices (OpenJij's default when None); each multiplies the work"),
         "seed": Int(None, low=0, high=2**31 - 1, doc="random seed (then one call per read)"),
     }
 
     @classmethod
     def check_size(cls, size: ProblemSize, params) -> None:
-        check_annealing_size(cls.name, size, params["num_reads"], params["num_sweeps"],
+        # SQA anneals every Trotter slice: the work and the memory grow with their number.
+        slices = (params.get("trotter") or DEFAULT_TROTTER) if params.get("method") == "sqa" else 1
+        check_annealing_size(cls.name, size, params["num_reads"], params["num_sweeps"] * slices,
                              params["budget_seconds"])
 
     def run(self, bqm, *, method: str, num_reads: int, num_sweeps: int,

@@ -7,24 +7,34 @@
 (3, 3)
 """
 
-from .dispatch import Resolve
-from .errors import (BudgetError, LicenceError, MissingDependencyError, MissingExtraError, PluginError,
-                     QvisionError, SolverUnavailableError, StateBudgetError, UnknownNameError,
-                     UnknownParameterError, UnknownSolverError, UnsupportedProblemError,
-                     ValidationError)
-from .hookspecs import hookimpl
-from .params import ParameterError
-from .posterior import Posterior
-from .problem import Problem, load
-from .program import BinaryProgram
-from .registry import (get_postprocessor, get_solver, postprocessors, problem_kinds,
-                       register_plugin, solvers, unregister_plugin)
-from .result import PartitionFunction, Result
-from .solution import Solution
-from .solve import solve
-from .solver import PostProcessor, Solver
+import importlib
+from importlib import metadata as _metadata
 
-__version__ = "0.1.0"
+try:
+    __version__ = _metadata.version("qvision")
+except _metadata.PackageNotFoundError:  # run from a source tree that was never installed
+    __version__ = "0.0.0+unknown"
+
+# Where each public name lives. They load on first use (PEP 562), so that `import qvision`,
+# `qvision --version` and `qvision --help` do not pay for dimod and scipy up front.
+_HOMES = {
+    "Resolve": "dispatch", "ParameterError": "params", "Posterior": "posterior",
+    "Problem": "problem", "load": "problem", "BinaryProgram": "program",
+    "PartitionFunction": "result", "Result": "result", "Solution": "solution",
+    "PostProcessor": "solver", "Solver": "solver", "hookimpl": "hookspecs",
+    **{name: "registry" for name in ("get_postprocessor", "get_solver", "postprocessors",
+                                     "problem_kinds", "register_plugin", "solvers",
+                                     "unregister_plugin")},
+    **{name: "errors" for name in (
+        "BudgetError", "LicenceError", "MissingDependencyError", "MissingExtraError",
+        "PluginError", "QvisionError", "SolverUnavailableError", "StateBudgetError",
+        "UnknownNameError", "UnknownParameterError", "UnknownSolverError",
+        "UnsupportedProblemError", "ValidationError", "OutputError")},
+}
+
+# Bound now, not lazily: the submodule of the same name would otherwise shadow the function
+# once anything imports it (numpy is all it loads).
+from .solve import solve  # noqa: E402
 
 __all__ = [
     "BinaryProgram", "Result", "Solution", "Problem", "Solver", "PostProcessor", "Resolve",
@@ -34,5 +44,18 @@ __all__ = [
     "QvisionError", "ValidationError", "ParameterError", "UnknownNameError", "UnknownSolverError",
     "UnknownParameterError", "UnsupportedProblemError", "MissingDependencyError",
     "BudgetError", "StateBudgetError", "LicenceError", "SolverUnavailableError", "PluginError",
-    "MissingExtraError", "__version__",
+    "MissingExtraError", "OutputError", "__version__",
 ]
+
+
+def __getattr__(name: str):
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module 'qvision' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

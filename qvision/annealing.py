@@ -6,13 +6,15 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
-import dimod
 import numpy as np
 
 from .budget import ProblemSize, check_annealing_size
 from .interrupt import deferred_interrupt, read_progress
+from .lazy import lazy_module
 from .params import Float, Int, Seq
 from .solver import Solver
+
+dimod = lazy_module("dimod")
 
 __all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS", "logical_beta_range", "warm_start_beta_range",
            "WARM_START_COOLING", "WARM_SHARE"]
@@ -34,7 +36,7 @@ WARM_SHARE = 0.5
 ANNEALING_PARAMETERS = {
     "num_reads": Int(100, low=1, doc="independent annealing runs"),
     "num_sweeps": Int(1000, low=1, doc="sweeps per run"),
-    "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True,
+    "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True, increasing=True,
                       doc="inverse temperatures at start and end (default: from the BQM)"),
     "seed": Int(None, low=0, high=2**32 - 1, doc="random seed"),
     "budget_seconds": Float(1800.0, low=0, low_open=True,

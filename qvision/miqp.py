@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
-import scipy.sparse as sp
 
 from .budget import BudgetError, ProblemSize, magnitude
 from .errors import MissingDependencyError, ValidationError
@@ -37,6 +36,9 @@ from .program import BinaryProgram
 from .result import Result
 from .solver import Solver
 from .sparse import row_ids
+from .lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")
 
 __all__ = ["REGULARISATIONS", "ConvexForm", "regularise", "min_eigenvalue", "relative_gap",
            "MIQPSolver", "MIQPOutcome"]
@@ -46,6 +48,9 @@ REGULARISATION = Choice("none", REGULARISATIONS, doc="Hessian treatment (module 
 
 # Eigenvalues this far below zero still count as PSD; shifts add it as a safety margin.
 _PSD_TOLERANCE = 1e-8
+
+# More solver threads than this is no machine a MIQP solver runs on (SCIP stops at 64).
+MAX_THREADS = 64
 
 
 @dataclass(frozen=True)
@@ -255,7 +260,8 @@ class MIQPSolver(Solver):
         "time_limit": Float(None, low=0, low_open=True,
                             doc="seconds; the status is time_limit when it is reached"),
         "mip_gap": Float(0.0, low=0, high=1, doc="relative gap at which the solve stops"),
-        "threads": Int(None, low=1, doc="solver threads (default: the backend's choice)"),
+        "threads": Int(None, low=1, high=MAX_THREADS,
+                       doc="solver threads (default: the backend's choice)"),
         "seed": Int(None, low=0, high=2**31 - 1, doc="the backend's random seed"),
         "regularisation": REGULARISATION,
     }

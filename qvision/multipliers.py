@@ -58,6 +58,7 @@ def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
                         "lowest_energy_feasible": holds, "best_objective": objective})
         if best is None or (objective is not None and objective < best[0]):
             best = (np.inf if objective is None else objective, result)
+            result.info["multiplier_round"] = round_
         if holds or round_ == MAX_ROUNDS:
             break
         # Rise by GROWTH, or faster where that is needed to reach the provable bound by the

@@ -250,20 +250,25 @@ class Choice(Param):
 class Seq(Param):
     """A list of values of one declared kind, optionally of a fixed length."""
 
-    def __init__(self, item: Param, *, length: int | None = None, default=_UNSET, **kwargs):
+    def __init__(self, item: Param, *, length: int | None = None, default=_UNSET,
+                 increasing: bool = False, **kwargs):
         super().__init__(default, **kwargs)
-        self.item, self.length = item, length
+        self.item, self.length, self.increasing = item, length, increasing
 
     def _check(self, value):
         if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, (Sequence, np.ndarray)):
             raise _Reject
         if self.length is not None and len(value) != self.length:
             raise _Reject
-        return [self.item.check(v) for v in value]
+        checked = [self.item.check(v) for v in value]
+        if self.increasing and any(b < a for a, b in zip(checked, checked[1:])):
+            raise _Reject  # e.g. a schedule [hot, cold] written the wrong way round
+        return checked
 
     def _rule(self):
         count = f"{self.length} " if self.length is not None else ""
-        return f"a list of {count}values, each {self.item.rule()}"
+        order = ", in increasing order" if self.increasing else ""
+        return f"a list of {count}values, each {self.item.rule()}{order}"
 
     def _parse(self, text):
         try:

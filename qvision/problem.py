@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from .errors import QvisionError, ValidationError
-from .files import write_text_atomic
+from .files import parse_json, read_text, write_text_atomic
 from .jsonable import jsonable
 from .program import BinaryProgram
 
@@ -127,28 +127,19 @@ def load(source: str | Path) -> Problem:
 
     text = str(source)
     path = Path(text) if len(text) < 4096 and "\n" not in text else None
-    if path is not None and path.is_dir():
-        raise ValidationError("problem file", f"{path} is a folder",
-                              "give the file written by problem.to_json(path)")
-    if path is not None and path.is_file():
-        try:
-            text = path.read_text()
-        except UnicodeDecodeError:
-            raise ValidationError("problem file", f"{path} is not a text file",
-                                  "give the file written by problem.to_json(path)") from None
-    elif not text.lstrip().startswith("{"):
-        raise ValidationError("problem file", f"{text} does not exist",
-                              "give the file written by problem.to_json(path)")
+    fix = "give the file written by problem.to_json(path)"
+    is_json = text.lstrip().startswith("{")
+    if path is not None and (path.exists() or not is_json):
+        text = read_text(path, "problem file", fix)  # a folder, a FIFO, not UTF-8: one line each
     where = path if path is not None and path.is_file() else "the problem JSON"
-    try:
-        document = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValidationError("problem file", f"{where} is not valid JSON ({err})",
-                              "write it with problem.to_json(path)") from None
+    document = parse_json(text, "problem file", where, "write it with problem.to_json(path)")
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise ValidationError("problem file", f"{where} lacks \"format\": \"{FORMAT}\"",
                               "write it with problem.to_json(path)")
-    cls = get_problem_class(document.get("kind", ""))
+    if not isinstance(document.get("kind"), str) or not document["kind"]:
+        raise ValidationError("problem file", f"{where} has no \"kind\" (the problem family's name)",
+                              "write it with problem.to_json(path); `qvision problems` lists the kinds")
+    cls = get_problem_class(document["kind"])
     version = document.get("version")
     if version != VERSION:
         raise ValidationError("problem file", f"{where} has version {version!r}; this qvision "

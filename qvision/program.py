@@ -18,10 +18,12 @@ from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Protocol, Union
 
 import numpy as np
-import scipy.sparse as sp
 
 from .errors import ValidationError
 from .sparse import row_entries, row_ids
+from .lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")
 
 if TYPE_CHECKING:
     import dimod

@@ -90,11 +90,12 @@ def _reject_plugin(name: str, reason: str) -> None:
     warnings.warn(f"qvision plugin {name!r} is skipped: {reason}", stacklevel=3)
 
 
-def plugin_errors() -> dict[str, str]:
-    """Plugins (and classes) that were skipped, with the reason."""
+def plugin_errors(hook: str | None = None) -> dict[str, str]:
+    """Plugins (and classes) that were skipped, with the reason; with ``hook`` (such as
+    ``"register_solvers"``) only the classes of that table, which is all that is built."""
     plugin_manager()
-    return dict(_load_errors) | {key: why for table in _all_rejections().values()
-                                 for key, why in table.items()}
+    tables = _all_rejections() if hook is None else {hook: (_registry(hook), _rejections[hook])[1]}
+    return dict(_load_errors) | {key: why for table in tables.values() for key, why in table.items()}
 
 
 def register_plugin(plugin, name: str | None = None) -> None:

@@ -107,10 +107,20 @@ class Solution:
     @property
     def message(self) -> str:
         """One line saying what was found."""
-        solver = self.result.info.get("solver", "solver")
+        info = self.result.info
+        solver = info.get("solver", "solver")
+        rounds = info.get("multiplier_rounds", 1)
+        # The answer's own round: with several multiplier rounds, the round it came from.
+        where = (f" in multiplier round {info.get('multiplier_round', rounds)} of {rounds}"
+                 if rounds > 1 else "")
         if self.feasible:
-            return (f"{solver}: best feasible objective {self.objective:.6g} "
-                    f"({self.result.feasible_fraction:.1%} of {self.result.num_reads} reads feasible)")
+            return (f"{solver}: best feasible objective {self.objective:.6g}{where} "
+                    f"({self.result.feasible_fraction:.1%} of its {self.result.num_reads} reads feasible)")
+        if info.get("status") == "time_limit":
+            limit = info.get("parameters", {}).get("time_limit")
+            within = f" of {limit:g} s" if isinstance(limit, (int, float)) else ""
+            return (f"{solver}: stopped at its time limit{within} before it found a feasible "
+                    "answer; raise time_limit")
         return (f"{solver}: no feasible sample among {self.result.num_reads} reads; raise the "
                 "penalty multipliers or the number of reads, or use an exact solver")
 

@@ -20,6 +20,11 @@ __all__ = ["solve", "run_solver"]
 def _post_chain(post, post_params) -> list[tuple[type, dict[str, Any]]]:
     """The post-processors with checked parameters, before any solving starts."""
     names = [post] if isinstance(post, str) else list(post or ())
+    if not all(isinstance(name, str) for name in names):
+        raise ValidationError("post", f"is {post!r}", 'give names from qvision.postprocessors(), e.g. post=["<name>"]')
+    if post_params is not None and not isinstance(post_params, Mapping):
+        raise ValidationError("post_params", f"is {post_params!r}, not a mapping",
+                              'key it by post-processor name: {"<name>": {"<parameter>": value}}')
     post_params = dict(post_params or {})
     unused = set(post_params) - set(names)
     if unused:
@@ -61,6 +66,11 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
     -------
     Solution
     """
+    if not isinstance(problem, (Problem, BinaryProgram)):
+        raise ValidationError("problem", f"is {type(problem).__name__}, not a problem",
+                              "pass a qvision Problem (a family's model object) or a BinaryProgram")
+    if not isinstance(solver, str):
+        raise ValidationError("solver", f"is {solver!r}, not a name", "pass a name from qvision.solvers()")
     cls = get_solver(solver)
     resolved = cls.resolve_parameters(params)  # fail on a bad parameter before compiling
     chain = _post_chain(post, post_params)

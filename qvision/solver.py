@@ -111,7 +111,7 @@ class Solver(_Plugin, abc.ABC):
 
     category = "solver"
     consumes: ClassVar[str]
-    problem_types: ClassVar[tuple[type, ...]] = ()
+    problem_types: ClassVar[tuple[type | str, ...]] = ()
     supports_multipliers: ClassVar[bool] = False
     exact_partition_function: ClassVar[bool] = False
     # The declared parameter that sets how many samples come back (num_reads, num_samples),
@@ -158,10 +158,17 @@ class Solver(_Plugin, abc.ABC):
         is hopeless; called before compiling (estimated size) and after (exact size)."""
 
     @classmethod
+    def takes_problem(cls, problem) -> bool:
+        """Whether ``problem`` is of one of ``problem_types``: a class, or a registered problem
+        kind by name (which lets a solver's module declare it without importing the family)."""
+        return any(isinstance(problem, t) if isinstance(t, type) else getattr(problem, "kind", None) == t
+                   for t in cls.problem_types)
+
+    @classmethod
     def check_problem(cls, problem) -> None:
         """Raise :class:`UnsupportedProblemError` when this solver cannot take ``problem``."""
-        if cls.consumes == "problem" and not isinstance(problem, cls.problem_types or ()):
-            kinds = ", ".join(t.__name__ for t in cls.problem_types)
+        if cls.consumes == "problem" and not cls.takes_problem(problem):
+            kinds = ", ".join(getattr(t, "__name__", str(t)) for t in cls.problem_types)
             got = type(problem).__name__ if problem is not None else "a bare BinaryProgram"
             raise UnsupportedProblemError(
                 f"solver {cls.name!r} solves {kinds} problems only, not {got}; "

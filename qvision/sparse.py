@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
+
+from .lazy import lazy_module
+
+sp = lazy_module("scipy.sparse")
 
 __all__ = ["row_ids", "row_entries"]
 

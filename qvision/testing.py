@@ -122,7 +122,7 @@ def check_solver(name: str, params: Mapping[str, Any] | None = None, *,
     ran = []
     for case in cases or known_answer_problems():
         program_only = isinstance(case.problem, BinaryProgram)
-        if cls.consumes == "problem" and (program_only or not isinstance(case.problem, cls.problem_types)):
+        if cls.consumes == "problem" and (program_only or not cls.takes_problem(case.problem)):
             continue
         try:
             solution = solve(case.problem, solver=name, **dict(params or {}))

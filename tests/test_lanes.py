@@ -17,7 +17,7 @@ from qvision.problems.lanes.actions import extract_actions, likely_sequences, or
 from qvision.problems.lanes.generator import ACTIONS, drive, drive_many, urban_map
 from qvision.problems.lanes.lanemap import LaneMap, read_map, write_map
 from qvision.problems.lanes.model import LaneAssignment
-from qvision.problems.lanes.viterbi import best_paths, forward_backward, log_partition, viterbi
+from qvision.problems.lanes.decoding import best_paths, forward_backward, log_partition, viterbi
 
 WORLD = urban_map()
 

@@ -1,11 +1,24 @@
 """Balanced k-means (thesis chapter 7): the model, its baseline, tasks and metrics."""
 
-from .baseline import BalancedKMeansFit, balanced_kmeans
-from .enumeration import BalancedPartitions
-from .metrics import align_labels, clustering_scores
-from .model import BalancedKMeans, Clustering
-from .synthetic import ClusteringTask, generate_clusters
+# Each public name loads with its submodule on first use (the family's plugin module,
+# which `qvision --help` imports, must not pull in scipy, networkx or torch).
+from qvision.lazy import lazy_exports
+
+_HOMES = {
+    "BalancedKMeansFit": "baseline", "balanced_kmeans": "baseline",
+    "BalancedPartitions": "enumeration",
+    "align_labels": "metrics", "clustering_scores": "metrics",
+    "BalancedKMeans": "model", "Clustering": "model",
+    "ClusteringTask": "synthetic", "generate_clusters": "synthetic",
+}
+
 
 __all__ = ["BalancedKMeans", "Clustering", "BalancedPartitions", "BalancedKMeansFit",
            "balanced_kmeans", "ClusteringTask", "generate_clusters", "align_labels",
            "clustering_scores"]
+
+__getattr__ = lazy_exports(__name__, _HOMES)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -26,7 +26,7 @@ class BalancedKMeansFit:
 
 
 def balanced_kmeans(points: np.ndarray, sizes, *, max_iter: int = 1000, seed=None,
-                    init: np.ndarray | None = None) -> BalancedKMeansFit:
+                    init: np.ndarray | None = None, tick=None) -> BalancedKMeansFit:
     """Cluster ``points`` into clusters of exactly ``sizes`` points.
 
     Parameters
@@ -40,6 +40,8 @@ def balanced_kmeans(points: np.ndarray, sizes, *, max_iter: int = 1000, seed=Non
         Seeds the k-means++ initialisation.
     init : (K, d) array, optional
         Initial centres instead of k-means++.
+    tick : callable, optional
+        Called after every iteration (a progress bar's update).
     """
     points = np.asarray(points, dtype=np.float64)
     sizes = np.asarray(sizes, dtype=np.int64)
@@ -61,4 +63,6 @@ def balanced_kmeans(points: np.ndarray, sizes, *, max_iter: int = 1000, seed=Non
             return BalancedKMeansFit(labels, centres, iteration, True)
         labels = new_labels
         centres = np.stack([points[labels == k].mean(axis=0) for k in range(len(sizes))])
+        if tick is not None:
+            tick()
     return BalancedKMeansFit(labels, centres, max_iter, False)

@@ -19,6 +19,10 @@ from .enumeration import BalancedPartitions
 __all__ = ["BalancedKMeans", "Clustering", "validate_points", "validate_sizes"]
 
 
+# Squared distances of coordinates beyond this overflow float64 (1e300 squared is inf).
+MAX_COORDINATE = 1e100
+
+
 def validate_points(points, field: str = "points") -> np.ndarray:
     """Points as a finite ``(n_points, n_features)`` float array, or a clear error."""
     try:
@@ -26,6 +30,9 @@ def validate_points(points, field: str = "points") -> np.ndarray:
     except (TypeError, ValueError):
         raise ValidationError(field, "is not a numeric array",
                               "pass an (n_points, n_features) array of numbers") from None
+    if array.size == 0:
+        raise ValidationError(field, f"is empty (shape {array.shape})",
+                              "pass at least one point with at least one feature")
     if array.ndim != 2:
         raise ValidationError(field, f"has {array.ndim} dimension(s), expected 2",
                               "pass an (n_points, n_features) array; use x.reshape(-1, 1) "
@@ -37,6 +44,10 @@ def validate_points(points, field: str = "points") -> np.ndarray:
     if bad.size:
         raise ValidationError(field, f"has NaN or infinite values in rows {bad[:10].tolist()}",
                               "remove or impute those points")
+    largest = float(np.abs(array).max())
+    if largest > MAX_COORDINATE:
+        raise ValidationError(field, f"has a value of {largest:.3g}, whose squared distances overflow",
+                              "rescale the points (standardise each feature, for instance)")
     return array
 
 

@@ -10,12 +10,13 @@ import numpy as np
 from qvision.cli import int_at_least
 from qvision.hookspecs import hookimpl
 
-from .model import BalancedKMeans
 from .solver import BalancedKMeansSolver
 
 
 @hookimpl
 def register_problems(register):
+    from .model import BalancedKMeans  # here, not above: `qvision --help` stays light
+
     register(BalancedKMeans)
 
 

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from qvision.budget import BudgetError, ProblemSize, magnitude
+from qvision.interrupt import read_progress
 from qvision.params import Int
 from qvision.program import BinaryProgram
 from qvision.result import Result
 from qvision.solver import Solver
 
-from .baseline import balanced_kmeans
-from .model import BalancedKMeans
+if TYPE_CHECKING:
+    from .model import BalancedKMeans
+
 
 
 class BalancedKMeansSolver(Solver):
@@ -19,7 +23,7 @@ class BalancedKMeansSolver(Solver):
 
     name = "balanced-kmeans"
     consumes = "problem"
-    problem_types = (BalancedKMeans,)
+    problem_types = ("balanced-kmeans",)  # by kind: listing solvers loads no scipy
     summary = "classical balanced k-means baseline (assignment by linear sum assignment)"
     sample_count_parameter = "n_init"
     parameters = {
@@ -28,8 +32,9 @@ class BalancedKMeansSolver(Solver):
         "seed": Int(None, low=0, doc="random seed"),
     }
 
-    # One linear sum assignment of points to n slots is O(n³); past this it is hours.
-    MAX_POINTS = 20000
+    # One linear sum assignment of points to n slots is O(n³): here 0.8 s an iteration at
+    # 4000 points (30 s for a run of 37), about 6 s at 8000; past that a run is an hour.
+    MAX_POINTS = 8000
 
     @classmethod
     def check_size(cls, size: ProblemSize, params) -> None:
@@ -37,13 +42,17 @@ class BalancedKMeansSolver(Solver):
             raise BudgetError(
                 f"balanced-kmeans: each iteration solves a {magnitude(size.items)} × "
                 f"{magnitude(size.items)} assignment (O(n³)); past {magnitude(cls.MAX_POINTS)} "
-                "points that is hours; cluster a sample of the points, or fewer at a time")
+                "points a run takes an hour or more; cluster a sample of the points, or fewer at a time")
 
     def run(self, problem: BalancedKMeans, program: BinaryProgram, *, max_iter: int,
             n_init: int, seed: int | None) -> Result:
+        from .baseline import balanced_kmeans
+
         rng = np.random.default_rng(seed)
-        fits = [balanced_kmeans(problem.points, problem.sizes, max_iter=max_iter, seed=rng)
-                for _ in range(n_init)]
+        # Iterations are seconds each on thousands of points: show that the run is alive.
+        with read_progress(max_iter * n_init, "balanced-kmeans iterations") as tick:
+            fits = [balanced_kmeans(problem.points, problem.sizes, max_iter=max_iter, seed=rng, tick=tick)
+                    for _ in range(n_init)]
         samples = np.stack([problem.encode(fit.labels) for fit in fits])
         info = {"status": "converged" if all(f.converged for f in fits) else "iteration_limit",
                 "iterations": [f.iterations for f in fits]}

@@ -2,15 +2,25 @@
 maps, a synthetic urban generator, the lane-graph HMM as a problem family, Viterbi, and the
 actions read off the decoded lanes."""
 
-from .actions import (Annotation, action_probabilities, block_sequences, extract_actions,
-                      likely_sequences, ordered_sequence, path_posterior)
-from .annotate import (Annotated, action_metrics, annotate_all, annotate_one, read_trajectories,
-                       write_trajectories)
-from .generator import ACTIONS, Trajectory, UrbanMap, drive, drive_many, urban_map
-from .lanemap import LaneMap, read_map, write_map
-from .model import LaneAssignment, LanePath, transition_matrix
-from .plot import plot_annotations
-from .viterbi import ViterbiSolver, best_paths, forward_backward, log_partition, viterbi
+# Each public name loads with its submodule on first use (the family's plugin module,
+# which `qvision --help` imports, must not pull in scipy, networkx or torch).
+from qvision.lazy import lazy_exports
+
+_HOMES = {
+    "Annotation": "actions", "action_probabilities": "actions", "block_sequences": "actions",
+    "extract_actions": "actions", "likely_sequences": "actions", "ordered_sequence": "actions",
+    "path_posterior": "actions",
+    "Annotated": "annotate", "action_metrics": "annotate", "annotate_all": "annotate",
+    "annotate_one": "annotate", "read_trajectories": "annotate", "write_trajectories": "annotate",
+    "ACTIONS": "generator", "Trajectory": "generator", "UrbanMap": "generator",
+    "drive": "generator", "drive_many": "generator", "urban_map": "generator",
+    "LaneMap": "lanemap", "read_map": "lanemap", "write_map": "lanemap",
+    "LaneAssignment": "model", "LanePath": "model", "transition_matrix": "model",
+    "plot_annotations": "plot",
+    "ViterbiSolver": "decoding", "best_paths": "decoding", "forward_backward": "decoding",
+    "log_partition": "decoding", "viterbi": "decoding",
+}
+
 
 __all__ = ["LaneMap", "read_map", "write_map", "UrbanMap", "urban_map", "Trajectory", "drive",
            "drive_many", "ACTIONS", "LaneAssignment", "LanePath", "transition_matrix", "viterbi",
@@ -18,3 +28,9 @@ __all__ = ["LaneMap", "read_map", "write_map", "UrbanMap", "urban_map", "Traject
            "extract_actions", "ordered_sequence", "likely_sequences", "block_sequences",
            "action_probabilities", "path_posterior", "Annotated", "annotate_one", "annotate_all",
            "action_metrics", "read_trajectories", "write_trajectories", "plot_annotations"]
+
+__getattr__ = lazy_exports(__name__, _HOMES)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

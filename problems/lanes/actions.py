@@ -44,6 +44,9 @@ class Annotation:
 
     actions: np.ndarray
     valid: bool
+    # log posterior probability of the path, where it is known (path_posterior): on a long
+    # trajectory every single path's probability underflows to 0.0, its log does not.
+    log_probability: float = float("nan")
 
     @property
     def names(self) -> list[str]:
@@ -200,11 +203,26 @@ def extract_actions(problem: LaneAssignment, choice) -> Annotation:
 def path_posterior(problem: LaneAssignment, paths: int = 10) -> list[tuple[Annotation, float]]:
     """The ``paths`` best paths' annotations with their exact posterior probabilities
     (``exp(−cost − log Z)``, ``Z`` by the forward algorithm), best first."""
-    from .viterbi import best_paths, log_partition
+    from .decoding import best_paths, log_partition
 
     choice, cost = best_paths(problem, paths)
-    probability = np.exp(-cost - log_partition(problem))
-    return [(extract_actions(problem, c), float(p)) for c, p in zip(choice, probability)]
+    log_p = -cost - log_partition(problem)
+    out = []
+    for c, lp in zip(choice, log_p):
+        annotation = extract_actions(problem, c)
+        annotation.log_probability = float(lp)
+        out.append((annotation, float(np.exp(lp))))
+    return out
+
+
+def _relative_weights(posterior) -> np.ndarray:
+    """The paths' probabilities normalised over them, from their logs where known (the
+    probabilities themselves may all be 0.0 on a long trajectory)."""
+    logs = np.array([a.log_probability for a, _ in posterior], dtype=float)
+    if len(logs) and np.isfinite(logs).all():
+        return np.exp(logs - logs.max()) / np.exp(logs - logs.max()).sum()
+    p = np.array([p for _, p in posterior], dtype=float)
+    return p / p.sum() if p.sum() > 0 else np.full(len(p), 1.0 / max(len(p), 1))
 
 
 def action_probabilities(problem: LaneAssignment, paths: int = 10, posterior=None) -> tuple[np.ndarray, float]:
@@ -213,8 +231,8 @@ def action_probabilities(problem: LaneAssignment, paths: int = 10, posterior=Non
     posterior = path_posterior(problem, paths) if posterior is None else posterior
     mass = sum(p for _, p in posterior)
     out = np.zeros((problem.num_steps, len(ACTIONS)))
-    for annotation, p in posterior:
-        out[np.arange(problem.num_steps), annotation.actions] += p / mass
+    for (annotation, _), weight in zip(posterior, _relative_weights(posterior)):
+        out[np.arange(problem.num_steps), annotation.actions] += weight
     return out, float(mass)
 
 

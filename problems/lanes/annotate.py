@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from qvision.errors import ValidationError
-from qvision.files import write_text_atomic
+from qvision.files import read_json, write_text_atomic
 
 from .actions import (action_probabilities, block_sequences, extract_actions, likely_sequences,
                       ordered_sequence, path_posterior)
@@ -43,13 +43,7 @@ def write_trajectories(path: str | Path, trajectories: list[Trajectory]) -> Path
 def read_trajectories(path: str | Path) -> list[dict[str, Any]]:
     """Rows ``{"id", "positions" (T, 2) array, "actions" (T,) indices or None}``."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValidationError("trajectories", f"{path} does not exist", "give a trajectory JSON file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError, IsADirectoryError) as error:
-        raise ValidationError("trajectories", f"{path} is not a JSON file ({type(error).__name__})",
-                              "give a trajectory JSON file (see qvision.problems.lanes.annotate)") from None
+    data = read_json(path, "trajectories", "give a trajectory JSON file (see qvision.problems.lanes.annotate)")
     if not isinstance(data, dict) or not isinstance(data.get("trajectories"), list):
         raise ValidationError("trajectories", f"{path} has no \"trajectories\" list",
                               "see the format in qvision.problems.lanes.annotate")
@@ -101,7 +95,7 @@ def annotate_one(lane_map: LaneMap, row: dict, *, solver: str = "viterbi", top: 
     except ValidationError as error:
         return Annotated(row["id"], error=str(error))
     if solver == "viterbi":  # the same answer as qvision.solve(..., "viterbi"), without compiling
-        from .viterbi import viterbi
+        from .decoding import viterbi
 
         choice = viterbi(problem)[0]
     else:

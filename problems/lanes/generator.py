@@ -220,7 +220,12 @@ def _maneuvers(actions: np.ndarray) -> list:
     return [(int(actions[s]), int(s), int(e)) for s, e in zip(starts, ends) if actions[s] != CRUISE]
 
 
-def drive_many(world: UrbanMap, count: int, *, seed: int | None = None, **kwargs) -> list[Trajectory]:
-    """``count`` trajectories from one seeded generator (see :func:`drive`)."""
+def drive_many(world: UrbanMap, count: int, *, seed: int | None = None, progress: bool = False,
+               **kwargs) -> list[Trajectory]:
+    """``count`` trajectories from one seeded generator (see :func:`drive`); ``progress``
+    shows a bar on a terminal."""
+    from tqdm import tqdm
+
     rng = np.random.default_rng(seed)
-    return [drive(world, rng, **kwargs) for _ in range(count)]
+    return [drive(world, rng, **kwargs) for _ in tqdm(range(count), desc="trajectories", unit="trajectory",
+                                                       leave=False, disable=None if progress else True)]

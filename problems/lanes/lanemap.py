@@ -22,13 +22,16 @@ import networkx as nx
 import numpy as np
 
 from qvision.errors import ValidationError
-from qvision.files import write_text_atomic
+from qvision.files import read_json, write_text_atomic
 
 __all__ = ["LaneMap", "read_map", "write_map", "TURNS", "RELATIONS"]
 
 TURNS = ("straight", "left", "right")
 RELATIONS = ("successor", "predecessor", "left", "right")
 _OPPOSITE = {"left": "right", "right": "left"}
+
+# Coordinates beyond this are no local map in metres (and overflow the emission costs).
+MAX_COORDINATE = 1e6
 
 
 class LaneMap:
@@ -56,6 +59,10 @@ class LaneMap:
                                       "give at least two (x, y) points")
             if not np.all(np.isfinite(line)):
                 raise ValidationError(f"segment {sid!r}", "has NaN or infinite points", "give finite coordinates")
+            if np.abs(line).max() > MAX_COORDINATE:
+                raise ValidationError(f"segment {sid!r}", f"has a point {np.abs(line).max():.3g} m from the origin",
+                                      f"lane maps are metres in a local frame, within {MAX_COORDINATE:.0e} m "
+                                      "of its origin (subtract a reference point)")
             if np.linalg.norm(np.diff(line, axis=0), axis=1).sum() <= 1e-9:
                 raise ValidationError(f"segment {sid!r}", "has zero length",
                                       "drop it or give its polyline two distinct points")
@@ -164,6 +171,11 @@ class LaneMap:
         if not isinstance(data, dict) or "segments" not in data:
             raise ValidationError("map", "has no \"segments\" list", "see the format in qvision.problems.lanes.lanemap")
         try:
+            ids = [str(s["id"]) for s in data["segments"]]
+            repeated = sorted({sid for sid in ids if ids.count(sid) > 1}) if len(set(ids)) < len(ids) else []
+            if repeated:
+                raise ValidationError("map", f"has the segment id {repeated[0]!r} more than once "
+                                      f"({len(repeated)} ids repeated)", "give every segment its own id")
             segments = {str(s["id"]): (s["polyline"], s.get("turn", "straight")) for s in data["segments"]}
             successors = [(str(u), str(v)) for u, v in data.get("successors", [])]
             neighbours = [(str(u), str(v), side) for u, v, side in data.get("neighbours", [])]
@@ -174,14 +186,7 @@ class LaneMap:
 
 
 def read_map(path: str | Path) -> LaneMap:
-    path = Path(path)
-    try:
-        return LaneMap.from_dict(json.loads(path.read_text()))
-    except FileNotFoundError:
-        raise ValidationError("map", f"{path} does not exist", "give a lane map JSON file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError, IsADirectoryError) as error:
-        raise ValidationError("map", f"{path} is not a JSON file ({type(error).__name__})",
-                              "give a lane map JSON file") from None
+    return LaneMap.from_dict(read_json(path, "map", "give a lane map JSON file"))
 
 
 def write_map(path: str | Path, lane_map: LaneMap) -> Path:

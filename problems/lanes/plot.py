@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qvision.files import write_atomic
+from qvision.files import save_figure
 
 from .generator import ACTIONS
 from .lanemap import LaneMap
@@ -20,7 +20,8 @@ COLOURS = {"cruise": "tab:grey", "turn_left": "tab:blue", "turn_right": "tab:ora
 def plot_annotations(lane_map: LaneMap, trajectories: list[tuple[np.ndarray, np.ndarray]],
                      path: str | Path, *, title: str = "") -> Path:
     """Save the map's centre lines and each ``(positions (T, 2), actions (T,))`` as dots in
-    their action's colour, zoomed to the trajectories, as PNG (atomically)."""
+    their action's colour, zoomed to the trajectories, in the format of ``path``'s suffix
+    (atomically)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -51,7 +52,7 @@ def plot_annotations(lane_map: LaneMap, trajectories: list[tuple[np.ndarray, np.
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        write_atomic(path, lambda temporary: fig.savefig(temporary, dpi=110, format="png"), suffix=".png")
+        save_figure(fig, path)
     finally:
         plt.close(fig)
     return path

@@ -7,15 +7,27 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from qvision.cli import int_at_least, number_at_least
+from qvision.files import Output, check_outputs
 from qvision.hookspecs import hookimpl
 
-from .model import LaneAssignment
-from .viterbi import ViterbiSolver
+from .decoding import ViterbiSolver
+
+# Budgets on the size knobs: beyond them a run is hours or gigabytes, not a mistake's cost.
+MAX_TRAJECTORIES = 100_000
+MAX_STEPS = 100_000
+MAX_SAMPLES = 20_000_000
+MAX_BLOCKS = 50
+MAX_PATHS = 1000
+PLOTTED_TRAJECTORIES = 50
 
 
 @hookimpl
 def register_problems(register):
+    from .model import LaneAssignment  # here, not above: `qvision --help` stays light
+
     register(LaneAssignment)
 
 
@@ -25,16 +37,21 @@ def register_solvers(register):
 
 
 def _generate(args) -> int:
-    from qvision.files import check_output_folder
+    from qvision.errors import ValidationError
 
     from .annotate import write_trajectories
     from .generator import drive_many, urban_map
     from .lanemap import write_map
 
     out = Path(args.out)
-    check_output_folder(out, force=args.force)
+    if args.trajectories * args.steps > MAX_SAMPLES:
+        raise ValidationError("--trajectories/--steps", f"ask for {args.trajectories * args.steps:,} samples",
+                              f"generate at most {MAX_SAMPLES:,} samples in one folder (about a GiB of "
+                              "JSON); write several folders with different --seed")
+    check_outputs([Output("--out", out, folder=True)], force=args.force)
     world = urban_map((args.blocks, args.blocks))
-    trajectories = drive_many(world, args.trajectories, seed=args.seed, steps=args.steps, noise=args.noise)
+    trajectories = drive_many(world, args.trajectories, seed=args.seed, steps=args.steps, noise=args.noise,
+                              progress=True)
     out.mkdir(parents=True, exist_ok=True)
     write_map(out / "map.json", world.lane_map)
     write_trajectories(out / "trajectories.json", trajectories)
@@ -44,7 +61,7 @@ def _generate(args) -> int:
 
 
 def _annotate(args) -> int:
-    from qvision.files import check_output_file, write_text_atomic
+    from qvision.files import write_text_atomic
     from qvision.params import parse_assignments
     from qvision.registry import get_solver
 
@@ -55,17 +72,26 @@ def _annotate(args) -> int:
     map_path = Path(args.map) if args.map else folder / "map.json"
     rows_path = Path(args.trajectories) if args.trajectories else folder / "trajectories.json"
     params = parse_assignments(args.param or [], get_solver(args.solver))
-    if args.out:
-        check_output_file(Path(args.out), force=args.force)
+    check_outputs([Output("--out", args.out), Output("--plot", args.plot, image=True)],
+                  inputs=[map_path, rows_path], force=args.force)  # before the work, not after
     lane_map = read_map(map_path)
     rows = read_trajectories(rows_path)
     problem_params = {"sigma": args.sigma, "gate": args.gate, "alpha": args.alpha}
     annotated = annotate_all(lane_map, rows, solver=args.solver, top=args.top, paths=args.paths,
                              problem_params=problem_params, **params)
     failed = [a for a in annotated if a.error]
+    print(f"solver {args.solver}: {len(annotated) - len(failed)} of {len(rows)} trajectories decoded")
     if args.out:
         write_text_atomic(Path(args.out), json.dumps({"annotations": [a.to_dict() for a in annotated]}))
         print(f"annotations written to {args.out}")
+    if args.plot:
+        from .plot import plot_annotations
+
+        shown = [(np.asarray(row["positions"], dtype=float), a.actions) for row, a in zip(rows, annotated)
+                 if not a.error][:PLOTTED_TRAJECTORIES]
+        plot_annotations(lane_map, shown, args.plot, title=f"decoded actions ({args.solver}), "
+                         f"{len(shown)} of {len(rows)} trajectories")
+        print(f"picture of {len(shown)} trajectories written to {args.plot}")
     if failed:
         print(f"qvision: {len(failed)} of {len(rows)} trajectories have no annotation; first: "
               f"{failed[0].id}: {failed[0].error}", file=sys.stderr)
@@ -88,12 +114,14 @@ def _lanes(args) -> int:
 def register_commands(cli):
     lanes = cli.add_command("lanes", _lanes, help="lane assignment and driving actions of vehicle "
                             "trajectories on a lane map (thesis ch. 2): generate data, annotate it")
-    sub = lanes.add_subparsers(dest="lanes_command", required=True, metavar="{generate,annotate}")
+    sub = cli.subcommands(lanes, "lanes_command", ("generate", "annotate"))
     gen = sub.add_parser("generate", help="write a synthetic urban map and trajectories with truth")
     gen.add_argument("--out", required=True, help="folder to create (map.json, trajectories.json)")
-    gen.add_argument("--trajectories", type=int_at_least(1), default=100, help="how many vehicles")
-    gen.add_argument("--steps", type=int_at_least(2), default=50, help="samples per trajectory (10 Hz)")
-    gen.add_argument("--blocks", type=int_at_least(2), default=3, help="intersections per side of the grid")
+    gen.add_argument("--trajectories", type=int_at_least(1, MAX_TRAJECTORIES), default=100, help="how many vehicles")
+    gen.add_argument("--steps", type=int_at_least(2, MAX_STEPS, why="almost three hours at 10 Hz"), default=50,
+                     help="samples per trajectory (10 Hz)")
+    gen.add_argument("--blocks", type=int_at_least(2, MAX_BLOCKS, why="a map of 100,000 segments"), default=3,
+                     help="intersections per side of the grid")
     gen.add_argument("--noise", type=number_at_least(0.0), default=0.3, help="position noise, metres")
     gen.add_argument("--seed", type=int_at_least(0), default=0, help="generator seed")
     gen.add_argument("--force", action="store_true", help="write into a non-empty folder")
@@ -109,11 +137,15 @@ def register_commands(cli):
     ann.add_argument("--gate", type=number_at_least(0.0, strict=True), default=5.0, help="candidate segments within this, metres")
     ann.add_argument("--alpha", type=number_at_least(0.0, strict=True, high=1.0), default=0.001,
                      help="weight of a transition between unconnected segments, in (0, 1]")
-    ann.add_argument("--top", type=int_at_least(0), default=3, help="most likely ordered action sequences to list")
-    ann.add_argument("--paths", type=int_at_least(0), default=10,
-                     help="best paths behind the sequences' and actions' probabilities (0: none)")
+    ann.add_argument("--top", type=int_at_least(0, MAX_PATHS), default=3,
+                     help="most likely ordered action sequences to list")
+    ann.add_argument("--paths", type=int_at_least(0, MAX_PATHS, why="each path is a list-Viterbi rank"),
+                     default=10, help="best paths behind the sequences' and actions' probabilities (0: none)")
     ann.add_argument("--out", default=None, help="write the annotations as JSON")
-    ann.add_argument("--force", action="store_true", help="replace an existing --out file")
+    ann.add_argument("--plot", default=None,
+                     help=f"save a picture of the map and the first {PLOTTED_TRAJECTORIES} trajectories "
+                     "coloured by their decoded actions (.png, .pdf, .svg, .jpg)")
+    ann.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")
 
 
 def _case(seed: int, steps: int):
@@ -122,11 +154,10 @@ def _case(seed: int, steps: int):
     import itertools
     import math
 
-    import numpy as np
-
     from qvision.testing import KnownAnswer
 
     from .generator import drive, urban_map
+    from .model import LaneAssignment
 
     world = urban_map((2, 2))
     positions = drive(world, np.random.default_rng(seed), steps=steps).positions

@@ -2,21 +2,31 @@
 tracking, MOTChallenge files, the learned similarities (logistic and message passing),
 synthetic walkers, metrics and the classical baselines."""
 
-from .baseline import hungarian_tracker
-from .components import attraction_components
-from .exclusion import ExclusionFrameAssignmentMOT
-from .features import (DEFAULT_MODEL_PATH, SimilarityModel, candidate_pairs, default_model,
-                       pair_features)
-from .metrics import evaluate
-from .model import FrameAssignmentMOT, Tracking, split_interrupted
-from .nmp import NMPSimilarity, default_nmp
-from .pipeline import TrackOutput, default_similarity, similarity_model, track_detections, write_sample
-from .motchallenge import (MOTData, load_sequence, noisy_detections, read_mot, sample_sequence,
-                           strip_ids, write_mot)
-from .stitching import Matching, TrackStitching
-from .synthetic import SyntheticScenario, synthetic_scenario
-from .tracking import SequenceTracking, plan_windows, split_window, track
-from .walkers import walker_sequence
+# Each public name loads with its submodule on first use (the family's plugin module,
+# which `qvision --help` imports, must not pull in scipy, networkx or torch).
+from qvision.lazy import lazy_exports
+
+_HOMES = {
+    "hungarian_tracker": "baseline",
+    "attraction_components": "components",
+    "ExclusionFrameAssignmentMOT": "exclusion",
+    "DEFAULT_MODEL_PATH": "features", "SimilarityModel": "features", "candidate_pairs": "features",
+    "default_model": "features", "pair_features": "features",
+    "evaluate": "metrics",
+    "FrameAssignmentMOT": "model", "Tracking": "model", "split_interrupted": "model",
+    "NMPSimilarity": "nmp", "default_nmp": "nmp",
+    "TrackOutput": "pipeline", "default_similarity": "pipeline", "similarity_model": "pipeline",
+    "track_detections": "pipeline", "write_sample": "pipeline",
+    "MOTData": "motchallenge", "load_sequence": "motchallenge", "noisy_detections": "motchallenge",
+    "read_mot": "motchallenge", "sample_sequence": "motchallenge", "strip_ids": "motchallenge",
+    "write_mot": "motchallenge",
+    "Matching": "stitching", "TrackStitching": "stitching",
+    "SyntheticScenario": "synthetic", "synthetic_scenario": "synthetic",
+    "SequenceTracking": "tracking", "plan_windows": "tracking", "split_window": "tracking",
+    "track": "tracking",
+    "walker_sequence": "walkers",
+}
+
 
 __all__ = ["FrameAssignmentMOT", "ExclusionFrameAssignmentMOT", "Tracking", "split_interrupted", "TrackStitching", "Matching",
            "SyntheticScenario", "synthetic_scenario", "SequenceTracking", "plan_windows", "track",
@@ -26,3 +36,9 @@ __all__ = ["FrameAssignmentMOT", "ExclusionFrameAssignmentMOT", "Tracking", "spl
            "default_model", "evaluate", "hungarian_tracker", "TrackOutput", "track_detections",
            "write_sample", "NMPSimilarity", "default_nmp", "default_similarity", "similarity_model",
            "split_window", "walker_sequence", "attraction_components"]
+
+__getattr__ = lazy_exports(__name__, _HOMES)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -26,7 +26,8 @@ from qvision.problem import Problem
 from qvision.program import BinaryProgram
 
 from .enumeration import FrameAssignments
-from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
+from .defaults import DEFAULT_MAX_GAP
+from .model import FrameAssignmentMOT
 
 __all__ = ["ExclusionFrameAssignmentMOT"]
 

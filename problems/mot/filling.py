@@ -10,13 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .defaults import FILLED_CONF
 from .motchallenge import MOTData
 
 __all__ = ["fill_gaps", "FILLED_CONF"]
 
-# Confidence written on a filled box, so a reader can tell it from a detection (−1 is
-# MOTChallenge's "no score" and appears on real detections, so it cannot be the mark).
-FILLED_CONF = -2.0
 
 
 def fill_gaps(tracks: MOTData, max_fill: int | None = None) -> MOTData:

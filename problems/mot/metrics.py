@@ -7,7 +7,7 @@ import numpy as np
 from qvision.errors import MissingDependencyError
 
 from .features import box_iou
-from .motchallenge import MOTData
+from .motchallenge import MOTData, check_unique_ids
 
 __all__ = ["evaluate"]
 
@@ -28,6 +28,8 @@ def evaluate(gt: MOTData, result: MOTData, threshold: float = 0.5) -> dict[str, 
         from trackeval.metrics import CLEAR, HOTA, Identity
     except ImportError:
         raise MissingDependencyError("MOT metrics", "trackeval", "eval") from None
+    check_unique_ids(gt, "ground truth")
+    check_unique_ids(result, "tracks")
     gt = gt.subset(gt.conf > 0)
     gt_ids, num_gt_ids = _dense_ids(gt.ids)
     tr_ids, num_tr_ids = _dense_ids(result.ids)

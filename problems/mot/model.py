@@ -12,7 +12,9 @@ from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
+from qvision.validate import finite_number, numeric_array, whole_number
 
+from .defaults import DEFAULT_MAX_GAP
 from .enumeration import FrameAssignments
 
 __all__ = ["FrameAssignmentMOT", "Tracking", "validate_similarity", "split_interrupted"]
@@ -87,7 +89,11 @@ def validate_similarity(similarity, frame_of: np.ndarray, *, allow_any_scores: b
                                   "index rows and columns by global detection number")
         rows, cols, scores = matrix.row, matrix.col, matrix.data
     else:
-        triples = np.asarray(similarity, dtype=np.float64).reshape(-1, 3) if np.size(similarity) else np.zeros((0, 3))
+        triples = numeric_array(similarity, "similarity", "give an (N, N) matrix or (a, b, score) rows")
+        triples = triples.reshape(-1, 3) if triples.size else np.zeros((0, 3))
+        if triples.size and np.size(similarity) % 3:
+            raise ValidationError("similarity", f"has {np.size(similarity)} values, not rows of 3",
+                                  "give an (N, N) matrix or (a, b, score) rows")
         if not np.all(np.isfinite(triples[:, :2])) or np.any(triples[:, :2] != np.round(triples[:, :2])):
             raise ValidationError("similarity", "has non-integer detection indices",
                                   "give rows (a, b, score) with integer a and b")
@@ -120,10 +126,6 @@ def validate_similarity(similarity, frame_of: np.ndarray, *, allow_any_scores: b
     return a.astype(np.int64), b.astype(np.int64), s.astype(np.float64)
 
 
-# Δf_max everywhere in the family (problem, windowed tracking, CLI): the shipped similarity
-# sees geometry only, and its precision falls from 95 % at 3 frames to 68 % at 10
-# (benchmarks/README.md, TUD-Campus).
-DEFAULT_MAX_GAP = 3
 
 
 class FrameAssignmentMOT(Problem):
@@ -169,13 +171,9 @@ class FrameAssignmentMOT(Problem):
     def __init__(self, detections_per_frame, similarity, num_tracks: int, *, max_gap: int = DEFAULT_MAX_GAP,
                  beta: float = -0.1, allow_any_scores: bool = False, warm_start=None):
         self.counts = _counts(detections_per_frame)
-        if not float(num_tracks).is_integer() or num_tracks < 1:
-            raise ValidationError("num_tracks", f"is {num_tracks!r}", "use at least one real track")
-        if not float(max_gap).is_integer() or max_gap < 1:
-            raise ValidationError("max_gap", f"is {max_gap!r}", "use a frame gap of at least 1")
-        if not np.isfinite(beta):
-            raise ValidationError("beta", "is not finite", "use a small negative number")
-        self.num_tracks, self.max_gap, self.beta = int(num_tracks), int(max_gap), float(beta)
+        self.num_tracks = whole_number(num_tracks, "num_tracks", "use at least one real track", low=1)
+        self.max_gap = whole_number(max_gap, "max_gap", "use a frame gap of at least 1", low=1)
+        self.beta = finite_number(beta, "beta", "use a small negative number")
         self.allow_any_scores = bool(allow_any_scores)
         self.frame_of = np.repeat(np.arange(len(self.counts)), self.counts)
         self.first = np.concatenate([[0], np.cumsum(self.counts)[:-1]])  # global index offset

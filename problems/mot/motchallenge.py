@@ -8,11 +8,17 @@ from pathlib import Path
 
 import numpy as np
 
-from qvision.files import check_output_file, write_text_atomic
+from qvision.files import check_output_file, read_text, write_text_atomic
 from qvision.errors import MissingDependencyError, ValidationError
 
 __all__ = ["MOTData", "read_mot", "write_mot", "load_sequence", "sample_sequence",
-           "noisy_detections", "strip_ids"]
+           "noisy_detections", "strip_ids", "check_unique_ids", "MAX_FRAME_SPAN"]
+
+# Budgets on what a detection file may ask for: the trackers work per frame of the span, so
+# one stray frame number of 10^9 would otherwise be gigabytes of empty frames.
+MAX_FRAME = 10**9
+MAX_FRAME_SPAN = 10**6
+MAX_COORDINATE = 1e7
 
 
 @dataclass(frozen=True)
@@ -52,15 +58,8 @@ def read_mot(path: str | Path, *, clip: bool = False) -> MOTData:
     warning saying how many), for detectors that emit them.
     """
     path = Path(path)
-    if not path.exists():
-        raise ValidationError("path", f"{path} does not exist", "give a MOTChallenge text file")
-    if path.is_dir():
-        raise ValidationError("path", f"{path} is a folder", "give a MOTChallenge text file")
-    try:
-        lines = path.read_text().splitlines()
-    except UnicodeDecodeError:
-        raise ValidationError("path", f"{path} is not a text file",
-                              "give a MOTChallenge text file (frame,id,left,top,width,height,...)") from None
+    lines = read_text(path, "path", "give a MOTChallenge text file "
+                      "(frame,id,left,top,width,height,...)").splitlines()
     numbered = [(n, line) for n, line in enumerate(lines, start=1) if line.strip()]
     if not numbered:
         empty = np.zeros(0)
@@ -78,10 +77,21 @@ def read_mot(path: str | Path, *, clip: bool = False) -> MOTData:
                                   "use the MOTChallenge format frame,id,left,top,width,height,conf,...") from None
     line_of = np.array([n for n, _ in numbered])
     frames = rows[:, 0]
-    bad = ~np.isfinite(frames) | (frames != np.round(frames)) | (frames < 0)
+    bad = ~np.isfinite(frames) | (frames != np.round(frames)) | (frames < 0) | (frames > MAX_FRAME)
     if bad.any():
         raise ValidationError(f"{path}:{line_of[bad][0]}", f"has the frame {float(frames[bad][0]):g}",
-                              "frames are whole numbers >= 0")
+                              f"frames are whole numbers from 0 to {MAX_FRAME:.0e}")
+    span = int(frames.max() - frames.min()) + 1
+    if span > MAX_FRAME_SPAN:
+        first, last = int(frames.min()), int(frames.max())
+        raise ValidationError(f"{path}", f"spans {span:,} frames (from {first} to {last}, line "
+                              f"{line_of[np.argmax(frames)]})", f"qvision tracks up to {MAX_FRAME_SPAN:,} "
+                              "frames per sequence (9 hours at 30 fps): fix the frame numbers or split the file")
+    huge = np.abs(rows[:, 2:6]) > MAX_COORDINATE
+    if huge.any():
+        k = int(np.flatnonzero(huge.any(axis=1))[0])
+        raise ValidationError(f"{path}:{line_of[k]}", f"has a box coordinate of {rows[k, 2:6][huge[k]][0]:g} pixels",
+                              f"box coordinates are pixels, at most {MAX_COORDINATE:.0e} in size")
     broken = ~np.all(np.isfinite(rows[:, 1:7]), axis=1) | (rows[:, 4] <= 0) | (rows[:, 5] <= 0)
     if broken.any():
         if not clip:
@@ -95,9 +105,38 @@ def read_mot(path: str | Path, *, clip: bool = False) -> MOTData:
                       f"(first at line {line_of[broken][0]})", stacklevel=2)
         rows = rows[~broken]
     order = np.argsort(rows[:, 0], kind="stable")
-    rows = rows[order]
+    rows, line_of = rows[order], line_of[order] if len(line_of) == len(order) else line_of
+    rows = _without_repeats(rows, path)
     return MOTData(rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64), rows[:, 2:6].copy(),
                    rows[:, 6].copy())
+
+
+def _without_repeats(rows: np.ndarray, path: Path) -> np.ndarray:
+    """Rows with an exact repeat (the same frame, id, box and confidence: a file written
+    twice into one) dropped, with a warning saying how many; a repeat carries nothing, and
+    kept it would be a second person in the same place."""
+    _, first = np.unique(rows, axis=0, return_index=True)
+    if len(first) == len(rows):
+        return rows
+    import warnings
+
+    warnings.warn(f"{path}: {len(rows) - len(first)} of {len(rows)} lines repeat another line exactly "
+                  "(a file appended to itself?); the repeats are dropped", stacklevel=3)
+    return rows[np.sort(first)]
+
+
+def check_unique_ids(data: MOTData, where: str) -> None:
+    """Refuse ground truth (or tracks) in which one id has two boxes in a frame: the scores
+    of such a file are meaningless (HOTA 1.0 beside MOTA 0.67)."""
+    labelled = data.ids >= 0
+    keys = np.stack([data.frames[labelled], data.ids[labelled]], axis=1)
+    if not len(keys):
+        return
+    unique, counts = np.unique(keys, axis=0, return_counts=True)
+    if (counts > 1).any():
+        frame, ident = unique[np.argmax(counts > 1)]
+        raise ValidationError(where, f"has id {ident} twice in frame {frame} ({int((counts > 1).sum())} "
+                              "such (frame, id) pairs)", "each object has one box per frame; fix the file")
 
 
 def write_mot(path: str | Path, data: MOTData, *, force: bool = False) -> Path:
@@ -128,7 +167,10 @@ def load_sequence(source: str | Path, *, clip: bool = False) -> tuple[MOTData, M
     if not det.exists():
         raise ValidationError("SEQ", f"{source} has no det/det.txt",
                               "give a MOTChallenge sequence folder or a detection file")
-    return read_mot(det, clip=clip), (read_mot(gt) if gt.exists() else None)
+    truth = read_mot(gt) if gt.exists() else None
+    if truth is not None:
+        check_unique_ids(truth, str(gt))
+    return read_mot(det, clip=clip), truth
 
 
 def sample_sequence(name: str = "TUD-Campus") -> dict[str, Path]:

@@ -11,30 +11,23 @@ import numpy as np
 
 from qvision.errors import ValidationError
 from qvision.files import check_output_folder
-from qvision.params import Choice
 
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
 from .filling import fill_gaps
 from .linking import link_tracks
-from .model import DEFAULT_MAX_GAP
+from .defaults import (BASELINE, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
+                       DEFAULT_WINDOW, DETECTIONS)
 from .motion import motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
-from .tracking import DEFAULT_MAX_PART, DEFAULT_WINDOW, track
+from .tracking import track
 
 __all__ = ["TrackOutput", "track_detections", "write_sample", "similarity_model", "default_similarity"]
 
-BASELINE = Choice(None, ("motion", "hungarian"), doc="a classical tracker instead of the QUBO one")
+
+
 BASELINES = {"motion": motion_tracker, "hungarian": hungarian_tracker}
-DETECTIONS = Choice("test", ("test", "gt-noise"), doc="where the sample's detections come from")
-DEFAULT_MAX_AGE = 10  # the classical trackers' own default, independent of --max-gap
-# Pairs scored below this are left out of the problem (no coupling): the similarity rules
-# them out (p < 0.05), and a pair only shares a track through its attraction to others.
-# On TUD-Campus windows this cut SCIP's time 2-3x at the same IDF1 on noisy ground truth.
-DEFAULT_MIN_SCORE = -0.9
-
-
 SHIPPED_MODELS = {"logistic": default_model, "nmp": default_nmp}
 
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from qvision.files import write_atomic
+from qvision.files import save_figure
 
-from .filling import FILLED_CONF
+from .defaults import FILLED_CONF
 from .motchallenge import MOTData
 
 __all__ = ["plot_tracks", "tracks_figure", "snapshot_frames"]
@@ -75,15 +75,15 @@ def tracks_figure(tracks: MOTData, *, title: str = "", snapshots: int = 4):
 
 
 def plot_tracks(tracks: MOTData, path: str | Path, *, title: str = "", snapshots: int = 4) -> int:
-    """Save :func:`tracks_figure` of ``tracks`` as PNG at ``path``, atomically. Returns the
-    number of tracks drawn."""
+    """Save :func:`tracks_figure` of ``tracks`` at ``path``, atomically, in the format its
+    suffix names (PNG, PDF, SVG, JPEG). Returns the number of tracks drawn."""
     import matplotlib.pyplot as plt
 
     path = Path(path)
     fig = tracks_figure(tracks, title=title, snapshots=snapshots)
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
-        write_atomic(path, lambda temporary: fig.savefig(temporary, dpi=110, format="png"), suffix=".png")
+        save_figure(fig, path)
     finally:
         plt.close(fig)
     return len(np.unique(tracks.ids))

@@ -8,16 +8,17 @@ from pathlib import Path
 from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
-from .filling import FILLED_CONF
-from .exclusion import ExclusionFrameAssignmentMOT
-from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
-from .pipeline import BASELINE, DEFAULT_MAX_AGE, DEFAULT_MIN_SCORE, DETECTIONS
-from .tracking import DEFAULT_MAX_PART, DEFAULT_WINDOW
-from .stitching import TrackStitching
+from .defaults import (BASELINE, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
+                       DEFAULT_WINDOW, DETECTIONS, FILLED_CONF)
 
 
 @hookimpl
 def register_problems(register):
+    # Imported here, not above: `qvision --help` loads this module and must stay light.
+    from .exclusion import ExclusionFrameAssignmentMOT
+    from .model import FrameAssignmentMOT
+    from .stitching import TrackStitching
+
     register(FrameAssignmentMOT)
     register(ExclusionFrameAssignmentMOT)
     register(TrackStitching)
@@ -33,7 +34,7 @@ def _sample(args) -> int:
 
 
 def _track(args) -> int:
-    from qvision.files import check_output_file
+    from qvision.files import Output, check_outputs
     from qvision.params import parse_assignments
     from qvision.registry import get_solver
 
@@ -42,10 +43,11 @@ def _track(args) -> int:
     from .pipeline import track_detections
 
     params = {} if args.baseline else parse_assignments(args.param or [], get_solver(args.solver))
-    if args.out:  # before hours of work, not after
-        check_output_file(Path(args.out), force=args.force)
-    if args.plot:
-        check_output_file(Path(args.plot), force=args.force, flag="--plot")
+    seq = Path(args.seq)
+    inputs = [seq, seq / "det" / "det.txt", seq / "gt" / "gt.txt"] + (
+        [args.model] if args.model and Path(args.model).exists() else [])
+    check_outputs([Output("--out", args.out), Output("--plot", args.plot, image=True)],
+                  inputs=inputs, force=args.force)  # before hours of work, not after
     detections, gt = load_sequence(args.seq, clip=args.clip)
     output = track_detections(detections, solver=args.solver, window=args.window,
                               max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
@@ -158,7 +160,8 @@ def register_commands(cli):
                      help="worker processes (default: all cores; 0 runs in-process)")
     trk.add_argument("--scheduler", default=None, help="Dask scheduler address or 'local'")
     trk.add_argument("--out", default=None, help="write tracks in MOTChallenge format")
-    trk.add_argument("--plot", default=None, help="save an x-t picture of the tracks as PNG")
+    trk.add_argument("--plot", default=None,
+                     help="save an x-t picture of the tracks (.png, .pdf, .svg or .jpg, by its suffix)")
     trk.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")
     trk.add_argument("--clip", action="store_true",
                      help="drop detections with NaN or non-positive boxes instead of refusing them")

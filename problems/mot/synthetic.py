@@ -8,7 +8,8 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT
+from .defaults import DEFAULT_MAX_GAP
+from .model import FrameAssignmentMOT
 
 __all__ = ["SyntheticScenario", "synthetic_scenario"]
 

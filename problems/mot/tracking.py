@@ -13,7 +13,8 @@ from qvision.errors import QvisionError, ValidationError
 
 from .components import attraction_components, cut_unattracted, labelling_objective, objective_lower_bound
 from .exclusion import ExclusionFrameAssignmentMOT
-from .model import DEFAULT_MAX_GAP, FrameAssignmentMOT, split_interrupted
+from .defaults import DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_WINDOW
+from .model import FrameAssignmentMOT, split_interrupted
 from .stitching import TrackStitching
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
@@ -25,12 +26,6 @@ __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_
 # slow windows (on synthetic crowds of 20 walkers, one window of 34 took SCIP 15.7 s and
 # the rest at most 2.1 s, windows of the same size among them), and halves close quickly.
 WINDOW_TIME_LIMIT = 10.0
-# Frames per window. Windows are solved as their independent parts (:mod:`.components`),
-# which stay small as windows grow, so the length is set by accuracy: on the development
-# sets (synthetic walkers seeds 100-103, TUD-Campus) windows of 30 frames gave mean IDF1
-# 82.3 on walkers against 80.8 at 10 and 81.4 at 20, and 62.7 against 62.2 on TUD-Campus
-# tracker output; a window as long as the sequence lost (81.2, Campus noisy 87.0 vs 90.9).
-DEFAULT_WINDOW = 30
 # Tracks of a part beyond its densest frame's detections: one lets a track end and another
 # start within the gap.
 SPARE_TRACKS = 1
@@ -63,12 +58,6 @@ def encoding_for(solver: str, encoding: str = "auto") -> str:
     return encoding
 
 
-# Detections of a window's largest part above which the window is halved (``track``).
-# SCIP's time per part on development windows (TUD-Campus noisy, walkers): at most 0.2 s
-# up to 44 detections, 0.4-2 s from 49 to 62, 7 s at 86. Over TUD-Campus (tracker output,
-# noisy at two drop rates) and walkers, 30 gave a mean 7 ms/frame and a worst 13; 45 a
-# mean 11 and a worst 32, at mean IDF1 88.4 and 88.6.
-DEFAULT_MAX_PART = 30
 
 
 class WindowError(QvisionError, RuntimeError):
@@ -379,7 +368,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     pending = [job for lo, hi in plan for job in sized_jobs(lo, hi)]
     solved: list[tuple[dict, dict]] = []
     with tqdm(total=len(pending), desc=f"windows ({solver})", unit="window",
-              disable=not progress) as bar, executor(workers, scheduler) as pool:
+              disable=not progress) as bar, executor(workers, scheduler, jobs=len(pending)) as pool:
         while pending:  # rounds: the windows of a round, then the halves of those that stopped
             halves = []
             for job, outcome in pool.map_unordered(_solve_window, pending):

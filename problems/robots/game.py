@@ -17,6 +17,7 @@ origin at the centre spot, ``x`` along the long side.
 
 from __future__ import annotations
 
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,12 +25,15 @@ from pathlib import Path
 import numpy as np
 
 from qvision.errors import ValidationError
-from qvision.files import check_output_folder, write_text_atomic
+from qvision.files import check_output_folder, read_json, read_text, write_text_atomic
 
 __all__ = ["Camera", "GameLog", "Tracklets", "GroundTruth", "Game", "load_game", "save_game",
            "boxes_csv", "TEAMS"]
 
 TEAMS = ("home", "away")
+
+# Frames a game may have: almost two hours at 30 fps (a real SPL game is 36,000).
+MAX_GAME_FRAMES = 200_000
 
 
 def _finite(array, name: str, shape_tail=None) -> np.ndarray:
@@ -371,16 +375,24 @@ def save_game(game: Game, folder, *, force: bool = False) -> Path:
 
 
 def _read_csv(path: Path, columns: int, name: str) -> np.ndarray:
+    fix = "write it with the header and columns of the game format"
+    text = read_text(path, name, fix)
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
     except ValueError as error:
-        raise ValidationError(name, f"{path} is not numeric CSV ({error})",
-                              "write it with the header and columns of the game format") from None
+        raise ValidationError(name, f"{path} is not numeric CSV ({error})", fix) from None
     if data.size == 0:
         return np.zeros((0, columns))
     if data.shape[1] < columns:
-        raise ValidationError(name, f"{path} has {data.shape[1]} columns, expected {columns}",
-                              "write it with the header and columns of the game format")
+        raise ValidationError(name, f"{path} has {data.shape[1]} columns, expected {columns}", fix)
+    if not np.isfinite(data[:, :columns]).all():
+        row = int(np.flatnonzero(~np.isfinite(data[:, :columns]).all(axis=1))[0]) + 2
+        raise ValidationError(f"{name}:{row}", "has a NaN or an infinite value", fix)
+    frames = data[:, 0]
+    if (frames < 1).any() or (frames != np.round(frames)).any() or frames.max() > MAX_GAME_FRAMES:
+        row = int(np.flatnonzero((frames < 1) | (frames != np.round(frames)) | (frames > MAX_GAME_FRAMES))[0]) + 2
+        raise ValidationError(f"{name}:{row}", f"has the frame {frames[row - 2]:g}",
+                              f"frames are whole numbers from 1 to {MAX_GAME_FRAMES:,}")
     return data
 
 
@@ -391,12 +403,12 @@ def load_game(folder) -> Game:
         if not (folder / required).is_file():
             raise ValidationError("game", f"{folder} has no {required}",
                                   "give a game folder (qvision robots generate writes one)")
-    try:
-        meta = json.loads((folder / "game.json").read_text())
-        log = json.loads((folder / "log.json").read_text())
-    except json.JSONDecodeError as error:
-        raise ValidationError("game", f"a JSON file in {folder} is malformed ({error})",
-                              "rewrite it in the documented format") from None
+    fix = "rewrite it in the documented format (qvision robots generate writes one)"
+    meta = read_json(folder / "game.json", "game.json", fix)
+    log = read_json(folder / "log.json", "log.json", fix)
+    for name, document in (("game.json", meta), ("log.json", log)):
+        if not isinstance(document, dict):
+            raise ValidationError(name, f"{folder / name} holds a {type(document).__name__}, not an object", fix)
     rows = _read_csv(folder / "tracklets.csv", 9, "tracklets.csv")
     tracklets = Tracklets(rows[:, 0] - 1, rows[:, 1], rows[:, 2:6], rows[:, 7:9])
     truth = None

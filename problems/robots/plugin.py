@@ -2,21 +2,26 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from qvision.cli import int_at_least
+from qvision.cli import int_at_least, number_at_least
 from qvision.errors import ValidationError
+from qvision.files import Output, check_outputs, read_json
 from qvision.hookspecs import hookimpl
 
-from .model import TrackletAssignment
+from .game import MAX_GAME_FRAMES
+
+# A game folder's files: a command's outputs may not replace them.
+GAME_FILES = ("game.json", "log.json", "tracklets.csv", "gt.csv")
 
 
 @hookimpl
 def register_problems(register):
+    from .model import TrackletAssignment  # here, not above: `qvision --help` stays light
+
     register(TrackletAssignment)
 
 
@@ -26,10 +31,11 @@ def _weights(path):
 
     if path is None:
         return shipped_weights()
+    fix = 'give JSON like {"weights": {"loc": 0.5, ...}, "offset": -0.3}'
+    data = read_json(path, "--weights", fix)
     try:
-        data = json.loads(Path(path).read_text())
         return check_weights(data["weights"], data["offset"])
-    except (OSError, json.JSONDecodeError, KeyError, TypeError) as error:
+    except (KeyError, TypeError) as error:
         raise ValidationError("--weights", f"{path} is not a weights file ({type(error).__name__}: {error})",
                               'give JSON like {"weights": {"loc": 0.5, ...}, "offset": -0.3}') from None
 
@@ -38,9 +44,7 @@ def _generate(args) -> int:
     from .game import save_game
     from .synthetic import GameSettings, generate_game
 
-    from qvision.files import check_output_folder
-
-    check_output_folder(Path(args.out), force=args.force)
+    check_outputs([Output("--out", args.out, folder=True)], force=args.force)
     settings = GameSettings(frames=args.frames, centre_team=args.centre_team,
                             jersey_accuracy=args.jersey_accuracy)
     game = generate_game(args.seed, settings)
@@ -50,12 +54,11 @@ def _generate(args) -> int:
     return 0
 
 
-def _write_boxes(path: Path, game, robot: np.ndarray, force: bool) -> None:
-    from qvision.files import check_output_file, write_text_atomic
+def _write_boxes(path: Path, game, robot: np.ndarray) -> None:
+    from qvision.files import write_text_atomic
 
     from .game import boxes_csv
 
-    check_output_file(path, force=force)
     t = game.tracklets
     label = robot[t.tracklet]
     on = label >= 0
@@ -66,7 +69,6 @@ def _solve(args) -> int:
     from tqdm import tqdm
 
     from qvision.errors import LicenceError
-    from qvision.files import check_output_file
     from qvision.params import parse_assignments
     from qvision.registry import get_solver
 
@@ -75,8 +77,9 @@ def _solve(args) -> int:
 
     params = parse_assignments(args.param or [], get_solver(args.solver))
     weights, offset = _weights(args.weights)
-    if args.out:
-        check_output_file(Path(args.out), force=args.force)
+    inputs = [Path(args.game) / name for name in GAME_FILES] + ([args.weights] if args.weights else [])
+    check_outputs([Output("--out", args.out), Output("--plot", args.plot, image=True)],
+                  inputs=inputs, force=args.force)  # before the solve, not after
     game = load_game(args.game)
     progress = None
     if args.window:
@@ -95,8 +98,13 @@ def _solve(args) -> int:
         if progress is not None:
             progress.close()
     if args.out:
-        _write_boxes(Path(args.out), game, out.robot, args.force)
+        _write_boxes(Path(args.out), game, out.robot)
         print(f"robot ids written to {args.out}")
+    if args.plot:
+        from .plot import plot_identification
+
+        plot_identification(game, out.robot, args.plot, title=f"{game.name}: {args.solver}")
+        print(f"top view of the first 15 s written to {args.plot}")
     assigned = int((out.robot >= 0).sum())
     print(f"{args.solver}: {assigned} of {len(out.robot)} tracklets assigned, {out.variables} variables, "
           f"objective {out.objective:.4f}, {out.seconds:.2f} s, status {out.status}")
@@ -132,14 +140,16 @@ def _robots(args) -> int:
 def register_commands(cli):
     robots = cli.add_command("robots", _robots, help="identify robots in a RoboCup game: generate a "
                              "synthetic game, solve one with any solver, score it (thesis ch. 5)")
-    sub = robots.add_subparsers(dest="robots_command", required=True, metavar="{generate,solve,baseline}")
+    sub = cli.subcommands(robots, "robots_command", ("generate", "solve", "baseline"))
     gen = sub.add_parser("generate", help="write a synthetic game with ground truth")
     gen.add_argument("--out", required=True, help="game folder to create")
     gen.add_argument("--seed", type=int_at_least(0), default=0, help="game seed")
-    gen.add_argument("--frames", type=int_at_least(30), default=5000, help="video length (30 fps)")
+    gen.add_argument("--frames", type=int_at_least(30, MAX_GAME_FRAMES, why="almost two hours of play at 30 fps"),
+                     default=5000, help="video length (30 fps)")
     gen.add_argument("--centre-team", type=int, choices=(0, 1), default=None,
                      help="a team whose robots mostly report the field centre")
-    gen.add_argument("--jersey-accuracy", type=float, default=0.8, help="jersey classifier accuracy")
+    gen.add_argument("--jersey-accuracy", type=number_at_least(0.5, high=1.0), default=0.8,
+                     help="jersey classifier accuracy, in [0.5, 1]")
     gen.add_argument("--force", action="store_true", help="write into a non-empty folder")
 
     sol = sub.add_parser("solve", help="assign a game's tracklets to robots; MPIR with ground truth")
@@ -151,7 +161,8 @@ def register_commands(cli):
                      help="solve in windows of this many frames (size-limited solvers, samplers)")
     sol.add_argument("--overlap", type=int_at_least(0), default=300, help="look-ahead frames of each window")
     sol.add_argument("--out", default=None, help="write frame,robot,box CSV of the identified boxes")
-    sol.add_argument("--force", action="store_true", help="replace an existing --out file")
+    sol.add_argument("--plot", default=None, help="save a top view of the first 15 s (.png, .pdf, .svg, .jpg)")
+    sol.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")
 
     base = sub.add_parser("baseline", help="MPIR of the oracle greedy tracklet matcher (5.2.9)")
     base.add_argument("game", help="game folder with gt.csv")
@@ -165,6 +176,7 @@ def _case(seed: int):
     from qvision.testing import KnownAnswer
 
     from .features import build_costs
+    from .model import TrackletAssignment
     from .synthetic import GameSettings, generate_game
     game = generate_game(seed, GameSettings(frames=90, robots_per_team=1, false_tracklet_rate=0.5))
     weights = {"loc": 0.5, "team": 0.2, "fallen": 0.1, "duration": 0.1, "cont": 0.1}

@@ -14,7 +14,7 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .game import Camera, Game, GameLog, GroundTruth, Tracklets
+from .game import MAX_GAME_FRAMES, Camera, Game, GameLog, GroundTruth, Tracklets
 
 __all__ = ["GameSettings", "generate_game", "tracklet_truth"]
 
@@ -64,8 +64,10 @@ class GameSettings:
     referees: int = 2
 
     def check(self) -> None:
-        if int(self.frames) < 30:
-            raise ValidationError("frames", f"is {self.frames}", "generate at least 30 frames (1 s)")
+        if not isinstance(self.frames, (int, np.integer)) or isinstance(self.frames, bool) or \
+                not 30 <= self.frames <= MAX_GAME_FRAMES:
+            raise ValidationError("frames", f"is {self.frames!r}", f"generate a whole number of frames "
+                                  f"from 30 (1 s) to {MAX_GAME_FRAMES:,} (almost two hours)")
         if self.robots_per_team < 1:
             raise ValidationError("robots_per_team", f"is {self.robots_per_team}", "use at least 1")
         if self.centre_team not in (None, 0, 1):

@@ -1,0 +1,38 @@
+"""The tracking family's defaults and choices, in one light module: the CLI's ``--help``
+reads them without loading the solvers, the similarity models or scipy."""
+
+from qvision.params import Choice
+
+__all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
+           "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS"]
+
+# Δf_max everywhere in the family (problem, windowed tracking, CLI): the shipped similarity
+# sees geometry only, and its precision falls from 95 % at 3 frames to 68 % at 10
+# (benchmarks/README.md, TUD-Campus).
+DEFAULT_MAX_GAP = 3
+
+# Frames per window. Windows are solved as their independent parts (:mod:`.components`),
+# which stay small as windows grow, so the length is set by accuracy: on the development
+# sets (synthetic walkers seeds 100-103, TUD-Campus) windows of 30 frames gave mean IDF1
+# 82.3 on walkers against 80.8 at 10 and 81.4 at 20, and 62.7 against 62.2 on TUD-Campus
+# tracker output; a window as long as the sequence lost (81.2, Campus noisy 87.0 vs 90.9).
+DEFAULT_WINDOW = 30
+
+# Detections of a window's largest part above which the window is halved (``track``).
+# SCIP's time per part on development windows (TUD-Campus noisy, walkers): at most 0.2 s
+# up to 44 detections, 0.4-2 s from 49 to 62, 7 s at 86. Over TUD-Campus (tracker output,
+# noisy at two drop rates) and walkers, 30 gave a mean 7 ms/frame and a worst 13; 45 a
+# mean 11 and a worst 32, at mean IDF1 88.4 and 88.6.
+DEFAULT_MAX_PART = 30
+
+# Confidence written on a filled box, so a reader can tell it from a detection (−1 is
+# MOTChallenge's "no score" and appears on real detections, so it cannot be the mark).
+FILLED_CONF = -2.0
+
+BASELINE = Choice(None, ("motion", "hungarian"), doc="a classical tracker instead of the QUBO one")
+DETECTIONS = Choice("test", ("test", "gt-noise"), doc="where the sample's detections come from")
+DEFAULT_MAX_AGE = 10  # the classical trackers' own default, independent of --max-gap
+# Pairs scored below this are left out of the problem (no coupling): the similarity rules
+# them out (p < 0.05), and a pair only shares a track through its attraction to others.
+# On TUD-Campus windows this cut SCIP's time 2-3x at the same IDF1 on noisy ground truth.
+DEFAULT_MIN_SCORE = -0.9

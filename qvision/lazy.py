@@ -1,0 +1,68 @@
+"""Heavy libraries loaded on first use, so that listing solvers or printing ``--help`` does
+not pay for dimod and scipy (together about 0.7 s) before any work asks for them.
+
+``sp = lazy_module("scipy.sparse")`` at the top of a module stands where ``import
+scipy.sparse as sp`` would: the name is bound at import, the library is executed the first
+time an attribute of it is read. Only for required dependencies: an optional one is checked
+with :meth:`qvision.Solver.require` and imported where it is used.
+
+>>> special = lazy_module("scipy.special")
+>>> float(special.logsumexp([0.0, 0.0]))  # the first attribute read loads it
+0.6931471805599453
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+
+__all__ = ["lazy_module", "lazy_exports"]
+
+class _Deferred:
+    """Stands for a module until an attribute of it is read; then imports it, once.
+
+    Not a ``LazyLoader`` module: those load on any attribute read, ``__class__`` included,
+    so pluggy's scan of a plugin module (``isinstance`` on every global) would load them all.
+    """
+
+    __slots__ = ("_name", "_module")
+
+    def __init__(self, name: str):
+        self._name = name
+        self._module = None
+
+    def __getattr__(self, attribute: str):
+        if self._module is None:
+            self._module = importlib.import_module(self._name)
+        return getattr(self._module, attribute)
+
+    def __repr__(self) -> str:
+        state = "loaded" if self._module is not None else "not loaded yet"
+        return f"<module {self._name!r} ({state}, via qvision.lazy)>"
+
+
+def lazy_module(name: str):
+    """The module ``name``, imported on the first attribute read (see the module docstring).
+
+    A missing module is an error at once, not at first use.
+    """
+    if name in sys.modules:
+        return sys.modules[name]
+    if importlib.util.find_spec(name) is None:
+        raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+    return _Deferred(name)
+
+
+def lazy_exports(package: str, homes: dict[str, str]):
+    """A module ``__getattr__`` (PEP 562) that imports each public name of ``package`` from
+    its submodule when first asked for: ``homes`` maps a name to its submodule."""
+    def __getattr__(name: str):
+        home = homes.get(name)
+        if home is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(f"{package}.{home}"), name)
+        setattr(sys.modules[package], name, value)
+        return value
+
+    return __getattr__
