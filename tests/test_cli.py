@@ -24,7 +24,7 @@ def test_solve_round_trip_equals_the_python_api(tmp_path):
     problem.to_json(path)
     for solver, params in [("exhaustive", []), ("neal", ["--param", "num_reads=200",
                                                          "--param", "seed=5"])]:
-        done = run_cli("solve", str(path), "--solver", solver, *params)
+        done = run_cli("solve", str(path), "--solver", solver, "--json", *params)
         assert done.returncode == 0, done.stderr
         output = json.loads(done.stdout)
         api = qvision.solve(problem, solver=solver,
@@ -87,7 +87,7 @@ def test_solve_with_post_processors_from_the_shell(tmp_path):
     problem = generate_clusters((3, 3, 3), seed=1).problem()
     path = tmp_path / "p.json"
     problem.to_json(path)
-    done = run_cli("solve", str(path), "--solver", "exhaustive", "--param", "num_samples=300",
+    done = run_cli("solve", str(path), "--solver", "exhaustive", "--json", "--param", "num_samples=300",
                    "--post", "boltzmann,maxset", "--post-param", "maxset.p_min=0.8")
     assert done.returncode == 0, done.stderr
     output = json.loads(done.stdout)

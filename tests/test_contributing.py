@@ -87,7 +87,7 @@ def test_solve_with_the_new_solver_and_post_processor_from_the_shell(site, tmp_p
     assert made.returncode == 0, made.stderr
     for solver, extra in [("exhaustive", ["--param", "num_samples=56"]),
                           ("random-states", ["--param", "num_reads=2000", "--param", "seed=1"])]:
-        done = run(site, "-m", "qvision.cli", "solve", str(tmp_path / "p.json"), "--solver", solver,
+        done = run(site, "-m", "qvision.cli", "solve", str(tmp_path / "p.json"), "--json", "--solver", solver,
                    *extra, "--post", "distinct", "--post-param", "distinct.top=3")
         assert done.returncode == 0, done.stderr
         out = json.loads(done.stdout)
@@ -221,7 +221,7 @@ def test_broken_plugins_are_named_and_the_rest_keeps_working(tmp_path):
     assert nothing.returncode == 2 and "Traceback" not in nothing.stderr
     assert "solver 'returns-nothing' (qv_broken.plugins) returned NoneType" in nothing.stderr
 
-    fine = run(site, "-m", "qvision.cli", "solve", str(problem), "--solver", "exhaustive")
+    fine = run(site, "-m", "qvision.cli", "solve", str(problem), "--solver", "exhaustive", "--json")
     assert fine.returncode == 0 and json.loads(fine.stdout)["feasible"]
     errors = [line for line in nothing.stderr.splitlines() if line.startswith("qvision: error")]
     assert len(errors) == 1

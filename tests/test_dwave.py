@@ -29,7 +29,7 @@ def test_cli_emulated_pegasus_reports_embedding_and_finds_the_optimum(tmp_path):
     problem = generate_clusters((5, 5), seed=42).problem()
     path = tmp_path / "p.json"
     problem.to_json(path)
-    done = subprocess.run([sys.executable, "-m", "qvision.cli", "solve", str(path), "--solver",
+    done = subprocess.run([sys.executable, "-m", "qvision.cli", "solve", str(path), "--json", "--solver",
                            "dwave", "--param", "emulate=pegasus", "--param", "seed=3"],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr

@@ -66,7 +66,7 @@ def world(tmp_path_factory):
     (seq / "det").mkdir(parents=True)
     (seq / "det" / "det.txt").write_text("\n".join(lines) + "\n")
     (seq / "gt").mkdir()
-    (seq / "gt" / "gt.txt").write_text("\n".join(l.replace(",-1,", ",1,", 1) for l in lines) + "\n")
+    (seq / "gt" / "gt.txt").write_text("\n".join(l.replace(",-1,", f",{1 + k % 2},", 1) for k, l in enumerate(lines)) + "\n")
     broken = {"negw.txt": lines[:3] + ["4,-1,12,10,-20,40,0.9"],
               "nan.txt": lines[:2] + ["2,-1,nan,10,20,40,0.9"],
               "frac.txt": lines[:2] + ["2.5,-1,11,10,20,40,0.9"],
@@ -90,7 +90,7 @@ CASES = [
     (["solve", "notes.txt", "--solver", "exhaustive"], 2, "not valid JSON"),
     (["solve", "foreign.json", "--solver", "exhaustive"], 2, '"format"'),
     (["solve", "version99.json", "--solver", "exhaustive"], 2, "version 99"),
-    (["solve", "mot_string_score.json", "--solver", "exhaustive"], 2, "malformed"),
+    (["solve", "mot_string_score.json", "--solver", "exhaustive"], 2, "similarity: is not an array of numbers"),
     (["solve", "mot_ragged.json", "--solver", "exhaustive"], 2, "malformed"),
     (["solve", "problem.json"], 2, "--solver"),
     # solve: solvers and parameters
@@ -208,7 +208,7 @@ def test_a_hostile_input_gets_one_clear_line(argv, code, message, world, monkeyp
     elapsed = time.perf_counter() - start
     out, err = capsys.readouterr()
     assert returned == code, (out, err)
-    assert elapsed < 10, f"took {elapsed:.1f} s"
+    assert elapsed < 60, f"took {elapsed:.1f} s"  # a hang, not a slow machine (5x what it needs)
     assert "Traceback" not in err
     errors = [line for line in err.splitlines() if "error" in line.lower()]
     if code:

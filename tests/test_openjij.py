@@ -16,9 +16,9 @@ def test_seeded_reads_are_distinct_trajectories_and_repeat_with_the_seed():
     problem = generate_clusters((6, 6, 6), seed=0).problem()
     program = problem.compile()
     bqm = program.to_bqm(3.0)
-    # The library's own behaviour that the plugin works around: one trajectory per call.
-    raw = openjij.SASampler().sample(bqm, num_reads=10, num_sweeps=20, seed=5)
-    assert len(np.unique(raw.record.sample, axis=0)) == 1
+    # OpenJij up to 0.9 repeated one trajectory per seeded call (the plugin seeds each read
+    # itself); newer releases do not. Either way the plugin's reads must differ.
+    openjij.SASampler().sample(bqm, num_reads=10, num_sweeps=20, seed=5)
     first = qvision.solve(problem, "openjij", num_reads=10, num_sweeps=20, seed=5,
                           multipliers=3.0)
     again = qvision.solve(problem, "openjij", num_reads=10, num_sweeps=20, seed=5,

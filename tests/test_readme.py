@@ -36,10 +36,10 @@ def test_the_shell_commands_on_the_saved_problem(tmp_path, monkeypatch):
                 for line in block.splitlines() if line.strip().startswith("qvision solve")]
     assert commands
     done = qvision("solve", "problem.json", "--solver", "neal", "--param", "num_reads=200",
-                   "--param", "seed=1", cwd=tmp_path)
+                   "--param", "seed=1", "--json", cwd=tmp_path)
     assert done.returncode == 0 and json.loads(done.stdout)["feasible"], done.stderr
     done = qvision("solve", "problem.json", "--solver", "neal", "--post", "boltzmann,maxset",
-                   "--post-param", "maxset.p_min=0.9", cwd=tmp_path)
+                   "--post-param", "maxset.p_min=0.9", "--json", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert 0 < json.loads(done.stdout)["post"]["boltzmann"]["map_probability"] <= 1
     bad = qvision("solve", "problem.json", "--solver", "neal", "--param", "num_reads=0", cwd=tmp_path)

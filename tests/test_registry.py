@@ -46,7 +46,7 @@ def test_unknown_parameter_names_the_solver_and_the_closest(problem):
 
 
 def test_problem_solver_refuses_a_bare_program(problem):
-    with pytest.raises(qvision.UnsupportedProblemError, match="BalancedKMeans"):
+    with pytest.raises(qvision.UnsupportedProblemError, match="balanced-kmeans problems only"):
         qvision.solve(problem.compile(), solver="balanced-kmeans")
 
 
