@@ -321,7 +321,7 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"qvision: warning: {message}", file=sys.stderr)
+    _say(f"qvision: warning: {message}")
 
 
 def _tolerant_streams() -> None:

@@ -34,10 +34,12 @@ def finite_number(value: Any, field: str, fix: str) -> float:
     return number
 
 
-def whole_number(value: Any, field: str, fix: str, *, low: int | None = None) -> int:
-    """``value`` as an int (``3.0`` is accepted, ``2.5`` and ``"3"`` are not), ``>= low``."""
+def whole_number(value: Any, field: str, fix: str, *, low: int | None = None,
+                 high: int | None = None) -> int:
+    """``value`` as an int (``3.0`` is accepted, ``2.5`` and ``"3"`` are not), from ``low``
+    to ``high`` where given (a budget on a size knob)."""
     number = finite_number(value, field, fix)
-    if not number.is_integer() or (low is not None and number < low):
+    if not number.is_integer() or (low is not None and number < low) or (high is not None and number > high):
         raise ValidationError(field, f"is {value!r}", fix)
     return int(number)
 

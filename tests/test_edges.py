@@ -361,3 +361,23 @@ def test_check_outputs_refuses_an_output_folder_holding_an_input(tmp_path):
     with pytest.raises(ValidationError, match="holds an input"):
         check_outputs([Output("--out", tmp_path / "in", folder=True)], inputs=[tmp_path / "in" / "data.txt"],
                       force=True)
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_a_robots_solve_ends_within_seconds(tmp_path):
+    import signal
+    import time
+
+    pytest.importorskip("pyscipopt")
+    assert main(["robots", "generate", "--out", str(tmp_path / "game"), "--frames", "3000", "--seed", "3"]) == 0
+    process = subprocess.Popen([sys.executable, "-m", "qvision.cli", "robots", "solve", str(tmp_path / "game")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # inside SCIP's solve (building the model takes about 3 s here)
+    sent = time.perf_counter()
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    waited = time.perf_counter() - sent
+    if process.returncode == 0:
+        pytest.skip("the solve finished before the interrupt")
+    assert process.returncode == 130 and "Traceback" not in err
+    assert waited < 5.0, f"answered Ctrl-C after {waited:.1f} s (needs about 1 s)"

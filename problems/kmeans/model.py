@@ -13,6 +13,7 @@ from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
+from qvision.validate import whole_number
 
 from .enumeration import BalancedPartitions
 
@@ -21,6 +22,9 @@ __all__ = ["BalancedKMeans", "Clustering", "validate_points", "validate_sizes"]
 
 # Squared distances of coordinates beyond this overflow float64 (1e300 squared is inf).
 MAX_COORDINATE = 1e100
+# Largest generated task: its QUBO has points² × clusters couplings; beyond this no solver
+# here takes it (the classical baseline stops at 8000 points).
+MAX_GENERATED_POINTS = 100_000
 
 
 def validate_points(points, field: str = "points") -> np.ndarray:
@@ -278,6 +282,10 @@ class BalancedKMeans(Problem):
         """A synthetic task of thesis 7.4.2 with cluster sizes as equal as possible."""
         from .synthetic import generate_clusters
 
+        whole_number(points, "points", f"generate 1 to {MAX_GENERATED_POINTS:,} points", low=1,
+                     high=MAX_GENERATED_POINTS)
+        whole_number(dim, "dim", "generate points of 1 to 1000 features", low=1, high=1000)
+        whole_number(clusters, "clusters", "use at least one cluster", low=1)
         if clusters < 1 or points < clusters:
             raise ValidationError("points/clusters", f"{points} points cannot fill {clusters} "
                                   "clusters", "use at least one point per cluster")

@@ -271,8 +271,12 @@ class LaneAssignment(Problem):
     @classmethod
     def generate(cls, *, seed: int | None = None, steps: int = 20, **params: Any) -> "LaneAssignment":
         """A generated trajectory of ``steps`` samples on the default synthetic map."""
+        from qvision.validate import whole_number
+
         from .generator import drive, urban_map
 
+        whole_number(steps, "steps", "generate 2 to 100,000 samples (almost three hours at 10 Hz)",
+                     low=2, high=100_000)
         world = urban_map()
         trajectory = drive(world, np.random.default_rng(seed), steps=steps)
         return cls(world.lane_map, trajectory.positions, **params)

@@ -122,7 +122,8 @@ def register_commands(cli):
                      help="samples per trajectory (10 Hz)")
     gen.add_argument("--blocks", type=int_at_least(2, MAX_BLOCKS, why="a map of 100,000 segments"), default=3,
                      help="intersections per side of the grid")
-    gen.add_argument("--noise", type=number_at_least(0.0), default=0.3, help="position noise, metres")
+    gen.add_argument("--noise", type=number_at_least(0.0, high=100.0), default=0.3,
+                     help="position noise, metres (at most 100)")
     gen.add_argument("--seed", type=int_at_least(0), default=0, help="generator seed")
     gen.add_argument("--force", action="store_true", help="write into a non-empty folder")
 
@@ -132,9 +133,10 @@ def register_commands(cli):
     ann.add_argument("--trajectories", default=None, help="trajectory JSON (default: DATA/trajectories.json)")
     ann.add_argument("--solver", default="viterbi", help="viterbi (exact, fast) or any qvision solver")
     ann.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
-    ann.add_argument("--sigma", type=number_at_least(0.0, strict=True),
+    ann.add_argument("--sigma", type=number_at_least(1e-3, high=1e3),
                      default=1.0, help="emission standard deviation, metres")
-    ann.add_argument("--gate", type=number_at_least(0.0, strict=True), default=5.0, help="candidate segments within this, metres")
+    ann.add_argument("--gate", type=number_at_least(0.0, strict=True, high=1e4), default=5.0,
+                     help="candidate segments within this, metres")
     ann.add_argument("--alpha", type=number_at_least(0.0, strict=True, high=1.0), default=0.001,
                      help="weight of a transition between unconnected segments, in (0, 1]")
     ann.add_argument("--top", type=int_at_least(0, MAX_PATHS), default=3,

@@ -4,7 +4,8 @@ reads them without loading the solvers, the similarity models or scipy."""
 from qvision.params import Choice
 
 __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
-           "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS"]
+           "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
+           "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS"]
 
 # Δf_max everywhere in the family (problem, windowed tracking, CLI): the shipped similarity
 # sees geometry only, and its precision falls from 95 % at 3 frames to 68 % at 10
@@ -36,3 +37,10 @@ DEFAULT_MAX_AGE = 10  # the classical trackers' own default, independent of --ma
 # them out (p < 0.05), and a pair only shares a track through its attraction to others.
 # On TUD-Campus windows this cut SCIP's time 2-3x at the same IDF1 on noisy ground truth.
 DEFAULT_MIN_SCORE = -0.9
+
+# Budgets on the size knobs (the CLI's and the generator's): beyond them a window is
+# millions of couplings, not a tracking problem.
+MAX_GAP = 1000
+MAX_TRACKS = 1000
+MAX_GENERATED_FRAMES = 10_000
+MAX_GENERATED_DETECTIONS = 1000

@@ -14,7 +14,7 @@ from qvision.problem import Problem
 from qvision.program import BinaryProgram
 from qvision.validate import finite_number, numeric_array, whole_number
 
-from .defaults import DEFAULT_MAX_GAP
+from .defaults import DEFAULT_MAX_GAP, MAX_GENERATED_DETECTIONS, MAX_GENERATED_FRAMES
 from .enumeration import FrameAssignments
 
 __all__ = ["FrameAssignmentMOT", "Tracking", "validate_similarity", "split_interrupted"]
@@ -384,6 +384,10 @@ class FrameAssignmentMOT(Problem):
         """A synthetic scenario of thesis 6.4.1 (see :func:`synthetic_scenario`)."""
         from .synthetic import synthetic_scenario
 
+        whole_number(frames, "frames", f"generate 1 to {MAX_GENERATED_FRAMES:,} frames", low=1,
+                     high=MAX_GENERATED_FRAMES)
+        whole_number(detections, "detections", f"generate 1 to {MAX_GENERATED_DETECTIONS:,} detections "
+                     "per frame", low=1, high=MAX_GENERATED_DETECTIONS)
         return synthetic_scenario(frames, detections, sigma=sigma, max_gap=max_gap,
                                   num_tracks=tracks, seed=seed).problem
 

@@ -9,7 +9,7 @@ from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
 from .defaults import (BASELINE, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
-                       DEFAULT_WINDOW, DETECTIONS, FILLED_CONF)
+                       DEFAULT_WINDOW, DETECTIONS, FILLED_CONF, MAX_GAP, MAX_TRACKS)
 
 
 @hookimpl
@@ -126,9 +126,11 @@ def register_commands(cli):
     trk.add_argument("--solver", default="scip", help="solver of every window")
     trk.add_argument("--baseline", choices=BASELINE.choices, help="run a classical baseline instead")
     trk.add_argument("--window", type=int_at_least(2), default=DEFAULT_WINDOW, help="frames per window")
-    trk.add_argument("--max-gap", "--gap", dest="max_gap", type=int_at_least(1),
+    trk.add_argument("--max-gap", "--gap", dest="max_gap",
+                     type=int_at_least(1, MAX_GAP, why="every pair of detections that far apart is a coupling"),
                      default=DEFAULT_MAX_GAP, help="maximum frame gap Δf_max")
-    trk.add_argument("--tracks", type=int_at_least(1), default=None,
+    trk.add_argument("--tracks", type=int_at_least(1, MAX_TRACKS, why="variables grow with tracks x detections"),
+                     default=None,
                      help="real tracks per window (default: densest frame + 1)")
     trk.add_argument("--max-age", type=int_at_least(1), default=DEFAULT_MAX_AGE,
                      help="frames the motion and Hungarian trackers (baselines, warm start, linking) "
