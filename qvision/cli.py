@@ -216,12 +216,10 @@ def _print_solution(problem, solution) -> None:
         facts = ", ".join(f"{k} {_short(v)}" for k, v in report.items()
                           if isinstance(v, (bool, int, float, str)))
         print(f"{name}: {facts}")
-    if solution.best is not None:
+    if solution.best is not None:  # (without one, the first line said why; the exit code is 3)
         answer = json.dumps(jsonable(problem.answer_to_dict(solution.best)))
         cut = answer if len(answer) <= SHOWN_ANSWER else answer[:SHOWN_ANSWER] + " ... (--json for all)"
         print(f"answer: {cut}")
-    else:
-        print(f"qvision: {solution.message}", file=sys.stderr)
 
 
 def _short(value) -> str:

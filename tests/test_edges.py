@@ -369,15 +369,17 @@ def test_ctrl_c_during_a_robots_solve_ends_within_seconds(tmp_path):
     import time
 
     pytest.importorskip("pyscipopt")
-    assert main(["robots", "generate", "--out", str(tmp_path / "game"), "--frames", "3000", "--seed", "3"]) == 0
+    # A game SCIP needs about 20 s for here, interrupted well inside the solve (the model
+    # is built within about 4 s).
+    assert main(["robots", "generate", "--out", str(tmp_path / "game"), "--frames", "5000", "--seed", "3"]) == 0
     process = subprocess.Popen([sys.executable, "-m", "qvision.cli", "robots", "solve", str(tmp_path / "game")],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # inside SCIP's solve (building the model takes about 3 s here)
+    time.sleep(8.0)
     sent = time.perf_counter()
     process.send_signal(signal.SIGINT)
-    out, err = process.communicate(timeout=60)
+    out, err = process.communicate(timeout=120)
     waited = time.perf_counter() - sent
-    if process.returncode == 0:
+    if "tracklets assigned" in out:  # a loaded machine: the solve was over before the signal
         pytest.skip("the solve finished before the interrupt")
-    assert process.returncode == 130 and "Traceback" not in err
+    assert process.returncode == 130 and "Traceback" not in err, (process.returncode, out, err)
     assert waited < 5.0, f"answered Ctrl-C after {waited:.1f} s (needs about 1 s)"
