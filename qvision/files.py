@@ -27,7 +27,8 @@ import os
 import shutil
 import stat
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +36,7 @@ from .errors import OutputError, ValidationError
 
 __all__ = ["Output", "check_outputs", "image_format", "save_figure", "IMAGE_FORMATS", "check_output_file", "check_output_folder",
            "write_atomic", "write_text_atomic", "read_text", "read_json", "parse_json", "describe_os_error",
-           "numbered_backup", "MIN_FREE_BYTES"]
+           "numbered_backup", "staged_folder", "MIN_FREE_BYTES"]
 
 MIN_FREE_BYTES = 16 * 2**20  # below this much free space a run is refused before it starts
 
@@ -291,6 +292,47 @@ def write_text_atomic(path: Path, text: str) -> None:
             os.fsync(out.fileno())
 
     write_atomic(path, write)
+
+
+@contextmanager
+def staged_folder(path: str | Path) -> Iterator[Path]:
+    """Yield a hidden sibling folder to write a folder's files into; when the block ends they
+    are put in place (one rename where ``path`` is new or empty, else file by file), so a
+    kill or a full disk halfway leaves the old folder as it was, never half of a new one.
+
+    >>> import tempfile, pathlib
+    >>> target = pathlib.Path(tempfile.mkdtemp()) / "game"
+    >>> with staged_folder(target) as stage:
+    ...     _ = (stage / "a.txt").write_text("a")
+    >>> sorted(p.name for p in target.iterdir())
+    ['a.txt']
+    """
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial"))
+    except OSError as error:
+        raise OutputError(describe_os_error(error, path)) from None
+    try:
+        yield stage
+        if path.is_dir() and not any(path.iterdir()):
+            path.rmdir()
+        if not path.exists():
+            os.chmod(stage, 0o777 & ~_umask())  # mkdtemp made it private
+            os.replace(stage, path)
+            return
+        for item in sorted(stage.rglob("*")):
+            if item.is_file():
+                destination = path / item.relative_to(stage)
+                destination.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(item, destination)
+        shutil.rmtree(stage, ignore_errors=True)
+    except OSError as error:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise OutputError(describe_os_error(error, path)) from None
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
 
 
 def numbered_backup(path: Path) -> Path:

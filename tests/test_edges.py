@@ -266,6 +266,11 @@ def test_a_lane_map_with_a_repeated_or_absurd_segment_is_refused(tmp_path):
         LaneMap.from_dict({"segments": [segment, dict(segment, polyline=[[0, 5], [9, 5]])]})
     with pytest.raises(ValidationError, match="from the origin"):
         LaneMap.from_dict({"segments": [dict(segment, polyline=[[0, 0], [1e308, 0]])]})
+    from qvision.problems.lanes import LaneAssignment
+
+    lane_map = LaneMap.from_dict({"segments": [segment]})
+    with pytest.raises(ValidationError, match=r"sample 1 is 1e\+308 m from the map's origin"):
+        LaneAssignment(lane_map, [[1, 0], [1e308, 0], [2, 0]])
 
 
 def test_json_that_is_not_utf8_is_one_line(tmp_path):
@@ -383,3 +388,24 @@ def test_ctrl_c_during_a_robots_solve_ends_within_seconds(tmp_path):
         pytest.skip("the solve finished before the interrupt")
     assert process.returncode == 130 and "Traceback" not in err, (process.returncode, out, err)
     assert waited < 5.0, f"answered Ctrl-C after {waited:.1f} s (needs about 1 s)"
+
+
+def test_a_folder_written_halfway_leaves_nothing_behind(tmp_path):
+    from qvision.files import staged_folder
+
+    with pytest.raises(OSError):
+        with staged_folder(tmp_path / "game") as stage:
+            (stage / "game.json").write_text("{}")
+            raise OSError(errno.ENOSPC, "No space left on device")  # the disk fills halfway
+    assert list(tmp_path.iterdir()) == []  # no game folder, no hidden partial one
+    (tmp_path / "game").mkdir()
+    (tmp_path / "game" / "notes.txt").write_text("mine")
+    (tmp_path / "game" / "game.json").write_text("old")
+    with staged_folder(tmp_path / "game") as stage:  # --force into a folder that has files
+        (stage / "game.json").write_text("new")
+        (stage / "sub").mkdir()
+        (stage / "sub" / "x.txt").write_text("x")
+    assert (tmp_path / "game" / "game.json").read_text() == "new"
+    assert (tmp_path / "game" / "notes.txt").read_text() == "mine"
+    assert (tmp_path / "game" / "sub" / "x.txt").read_text() == "x"
+    assert [p.name for p in tmp_path.iterdir()] == ["game"]

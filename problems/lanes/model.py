@@ -31,7 +31,7 @@ from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram, product_chunks
 
-from .lanemap import LaneMap
+from .lanemap import MAX_COORDINATE, LaneMap
 
 __all__ = ["LaneAssignment", "LanePath", "DEFAULT_WEIGHTS", "transition_matrix"]
 
@@ -135,6 +135,11 @@ class LaneAssignment(Problem):
         if len(bad):
             raise ValidationError("positions", f"sample {bad[0]} is NaN or infinite",
                                   "drop or interpolate the missing samples first")
+        far = np.flatnonzero(np.abs(positions).max(axis=1) > MAX_COORDINATE)
+        if far.size:
+            raise ValidationError("positions", f"sample {far[0]} is {np.abs(positions[far[0]]).max():.3g} m "
+                                  "from the map's origin", f"give metres in the map's frame (within "
+                                  f"{MAX_COORDINATE:.0e} m of its origin)")
         for name, value in (("sigma", sigma), ("gate", gate)):
             if not (np.isfinite(value) and value > 0):
                 raise ValidationError(name, f"is {value!r}", "use a positive number of metres")
@@ -154,7 +159,7 @@ class LaneAssignment(Problem):
         empty = np.flatnonzero(~near.any(axis=1))
         if len(empty):
             t = empty[0]
-            raise ValidationError("positions", f"sample {t} at ({positions[t, 0]:.1f}, {positions[t, 1]:.1f}) "
+            raise ValidationError("positions", f"sample {t} at ({positions[t, 0]:.6g}, {positions[t, 1]:.6g}) "
                                   f"has no lane segment within the {gate:g} m gate (it is off the map)",
                                   "cut the trajectory where it leaves the map, or raise gate")
         self.step, self.segment = np.nonzero(near)        # candidates, step-major

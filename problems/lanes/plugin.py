@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from qvision.cli import int_at_least, number_at_least
-from qvision.files import Output, check_outputs
+from qvision.files import Output, check_outputs, staged_folder
 from qvision.hookspecs import hookimpl
 
 from .decoding import ViterbiSolver
@@ -52,9 +52,9 @@ def _generate(args) -> int:
     world = urban_map((args.blocks, args.blocks))
     trajectories = drive_many(world, args.trajectories, seed=args.seed, steps=args.steps, noise=args.noise,
                               progress=True)
-    out.mkdir(parents=True, exist_ok=True)
-    write_map(out / "map.json", world.lane_map)
-    write_trajectories(out / "trajectories.json", trajectories)
+    with staged_folder(out) as stage:  # a failure halfway leaves no half-written folder
+        write_map(stage / "map.json", world.lane_map)
+        write_trajectories(stage / "trajectories.json", trajectories)
     print(f"wrote {out}: map of {world.lane_map.num_segments} segments, {len(trajectories)} trajectories "
           f"of {args.steps} samples (seed {args.seed})")
     return 0

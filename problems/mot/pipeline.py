@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from qvision.errors import ValidationError
-from qvision.files import check_output_folder
+from qvision.files import check_output_folder, staged_folder
 
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
@@ -162,6 +162,7 @@ def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: 
         dets = noisy_detections(gt, drop_rate=drop_rate, jitter=jitter,
                                 false_positives=false_positives, seed=seed)
     out = Path(out)
-    write_mot(out / "det" / "det.txt", dets, force=force)
-    write_mot(out / "gt" / "gt.txt", gt, force=force)
+    with staged_folder(out) as stage:  # a failure halfway leaves no half-written sequence
+        write_mot(stage / "det" / "det.txt", dets)
+        write_mot(stage / "gt" / "gt.txt", gt)
     return out

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from qvision.errors import ValidationError
-from qvision.files import check_output_folder, read_json, read_text, write_text_atomic
+from qvision.files import check_output_folder, read_json, read_text, staged_folder, write_text_atomic
 
 __all__ = ["Camera", "GameLog", "Tracklets", "GroundTruth", "Game", "load_game", "save_game",
            "boxes_csv", "TEAMS"]
@@ -359,18 +359,18 @@ def save_game(game: Game, folder, *, force: bool = False) -> Path:
     unless ``force``; each file is written atomically."""
     folder = Path(folder)
     check_output_folder(folder, force=force)
-    folder.mkdir(parents=True, exist_ok=True)
     meta = {"fps": game.fps, "frames": game.num_frames, "field": list(game.field_size),
             "name": game.name, "camera": game.camera.to_dict()}
-    write_text_atomic(folder / "game.json", json.dumps(meta, indent=1))
-    write_text_atomic(folder / "log.json", json.dumps(game.log.to_dict()))
     t = game.tracklets
     rows = np.column_stack([t.frame + 1, t.tracklet, t.box, np.ones(len(t.frame)), t.team_prob])
-    write_text_atomic(folder / "tracklets.csv", "frame,id,x,y,w,h,conf,p_home,p_away\n" + "".join(
-        f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},{r[6]:.3f},{r[7]:.4f},{r[8]:.4f}\n"
-        for r in rows))
-    if game.truth is not None:
-        write_text_atomic(folder / "gt.csv", boxes_csv(game.truth.frame, game.truth.robot, game.truth.box))
+    with staged_folder(folder) as stage:  # a failure halfway leaves no half-written game
+        write_text_atomic(stage / "game.json", json.dumps(meta, indent=1))
+        write_text_atomic(stage / "log.json", json.dumps(game.log.to_dict()))
+        write_text_atomic(stage / "tracklets.csv", "frame,id,x,y,w,h,conf,p_home,p_away\n" + "".join(
+            f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},{r[6]:.3f},{r[7]:.4f},{r[8]:.4f}\n"
+            for r in rows))
+        if game.truth is not None:
+            write_text_atomic(stage / "gt.csv", boxes_csv(game.truth.frame, game.truth.robot, game.truth.box))
     return folder
 
 
