@@ -378,7 +378,8 @@ def test_ctrl_c_during_a_robots_solve_ends_within_seconds(tmp_path):
     # is built within about 4 s).
     assert main(["robots", "generate", "--out", str(tmp_path / "game"), "--frames", "5000", "--seed", "3"]) == 0
     process = subprocess.Popen([sys.executable, "-m", "qvision.cli", "robots", "solve", str(tmp_path / "game")],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(8.0)
     sent = time.perf_counter()
     process.send_signal(signal.SIGINT)

@@ -217,9 +217,17 @@ def test_a_hostile_input_gets_one_clear_line(argv, code, message, world, monkeyp
     assert digest(world) == before, "an input file changed"
 
 
+def answer_ctrl_c():
+    """In the child before exec: Ctrl-C does what it does on a terminal. A test run started
+    in the background of a shell without job control inherits SIGINT ignored, and a Python
+    started with it ignored never turns it into KeyboardInterrupt."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def run_cli(*args, cwd, **kwargs):
     return subprocess.Popen([sys.executable, "-m", "qvision.cli", *args], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=answer_ctrl_c, **kwargs)
 
 
 def interrupt_after(process, seconds: float):
