@@ -207,7 +207,7 @@ def capped_workers(workers: int | None, jobs: int | None = None) -> int:
     cores = os.cpu_count() or 1
     wanted = cores if workers is None else workers
     limit = min(cores, jobs if jobs is not None else cores)
-    if wanted <= max(limit, 1) or wanted == 0:
+    if wanted <= max(limit, 1):
         return wanted
     chosen = max(limit, 1)
     if workers is not None:
@@ -230,14 +230,11 @@ def executor(workers: int | None = None, scheduler: str | None = None, *, jobs: 
     """
     if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 0):
         raise ValidationError("workers", f"is {workers!r}", "use 0 (in-process) or more workers")
-    if not scheduler:
-        workers = capped_workers(workers, jobs)
-    if scheduler:
-        chosen = DaskExecutor(scheduler, max(workers, 1))
-    elif workers == 0:
-        chosen = SerialExecutor()
+    if scheduler:  # a cluster's workers are its own; the cap is for processes started here
+        chosen = DaskExecutor(scheduler, max((os.cpu_count() or 1) if workers is None else workers, 1))
     else:
-        chosen = ProcessExecutor(workers)
+        workers = capped_workers(workers, jobs)
+        chosen = SerialExecutor() if workers == 0 else ProcessExecutor(workers)
     try:
         yield chosen
     except BaseException:

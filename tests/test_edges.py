@@ -66,6 +66,14 @@ def one_error(err: str) -> str:
     return lines[0]
 
 
+def assert_refused(argv, message, root: Path, capsys) -> None:
+    """``argv`` exits 2 with one error line holding ``message``, and no file under ``root`` changed."""
+    before = digest(root)
+    code, _, err = run(argv, capsys)
+    assert code == 2 and message in one_error(err), (code, err)
+    assert digest(root) == before
+
+
 # ------------------------------------------------------------------ outputs never destroy inputs
 @pytest.mark.parametrize("argv, message", [
     (["track", "det.txt", "--solver", "exhaustive", "--out", "det.txt", "--force"], "is an input"),
@@ -80,10 +88,7 @@ def one_error(err: str) -> str:
     (["bench", "spec.toml", "--output", "spec.toml"], "is an input"),
 ])
 def test_an_output_that_would_destroy_an_input_is_refused(argv, message, user, capsys):
-    before = digest(user)
-    code, _, err = run(argv, capsys)
-    assert code == 2 and message in one_error(err)
-    assert digest(user) == before
+    assert_refused(argv, message, user, capsys)
     assert not (user / "newfolder").exists() and not (user / "same.png").exists()
 
 
@@ -91,14 +96,11 @@ def test_robots_and_lanes_outputs_may_not_replace_their_inputs(user, capsys):
     assert main(["robots", "generate", "--out", "game", "--frames", "60", "--seed", "1"]) == 0
     assert main(["lanes", "generate", "--out", "lanes", "--trajectories", "2", "--steps", "20"]) == 0
     capsys.readouterr()
-    before = digest(user)
     for argv in (["robots", "solve", "game", "--solver", "exhaustive", "--out", "game/tracklets.csv", "--force"],
                  ["robots", "solve", "game", "--out", "game/log.json", "--force"],
                  ["lanes", "annotate", "lanes", "--out", "lanes/map.json", "--force"],
                  ["lanes", "annotate", "lanes", "--out", "lanes/trajectories.json", "--force"]):
-        code, _, err = run(argv, capsys)
-        assert code == 2 and "is an input" in one_error(err), argv
-    assert digest(user) == before
+        assert_refused(argv, "is an input", user, capsys)
 
 
 def test_force_writes_through_a_symlink_and_refuses_a_fifo(user, capsys):
@@ -233,10 +235,7 @@ def bad_inputs(user):
 ])
 def test_a_subtly_wrong_input_is_one_clear_line(argv, message, bad_inputs, capsys, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["qvision", *argv])  # the dash hint reads the real argv
-    before = digest(bad_inputs)
-    code, _, err = run(argv, capsys)
-    assert code == 2 and message in one_error(err)
-    assert digest(bad_inputs) == before
+    assert_refused(argv, message, bad_inputs, capsys)
     assert not (bad_inputs / "g").exists() and not (bad_inputs / "l").exists()
 
 
@@ -410,3 +409,19 @@ def test_a_folder_written_halfway_leaves_nothing_behind(tmp_path):
     assert (tmp_path / "game" / "notes.txt").read_text() == "mine"
     assert (tmp_path / "game" / "sub" / "x.txt").read_text() == "x"
     assert [p.name for p in tmp_path.iterdir()] == ["game"]
+
+
+def test_a_dask_scheduler_without_workers_is_reached_not_a_type_error(user, capsys):
+    pytest.importorskip("distributed")
+    assert_refused(["track", "seq", "--solver", "exhaustive", "--scheduler", "tcp://127.0.0.1:1"],
+                   "could not be reached", user, capsys)
+
+
+def test_clip_still_drops_infinite_boxes(tmp_path):
+    from qvision.problems.mot import read_mot
+
+    (tmp_path / "det.txt").write_text("\n".join(DETECTIONS[:2] + ["2,-1,inf,10,20,40,0.9"]) + "\n")
+    with pytest.warns(UserWarning, match="dropped 1 rows"):
+        assert len(read_mot(tmp_path / "det.txt", clip=True)) == 2
+    with pytest.raises(ValidationError, match="det.txt:3"):
+        read_mot(tmp_path / "det.txt")

@@ -87,7 +87,7 @@ def read_mot(path: str | Path, *, clip: bool = False) -> MOTData:
         raise ValidationError(f"{path}", f"spans {span:,} frames (from {first} to {last}, line "
                               f"{line_of[np.argmax(frames)]})", f"qvision tracks up to {MAX_FRAME_SPAN:,} "
                               "frames per sequence (9 hours at 30 fps): fix the frame numbers or split the file")
-    huge = np.abs(rows[:, 2:6]) > MAX_COORDINATE
+    huge = np.isfinite(rows[:, 2:6]) & (np.abs(rows[:, 2:6]) > MAX_COORDINATE)  # inf: --clip's
     if huge.any():
         k = int(np.flatnonzero(huge.any(axis=1))[0])
         raise ValidationError(f"{path}:{line_of[k]}", f"has a box coordinate of {rows[k, 2:6][huge[k]][0]:g} pixels",
@@ -105,8 +105,7 @@ def read_mot(path: str | Path, *, clip: bool = False) -> MOTData:
                       f"(first at line {line_of[broken][0]})", stacklevel=2)
         rows = rows[~broken]
     order = np.argsort(rows[:, 0], kind="stable")
-    rows, line_of = rows[order], line_of[order] if len(line_of) == len(order) else line_of
-    rows = _without_repeats(rows, path)
+    rows = _without_repeats(rows[order], path)
     return MOTData(rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64), rows[:, 2:6].copy(),
                    rows[:, 6].copy())
 
