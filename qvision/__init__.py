@@ -7,8 +7,9 @@
 (3, 3)
 """
 
-import importlib
 from importlib import metadata as _metadata
+
+from .lazy import lazy_exports
 
 try:
     __version__ = _metadata.version("qvision")
@@ -47,15 +48,4 @@ __all__ = [
     "MissingExtraError", "OutputError", "__version__",
 ]
 
-
-def __getattr__(name: str):
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module 'qvision' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -216,7 +216,7 @@ def _exclusive(output: Path):
         lock.seek(0)
         previous = lock.read().strip()
         if previous and previous.isdigit() and not _alive(int(previous)):
-                warnings.warn(f"the run of PID {previous} on {output} ended without finishing; "
+            warnings.warn(f"the run of PID {previous} on {output} ended without finishing; "
                           "resuming from its rows", stacklevel=3)
         lock.seek(0)
         lock.truncate()
@@ -262,9 +262,8 @@ def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[di
         if progress:
             print(f"bench: {len(pairs)} pairs, {len(pairs) - len(todo)} recorded, {len(todo)} to run "
                   "(the bar shows the time left)", file=sys.stderr)
-        bar = tqdm(total=len(pairs), initial=len(pairs) - len(todo), desc="bench", unit="pair",
-                   disable=not progress, leave=False)
-        with bar:
+        with tqdm(total=len(pairs), initial=len(pairs) - len(todo), desc="bench", unit="pair",
+                  disable=not progress, leave=False) as bar:
             for pair, row in pool.map_unordered(run_pair, todo):
                 if isinstance(row, WorkerDiedError):
                     row = error_row(pair, row, "infrastructure")

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .files import write_atomic, write_text_atomic
+from .files import save_figure, write_atomic, write_text_atomic
 
 __all__ = ["annotate", "summarise", "format_table", "plot_summary", "write_reports", "report_paths"]
 
@@ -221,7 +221,7 @@ def plot_summary(summary: list[dict[str, Any]], x: str, path: Path) -> Path:
     ax_time.legend(fontsize=8)
     fig.tight_layout()
     try:
-        write_atomic(path, lambda temporary: fig.savefig(temporary, dpi=120, format="png"), suffix=".png")
+        save_figure(fig, path, dpi=120)
     finally:
         plt.close(fig)
     return path

@@ -25,10 +25,10 @@ closest valid one; nothing runs on a spec that does not check.
 
 from __future__ import annotations
 
+import collections.abc
 import difflib
 import hashlib
 import inspect
-import collections.abc
 import itertools
 import json
 import sys

@@ -15,6 +15,7 @@ import argparse
 import json
 import sys
 import warnings
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -89,9 +90,6 @@ class CommandLine:
     def __init__(self, subparsers):
         self._subparsers = subparsers
         self.handlers: dict[str, Callable[[argparse.Namespace], int]] = {}
-        # For a family's own subcommands (cli.subcommands(parser)), so that their help shows
-        # every default and their usage errors are one line, like the core commands'.
-        self.formatter = _Formatter
         self.owners: dict[str, str] = {}
         self.plugin = "qvision"
 
@@ -231,7 +229,7 @@ def _cmd_bench(args) -> int:
     from .bench_report import report_paths, write_reports
     from .files import Output, check_outputs
 
-    if args.output is not None and not args.output.strip():
+    if args.output is not None and not args.output.strip():  # before report paths are derived from it
         raise ValidationError("--output", "is empty", "give --output a rows file path, or leave it out")
     spec = load_spec(args.spec, output=args.output)
     flag = "--output" if args.output is not None else "output (of the spec)"
@@ -248,10 +246,8 @@ def _cmd_bench(args) -> int:
     for name, path in report["paths"].items():
         print(f"{name}: {path}")
     failed = [row for row in rows if row.get("status") == "error"]
-    reasons: dict[str, int] = {}
-    for row in failed:
-        reasons[str(row.get("error", "?"))] = reasons.get(str(row.get("error", "?")), 0) + 1
-    for reason, count in sorted(reasons.items(), key=lambda item: -item[1])[:10]:
+    reasons = Counter(str(row.get("error", "?")) for row in failed)
+    for reason, count in reasons.most_common(10):
         print(f"qvision: {count} pair{'s' if count > 1 else ''} failed: {reason}", file=sys.stderr)
     if len(reasons) > 10:
         print(f"qvision: and {len(reasons) - 10} other errors; see the error field of {spec.output}",

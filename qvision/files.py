@@ -232,17 +232,15 @@ def check_outputs(outputs: Sequence[Output], *, inputs: Iterable[str | Path] = (
         _probe(_nearest_folder(path), output.flag, path, need_bytes)
 
 
-def check_output_file(path: Path, *, force: bool = False, flag: str = "--out",
-                      inputs: Iterable[str | Path] = ()) -> None:
+def check_output_file(path: Path, *, force: bool = False, flag: str = "--out") -> None:
     """:func:`check_outputs` for one file."""
-    check_outputs([Output(flag, path)], inputs=inputs, force=force)
+    check_outputs([Output(flag, path)], force=force)
 
 
-def check_output_folder(path: Path, *, force: bool = False, flag: str = "--out",
-                        inputs: Iterable[str | Path] = ()) -> None:
+def check_output_folder(path: Path, *, force: bool = False, flag: str = "--out") -> None:
     """:func:`check_outputs` for one folder (an existing file there is refused; a non-empty
     folder unless ``force``)."""
-    check_outputs([Output(flag, path, folder=True)], inputs=inputs, force=force)
+    check_outputs([Output(flag, path, folder=True)], force=force)
 
 
 def _umask() -> int:

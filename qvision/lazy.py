@@ -19,6 +19,7 @@ import sys
 
 __all__ = ["lazy_module", "lazy_exports"]
 
+
 class _Deferred:
     """Stands for a module until an attribute of it is read; then imports it, once.
 
@@ -55,8 +56,9 @@ def lazy_module(name: str):
 
 
 def lazy_exports(package: str, homes: dict[str, str]):
-    """A module ``__getattr__`` (PEP 562) that imports each public name of ``package`` from
-    its submodule when first asked for: ``homes`` maps a name to its submodule."""
+    """A module's ``__getattr__`` and ``__dir__`` (PEP 562) that import each public name of
+    ``package`` from its submodule when first asked for: ``homes`` maps a name to its
+    submodule. Use as ``__getattr__, __dir__ = lazy_exports(__name__, {...})``."""
     def __getattr__(name: str):
         home = homes.get(name)
         if home is None:
@@ -65,4 +67,7 @@ def lazy_exports(package: str, homes: dict[str, str]):
         setattr(sys.modules[package], name, value)
         return value
 
-    return __getattr__
+    def __dir__() -> list[str]:
+        return sorted(set(vars(sys.modules[package])) | set(homes))
+
+    return __getattr__, __dir__

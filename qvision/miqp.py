@@ -31,12 +31,12 @@ import numpy as np
 
 from .budget import BudgetError, ProblemSize, magnitude
 from .errors import MissingDependencyError, ValidationError
+from .lazy import lazy_module
 from .params import Choice, Float, Int
 from .program import BinaryProgram
 from .result import Result
 from .solver import Solver
 from .sparse import row_ids
-from .lazy import lazy_module
 
 sp = lazy_module("scipy.sparse")
 

@@ -20,8 +20,8 @@ from typing import TYPE_CHECKING, Protocol, Union
 import numpy as np
 
 from .errors import ValidationError
-from .sparse import row_entries, row_ids
 from .lazy import lazy_module
+from .sparse import row_entries, row_ids
 
 sp = lazy_module("scipy.sparse")
 

@@ -94,7 +94,11 @@ def plugin_errors(hook: str | None = None) -> dict[str, str]:
     """Plugins (and classes) that were skipped, with the reason; with ``hook`` (such as
     ``"register_solvers"``) only the classes of that table, which is all that is built."""
     plugin_manager()
-    tables = _all_rejections() if hook is None else {hook: (_registry(hook), _rejections[hook])[1]}
+    if hook is None:
+        tables = _all_rejections()
+    else:
+        _registry(hook)  # builds the table, and with it the rejections of that hook
+        tables = {hook: _rejections[hook]}
     return dict(_load_errors) | {key: why for table in tables.values() for key, why in table.items()}
 
 

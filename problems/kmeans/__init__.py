@@ -17,8 +17,4 @@ __all__ = ["BalancedKMeans", "Clustering", "BalancedPartitions", "BalancedKMeans
            "balanced_kmeans", "ClusteringTask", "generate_clusters", "align_labels",
            "clustering_scores"]
 
-__getattr__ = lazy_exports(__name__, _HOMES)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -29,8 +29,4 @@ __all__ = ["LaneMap", "read_map", "write_map", "UrbanMap", "urban_map", "Traject
            "action_probabilities", "path_posterior", "Annotated", "annotate_one", "annotate_all",
            "action_metrics", "read_trajectories", "write_trajectories", "plot_annotations"]
 
-__getattr__ = lazy_exports(__name__, _HOMES)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -220,7 +220,8 @@ def _relative_weights(posterior) -> np.ndarray:
     probabilities themselves may all be 0.0 on a long trajectory)."""
     logs = np.array([a.log_probability for a, _ in posterior], dtype=float)
     if len(logs) and np.isfinite(logs).all():
-        return np.exp(logs - logs.max()) / np.exp(logs - logs.max()).sum()
+        relative = np.exp(logs - logs.max())
+        return relative / relative.sum()
     p = np.array([p for _, p in posterior], dtype=float)
     return p / p.sum() if p.sum() > 0 else np.full(len(p), 1.0 / max(len(p), 1))
 

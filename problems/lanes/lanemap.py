@@ -16,6 +16,7 @@ File format (JSON), what :func:`read_map` reads and :func:`write_map` writes::
 from __future__ import annotations
 
 import json
+from collections import Counter
 from pathlib import Path
 
 import networkx as nx
@@ -171,8 +172,8 @@ class LaneMap:
         if not isinstance(data, dict) or "segments" not in data:
             raise ValidationError("map", "has no \"segments\" list", "see the format in qvision.problems.lanes.lanemap")
         try:
-            ids = [str(s["id"]) for s in data["segments"]]
-            repeated = sorted({sid for sid in ids if ids.count(sid) > 1}) if len(set(ids)) < len(ids) else []
+            repeated = sorted(sid for sid, count in Counter(str(s["id"]) for s in data["segments"]).items()
+                              if count > 1)
             if repeated:
                 raise ValidationError("map", f"has the segment id {repeated[0]!r} more than once "
                                       f"({len(repeated)} ids repeated)", "give every segment its own id")

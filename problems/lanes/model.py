@@ -30,7 +30,9 @@ from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram, product_chunks
+from qvision.validate import whole_number
 
+from .defaults import MAX_STEPS
 from .lanemap import MAX_COORDINATE, LaneMap
 
 __all__ = ["LaneAssignment", "LanePath", "DEFAULT_WEIGHTS", "transition_matrix"]
@@ -276,12 +278,10 @@ class LaneAssignment(Problem):
     @classmethod
     def generate(cls, *, seed: int | None = None, steps: int = 20, **params: Any) -> "LaneAssignment":
         """A generated trajectory of ``steps`` samples on the default synthetic map."""
-        from qvision.validate import whole_number
-
         from .generator import drive, urban_map
 
-        whole_number(steps, "steps", "generate 2 to 100,000 samples (almost three hours at 10 Hz)",
-                     low=2, high=100_000)
+        whole_number(steps, "steps", f"generate 2 to {MAX_STEPS:,} samples (almost three hours at 10 Hz)",
+                     low=2, high=MAX_STEPS)
         world = urban_map()
         trajectory = drive(world, np.random.default_rng(seed), steps=steps)
         return cls(world.lane_map, trajectory.positions, **params)

@@ -14,14 +14,9 @@ from qvision.files import Output, check_outputs, staged_folder
 from qvision.hookspecs import hookimpl
 
 from .decoding import ViterbiSolver
+from .defaults import MAX_BLOCKS, MAX_PATHS, MAX_SAMPLES, MAX_STEPS, MAX_TRAJECTORIES
 
-# Budgets on the size knobs: beyond them a run is hours or gigabytes, not a mistake's cost.
-MAX_TRAJECTORIES = 100_000
-MAX_STEPS = 100_000
-MAX_SAMPLES = 20_000_000
-MAX_BLOCKS = 50
-MAX_PATHS = 1000
-PLOTTED_TRAJECTORIES = 50
+PLOTTED_TRAJECTORIES = 50  # trajectories drawn by annotate --plot
 
 
 @hookimpl

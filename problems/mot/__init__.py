@@ -37,8 +37,4 @@ __all__ = ["FrameAssignmentMOT", "ExclusionFrameAssignmentMOT", "Tracking", "spl
            "write_sample", "NMPSimilarity", "default_nmp", "default_similarity", "similarity_model",
            "split_window", "walker_sequence", "attraction_components"]
 
-__getattr__ = lazy_exports(__name__, _HOMES)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -23,8 +23,4 @@ __all__ = ["TrackletAssignment", "Identification", "Camera", "Game", "GameLog", 
            "field_trajectories", "MPIRScorer", "mpir", "greedy_oracle", "identify", "IdentifyOutput",
            "solve_windowed", "GameSettings", "generate_game", "tracklet_truth"]
 
-__getattr__ = lazy_exports(__name__, _HOMES)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -389,8 +389,9 @@ def _read_csv(path: Path, columns: int, name: str) -> np.ndarray:
         row = int(np.flatnonzero(~np.isfinite(data[:, :columns]).all(axis=1))[0]) + 2
         raise ValidationError(f"{name}:{row}", "has a NaN or an infinite value", fix)
     frames = data[:, 0]
-    if (frames < 1).any() or (frames != np.round(frames)).any() or frames.max() > MAX_GAME_FRAMES:
-        row = int(np.flatnonzero((frames < 1) | (frames != np.round(frames)) | (frames > MAX_GAME_FRAMES))[0]) + 2
+    bad = (frames < 1) | (frames != np.round(frames)) | (frames > MAX_GAME_FRAMES)
+    if bad.any():
+        row = int(np.argmax(bad)) + 2  # line numbers count the header
         raise ValidationError(f"{name}:{row}", f"has the frame {frames[row - 2]:g}",
                               f"frames are whole numbers from 1 to {MAX_GAME_FRAMES:,}")
     return data
