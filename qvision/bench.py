@@ -27,7 +27,7 @@ import numpy as np
 from .bench_spec import BenchSpec, Pair, load_spec
 from .errors import OutputError, QvisionError, ValidationError
 from .executors import WorkerDiedError
-from .files import describe_os_error, numbered_backup, write_text_atomic
+from .files import describe_os_error, numbered_backup, process_alive, write_text_atomic
 from .jsonable import jsonable
 
 __all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row",
@@ -215,7 +215,7 @@ def _exclusive(output: Path):
                                f"it to finish, or stop it (kill {owner}), then run this again") from None
         lock.seek(0)
         previous = lock.read().strip()
-        if previous and previous.isdigit() and not _alive(int(previous)):
+        if previous and previous.isdigit() and not process_alive(int(previous)):
             warnings.warn(f"the run of PID {previous} on {output} ended without finishing; "
                           "resuming from its rows", stacklevel=3)
         lock.seek(0)
@@ -230,16 +230,6 @@ def _exclusive(output: Path):
             lock.truncate()
             lock.flush()
             fcntl.flock(lock, fcntl.LOCK_UN)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[dict[str, Any]]:

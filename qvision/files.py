@@ -22,6 +22,7 @@ mark, invalid or absurdly nested JSON each give one :class:`~qvision.errors.Vali
 from __future__ import annotations
 
 import errno
+import glob
 import json
 import os
 import shutil
@@ -36,7 +37,7 @@ from .errors import OutputError, ValidationError
 
 __all__ = ["Output", "check_outputs", "image_format", "save_figure", "IMAGE_FORMATS", "check_output_file", "check_output_folder",
            "write_atomic", "write_text_atomic", "read_text", "read_json", "parse_json", "describe_os_error",
-           "numbered_backup", "staged_folder", "MIN_FREE_BYTES"]
+           "numbered_backup", "staged_folder", "process_alive", "MIN_FREE_BYTES"]
 
 MIN_FREE_BYTES = 16 * 2**20  # below this much free space a run is refused before it starts
 
@@ -292,11 +293,35 @@ def write_text_atomic(path: Path, text: str) -> None:
     write_atomic(path, write)
 
 
+def process_alive(pid: int) -> bool:
+    """Whether a process of this PID runs (one of another user's counts as running)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _sweep_stale_stages(path: Path) -> None:
+    """Remove the stages (``.<name>.<pid>.<random>.partial``) that runs killed with SIGKILL
+    left beside ``path``: their PID is gone; a stage of a live run is left alone."""
+    for stage in path.parent.glob(f".{glob.escape(path.name)}.*.partial"):
+        pid = stage.name[len(f".{path.name}."):].split(".", 1)[0]
+        if stage.is_dir() and pid.isdigit() and not process_alive(int(pid)):
+            shutil.rmtree(stage, ignore_errors=True)
+
+
 @contextmanager
-def staged_folder(path: str | Path) -> Iterator[Path]:
+def staged_folder(path: str | Path, *, force: bool = False) -> Iterator[Path]:
     """Yield a hidden sibling folder to write a folder's files into; when the block ends they
     are put in place (one rename where ``path`` is new or empty, else file by file), so a
     kill or a full disk halfway leaves the old folder as it was, never half of a new one.
+
+    Without ``force``, a ``path`` that another run filled meanwhile is not written into: the
+    error names the stage, which keeps this run's files. Stages left by killed runs are
+    removed first.
 
     >>> import tempfile, pathlib
     >>> target = pathlib.Path(tempfile.mkdtemp()) / "game"
@@ -308,7 +333,9 @@ def staged_folder(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial"))
+        _sweep_stale_stages(path)
+        stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.{os.getpid()}.",
+                                      suffix=".partial"))
     except OSError as error:
         raise OutputError(describe_os_error(error, path)) from None
     try:
@@ -319,18 +346,27 @@ def staged_folder(path: str | Path) -> Iterator[Path]:
             os.chmod(stage, 0o777 & ~_umask())  # mkdtemp made it private
             os.replace(stage, path)
             return
+        if not force:
+            raise _Filled(f"{path} was filled by something else while this run wrote it; its files "
+                          f"are kept, and this run's are in {stage}: move them, or run again with --force")
         for item in sorted(stage.rglob("*")):
             if item.is_file():
                 destination = path / item.relative_to(stage)
                 destination.parent.mkdir(parents=True, exist_ok=True)
                 os.replace(item, destination)
         shutil.rmtree(stage, ignore_errors=True)
+    except _Filled as filled:  # the stage is this run's work: kept, and named
+        raise OutputError(str(filled)) from None
     except OSError as error:
         shutil.rmtree(stage, ignore_errors=True)
         raise OutputError(describe_os_error(error, path)) from None
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
+
+
+class _Filled(Exception):
+    """The target of a staged folder was filled by another writer meanwhile."""
 
 
 def numbered_backup(path: Path) -> Path:

@@ -401,7 +401,7 @@ def test_a_folder_written_halfway_leaves_nothing_behind(tmp_path):
     (tmp_path / "game").mkdir()
     (tmp_path / "game" / "notes.txt").write_text("mine")
     (tmp_path / "game" / "game.json").write_text("old")
-    with staged_folder(tmp_path / "game") as stage:  # --force into a folder that has files
+    with staged_folder(tmp_path / "game", force=True) as stage:  # --force into a folder that has files
         (stage / "game.json").write_text("new")
         (stage / "sub").mkdir()
         (stage / "sub" / "x.txt").write_text("x")
@@ -425,3 +425,22 @@ def test_clip_still_drops_infinite_boxes(tmp_path):
         assert len(read_mot(tmp_path / "det.txt", clip=True)) == 2
     with pytest.raises(ValidationError, match="det.txt:3"):
         read_mot(tmp_path / "det.txt")
+
+
+def test_a_staged_folder_keeps_another_writers_files_and_sweeps_killed_runs(tmp_path):
+    from qvision.files import staged_folder
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()
+    (tmp_path / f".game.{dead}.abc.partial").mkdir()  # a run killed with SIGKILL left this
+    (tmp_path / f".game.{os.getpid()}.live.partial").mkdir()  # a live writer's
+    with pytest.raises(OutputError, match="filled by something else") as caught:
+        with staged_folder(tmp_path / "game") as stage:
+            (stage / "game.json").write_text("mine")
+            (tmp_path / "game").mkdir()  # another run creates and fills the folder meanwhile
+            (tmp_path / "game" / "game.json").write_text("theirs")
+    assert (tmp_path / "game" / "game.json").read_text() == "theirs"
+    kept = [p for p in tmp_path.glob(".game.*.partial") if str(p) in str(caught.value)]
+    assert len(kept) == 1 and (kept[0] / "game.json").read_text() == "mine"
+    assert not (tmp_path / f".game.{dead}.abc.partial").exists()
+    assert (tmp_path / f".game.{os.getpid()}.live.partial").exists()

@@ -47,7 +47,7 @@ def _generate(args) -> int:
     world = urban_map((args.blocks, args.blocks))
     trajectories = drive_many(world, args.trajectories, seed=args.seed, steps=args.steps, noise=args.noise,
                               progress=True)
-    with staged_folder(out) as stage:  # a failure halfway leaves no half-written folder
+    with staged_folder(out, force=args.force) as stage:  # a failure halfway leaves no half-written folder
         write_map(stage / "map.json", world.lane_map)
         write_trajectories(stage / "trajectories.json", trajectories)
     print(f"wrote {out}: map of {world.lane_map.num_segments} segments, {len(trajectories)} trajectories "

@@ -162,7 +162,7 @@ def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: 
         dets = noisy_detections(gt, drop_rate=drop_rate, jitter=jitter,
                                 false_positives=false_positives, seed=seed)
     out = Path(out)
-    with staged_folder(out) as stage:  # a failure halfway leaves no half-written sequence
+    with staged_folder(out, force=force) as stage:  # a failure halfway leaves no half-written sequence
         write_mot(stage / "det" / "det.txt", dets)
         write_mot(stage / "gt" / "gt.txt", gt)
     return out

@@ -363,7 +363,7 @@ def save_game(game: Game, folder, *, force: bool = False) -> Path:
             "name": game.name, "camera": game.camera.to_dict()}
     t = game.tracklets
     rows = np.column_stack([t.frame + 1, t.tracklet, t.box, np.ones(len(t.frame)), t.team_prob])
-    with staged_folder(folder) as stage:  # a failure halfway leaves no half-written game
+    with staged_folder(folder, force=force) as stage:  # a failure halfway leaves no half-written game
         write_text_atomic(stage / "game.json", json.dumps(meta, indent=1))
         write_text_atomic(stage / "log.json", json.dumps(game.log.to_dict()))
         write_text_atomic(stage / "tracklets.csv", "frame,id,x,y,w,h,conf,p_home,p_away\n" + "".join(
