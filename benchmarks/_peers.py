@@ -66,10 +66,12 @@ def _roboflow(name: str, **kwargs) -> Callable[[MOTData], MOTData]:
     return run
 
 
-def _norfair(**kwargs) -> Callable[[MOTData], MOTData]:
+def _norfair(kalman: str | None = None, **kwargs) -> Callable[[MOTData], MOTData]:
     def run(data: MOTData) -> MOTData:
         import norfair
 
+        if kalman == "filterpy":
+            kwargs["filter_factory"] = norfair.FilterPyKalmanFilterFactory()
         tracker = norfair.Tracker(distance_function="iou", **kwargs)
         conf = _confidence(data)
         rows = []
@@ -117,8 +119,17 @@ PEERS: dict[str, Callable[[MOTData], MOTData]] = {
     "C-BIoU": _roboflow("CBIoUTracker", frame_rate=25),
     "norfair": _norfair(distance_threshold=0.7),
     "norfair, no initialization delay": _norfair(distance_threshold=0.7, initialization_delay=0),
+    # norfair's demos/motmetrics4norfair (its MOTChallenge example): IoU distance, threshold
+    # 0.9, hit counter 8, pointwise hit counter 3, filterpy Kalman; here with no
+    # initialisation delay and a detection threshold of 0.01 (its metrics test's), since
+    # the demo's 0.5 would drop every box of a detector that scores all boxes 0.5.
+    "norfair (MOTChallenge demo settings)": _norfair(
+        "filterpy", distance_threshold=0.9, hit_counter_max=8, pointwise_hit_counter_max=3,
+        initialization_delay=0, detection_threshold=0.01),
     "motpy": _motpy(),
     "motpy, min 1 step alive": _motpy(min_steps_alive=1),
+    # motpy's README example reads active_tracks with a minimum age and a staleness limit.
+    "motpy, min 1 step alive, max staleness 2": _motpy(min_steps_alive=1, max_staleness=2),
 }
 # Peers whose output includes boxes no detection gave (Kalman estimates while unseen).
 FILLS = {name for name in PEERS if name.startswith(("norfair", "motpy"))}

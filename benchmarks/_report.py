@@ -38,6 +38,28 @@ def pyplot():
     return plt
 
 
+def tracker_benchmark_arguments(description: str):
+    """The command line the tracker benchmarks share: README section, fresh start, a subset
+    of trackers by name, worker processes."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--write-readme", action="store_true")
+    parser.add_argument("--fresh", action="store_true", help="ignore earlier results")
+    parser.add_argument("--only", action="append", help="run only trackers whose name contains this")
+    parser.add_argument("--workers", type=int, default=2)
+    return parser
+
+
+def save_plot(fig, path: Path) -> None:
+    """Lay out ``fig`` and write it (atomically) to ``path``, making its folder."""
+    from qvision.files import save_figure
+
+    fig.tight_layout()
+    path.parent.mkdir(exist_ok=True)
+    save_figure(fig, path, dpi=120)
+
+
 def write_section(name: str, body: str) -> None:
     """Replace the README section between ``<!-- name:start -->`` and ``<!-- name:end -->``."""
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"

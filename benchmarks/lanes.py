@@ -143,7 +143,7 @@ def main(argv=None) -> int:
     RESULTS.parent.mkdir(exist_ok=True)
     if args.fresh and RESULTS.exists():
         RESULTS.unlink()
-    rows = {(r["part"], r["solver"]): r for r in read_rows(RESULTS)
+    rows = {(r["part"], r["solver"]): r for r in read_rows(RESULTS, required="solver")
             if isinstance(r, dict) and {"part", "solver"} <= set(r)} if RESULTS.exists() else {}
     world = urban_map()
 

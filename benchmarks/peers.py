@@ -14,14 +14,13 @@ jitter and 5 % false positives (``noisy``, seed 2026, a seed used for nothing el
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 import warnings
 from pathlib import Path
 
 from _peers import FILLS, PEERS, run_peer
-from _report import machine, pyplot, write_section
+from _report import machine, pyplot, save_plot, tracker_benchmark_arguments, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems.mot import (evaluate, noisy_detections, read_mot, sample_sequence,
                                   strip_ids, track_detections)
@@ -84,7 +83,7 @@ def load_rows(fresh: bool) -> dict[tuple[str, str], dict]:
     aside by :func:`qvision.bench.read_rows` and that run is redone."""
     if fresh:
         return {}
-    return {(row["data"], row["tracker"]): row for row in read_rows(RESULTS)
+    return {(row["data"], row["tracker"]): row for row in read_rows(RESULTS, required="tracker")
             if isinstance(row, dict) and {"data", "tracker"} <= set(row)}
 
 
@@ -129,17 +128,11 @@ def plot(rows: dict, data_names: list[str]) -> None:
     ax.invert_yaxis()
     ax.set_xlabel("IDF1 (%)")
     ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    FIGURE.parent.mkdir(exist_ok=True)
-    fig.savefig(FIGURE, dpi=120)
+    save_plot(fig, FIGURE)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--write-readme", action="store_true")
-    parser.add_argument("--fresh", action="store_true", help="ignore earlier results")
-    parser.add_argument("--only", action="append", help="run only trackers whose name contains this")
-    parser.add_argument("--workers", type=int, default=2)
+    parser = tracker_benchmark_arguments(__doc__.splitlines()[0])
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore")
     check_default_similarity()

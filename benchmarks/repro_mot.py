@@ -38,7 +38,7 @@ def optimum_share(result, optimum) -> float:
 
 
 def run(reads: int, seed: int, progress: bool = True) -> list[dict]:
-    rows = read_rows(RESULTS)
+    rows = read_rows(RESULTS, required="sigma")
     done = {(r["sigma"], r["kind"], r["value"]) for r in rows}
     for k, sigma in enumerate(tqdm(SIGMAS, desc="sigma", disable=not progress)):
         problem = synthetic_scenario(5, 3, sigma=sigma, max_gap=3, num_tracks=4, seed=seed + k).problem

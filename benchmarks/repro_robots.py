@@ -116,7 +116,7 @@ def main() -> None:
     args = parser.parse_args()
     RESULTS.parent.mkdir(exist_ok=True)
     FIGURES.mkdir(exist_ok=True)
-    rows = read_rows(RESULTS) if RESULTS.exists() else []
+    rows = read_rows(RESULTS, required="step") if RESULTS.exists() else []
     budget = [args.particles, args.iterations]
     small = [args.ablation_particles or args.particles, args.ablation_iterations or args.iterations]
     train, test = games(TRAIN), games(TEST)

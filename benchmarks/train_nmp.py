@@ -1,15 +1,14 @@
-"""Train the shipped NMP similarity on TUD-Campus and synthetic walkers; write its model card.
+"""Train the shipped NMP similarity on development data under drawn detectors; write its card.
 
-Run: ``python benchmarks/train_nmp.py`` (needs ``pip install -e ".[torch]"``; about two
-minutes on two CPU cores). Writes ``problems/mot/data/nmp_similarity.pt`` and the card
+Run: ``python benchmarks/train_nmp.py`` (needs ``pip install -e ".[torch]"``; a few minutes
+on two CPU cores). Writes ``problems/mot/data/nmp_similarity.npz`` and the card
 ``problems/mot/data/nmp_similarity.md``.
 
-Training data: TUD-Campus gt.txt, clean and with seeded detector noise (seeds 0–7, as the
-logistic model), and 24 walker sequences (:func:`~qvision.problems.mot.walkers.walker_sequence`,
-seeds 0–23, crowd size, speed, drops, missed stretches and false positives drawn from seed 0).
-Walker seeds 100–103 were used while developing; the card's synthetic figures come from
-seeds 200–203, which were not. TUD-Stadtmitte is never trained or tuned on; its pair
-accuracy is measured for the card only.
+Training data: ``_training.training_sequences`` — TUD-Campus ground truth and synthetic
+walkers, each under detectors drawn over the development matrix's ranges (miss models,
+confidence models, false-positive models, jitter, box-size bias, occlusion). The card's
+held-out figures come from walker seeds 200–203 and from TUD-Stadtmitte, which nothing was
+trained or tuned on.
 """
 
 from __future__ import annotations
@@ -18,28 +17,13 @@ import time
 
 import numpy as np
 
+from _training import TRAINED_ON, training_sequences
 from qvision.files import write_text_atomic
-from qvision.problems.mot import noisy_detections, read_mot, sample_sequence
+from qvision.problems.mot import read_mot, sample_sequence
+from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
 from qvision.problems.mot.nmp import DEFAULT_NMP_PATH, EDGE_FEATURES, NODE_FEATURES, NMPSimilarity
-from qvision.problems.mot.walkers import walker_sequence
 
-EPOCHS = 40
-
-
-def training_sequences() -> dict:
-    campus = read_mot(sample_sequence("TUD-Campus")["gt"])
-    sequences = {"TUD-Campus gt": campus}
-    for seed in range(8):
-        for drop in (0.1, 0.25):
-            sequences[f"TUD-Campus gt noise seed {seed} drop {drop}"] = noisy_detections(
-                campus, drop_rate=drop, jitter=0.05, false_positives=0.1, seed=seed, keep_ids=True)
-    draw = np.random.default_rng(0)
-    for seed in range(24):
-        sequences[f"walkers seed {seed}"] = walker_sequence(
-            frames=150, people=int(draw.integers(4, 16)), drop_rate=float(draw.uniform(0, 0.3)),
-            stretches=float(draw.uniform(0, 2)), speed=float(draw.uniform(0.002, 0.012)),
-            false_positives=float(draw.uniform(0, 0.1)), seed=seed)
-    return sequences
+EPOCHS = 30
 
 
 def pair_metrics(model: NMPSimilarity, data) -> dict[str, float]:
@@ -62,8 +46,8 @@ def card(model: NMPSimilarity, seconds: float, num_sequences: int) -> str:
              f"- Graph: pairs within {model.max_gap} frames; {model.steps} message-passing steps, "
              f"{model.hidden} hidden units",
              "- Score: 2·p − 1 (the log-odds, scaled, tracked worse on the development walkers)",
-             f"- Trained on ({num_sequences} sequences): TUD-Campus gt clean and noisy "
-             "(seeds 0–7), walker sequences seeds 0–23",
+             f"- Trained on ({num_sequences} sequences): {'; '.join(TRAINED_ON)}",
+             "- No feature reads the detector's confidence",
              f"- Training: {model.metrics['epochs']} epochs, seed {model.metrics['seed']}, "
              f"{seconds:.0f} s on this machine's CPU", "", "| data | pairs | accuracy | TPR | TNR |",
              "|---|---|---|---|---|"]
@@ -82,14 +66,15 @@ def main() -> None:
     start = time.perf_counter()
     model = NMPSimilarity.train(sequences, epochs=EPOCHS, progress=True)
     seconds = time.perf_counter() - start
+    held = DEVELOPMENT_MATRIX["misses 35%, constant, FP near"]
     for seed in range(200, 204):
-        model.metrics[f"walkers seed {seed} (held out)"] = pair_metrics(
-            model, walker_sequence(frames=150, people=12, seed=seed))
+        model.metrics[f"walkers seed {seed}, {held.describe()} (held out)"] = pair_metrics(
+            model, degrade(clean_walkers(seed, people=12), held, seed=seed, keep_ids=True))
     stadtmitte = read_mot(sample_sequence("TUD-Stadtmitte")["gt"])
     model.metrics["TUD-Stadtmitte gt (held out)"] = pair_metrics(model, stadtmitte)
-    model.metrics["TUD-Stadtmitte gt noisy (held out)"] = pair_metrics(
-        model, noisy_detections(stadtmitte, false_positives=0.1, seed=99, keep_ids=True))
-    model.trained_on = ["TUD-Campus", "walkers seeds 0-23"]
+    model.metrics["TUD-Stadtmitte, everything cell (held out)"] = pair_metrics(
+        model, degrade(stadtmitte, DEVELOPMENT_MATRIX["everything"], seed=99, keep_ids=True))
+    model.trained_on = TRAINED_ON
     model.save(DEFAULT_NMP_PATH)
     text = card(model, seconds, len(sequences))
     write_text_atomic(DEFAULT_NMP_PATH.with_suffix(".md"), text)

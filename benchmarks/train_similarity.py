@@ -1,18 +1,19 @@
-"""Train the shipped similarity model on TUD-Campus alone, and measure it on TUD-Stadtmitte.
+"""Train the shipped logistic similarity on the development training set; measure it held out.
 
 Run: ``python benchmarks/train_similarity.py`` (writes
-``problems/mot/data/similarity_tud_campus.json``). Training pairs come from TUD-Campus'
-gt.txt, clean and with seeded detector noise (drops, jitter, false positives), so that the
-model sees the kind of detections it will score. No other sequence is used for training;
-TUD-Stadtmitte is held out to measure generalisation.
+``problems/mot/data/similarity_logistic.json``). Training pairs come from
+``_training.training_sequences`` (TUD-Campus ground truth and walkers under drawn detector
+conditions), the same data as the NMP model's. TUD-Stadtmitte is held out to measure
+generalisation.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from qvision.problems.mot import (DEFAULT_MODEL_PATH, SimilarityModel, candidate_pairs,
-                                  noisy_detections, read_mot, sample_sequence)
+from _training import TRAINED_ON, training_sequences
+from qvision.problems.mot import DEFAULT_MODEL_PATH, SimilarityModel, candidate_pairs, read_mot, sample_sequence
+from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, degrade
 from qvision.problems.mot.features import pair_features
 
 MAX_GAP = 10
@@ -28,18 +29,12 @@ def pair_accuracy(model: SimilarityModel, data) -> dict[str, float]:
 
 
 def main() -> None:
-    campus = read_mot(sample_sequence("TUD-Campus")["gt"])
-    sequences = {"TUD-Campus gt": campus}
-    for seed in range(8):  # seeds 0-7 here; the benchmarks' noisy copies use 2026
-        for drop in (0.1, 0.25):
-            sequences[f"TUD-Campus gt noise seed {seed} drop {drop}"] = noisy_detections(
-                campus, drop_rate=drop, jitter=0.05, false_positives=0.1, seed=seed, keep_ids=True)
-    model = SimilarityModel.train(sequences, max_gap=MAX_GAP)
+    model = SimilarityModel.train(training_sequences(), max_gap=MAX_GAP)
     held_out = read_mot(sample_sequence("TUD-Stadtmitte")["gt"])
     model.metrics["held_out_TUD-Stadtmitte"] = pair_accuracy(model, held_out)
-    model.metrics["held_out_TUD-Stadtmitte_noisy"] = pair_accuracy(
-        model, noisy_detections(held_out, false_positives=0.1, seed=99, keep_ids=True))
-    model.trained_on = ["TUD-Campus"]
+    model.metrics["held_out_TUD-Stadtmitte_everything_cell"] = pair_accuracy(
+        model, degrade(held_out, DEVELOPMENT_MATRIX["everything"], seed=99, keep_ids=True))
+    model.trained_on = TRAINED_ON
     model.save(DEFAULT_MODEL_PATH)
     print(f"saved {DEFAULT_MODEL_PATH}")
     for key, value in model.metrics.items():

@@ -89,11 +89,12 @@ def run_pair(pair: Pair) -> dict[str, Any]:
     return jsonable(row)
 
 
-def read_rows(path: Path) -> list[dict[str, Any]]:
+def read_rows(path: Path, *, required: str = "config") -> list[dict[str, Any]]:
     """Rows recorded so far.
 
-    A line that is not JSON (cut off by a kill, or damaged) is moved to ``<path>.corrupt``
-    with its line number, and the file is rewritten without it, atomically.
+    A line that is not a JSON object with a ``required`` key (cut off by a kill, or
+    damaged) is moved to ``<path>.corrupt`` with its line number, and the file is rewritten
+    without it, atomically.
     """
     path = Path(path)
     if not path.exists():
@@ -110,7 +111,7 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
             row = json.loads(line)
         except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
             row = None
-        if isinstance(row, dict) and "config" in row:
+        if isinstance(row, dict) and required in row:
             rows.append(row)
         else:
             bad.append((number, line))

@@ -35,10 +35,10 @@ def _multiplier_summary(lam: np.ndarray) -> float | list[float]:
 
 
 def _as_result(cls: type[Solver], returned: Any, program: BinaryProgram) -> Result:
+    if isinstance(returned, Result):  # before importing dimod: 0.3 s a MIQP solve need not pay
+        return returned
     import dimod
 
-    if isinstance(returned, Result):
-        return returned
     if isinstance(returned, dimod.SampleSet):
         return Result.from_sampleset(returned, program)
     raise PluginError(

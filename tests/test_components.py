@@ -108,7 +108,8 @@ def test_windows_with_a_part_over_max_part_are_halved():
         assert hi - next_lo + 1 == 3
     for w, (lo, hi) in zip(halved.windows, spans):
         assert w["largest"] <= 8 or split_window(lo, hi + 1, 3) is None
-    plain = track(p.frame_of, similarity, window=30, max_gap=3, workers=0, progress=False)
+    plain = track(p.frame_of, similarity, window=30, max_gap=3, workers=0, progress=False,
+                  max_part=float("inf"))
     assert not any(w["split_from"] for w in plain.windows)
     assert adjusted_rand_score(scenario.objects, halved.labels) == 1.0
     assert adjusted_rand_score(scenario.objects, plain.labels) == 1.0

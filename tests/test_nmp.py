@@ -11,10 +11,13 @@ from qvision.problems.mot import MOTData, default_model
 from qvision.problems.mot.features import candidate_pairs, pair_features
 from qvision.problems.mot.walkers import walker_sequence
 
-torch = pytest.importorskip("torch")
+from qvision.problems.mot.nmp import DEFAULT_NMP_PATH, NMPSimilarity, default_nmp, graph_features
 
-from qvision.problems.mot.nmp import (DEFAULT_NMP_PATH, NMPSimilarity, default_nmp,  # noqa: E402
-                                      graph_features)
+try:
+    import torch
+except ImportError:  # scoring needs no torch; training and .pt files do
+    torch = None
+needs_torch = pytest.mark.skipif(torch is None, reason="torch is not installed")
 
 
 def _clean(seed, **kw):
@@ -95,12 +98,37 @@ def _numpy_forward(model, nodes, edges, a, b):
 
 
 def test_shipped_nmp_equals_the_network_written_out_in_numpy():
+    """The shipped scorer (numpy, sparse means) against the loop written out here."""
     model = default_nmp()
     data = walker_sequence(seed=11, frames=30, people=6)
     nodes, a, b, edges = graph_features(data, model.max_gap)
     a2, b2, p = model.edge_probability(data)
     np.testing.assert_array_equal(a, a2)
     np.testing.assert_allclose(p, _numpy_forward(model, nodes, edges, a, b), atol=2e-5)
+
+
+@needs_torch
+def test_shipped_nmp_scores_as_the_torch_network_it_was_trained_as():
+    model = default_nmp()
+    data = walker_sequence(seed=13, frames=40, people=8)
+    nodes, a, b, edges = graph_features(data, model.max_gap)
+    torch_, net = model._net()
+    with torch.no_grad():
+        logits = net(*model._tensors(torch_, nodes, edges, a, b))[-1].double().numpy()
+    np.testing.assert_allclose(model.logits(nodes, edges, a, b), logits, atol=1e-4)
+
+
+def test_no_feature_reads_the_confidence():
+    """Scores do not move when every confidence is changed (constant, absent, random)."""
+    model = default_nmp()
+    data = walker_sequence(seed=14, frames=40, people=8)
+    base = model.similarity(data, 3)[:, 2]
+    rng = np.random.default_rng(0)
+    for conf in (np.full(len(data), 0.5), np.full(len(data), -1.0), rng.random(len(data))):
+        other = MOTData(data.frames, data.ids, data.boxes, conf)
+        np.testing.assert_array_equal(model.similarity(other, 3)[:, 2], base)
+        np.testing.assert_array_equal(default_model().similarity(other, 3)[:, 2],
+                                      default_model().similarity(data, 3)[:, 2])
 
 
 def test_nmp_scores_do_not_depend_on_the_order_of_detections_in_a_frame():
@@ -132,6 +160,7 @@ def test_shipped_nmp_separates_pairs_better_than_the_logistic_model_on_unseen_wa
         assert nmp_accuracy > logistic_accuracy and nmp_accuracy > 0.98
 
 
+@needs_torch
 def test_training_is_deterministic_across_runs_and_learns(tmp_path):
     """The same seed gives the same weights bit for bit here and in another process, and
     the model separates a held-out walker sequence's pairs."""
@@ -155,13 +184,19 @@ def test_training_is_deterministic_across_runs_and_learns(tmp_path):
     assert balanced > 0.9
     np.testing.assert_array_equal(second.edge_probability(held_out)[2], p)
     assert second.trained_on == sorted(scope["sequences"])
+    third = NMPSimilarity.load(first.save(tmp_path / "m.npz"))  # numpy's format: the same model
+    np.testing.assert_array_equal(third.edge_probability(held_out)[2], p)
+    assert third.metrics == first.metrics
     assert not torch.are_deterministic_algorithms_enabled()  # restored after training
 
 
 def test_bad_models_and_gaps_are_refused(tmp_path):
     (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    (tmp_path / "junk.npz").write_bytes(b"not a numpy file")
+    np.savez(tmp_path / "foreign.npz", x=np.zeros(3))
     (tmp_path / "model.json").write_text("{}")
-    for path in (tmp_path / "junk.pt", tmp_path / "missing.pt", tmp_path):
+    paths = [tmp_path / "junk.npz", tmp_path / "foreign.npz", tmp_path / "missing.pt", tmp_path]
+    for path in paths + ([tmp_path / "junk.pt"] if torch is not None else []):
         with pytest.raises(ValidationError, match="model"):
             NMPSimilarity.load(path)
     model = default_nmp()
@@ -171,19 +206,25 @@ def test_bad_models_and_gaps_are_refused(tmp_path):
         NMPSimilarity.train({})
 
 
-def test_missing_torch_is_named(monkeypatch):
+def test_scoring_needs_no_torch_and_training_names_it(monkeypatch, tmp_path):
     from qvision.problems.mot import nmp
 
     monkeypatch.setitem(sys.modules, "torch", None)
+    model = nmp.NMPSimilarity.load(DEFAULT_NMP_PATH)
+    assert len(model.similarity(walker_sequence(seed=2, frames=20), 3))
     with pytest.raises(MissingDependencyError, match="torch"):
-        nmp.NMPSimilarity.load(DEFAULT_NMP_PATH)
+        nmp.NMPSimilarity.train({"w": walker_sequence(seed=2, frames=20)})
+    (tmp_path / "m.pt").write_bytes(b"x")
+    with pytest.raises(MissingDependencyError, match="torch"):
+        nmp.NMPSimilarity.load(tmp_path / "m.pt")
 
 
 def test_model_card_ships_beside_the_weights():
     card = DEFAULT_NMP_PATH.with_suffix(".md").read_text()
     model = default_nmp()
     assert "TUD-Stadtmitte" in card and "walkers" in card
-    assert model.trained_on == ["TUD-Campus", "walkers seeds 0-23"]
+    assert model.trained_on and all(source in card for source in model.trained_on)
+    assert not any("Stadtmitte" in source for source in model.trained_on)
     assert f"{model.metrics['train_pairs']}" in card
 
 
@@ -200,8 +241,8 @@ def test_cli_track_with_the_nmp_model_and_a_broken_model_file(tmp_path):
     scores = dict(zip(line[::2], map(float, line[1::2])))
     motion = run("track", str(seq), "--baseline", "motion", "--no-fill").stdout.strip().splitlines()[-1].split()
     assert scores["IDF1"] > dict(zip(motion[::2], map(float, motion[1::2])))["IDF1"]
-    (tmp_path / "bad.pt").write_bytes(b"\x00" * 10)
-    for model in (str(tmp_path / "bad.pt"), "nmpp"):
+    (tmp_path / "bad.npz").write_bytes(b"\x00" * 10)
+    for model in (str(tmp_path / "bad.npz"), "nmpp"):
         done = run("track", str(seq), "--model", model)
         assert done.returncode == 2 and "Traceback" not in done.stderr
         assert "model" in done.stderr and len(done.stderr.strip().splitlines()) == 1

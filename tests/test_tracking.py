@@ -95,7 +95,7 @@ def test_similarity_model_round_trip_and_sense(tmp_path):
 @needs_sample
 def test_shipped_model_generalises_to_a_held_out_sequence():
     model = default_model()
-    assert model.trained_on == ["TUD-Campus"]
+    assert model.trained_on and not any("Stadtmitte" in source for source in model.trained_on)
     held_out = read_mot(sample_sequence("TUD-Stadtmitte")["gt"])
     triples = model.similarity(held_out, 3)
     a, b = triples[:, 0].astype(int), triples[:, 1].astype(int)

@@ -25,6 +25,9 @@ _HOMES = {
     "SequenceTracking": "tracking", "plan_windows": "tracking", "split_window": "tracking",
     "track": "tracking",
     "walker_sequence": "walkers",
+    "OnlineTracker": "online", "track_online": "online",
+    "DetectorConditions": "conditions", "degrade": "conditions", "DEVELOPMENT_MATRIX": "conditions",
+    "reconnect_fragments": "reconnect", "drop_shadow_tracks": "duplicates",
 }
 
 
@@ -35,6 +38,8 @@ __all__ = ["FrameAssignmentMOT", "ExclusionFrameAssignmentMOT", "Tracking", "spl
            "DEFAULT_MODEL_PATH",
            "default_model", "evaluate", "hungarian_tracker", "TrackOutput", "track_detections",
            "write_sample", "NMPSimilarity", "default_nmp", "default_similarity", "similarity_model",
-           "split_window", "walker_sequence", "attraction_components"]
+           "split_window", "walker_sequence", "attraction_components", "OnlineTracker", "track_online",
+           "DetectorConditions", "degrade", "DEVELOPMENT_MATRIX", "reconnect_fragments",
+           "drop_shadow_tracks"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _HOMES)

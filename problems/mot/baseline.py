@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+from .assignment import min_cost_assignment
 
 from .features import box_iou
 from .motchallenge import MOTData
@@ -29,7 +29,7 @@ def hungarian_tracker(detections: MOTData, *, iou_threshold: float = 0.3,
         matched = np.zeros(len(rows), dtype=bool)
         if len(alive) and len(rows):
             iou = box_iou(last_box[alive][:, None], boxes[None])
-            tracks, dets = linear_sum_assignment(1.0 - iou)
+            tracks, dets = min_cost_assignment(1.0 - iou)
             good = iou[tracks, dets] >= iou_threshold
             for t, d in zip(alive[tracks[good]], dets[good]):
                 labels[rows[d]] = t

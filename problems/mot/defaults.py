@@ -5,7 +5,7 @@ from qvision.params import Choice
 
 __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
            "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
-           "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS"]
+           "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "MAX_HORIZON"]
 
 # Δf_max everywhere in the family (problem, windowed tracking, CLI): the shipped similarity
 # sees geometry only, and its precision falls from 95 % at 3 frames to 68 % at 10
@@ -20,11 +20,12 @@ DEFAULT_MAX_GAP = 3
 DEFAULT_WINDOW = 30
 
 # Detections of a window's largest part above which the window is halved (``track``).
-# SCIP's time per part on development windows (TUD-Campus noisy, walkers): at most 0.2 s
-# up to 44 detections, 0.4-2 s from 49 to 62, 7 s at 86. Over TUD-Campus (tracker output,
-# noisy at two drop rates) and walkers, 30 gave a mean 7 ms/frame and a worst 13; 45 a
-# mean 11 and a worst 32, at mean IDF1 88.4 and 88.6.
-DEFAULT_MAX_PART = 30
+# SCIP's time per part grows steeply with its size (at most 0.2 s up to 44 detections and
+# 7 s at 86 on TUD-Campus noisy and walkers; more in dense crowds). On the development
+# matrix (benchmarks/robustness.py) 20 gave mean IDF1 89.6 with the parts of a 20-person
+# crowd solved in 19.5 s, where 30 took 46.7 s at the same IDF1; 15 took 8 s but lost
+# 7 IDF1 in the "misses 35 %, constant, FP near" cell.
+DEFAULT_MAX_PART = 20
 
 # Confidence written on a filled box, so a reader can tell it from a detection (−1 is
 # MOTChallenge's "no score" and appears on real detections, so it cannot be the mark).
@@ -33,6 +34,9 @@ FILLED_CONF = -2.0
 BASELINE = Choice(None, ("motion", "hungarian"), doc="a classical tracker instead of the QUBO one")
 DETECTIONS = Choice("test", ("test", "gt-noise"), doc="where the sample's detections come from")
 DEFAULT_MAX_AGE = 10  # the classical trackers' own default, independent of --max-gap
+# Frames a person may go unseen and still be re-identified by motion (:mod:`.reconnect`):
+# an occlusion behind a group lasts up to a few seconds at 25 fps.
+DEFAULT_HORIZON = 50
 # Pairs scored below this are left out of the problem (no coupling): the similarity rules
 # them out (p < 0.05), and a pair only shares a track through its attraction to others.
 # On TUD-Campus windows this cut SCIP's time 2-3x at the same IDF1 on noisy ground truth.
@@ -42,5 +46,6 @@ DEFAULT_MIN_SCORE = -0.9
 # millions of couplings, not a tracking problem.
 MAX_GAP = 1000
 MAX_TRACKS = 1000
+MAX_HORIZON = 100_000
 MAX_GENERATED_FRAMES = 10_000
 MAX_GENERATED_DETECTIONS = 1000

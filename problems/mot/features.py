@@ -17,8 +17,11 @@ from .motchallenge import MOTData
 __all__ = ["FEATURES", "candidate_pairs", "box_iou", "pair_features", "SimilarityModel",
            "default_model", "DEFAULT_MODEL_PATH"]
 
-FEATURES = ("iou", "centre_distance", "height_ratio", "frame_gap", "confidence", "predicted_iou")
-DEFAULT_MODEL_PATH = Path(__file__).with_name("data") / "similarity_tud_campus.json"
+# No detector confidence among them: what a score means differs from detector to detector
+# (all equal, absent, mis-calibrated), and a model that learns one detector's scores breaks
+# on the next (a constant 0.5 read as "false positive" lost 90 IDF1 on the development matrix).
+FEATURES = ("iou", "centre_distance", "height_ratio", "frame_gap", "predicted_iou")
+DEFAULT_MODEL_PATH = Path(__file__).with_name("data") / "similarity_logistic.json"
 
 
 def candidate_pairs(frames: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarray]:
@@ -44,9 +47,8 @@ def box_iou(first: np.ndarray, second: np.ndarray) -> np.ndarray:
 
 def pair_features(data: MOTData, a: np.ndarray, b: np.ndarray, gap_scale: int,
                   velocity: np.ndarray | None = None) -> np.ndarray:
-    """``(m, 6)`` features of pairs: IoU, centre distance over mean height, height ratio,
-    frame gap over ``gap_scale``, the lower confidence (an unknown ``-1`` counts as 1), and
-    the predicted IoU: each box moved across the gap by its own velocity (``velocity``,
+    """``(m, 5)`` features of pairs: IoU, centre distance over mean height, height ratio,
+    frame gap over ``gap_scale``, and the predicted IoU: each box moved across the gap by its own velocity (``velocity``,
     ``(N, 4)`` per frame; default: from the :func:`~.motion.motion_tracker` tracks, see
     :func:`~.motion.track_velocities`), the better of the two directions."""
     from .motion import motion_tracker, to_cxcywh, to_xywh, track_velocities
@@ -59,12 +61,10 @@ def pair_features(data: MOTData, a: np.ndarray, b: np.ndarray, gap_scale: int,
     distance = np.linalg.norm(sa[:, :2] - sb[:, :2], axis=1) / np.maximum(height, 1e-6)
     ratio = np.minimum(ba[:, 3], bb[:, 3]) / np.maximum(np.maximum(ba[:, 3], bb[:, 3]), 1e-6)
     steps = data.frames[b] - data.frames[a]
-    known = np.where(data.conf < 0, 1.0, data.conf)  # -1 marks an unknown confidence
-    conf = np.clip(np.minimum(known[a], known[b]), 0, 1)
     forward = to_xywh(sa + velocity[a] * steps[:, None])
     backward = to_xywh(sb - velocity[b] * steps[:, None])
     predicted = np.maximum(box_iou(forward, bb), box_iou(backward, ba))
-    return np.column_stack([box_iou(ba, bb), distance, ratio, steps / gap_scale, conf, predicted])
+    return np.column_stack([box_iou(ba, bb), distance, ratio, steps / gap_scale, predicted])
 
 
 def _expand(features: np.ndarray) -> np.ndarray:
@@ -160,5 +160,6 @@ class SimilarityModel:
 
 
 def default_model() -> SimilarityModel:
-    """The shipped model, trained on TUD-Campus alone (see ``benchmarks/train_similarity.py``)."""
+    """The shipped logistic model (see ``benchmarks/train_similarity.py`` and the model's
+    ``trained_on``)."""
     return SimilarityModel.load(DEFAULT_MODEL_PATH)

@@ -10,7 +10,7 @@ behaves alike for near and far people.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+from .assignment import min_cost_assignment
 
 from .features import box_iou
 from .motchallenge import MOTData
@@ -100,7 +100,7 @@ def motion_tracker(detections: MOTData, *, iou_threshold: float = 0.3, max_age: 
         if len(alive) and len(rows):
             boxes = detections.boxes[rows]
             iou = box_iou(kalman.boxes(alive)[:, None], boxes[None])
-            tracks, dets = linear_sum_assignment(-iou)
+            tracks, dets = min_cost_assignment(-iou)
             good = iou[tracks, dets] >= iou_threshold
             tracks, dets = alive[tracks[good]], dets[good]
             kalman.update(tracks, boxes[dets])

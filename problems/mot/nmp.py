@@ -9,8 +9,15 @@ and offline windows, only geometry and motion enter, and there are no track node
 (eq. 4.2, 4.5–4.7 need an online tracker's tracks). Aggregation is the mean, not the
 sum: crowds differ between sequences, and a sum would shift with their density.
 
-torch is only needed here (``pip install "qvision[torch]"``); the weights ship in
-``data/nmp_similarity.pt`` and are trained by ``benchmarks/train_nmp.py``.
+Scoring runs in numpy (sparse sums for the aggregation), so tracking needs no torch: its
+import alone takes longer than tracking a 180-frame sequence. torch is only needed to train
+(``pip install "qvision[torch]"``). The weights ship in ``data/nmp_similarity.npz``
+(numpy arrays and a JSON card, no pickles) and are trained by ``benchmarks/train_nmp.py``;
+``.pt`` files of torch's format still load where torch is installed.
+
+No feature reads the detector's confidence: detectors differ in what their scores mean (all
+equal, absent, mis-calibrated), and a model that leans on one detector's scores fails on
+the next (the development matrix, :mod:`.conditions`).
 """
 
 from __future__ import annotations
@@ -18,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import json
 
 import numpy as np
 
@@ -30,9 +39,9 @@ from .motchallenge import MOTData
 __all__ = ["NMPSimilarity", "graph_features", "NODE_FEATURES", "EDGE_FEATURES",
            "DEFAULT_NMP_PATH", "default_nmp"]
 
-NODE_FEATURES = ("log_height", "aspect", "confidence", "vx", "vy", "vh")
+NODE_FEATURES = ("log_height", "aspect", "vx", "vy", "vh")
 EDGE_FEATURES = FEATURES + ("dx", "dy", "log_height_ratio", "velocity_difference")
-DEFAULT_NMP_PATH = Path(__file__).with_name("data") / "nmp_similarity.pt"
+DEFAULT_NMP_PATH = Path(__file__).with_name("data") / "nmp_similarity.npz"
 
 
 def _torch():
@@ -45,7 +54,7 @@ def _torch():
 
 def graph_features(data: MOTData, max_gap: int, velocity: np.ndarray | None = None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Node features ``(N, 6)``, edge ends ``a < b`` and edge features ``(m, 10)``.
+    """Node features ``(N, 5)``, edge ends ``a < b`` and edge features ``(m, 9)``.
 
     Lengths are in box heights (a sequence's scale does not matter): velocities per frame
     over the height, the displacement of the later box's centre, the log height ratio, and
@@ -57,10 +66,9 @@ def graph_features(data: MOTData, max_gap: int, velocity: np.ndarray | None = No
         velocity = track_velocities(data, motion_tracker(data))
     a, b = candidate_pairs(data.frames, max_gap)
     height = np.maximum(data.boxes[:, 3], 1e-6)
-    known = np.where(data.conf < 0, 1.0, data.conf)  # -1 marks an unknown confidence
     scaled_velocity = velocity[:, [0, 1, 3]] / height[:, None]
     nodes = np.column_stack([np.log(height / np.median(height)) if len(height) else height,
-                             data.boxes[:, 2] / height, np.clip(known, 0, 1), scaled_velocity])
+                             data.boxes[:, 2] / height, scaled_velocity])
     centre = to_cxcywh(data.boxes)[:, :2]
     mean_height = (height[a] + height[b]) / 2
     edges = np.column_stack([
@@ -141,10 +149,41 @@ class NMPSimilarity:
         nodes, a, b, edges = graph_features(data, self.max_gap, velocity)
         if not len(a):
             return a, b, np.zeros(0)
-        torch, net = self._net()
-        with torch.no_grad():
-            logits = net(*self._tensors(torch, nodes, edges, a, b))[-1]
-        return a, b, torch.sigmoid(logits).double().numpy()
+        return a, b, 1.0 / (1.0 + np.exp(-self.logits(nodes, edges, a, b)))
+
+    def logits(self, nodes: np.ndarray, edges: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """The last iteration's edge logits, computed in numpy (the network of
+        :func:`_network`, float32 as torch computes it)."""
+        import scipy.sparse as sp
+
+        w = {key: np.asarray(value, dtype=np.float32) for key, value in self.state.items()}
+
+        def linear(name: str, x: np.ndarray) -> np.ndarray:
+            return x @ w[f"{name}.weight"].T + w[f"{name}.bias"]
+
+        def mlp(name: str, x: np.ndarray) -> np.ndarray:  # Linear, ReLU, Linear
+            return linear(f"{name}.2", np.maximum(linear(f"{name}.0", x), 0))
+
+        def layer(name: str, x: np.ndarray) -> np.ndarray:  # an MLP followed by ReLU
+            return np.maximum(mlp(f"{name}.0", x), 0)
+
+        n, m = len(nodes), len(a)
+        nodes = ((nodes - self.node_mean) / self.node_scale).astype(np.float32)
+        edges = ((edges - self.edge_mean) / self.edge_scale).astype(np.float32)
+        ones = np.ones(m, dtype=np.float32)
+        # mean over a node's past (edges ending there) and future (edges starting there) edges
+        into = sp.csr_matrix((ones, (b, np.arange(m))), shape=(n, m))
+        out_of = sp.csr_matrix((ones, (a, np.arange(m))), shape=(n, m))
+        into = sp.diags(1 / np.maximum(np.asarray(into.sum(1)).ravel(), 1)).astype(np.float32) @ into
+        out_of = sp.diags(1 / np.maximum(np.asarray(out_of.sum(1)).ravel(), 1)).astype(np.float32) @ out_of
+        node0, edge0 = layer("node_encoder", nodes), layer("edge_encoder", edges)
+        node, edge = node0, edge0
+        for _ in range(self.steps):
+            edge = layer("edge_update", np.hstack([node[a], node[b], edge, edge0]))
+            past = into @ layer("past_message", np.hstack([edge, node[b], node0[b]]))
+            future = out_of @ layer("future_message", np.hstack([edge, node[a], node0[a]]))
+            node = np.maximum(linear("node_update.0", np.hstack([past, future])), 0)
+        return mlp("classifier", edge)[:, 0].astype(np.float64)
 
     def similarity(self, data: MOTData, max_gap: int | None = None,
                    velocity: np.ndarray | None = None) -> np.ndarray:
@@ -233,29 +272,57 @@ class NMPSimilarity:
         return model
 
     def save(self, path: str | Path) -> Path:
-        """Write the weights and the card fields (torch's file format, tensors only)."""
-        torch = _torch()
+        """Write the weights and the card fields: ``.npz`` (numpy arrays and the card as
+        JSON text; no torch needed to read it) or, for a ``.pt`` path, torch's format."""
         path = Path(path)
         fields = {key: getattr(self, key) for key in self.__dataclass_fields__ if key != "state"}
-        saved = {"state": {k: torch.as_tensor(v) for k, v in self.state.items()}, "fields": fields}
-        write_atomic(path, lambda temporary: torch.save(saved, temporary), suffix=".pt")  # a kill keeps the old file
+        if path.suffix == ".pt":
+            torch = _torch()
+            saved = {"state": {k: torch.as_tensor(v) for k, v in self.state.items()}, "fields": fields}
+            write_atomic(path, lambda temporary: torch.save(saved, temporary), suffix=".pt")
+            return path
+        arrays = {f"state/{key}": np.asarray(value) for key, value in self.state.items()}
+
+        def write(temporary):
+            with open(temporary, "wb") as handle:  # a file object: savez adds no suffix
+                np.savez(handle, fields=np.array(json.dumps(fields)), **arrays)
+
+        write_atomic(path, write, suffix=".npz")  # a kill keeps the old file
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> "NMPSimilarity":
-        torch = _torch()
         path = Path(path)
         if not path.is_file():
             raise ValidationError("model", f"{path} is not a file",
                                   "train one with NMPSimilarity.train(...).save(path)")
         try:
-            saved = torch.load(path, weights_only=True)  # no pickled code runs
-            model = cls({k: v.numpy() for k, v in saved["state"].items()}, **saved["fields"])
-            model._net()  # the weights fit the network
-        except Exception as error:  # torch raises several kinds for a foreign file
-            raise ValidationError("model", f"{path} is not an NMP model ({type(error).__name__})",
+            if path.suffix == ".pt":
+                torch = _torch()
+                saved = torch.load(path, weights_only=True)  # no pickled code runs
+                state, fields = {k: v.numpy() for k, v in saved["state"].items()}, saved["fields"]
+            else:
+                with np.load(path, allow_pickle=False) as saved:  # no pickled code runs
+                    fields = json.loads(str(saved["fields"]))
+                    state = {k.split("/", 1)[1]: saved[k] for k in saved.files if k.startswith("state/")}
+            model = cls(state, **fields)
+            model._check_shapes()
+        except MissingDependencyError:
+            raise
+        except Exception as error:  # numpy, json and torch raise several kinds for a foreign file
+            raise ValidationError("model", f"{path} is not an NMP model this qvision can read "
+                                  f"({type(error).__name__}: {str(error)[:200]})",
                                   "give a file written by NMPSimilarity.save") from None
         return model
+
+    def _check_shapes(self) -> None:
+        """The weights fit the network and this qvision's features (else a clear error)."""
+        if len(self.node_mean) != len(NODE_FEATURES) or len(self.edge_mean) != len(EDGE_FEATURES):
+            raise ValueError(f"the model has {len(self.node_mean)} node and {len(self.edge_mean)} edge "
+                             f"features; this qvision computes {len(NODE_FEATURES)} and {len(EDGE_FEATURES)}")
+        nodes = np.zeros((2, len(NODE_FEATURES)))
+        edges = np.zeros((1, len(EDGE_FEATURES)))
+        self.logits(nodes, edges, np.array([0]), np.array([1]))
 
 
 def default_nmp() -> NMPSimilarity:

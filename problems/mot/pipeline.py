@@ -16,7 +16,9 @@ from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
 from .filling import fill_gaps
 from .linking import link_tracks
-from .defaults import (BASELINE, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
+from .duplicates import drop_shadow_tracks
+from .reconnect import reconnect_fragments
+from .defaults import (BASELINE, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
                        DEFAULT_WINDOW, DETECTIONS)
 from .motion import motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
@@ -32,11 +34,9 @@ SHIPPED_MODELS = {"logistic": default_model, "nmp": default_nmp}
 
 
 def default_similarity() -> str:
-    """``"nmp"`` where torch is installed (the better model on every development set:
-    synthetic walkers and TUD-Campus), else ``"logistic"``: torch is an optional extra."""
-    from importlib.util import find_spec
-
-    return "nmp" if find_spec("torch") is not None else "logistic"
+    """``"nmp"``: the better model on the development matrix (:mod:`.conditions`); it
+    scores in numpy, so torch (an optional extra) is only needed to train one."""
+    return "nmp"
 
 
 def similarity_name(model) -> str:
@@ -48,7 +48,7 @@ def similarity_name(model) -> str:
 
 def similarity_model(model: "SimilarityModel | NMPSimilarity | str | Path | None" = None):
     """A similarity model: given, shipped by name (``"logistic"``, ``"nmp"``; default
-    :func:`default_similarity`), or loaded from a file (``.pt``: NMP, else logistic JSON)."""
+    :func:`default_similarity`), or loaded from a file (``.npz`` or ``.pt``: NMP, else logistic JSON)."""
     if isinstance(model, (SimilarityModel, NMPSimilarity)):
         return model
     model = default_similarity() if model is None else model
@@ -58,7 +58,7 @@ def similarity_model(model: "SimilarityModel | NMPSimilarity | str | Path | None
         raise ValidationError("model", f"{str(model)!r} does not exist as a file, nor is it a "
                               f"shipped model ({', '.join(SHIPPED_MODELS)})",
                               "give one of those names or the path of a model file")
-    if Path(model).suffix == ".pt":
+    if Path(model).suffix in (".npz", ".pt"):
         return NMPSimilarity.load(model)
     return SimilarityModel.load(model)
 
@@ -72,6 +72,7 @@ class TrackOutput:
     num_frames: int
     windows: list[dict[str, Any]] = field(default_factory=list)
     similarity: str | None = None  # the similarity model used (None for a baseline)
+    labels: np.ndarray | None = None  # track of every input detection (0..), -1: false positive
 
     @property
     def seconds_per_frame(self) -> float:
@@ -85,7 +86,8 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                      min_score: float = DEFAULT_MIN_SCORE,
                      warm_start: bool = True, split: bool = True, components: bool = True,
                      max_part: int | float = DEFAULT_MAX_PART, encoding: str = "auto",
-                     link: bool = True,
+                     link: bool = True, reconnect: bool = True, horizon: int = DEFAULT_HORIZON,
+                     drop_duplicates: bool = True,
                      fill: bool = True,
                      workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
@@ -98,7 +100,11 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     start, annealers start their reads there, and a window that ends without a proven
     optimum keeps the better of its answer and the start, see :func:`~.tracking.track`),
     and join tracks across gaps longer than ``max_gap`` (``link``,
-    :func:`~.linking.link_tracks`). ``max_age`` is the classical trackers': frames a track
+    :func:`~.linking.link_tracks`); ``reconnect`` then joins fragments of one person across
+    gaps of up to ``horizon`` frames by their motion (:func:`~.reconnect.reconnect_fragments`),
+    and ``drop_duplicates`` removes tracks that sit on another track's boxes most of their
+    life (a detector firing twice on one person, :func:`~.duplicates.drop_shadow_tracks`).
+    ``max_age`` is the classical trackers': frames a track
     may go unseen. Pairs scored below ``min_score`` get no coupling. ``split``: a window
     that stops at its time limit is solved again in halves, and ``components`` solves each
     window as its independent parts, halving windows with a part over ``max_part``
@@ -131,6 +137,11 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
         labels, windows = outcome.labels, outcome.windows
         if link:
             labels = link_tracks(labels, detections.frames, motion, int(max_age), min_gap=max_gap)
+        if reconnect:
+            labels = reconnect_fragments(labels, detections.frames, detections.boxes,
+                                         min_gap=max_gap, horizon=int(horizon))
+        if drop_duplicates:
+            labels = drop_shadow_tracks(labels, detections.frames, detections.boxes)
     seconds = time.perf_counter() - start
     kept = labels >= 0
     result = MOTData(detections.frames[kept], labels[kept] + 1, detections.boxes[kept],
@@ -138,7 +149,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     if fill:
         result = fill_gaps(result)
     lo, hi = detections.frame_range
-    return TrackOutput(result, seconds, hi - lo + 1, windows, name)
+    return TrackOutput(result, seconds, hi - lo + 1, windows, name, labels)
 
 
 def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: int = 0,

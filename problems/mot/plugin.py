@@ -8,8 +8,9 @@ from pathlib import Path
 from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
-from .defaults import (BASELINE, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
-                       DEFAULT_WINDOW, DETECTIONS, FILLED_CONF, MAX_GAP, MAX_TRACKS)
+from .defaults import (BASELINE, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART,
+                       DEFAULT_MIN_SCORE, DEFAULT_WINDOW, DETECTIONS, FILLED_CONF, MAX_GAP, MAX_HORIZON,
+                       MAX_TRACKS)
 
 
 @hookimpl
@@ -33,6 +34,29 @@ def _sample(args) -> int:
     return 0
 
 
+def _track_online(detections, latency: int, options: dict):
+    """``track --online``: the sequence fed frame by frame to an OnlineTracker."""
+    import time
+
+    from .online import track_online
+    from .pipeline import TrackOutput, similarity_name
+
+    if options.get("baseline"):
+        from qvision.errors import ValidationError
+
+        raise ValidationError("--online", "runs the QUBO tracker", "leave out --baseline")
+    fill = options.pop("fill")
+    options.pop("workers")
+    options.pop("scheduler")
+    start = time.perf_counter()
+    result = track_online(detections, latency, **options)
+    if not fill:
+        result = result.subset(result.conf != FILLED_CONF)
+    lo, hi = detections.frame_range
+    return TrackOutput(result, time.perf_counter() - start, hi - lo + 1, [],
+                       f"{similarity_name(options.get('model'))}, online, latency {latency}")
+
+
 def _track(args) -> int:
     from qvision.files import Output, check_outputs
     from qvision.params import parse_assignments
@@ -49,15 +73,21 @@ def _track(args) -> int:
     check_outputs([Output("--out", args.out), Output("--plot", args.plot, image=True)],
                   inputs=inputs, force=args.force)  # before hours of work, not after
     detections, gt = load_sequence(args.seq, clip=args.clip)
-    output = track_detections(detections, solver=args.solver, window=args.window,
-                              max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
-                              model=args.model, baseline=args.baseline, max_age=args.max_age,
-                              min_score=args.min_score, warm_start=not args.no_warm_start,
-                              split=not args.no_split, components=not args.whole_windows,
-                              encoding=args.encoding,
-                              link=not args.no_link, fill=not args.no_fill,
-                              workers=args.workers,
-                              scheduler=args.scheduler, **params)
+    options = dict(solver=args.solver, window=args.window,
+                   max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
+                   model=args.model, baseline=args.baseline, max_age=args.max_age,
+                   min_score=args.min_score, warm_start=not args.no_warm_start,
+                   split=not args.no_split, components=not args.whole_windows,
+                   encoding=args.encoding,
+                   link=not args.no_link, fill=not args.no_fill,
+                   reconnect=not args.no_reconnect, horizon=args.horizon,
+                   drop_duplicates=not args.keep_duplicates,
+                   workers=args.workers,
+                   scheduler=args.scheduler, **params)
+    if args.online is not None:
+        output = _track_online(detections, args.online, options)
+    else:
+        output = track_detections(detections, **options)
     name = args.baseline or args.solver
     if args.out:
         write_mot(args.out, output.result, force=args.force)
@@ -65,7 +95,7 @@ def _track(args) -> int:
     filled = int((output.result.conf == FILLED_CONF).sum())
     if output.similarity:
         name = f"{name} (similarity {output.similarity})"
-    print(f"{name}: {output.result.ids.max(initial=0)} tracks, {len(output.result)} boxes "
+    print(f"{name}: {len(set(output.result.ids.tolist()))} tracks, {len(output.result)} boxes "
           f"({filled} filled in gaps), "
           f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
     if args.plot:
@@ -139,6 +169,17 @@ def register_commands(cli):
                      help="leave pairs scored below this out of the problem (fewer couplings)")
     trk.add_argument("--no-link", action="store_true",
                      help="do not join tracks across gaps longer than --max-gap by the motion tracker")
+    trk.add_argument("--no-reconnect", action="store_true",
+                     help="do not re-identify fragments of one person across long gaps by their motion")
+    trk.add_argument("--horizon", type=int_at_least(1, MAX_HORIZON, why="fragments are compared pairwise"),
+                     default=DEFAULT_HORIZON, help="longest gap (frames) a fragment is re-identified across")
+    trk.add_argument("--online", type=int_at_least(0, MAX_HORIZON, why="frames are held in memory"),
+                     default=None, metavar="LATENCY",
+                     help="track as a stream: each frame's tracks are given out LATENCY frames later "
+                     "(a sliding window solved every LATENCY/3 frames)")
+    trk.add_argument("--keep-duplicates", action="store_true",
+                     help="keep tracks that sit on another track's boxes most of their life "
+                     "(by default they are dropped as a detector's double boxes)")
     trk.add_argument("--no-fill", action="store_true",
                      help="only label the given boxes: no interpolated boxes (confidence -2) in a track's gaps")
     trk.add_argument("--no-split", action="store_true",
@@ -155,8 +196,8 @@ def register_commands(cli):
     trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,
                      help="objective per false positive (negative: a small reward, as in the thesis)")
     trk.add_argument("--model", default=None,
-                     help="similarity: 'nmp' (message passing; the default where torch is installed), "
-                     "'logistic' (the default without torch) or a model file (.json logistic, .pt NMP)")
+                     help="similarity: 'nmp' (message passing), "
+                     "'logistic' or a model file (.json logistic, .npz or .pt NMP)")
     trk.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
     trk.add_argument("--workers", type=int_at_least(0), default=None,
                      help="worker processes (default: all cores; 0 runs in-process)")

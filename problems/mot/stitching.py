@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
+from .assignment import min_cost_assignment
 
 from qvision.errors import ValidationError
 from qvision.problem import Problem
@@ -59,10 +59,10 @@ class TrackStitching(Problem):
         self.shared = np.where(shared > 0, shared, self.no_overlap)
 
     def match(self) -> Matching:
-        """The optimum by :func:`scipy.optimize.linear_sum_assignment`."""
+        """The optimum by :func:`~.assignment.min_cost_assignment` (a linear sum assignment)."""
         if not self.shared.size:
             return Matching({})
-        rows, cols = linear_sum_assignment(-self.shared)
+        rows, cols = min_cost_assignment(-self.shared)
         keep = self.shared[rows, cols] > 0
         return Matching({int(self.tracks_b[c]): int(self.tracks_a[r])
                          for r, c in zip(rows[keep], cols[keep])})

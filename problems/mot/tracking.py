@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import itertools
+import time
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -26,6 +28,9 @@ __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_
 # slow windows (on synthetic crowds of 20 walkers, one window of 34 took SCIP 15.7 s and
 # the rest at most 2.1 s, windows of the same size among them), and halves close quickly.
 WINDOW_TIME_LIMIT = 10.0
+# Seconds of window solving done in this process before the rest go to a pool (workers=None):
+# a pool costs 0.1-0.3 s to start and feed here, more than a 180-frame sequence takes to solve.
+SERIAL_SECONDS = 1.0
 # Tracks of a part beyond its densest frame's detections: one lets a track end and another
 # start within the gap.
 SPARE_TRACKS = 1
@@ -192,6 +197,14 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
             "certified": False}
 
 
+def _solve_safely(job: dict[str, Any]) -> dict[str, Any] | Exception:
+    """:func:`_solve_window`, its exception returned as executors return it."""
+    try:
+        return _solve_window(job)
+    except Exception as error:  # noqa: BLE001 - reported by the caller, as a pool's would be
+        return error
+
+
 def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     """Build and solve one window's problem (a top-level function, so pools can send it).
 
@@ -203,7 +216,6 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     any part stopped there, ``optimal`` if all were proven, else the other parts' statuses
     (``sampled`` where a sampler answered).
     """
-    import time
 
     start = time.perf_counter()
     counts = np.asarray(job["counts"])
@@ -267,6 +279,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         ``components`` a cap: each part gets its own densest frame's detections plus one.
     workers, scheduler
         Where windows run (see :func:`qvision.executors.executor`); ``workers=0`` in-process.
+        By default (``None``, no scheduler) windows are solved in-process until they have
+        taken :data:`SERIAL_SECONDS`, and the rest in a pool of all cores.
     warm_start : (N,) int array, optional
         Another tracker's labels (``-1``: none); a window that ends without a proven optimum
         keeps whichever of the solver's incumbent and this start scores better, so a time
@@ -367,26 +381,41 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     plan = plan_windows(num_frames, window, max_gap) if n else []
     pending = [job for lo, hi in plan for job in sized_jobs(lo, hi)]
     solved: list[tuple[dict, dict]] = []
+    # workers=None: windows run here until they have taken SERIAL_SECONDS, and the rest in a
+    # pool (starting one costs more than a short sequence takes to solve).
+    serial_budget = SERIAL_SECONDS if workers is None and scheduler is None else 0.0
     with tqdm(total=len(pending), desc=f"windows ({solver})", unit="window",
-              disable=not progress) as bar, executor(workers, scheduler, jobs=len(pending)) as pool:
+              disable=not progress) as bar, ExitStack() as stack:
+        pool, spent = None, 0.0
         while pending:  # rounds: the windows of a round, then the halves of those that stopped
-            halves = []
-            for job, outcome in pool.map_unordered(_solve_window, pending):
-                if isinstance(outcome, BaseException):
-                    raise WindowError(f"window {job['index']} (frames {job['frames'][0]}–"
-                                      f"{job['frames'][1]}) failed: {type(outcome).__name__}: "
-                                      f"{outcome}") from outcome
-                spans = split_window(*job["span"], max_gap) if split and outcome["status"] == "time_limit" else None
-                parts = [window_job(*span, split_from=job["frames"], reason="time_limit")
-                         for span in spans or ()]
-                parts = [part for part in parts if part is not None]
-                if parts:
-                    halves += parts
-                    bar.total += len(parts)
-                    bar.refresh()
+            halves: list[dict] = []
+            queue = list(pending)
+            while queue:
+                if pool is None and spent < serial_budget:
+                    job, began = queue.pop(0), time.perf_counter()
+                    finished = [(job, _solve_safely(job))]
+                    spent += time.perf_counter() - began
                 else:
-                    solved.append((job, outcome))
-                bar.update(1)
+                    if pool is None:
+                        pool = stack.enter_context(executor(workers, scheduler, jobs=len(queue)))
+                    finished, queue = pool.map_unordered(_solve_window, queue), []
+                for job, outcome in finished:
+                    if isinstance(outcome, BaseException):
+                        raise WindowError(f"window {job['index']} (frames {job['frames'][0]}–"
+                                          f"{job['frames'][1]}) failed: {type(outcome).__name__}: "
+                                          f"{outcome}") from outcome
+                    spans = (split_window(*job["span"], max_gap)
+                             if split and outcome["status"] == "time_limit" else None)
+                    parts = [window_job(*span, split_from=job["frames"], reason="time_limit")
+                             for span in spans or ()]
+                    parts = [part for part in parts if part is not None]
+                    if parts:
+                        halves += parts
+                        bar.total += len(parts)
+                        bar.refresh()
+                    else:
+                        solved.append((job, outcome))
+                    bar.update(1)
             pending = halves
     solved.sort(key=lambda pair: pair[0]["span"])
 

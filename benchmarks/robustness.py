@@ -1,0 +1,188 @@
+"""qvision track and its peers on every cell of the detection-condition matrix, and held out.
+
+Run: ``python benchmarks/robustness.py --write-readme`` (peers as in ``peers.py``; about
+15 minutes on two cores). Rows go to ``benchmarks/results/robustness.jsonl`` one at a time;
+a rerun skips rows already there (``--fresh`` starts over), so a killed run resumes.
+
+Development inputs (what models and defaults were chosen on): every cell of
+:data:`~qvision.problems.mot.conditions.DEVELOPMENT_MATRIX` applied to TUD-Campus ground
+truth and two clean walker sequences (seeds 7000 + 10·cell + source), plus TUD-Campus's
+shipped tracker output. Held out (reported, never tuned on): TUD-Stadtmitte's tracker
+output and Stadtmitte ground truth under four matrix cells with seeds 9000 + cell.
+A cell's figure is the mean over its sources; the table sets qvision's default against the
+best peer of that cell, and the summary gives the mean and the worst cell.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from _peers import PEERS, run_peer
+from _report import machine, pyplot, save_plot, tracker_benchmark_arguments, write_section
+from qvision.bench import append_row, read_rows
+from qvision.problems.mot import evaluate, read_mot, sample_sequence, strip_ids, track_detections
+from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, degrade, development_sources
+
+RESULTS = Path(__file__).with_name("results") / "robustness.jsonl"
+FIGURE = Path(__file__).with_name("figures") / "robustness_idf1.png"
+TRACKER_OUTPUT = "tracker output"
+HELD_OUT_CELLS = ("base", "miss 40%", "misses 35%, constant, FP near", "everything")
+OURS = {"qvision (default)": {}, "qvision --solver neal": {"solver": "neal", "seed": 0}}
+
+
+def development_inputs():
+    """``(cell, source, detections, ground truth)`` of the development matrix."""
+    sources = development_sources()
+    for c, (cell, conditions) in enumerate(DEVELOPMENT_MATRIX.items()):
+        for s, (source, gt) in enumerate(sources.items()):
+            yield cell, source, degrade(gt, conditions, seed=7000 + 10 * c + s), gt
+    campus = sample_sequence("TUD-Campus")
+    yield TRACKER_OUTPUT, "TUD-Campus", strip_ids(read_mot(campus["test"])), read_mot(campus["gt"])
+
+
+def held_out_inputs():
+    """The same kinds of input on TUD-Stadtmitte, which nothing was fitted on."""
+    files = sample_sequence("TUD-Stadtmitte")
+    gt = read_mot(files["gt"])
+    yield TRACKER_OUTPUT, "TUD-Stadtmitte", strip_ids(read_mot(files["test"])), gt
+    names = list(DEVELOPMENT_MATRIX)
+    for cell in HELD_OUT_CELLS:
+        yield cell, "TUD-Stadtmitte", degrade(gt, DEVELOPMENT_MATRIX[cell], seed=9000 + names.index(cell)), gt
+
+
+def run_tracker(name: str, detections):
+    """Tracks of ``name`` and its seconds."""
+    warnings.filterwarnings("ignore")
+    start = time.perf_counter()
+    if name in OURS:
+        result = track_detections(detections, workers=0, progress=False, **OURS[name]).result
+    else:
+        result = run_peer(name, detections)
+    return result, time.perf_counter() - start
+
+
+def _job(args):
+    split, cell, source, name, detections, gt = args
+    try:
+        result, seconds = run_tracker(name, detections)
+    except ImportError as error:
+        return {"skip": f"{name}: {error}"}
+    frames = detections.frame_range[1] - detections.frame_range[0] + 1
+    return {"split": split, "cell": cell, "source": source, "tracker": name,
+            "ms_per_frame": 1000 * seconds / frames, **evaluate(gt, result)}
+
+
+def key(row: dict) -> tuple:
+    return row["split"], row["cell"], row["source"], row["tracker"]
+
+
+def cell_means(rows: list[dict], split: str) -> dict[tuple[str, str], dict]:
+    """Mean metrics per (cell, tracker) over the cell's sources."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for row in rows:
+        if row["split"] == split:
+            groups.setdefault((row["cell"], row["tracker"]), []).append(row)
+    return {k: {m: float(np.mean([r[m] for r in v])) for m in ("IDF1", "MOTA", "IDSW", "ms_per_frame")}
+            | {"sources": len(v)} for k, v in groups.items()}
+
+
+def table(rows: list[dict], split: str, ours: str = "qvision (default)") -> tuple[list[str], list[float]]:
+    means = cell_means(rows, split)
+    cells = list(dict.fromkeys(cell for cell, _ in means))
+    lines = ["| cell | qvision IDF1 / MOTA / IDSW | neal IDF1 | best peer | its IDF1 / MOTA / IDSW | ΔIDF1 | ΔMOTA |",
+             "|---|---:|---:|---|---:|---:|---:|"]
+    deltas = []
+    for cell in cells:
+        mine = means.get((cell, ours))
+        peers = {t: m for (c, t), m in means.items() if c == cell and t in PEERS}
+        if mine is None or not peers:
+            continue
+        best_name, best = max(peers.items(), key=lambda item: item[1]["IDF1"])
+        neal = means.get((cell, "qvision --solver neal"))
+        neal_idf1 = "" if neal is None else f"{100 * neal['IDF1']:.1f}"
+        deltas.append(100 * (mine["IDF1"] - best["IDF1"]))
+        lines.append(f"| {cell} | {100 * mine['IDF1']:.1f} / {100 * mine['MOTA']:.1f} / {mine['IDSW']:.1f} "
+                     f"| {neal_idf1} | {best_name} "
+                     f"| {100 * best['IDF1']:.1f} / {100 * best['MOTA']:.1f} / {best['IDSW']:.1f} "
+                     f"| {deltas[-1]:+.1f} | {100 * (mine['MOTA'] - best['MOTA']):+.1f} |")
+    return lines, deltas
+
+
+def plot(rows: list[dict]) -> None:
+    plt = pyplot()
+    means = cell_means(rows, "development")
+    cells = list(dict.fromkeys(cell for cell, _ in means))
+    ours = [100 * means.get((c, "qvision (default)"), {"IDF1": 0})["IDF1"] for c in cells]
+    best = [100 * max((m["IDF1"] for (cc, t), m in means.items() if cc == c and t in PEERS), default=0)
+            for c in cells]
+    fig, ax = plt.subplots(figsize=(9, 0.3 * len(cells) + 1.5))
+    y = np.arange(len(cells))
+    ax.barh(y - 0.2, ours, height=0.4, label="qvision (default)")
+    ax.barh(y + 0.2, best, height=0.4, label="best peer of the cell")
+    ax.set_yticks(y, cells, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("IDF1 (%), mean over the cell's sources")
+    ax.legend(fontsize=7)
+    save_plot(fig, FIGURE)
+
+
+def main(argv=None) -> int:
+    parser = tracker_benchmark_arguments(__doc__.splitlines()[0])
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore")
+    RESULTS.parent.mkdir(exist_ok=True)
+    if args.fresh and RESULTS.exists():
+        RESULTS.unlink()
+    rows = read_rows(RESULTS, required="tracker")
+    done = {key(r) for r in rows}
+    names = [n for n in list(OURS) + list(PEERS) if not args.only or any(o in n for o in args.only)]
+    if not names:
+        parser.error(f"no tracker name contains {' or '.join(map(repr, args.only))}")
+    jobs = [(split, cell, source, name, dets, gt)
+            for split, inputs in (("development", development_inputs()), ("held out", held_out_inputs()))
+            for cell, source, dets, gt in inputs for name in names
+            if (split, cell, source, name) not in done]
+    from tqdm import tqdm
+
+    skipped = set()
+    with ProcessPoolExecutor(args.workers) as pool:
+        for row in tqdm(pool.map(_job, jobs), total=len(jobs), desc="robustness", unit="run", mininterval=5):
+            if "skip" in row:
+                skipped.add(row["skip"])
+                continue
+            rows.append(row)
+            append_row(RESULTS, row)
+    for line in sorted(skipped):
+        print(f"skipped {line}", file=sys.stderr)
+    lines = [f"Machine: {machine()}.", "",
+             "Each cell: the mean over its sources (TUD-Campus ground truth and two walker sequences "
+             "under the cell's detector; TUD-Campus's shipped tracker output for \"tracker output\"). "
+             "Peers as in the peer table, at defaults, one obvious tuning, and their own examples' "
+             "settings; \"best peer\" is the best of them in that cell.", "",
+             "**Development matrix** (what the similarity and the defaults were chosen on)", ""]
+    body, deltas = table(rows, "development")
+    lines += body
+    if deltas:
+        lines += ["", f"qvision − best peer, IDF1: mean {np.mean(deltas):+.1f}, worst cell {min(deltas):+.1f}."]
+    lines += ["", "**Held out: TUD-Stadtmitte** (never trained or tuned on; the noisy rows use the "
+              "matrix's own detector models with seeds used for nothing else)", ""]
+    held, held_deltas = table(rows, "held out")
+    lines += held
+    if held_deltas:
+        lines += ["", f"qvision − best peer, IDF1: mean {np.mean(held_deltas):+.1f}, worst {min(held_deltas):+.1f}."]
+    lines += ["", f"![IDF1 per cell](figures/{FIGURE.name})"]
+    print("\n".join(lines))
+    plot(rows)
+    if args.write_readme:
+        write_section("robustness", "\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

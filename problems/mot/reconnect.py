@@ -1,0 +1,165 @@
+"""Re-identifying track fragments by motion: one person missed for a long stretch keeps one id.
+
+A person the detector loses for longer than the problem's ``Δf_max`` (an occlusion, a run
+of misses) leaves two tracks. Each track's motion at its ends — a constant-velocity line
+fitted to its last (first) detections — predicts where it should reappear (have come
+from); a later track that starts where the earlier one's motion leads, and whose own motion
+leads back, is its continuation. Ends and starts are matched one to one by a linear sum
+assignment on the prediction error over a tolerance that widens with the gap, so chains of
+fragments join and no track gets two successors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from .assignment import min_cost_assignment
+
+from .defaults import DEFAULT_HORIZON
+from .motion import to_cxcywh
+
+__all__ = ["reconnect_fragments", "fragment_links"]
+# Detections at each end a fragment's velocity is fitted on.
+END_DETECTIONS = 8
+# Tolerance of the prediction, in box heights: a base for the box noise and the spread of
+# an unknown walk per frame of gap (people turn, stop, speed up). Chosen on the development
+# matrix (tracks before reconnection, 19 cells x 3 sources): (0.35, 0.03) joined 3 wrong
+# pairs for each right one and lost 3.8 mean IDF1; (0.2, 0.0075) gained 2.3 (bursts +11)
+# and lost at worst 2.4 in one cell (a single join on TUD-Campus that motion cannot tell).
+BASE_TOLERANCE = 0.2
+TOLERANCE_PER_FRAME = 0.0075
+# Largest change of box height (log ratio) across a gap.
+MAX_SIZE_CHANGE = 0.3
+# Fragments shorter than this are not joined: their motion is unknown, and near-person
+# false positives form such fragments.
+MIN_SIZE = 3
+
+
+def _end_motion(state: np.ndarray, frames: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Position ``(cx, cy, h)`` at the end of ``rows`` (in frame order, ending at the end
+    of interest), its velocity per frame by least squares, and whether it is known."""
+    rows = rows[-END_DETECTIONS:]
+    t = frames[rows].astype(float)
+    x = state[rows][:, [0, 1, 3]]
+    if len(rows) < 2 or t[-1] == t[0]:
+        return x[-1], np.zeros(3), False
+    tc = t - t.mean()
+    velocity = (tc[:, None] * (x - x.mean(0))).sum(0) / (tc ** 2).sum()
+    at_end = x.mean(0) + velocity * (t[-1] - t.mean())
+    return at_end, velocity, True
+
+
+def fragment_links(labels, frames, boxes, *, min_gap: int = 0, horizon: int = DEFAULT_HORIZON):
+    """Every (earlier, later) pair of tracks that could be one person's: ``ids`` of the
+    tracks and ``(T, T)`` arrays of the motion's prediction error in box heights (the mean
+    larger of the two directions where both fragments have a velocity), the log size change, the gap
+    in frames, how many of the two have a velocity (0–2), and whether the pair is a
+    candidate at all (gap in ``(min_gap, horizon]``). ``None`` without two tracks."""
+    labels = np.asarray(labels, dtype=np.int64)
+    frames = np.asarray(frames, dtype=np.int64)
+    state = to_cxcywh(np.asarray(boxes, dtype=float))
+    ids = np.unique(labels[labels >= 0])
+    if len(ids) < 2:
+        return None
+    order = np.lexsort((frames, labels))
+    order = order[labels[order] >= 0]
+    bounds = np.searchsorted(labels[order], ids)
+    members = np.split(order, bounds[1:])
+    start = np.array([frames[m[0]] for m in members])
+    end = np.array([frames[m[-1]] for m in members])
+    tail = [_end_motion(state, frames, m) for m in members]             # forward from the end
+    head = [_end_motion(state, -frames, m[::-1]) for m in members]      # backward from the start
+    tail_pos, tail_vel, tail_known = (np.array(v) for v in zip(*tail))
+    head_pos, head_vel, head_known = (np.array(v) for v in zip(*head))
+    gap = start[None, :] - end[:, None]                                  # (earlier i, later j)
+    candidate = (gap > min_gap) & (gap <= horizon)
+    height = (tail_pos[:, None, 2] + head_pos[None, :, 2]) / 2
+    # i's motion carried forward to j's start; j's (head velocity is per backward frame) carried back
+    forward = tail_pos[:, None, :2] + tail_vel[:, None, :2] * gap[..., None]
+    backward = head_pos[None, :, :2] + head_vel[None, :, :2] * gap[..., None]
+    err_forward = np.linalg.norm(forward - head_pos[None, :, :2], axis=-1)
+    err_backward = np.linalg.norm(backward - tail_pos[:, None, :2], axis=-1)
+    known = tail_known[:, None].astype(float) + head_known[None, :]
+    both = np.maximum(err_forward, err_backward)  # both motions must agree (the mean joined more wrongly)
+    one = np.where(tail_known[:, None], err_forward, err_backward)
+    error = np.where(known == 2, both, np.where(known == 1, one, np.minimum(err_forward, err_backward)))
+    error = error / np.maximum(height, 1e-6)
+    size_change = np.abs(np.log(np.maximum(head_pos[None, :, 2], 1e-6) / np.maximum(tail_pos[:, None, 2], 1e-6)))
+    return ids, error, size_change, gap, known, candidate
+
+
+def reconnect_fragments(labels, frames, boxes, *, min_gap: int = 0,
+                        horizon: int = DEFAULT_HORIZON, tolerance: float = 1.0) -> np.ndarray:
+    """``labels`` with fragments of one person's track joined across gaps of more than
+    ``min_gap`` and at most ``horizon`` frames.
+
+    Parameters
+    ----------
+    labels : (N,) int array
+        Track of every detection, ``-1`` for none.
+    frames : (N,) int array
+    boxes : (N, 4) array of (left, top, width, height)
+    min_gap : int
+        Gaps up to this many frames are left as they are (``Δf_max``: the problem decided them).
+    horizon : int
+        Longest gap bridged.
+    tolerance : float
+        Scale of the accepted prediction error (1: :data:`BASE_TOLERANCE` box heights plus
+        :data:`TOLERANCE_PER_FRAME` per frame of gap).
+
+    Returns
+    -------
+    (N,) int array
+        Tracks renumbered ``0..`` by first detection; ``-1`` stays.
+
+    Examples
+    --------
+    One walker seen in frames 0–9 and 30–39 and nothing between: one track again.
+
+    >>> frames = np.r_[0:10, 30:40]
+    >>> boxes = np.column_stack([10.0 + 4 * frames, np.full(20, 50.0), np.full(20, 20.0), np.full(20, 60.0)])
+    >>> reconnect_fragments(np.r_[np.zeros(10, int), np.ones(10, int)], frames, boxes).tolist() == [0] * 20
+    True
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    links = fragment_links(labels, frames, boxes, min_gap=min_gap, horizon=horizon)
+    if links is None:
+        return _renumber(labels)
+    ids, error, size_change, gap, known, candidate = links
+    allowed = tolerance * (BASE_TOLERANCE + TOLERANCE_PER_FRAME * gap) * np.where(known > 0, 1.0, 0.5)
+    cost = error / np.maximum(allowed, 1e-9) + size_change / MAX_SIZE_CHANGE
+    sizes = np.bincount(np.searchsorted(ids, labels[labels >= 0]), minlength=len(ids))
+    good = (candidate & (error < allowed) & (size_change < MAX_SIZE_CHANGE)
+            & (sizes[:, None] >= MIN_SIZE) & (sizes[None, :] >= MIN_SIZE))
+    if not good.any():
+        return _renumber(labels)
+    on = labels >= 0
+    big = 1e6
+    rows, cols = min_cost_assignment(np.where(good, cost, big))
+    keep = good[rows, cols]
+    successor = np.full(len(ids), -1)
+    successor[rows[keep]] = cols[keep]
+    has_predecessor = np.zeros(len(ids), dtype=bool)
+    has_predecessor[cols[keep]] = True
+    chain = np.arange(len(ids))
+    for first in np.flatnonzero(~has_predecessor):  # one step per chain link
+        k = first
+        while successor[k] >= 0:
+            k = successor[k]
+            chain[k] = first
+    out = labels.copy()
+    out[on] = chain[np.searchsorted(ids, labels[on])]
+    return _renumber(out)
+
+
+def _renumber(labels: np.ndarray) -> np.ndarray:
+    """Tracks numbered ``0..`` in order of their first detection (``-1`` stays)."""
+    out = np.asarray(labels, dtype=np.int64).copy()
+    on = out >= 0
+    if not on.any():
+        return out
+    _, first_index = np.unique(out[on], return_index=True)
+    heads = out[on][np.sort(first_index)]
+    rank = np.full(int(heads.max()) + 1, -1, dtype=np.int64)
+    rank[heads] = np.arange(len(heads))
+    out[on] = rank[out[on]]
+    return out

@@ -1,0 +1,277 @@
+"""Tracking off its development data: detector conditions, re-identification across long
+gaps, duplicate tracks, the lighter assignment, and the online tracker."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+from qvision.errors import ValidationError
+from qvision.problems.mot import MOTData, evaluate, track_detections
+from qvision.problems.mot.assignment import min_cost_assignment
+from qvision.problems.mot.conditions import (DEVELOPMENT_MATRIX, DetectorConditions, clean_walkers,
+                                             degrade, random_conditions)
+from qvision.problems.mot.duplicates import drop_shadow_tracks
+from qvision.problems.mot.features import box_iou
+from qvision.problems.mot.online import OnlineTracker, track_online
+from qvision.problems.mot.reconnect import reconnect_fragments
+
+needs_scip = pytest.mark.skipif(__import__("importlib").util.find_spec("pyscipopt") is None,
+                                reason="pyscipopt is not installed")
+needs_trackeval = pytest.mark.skipif(__import__("importlib").util.find_spec("trackeval") is None,
+                                     reason="trackeval is not installed")
+
+
+def _key(data):
+    return {(int(f), int(i)): b for f, i, b in zip(data.frames, data.ids, data.boxes)}
+
+
+# -- detector conditions ------------------------------------------------------------------
+
+def test_independent_misses_and_confidence_models():
+    gt = clean_walkers(1, people=12)
+    base = DetectorConditions(miss_rate=0.3, false_positive_rate=0.0, jitter=0.0)
+    dets = degrade(gt, base, seed=0, keep_ids=True)
+    assert 0.25 < 1 - len(dets) / len(gt) < 0.35
+    truth = _key(gt)
+    assert all(np.allclose(box, truth[k]) for k, box in _key(dets).items())  # no jitter: exact boxes
+    for conditions, check in (
+            (DetectorConditions(confidence="constant", constant_value=0.5), lambda c, fp: np.all(c == 0.5)),
+            (DetectorConditions(confidence="missing"), lambda c, fp: np.all(c == -1)),
+            (DetectorConditions(confidence="informative", false_positive_rate=0.2),
+             lambda c, fp: c[~fp].mean() > c[fp].mean() + 0.2),
+            (DetectorConditions(confidence="miscalibrated", false_positive_rate=0.2),
+             lambda c, fp: c[fp].mean() >= c[~fp].mean())):
+        made = degrade(gt, conditions, seed=1, keep_ids=True)
+        assert check(made.conf, made.ids < 0), conditions
+
+
+def test_bursts_remove_runs_of_frames():
+    """With bursts only, every person's missed frames inside their track come in runs no
+    shorter than the shortest burst (or end at the track's ends)."""
+    gt = clean_walkers(2, people=8)
+    conditions = DetectorConditions(miss="bursts", bursts=4.0, burst_length=(5, 12),
+                                    false_positive_rate=0.0, jitter=0.0)
+    dets = degrade(gt, conditions, seed=3, keep_ids=True)
+    assert len(dets) < len(gt)
+    for person in np.unique(gt.ids):
+        present = gt.frames[gt.ids == person]
+        seen = set(dets.frames[dets.ids == person].tolist())
+        missed = [f for f in present if f not in seen]
+        runs, start = [], None
+        for f in range(present.min(), present.max() + 2):
+            if f in missed and start is None:
+                start = f
+            if f not in missed and start is not None:
+                runs.append((start, f - 1))
+                start = None
+        inner = [(a, b) for a, b in runs if a > present.min() and b < present.max()]
+        assert all(b - a + 1 >= 5 for a, b in inner)
+
+
+def test_false_positives_lie_where_asked():
+    gt = clean_walkers(3, people=10)
+    near = degrade(gt, DetectorConditions(false_positives="near", false_positive_rate=0.3,
+                                          miss_rate=0.0, jitter=0.0), seed=4, keep_ids=True)
+    fp = near.subset(near.ids < 0)
+    assert 0.2 * len(gt) < len(fp) < 0.4 * len(gt)
+    for f, box in zip(fp.frames, fp.boxes):  # a person of that frame within 0.4-1.6 widths
+        here = gt.boxes[gt.frames == f]
+        centre = box[:2] + box[2:] / 2
+        people = here[:, :2] + here[:, 2:] / 2
+        distance = np.abs(people[:, 0] - centre[0]) / here[:, 2]
+        assert ((distance > 0.45) & (distance < 1.7)).any()
+    doubles = degrade(gt, DetectorConditions(false_positives="duplicates", false_positive_rate=0.3,
+                                             miss_rate=0.0, jitter=0.0), seed=5, keep_ids=True)
+    for f, box in zip(doubles.frames[doubles.ids < 0], doubles.boxes[doubles.ids < 0]):
+        overlap = box_iou(box[None], gt.boxes[gt.frames == f]).max()
+        assert 0.3 < overlap < 0.8
+
+
+def test_size_bias_and_occlusion():
+    gt = clean_walkers(4, people=15)
+    big = degrade(gt, DetectorConditions(size_bias=0.2, miss_rate=0.0, false_positive_rate=0.0, jitter=0.0),
+                  seed=0, keep_ids=True)
+    np.testing.assert_allclose(big.boxes[:, 2:], gt.boxes[:, 2:] * 1.2)
+    np.testing.assert_allclose(big.boxes[:, :2] + big.boxes[:, 2:] / 2, gt.boxes[:, :2] + gt.boxes[:, 2:] / 2)
+    hidden = degrade(gt, DetectorConditions(occlusion=0.5, miss_rate=0.0, false_positive_rate=0.0, jitter=0.0),
+                     seed=0, keep_ids=True)
+    assert len(hidden) < len(gt)
+    for f, i, box in zip(hidden.frames, hidden.ids, hidden.boxes):  # checked pair by pair
+        others = gt.boxes[(gt.frames == f) & (gt.ids != i)]
+        nearer = others[others[:, 1] + others[:, 3] > box[1] + box[3]]
+        lo = np.maximum(nearer[:, :2], box[:2])
+        hi = np.minimum(nearer[:, :2] + nearer[:, 2:], box[:2] + box[2:])
+        assert np.all(np.prod(np.clip(hi - lo, 0, None), axis=1) <= 0.5 * box[2] * box[3] + 1e-9)
+
+
+def test_conditions_are_validated_and_seeded():
+    for bad in ({"miss": "sometimes"}, {"miss_rate": 1.5}, {"confidence": "high"},
+                {"false_positives": "anywhere"}, {"jitter": float("nan")}, {"burst_length": (5, 2)},
+                {"occlusion": 2.0}):
+        with pytest.raises(ValidationError):
+            DetectorConditions(**bad)
+    with pytest.raises(ValidationError, match="conditions"):
+        degrade(clean_walkers(0), {"miss_rate": 0.1})
+    gt = clean_walkers(5)
+    drawn = random_conditions(np.random.default_rng(7))
+    a, b = degrade(gt, drawn, seed=9), degrade(gt, drawn, seed=9)
+    np.testing.assert_array_equal(a.boxes, b.boxes)
+    assert set(DEVELOPMENT_MATRIX) >= {"base", "bursts", "confidence constant 0.5", "FP duplicates 15%"}
+
+
+# -- re-identification, duplicates, assignment ---------------------------------------------
+
+def _walker(frames, x0, vx, y=100.0, h=80.0):
+    frames = np.asarray(frames)
+    return np.column_stack([x0 + vx * frames, np.full(len(frames), y), np.full(len(frames), h / 2.5),
+                            np.full(len(frames), h)])
+
+
+def test_fragments_join_along_their_motion_and_only_there():
+    """A walker seen in three stretches (gaps of 21 and 26 frames) becomes one track; a
+    second walker's fragment that does not continue anyone's motion stays apart; a gap
+    within ``min_gap`` is left alone."""
+    f1, f2, f3 = np.arange(0, 15), np.arange(35, 50), np.arange(75, 90)
+    other = np.arange(40, 60)
+    frames = np.concatenate([f1, f2, f3, other])
+    boxes = np.vstack([_walker(f1, 10, 3), _walker(f2, 10, 3), _walker(f3, 10, 3),
+                       _walker(other, 600, -1, y=300)])
+    labels = np.concatenate([np.full(15, 0), np.full(15, 1), np.full(15, 2), np.full(20, 3)])
+    order = np.argsort(frames, kind="stable")
+    out = reconnect_fragments(labels[order], frames[order], boxes[order], min_gap=3)
+    walker = out[labels[order] < 3]
+    assert len(set(walker.tolist())) == 1 and len(set(out.tolist())) == 2
+    # gaps of 21 and 26 frames: with min_gap 22 only the second is bridged
+    kept = reconnect_fragments(labels[order], frames[order], boxes[order], min_gap=22)
+    assert len(set(kept[labels[order] < 3].tolist())) == 2
+    assert len(set(reconnect_fragments(labels[order], frames[order], boxes[order], horizon=10).tolist())) == 4
+
+
+def test_a_person_leaving_is_not_joined_to_someone_arriving_elsewhere():
+    first, second = np.arange(0, 20), np.arange(40, 60)
+    frames = np.concatenate([first, second])
+    boxes = np.vstack([_walker(first, 10, 3), _walker(second, 400, 3)])  # 330 px off the prediction
+    labels = np.r_[np.zeros(20, int), np.ones(20, int)]
+    assert set(reconnect_fragments(labels, frames, boxes, min_gap=3).tolist()) == {0, 1}
+
+
+def test_a_double_track_is_dropped_and_a_crossing_kept():
+    frames = np.repeat(np.arange(30), 2)
+    person = _walker(np.arange(30), 10, 3)
+    double = person + [4, 3, 0, 0]
+    crossing = _walker(np.arange(30), 100, -3)   # meets the person around frame 15
+    boxes = np.empty((60, 4))
+    boxes[0::2], boxes[1::2] = person, crossing
+    labels = np.tile([0, 1], 30)
+    assert set(drop_shadow_tracks(labels, frames, boxes).tolist()) == {0, 1}
+    boxes[1::2] = double
+    labels[1::2][:5] = -1  # the double starts later (a shorter track)
+    assert set(drop_shadow_tracks(labels, frames, boxes).tolist()) == {0, -1}
+
+
+def test_assignment_matches_scipy():
+    rng = np.random.default_rng(0)
+    for trial in range(200):
+        n, m = rng.integers(1, 10, 2)
+        cost = rng.normal(size=(n, m)) if trial % 2 else rng.integers(0, 3, (n, m)).astype(float)
+        rows, cols = min_cost_assignment(cost)
+        r, c = linear_sum_assignment(cost)
+        assert np.isclose(cost[rows, cols].sum(), cost[r, c].sum())
+        assert len(rows) == min(n, m) and len(set(cols.tolist())) == len(cols)
+    with pytest.raises(ValueError):
+        min_cost_assignment([[np.nan]])
+
+
+# -- the tracker off its development data -----------------------------------------------
+
+@needs_scip
+def test_tracks_do_not_depend_on_what_the_confidences_say():
+    gt = clean_walkers(6, people=8, frames=60)
+    dets = degrade(gt, DetectorConditions(false_positive_rate=0.1), seed=2)
+    labels = []
+    for conf in (np.full(len(dets), 1.0), np.full(len(dets), 0.5), np.full(len(dets), -1.0)):
+        data = MOTData(dets.frames, dets.ids, dets.boxes, conf)
+        labels.append(track_detections(data, workers=0, progress=False).labels)
+    np.testing.assert_array_equal(labels[0], labels[1])
+    np.testing.assert_array_equal(labels[0], labels[2])
+
+
+@needs_scip
+@needs_trackeval
+def test_a_person_missed_for_long_keeps_one_id():
+    """Occlusion bursts of 15-25 frames: one id per person far more often than without
+    re-identification (independent count of ids per person from the ground truth)."""
+    gt = clean_walkers(8, people=6, frames=120)
+    dets = degrade(gt, DetectorConditions(miss="bursts", bursts=2.0, burst_length=(15, 25),
+                                          false_positive_rate=0.0, jitter=0.03), seed=1, keep_ids=True)
+    plain = MOTData(dets.frames, np.full(len(dets), -1), dets.boxes, dets.conf)
+    with_reid = track_detections(plain, workers=0, progress=False)
+    without = track_detections(plain, workers=0, progress=False, reconnect=False)
+    assert evaluate(gt, with_reid.result)["IDF1"] > evaluate(gt, without.result)["IDF1"] + 0.05
+
+    def ids_per_person(labels):
+        return np.mean([len(set(labels[(dets.ids == p) & (labels >= 0)].tolist())) for p in np.unique(dets.ids)])
+
+    assert ids_per_person(with_reid.labels) < ids_per_person(without.labels)
+
+
+# -- online --------------------------------------------------------------------------------
+
+@needs_scip
+@needs_trackeval
+def test_online_gives_frames_out_with_the_latency_and_keeps_ids():
+    gt = clean_walkers(9, people=8, frames=90)
+    dets = degrade(gt, DetectorConditions(miss_rate=0.15), seed=2)
+    latency = 12
+    tracker = OnlineTracker(latency)
+    given: dict[tuple, int] = {}
+    lo, hi = dets.frame_range
+    for frame in range(lo, hi + 1):
+        here = dets.frames == frame
+        out = tracker.update(frame, dets.boxes[here], dets.conf[here])
+        if frame - latency >= lo:
+            assert set(out.frames.tolist()) <= {frame - latency}
+        else:
+            assert len(out) == 0
+        for f, i, box in zip(out.frames, out.ids, out.boxes):
+            given[(int(f), tuple(np.round(box, 6)))] = int(i)
+    rest = tracker.finish()
+    assert set(rest.frames.tolist()) <= set(range(hi - latency + 1, hi + 1))
+    streamed = track_online(dets, latency)
+    offline = track_detections(dets, workers=0, progress=False).result
+    assert evaluate(gt, streamed)["IDF1"] > evaluate(gt, offline)["IDF1"] - 0.03
+    assert tracker.solves < (hi - lo + 1)  # solved every latency // 3 frames, not every frame
+
+
+def test_online_refuses_bad_input():
+    with pytest.raises(ValidationError, match="latency"):
+        OnlineTracker(-1)
+    with pytest.raises(ValidationError, match="refresh"):
+        OnlineTracker(5, refresh=9)
+    tracker = OnlineTracker(5)
+    tracker.update(3, [[0, 0, 10, 20]])
+    with pytest.raises(ValidationError, match="frame"):
+        tracker.update(3, [[0, 0, 10, 20]])
+    with pytest.raises(ValidationError, match="boxes"):
+        tracker.update(4, [[0, 0, np.nan, 20]])
+    with pytest.raises(ValidationError, match="conf"):
+        tracker.update(4, [[0, 0, 10, 20]], conf=[0.5, 0.5])
+    assert len(OnlineTracker(3).finish()) == 0
+
+
+@needs_scip
+def test_cli_online_and_its_errors(tmp_path):
+    run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
+                                       capture_output=True, text=True, timeout=600)
+    seq = tmp_path / "TUD-Campus"
+    assert run("sample", "TUD-Campus", "--out", str(seq)).returncode == 0
+    done = run("track", str(seq), "--online", "15", "--out", str(tmp_path / "t.txt"))
+    assert done.returncode == 0, done.stderr
+    assert "online, latency 15" in done.stdout and (tmp_path / "t.txt").exists()
+    for args in (["--online", "-1"], ["--online", "x"], ["--horizon", "0"], ["--online", "5", "--baseline", "motion"]):
+        bad = run("track", str(seq), *args)
+        assert bad.returncode == 2 and "Traceback" not in bad.stderr, args
+        assert len(bad.stderr.strip().splitlines()) == 1, bad.stderr
