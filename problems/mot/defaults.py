@@ -7,9 +7,11 @@ __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX
            "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
            "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "MAX_HORIZON"]
 
-# Δf_max everywhere in the family (problem, windowed tracking, CLI): the shipped similarity
-# sees geometry only, and its precision falls from 95 % at 3 frames to 68 % at 10
-# (benchmarks/README.md, TUD-Campus).
+# Δf_max everywhere in the family (problem, windowed tracking, CLI). On the development
+# matrix (benchmarks/robustness.py) 5 gave the same mean IDF1 margin over the best peer as 3
+# (+3.7) and a better worst cell (-4.4 against -4.9; doubled boxes +3.4 against -4.9), but
+# took 3.7 times as long (3380 s against 925 s over the matrix): longer gaps are left to
+# re-identification by motion (:mod:`.reconnect`).
 DEFAULT_MAX_GAP = 3
 
 # Frames per window. Windows are solved as their independent parts (:mod:`.components`),
