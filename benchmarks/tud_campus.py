@@ -23,10 +23,13 @@ RUNS = [
     ("neal defaults, window 20, gap 3", dict(solver="neal", window=20, max_gap=3, seed=0)),
     ("feasible-anneal, window 20, gap 3", dict(solver="feasible-anneal", window=20, max_gap=3,
                                                seed=0)),
-    ("scip, window 20, gap 10", dict(solver="scip", window=20, max_gap=10, time_limit=20)),
-    ("neal defaults, window 20, gap 10", dict(solver="neal", window=20, max_gap=10, seed=0)),
-    ("feasible-anneal, window 20, gap 10", dict(solver="feasible-anneal", window=20,
-                                                max_gap=10, seed=0)),
+    # gap 10 is beyond the NMP model's graph (5): the logistic similarity, trained at 10
+    ("scip, window 20, gap 10, logistic", dict(solver="scip", window=20, max_gap=10, time_limit=20,
+                                               model="logistic")),
+    ("neal defaults, window 20, gap 10, logistic", dict(solver="neal", window=20, max_gap=10, seed=0,
+                                                        model="logistic")),
+    ("feasible-anneal, window 20, gap 10, logistic", dict(solver="feasible-anneal", window=20,
+                                                          max_gap=10, seed=0, model="logistic")),
     ("Hungarian IoU baseline", dict(baseline="hungarian", max_gap=3)),
 ]
 
