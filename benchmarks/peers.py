@@ -55,15 +55,6 @@ def datasets():
                                                     false_positives=0.05, seed=NOISE_SEED), gt
 
 
-def check_default_similarity() -> None:
-    """The table's "default" rows are the NMP similarity's: refuse to label logistic rows so."""
-    from qvision.problems.mot.pipeline import default_similarity
-
-    if default_similarity() != "nmp":
-        raise SystemExit("peers.py: torch is not installed, so qvision's default similarity would be "
-                         "the logistic one; pip install -e \".[torch]\" first")
-
-
 def run_one(name: str, detections, workers: int):
     """Tracks and seconds of tracker ``name``."""
     if name in OURS:
@@ -135,7 +126,6 @@ def main(argv=None) -> int:
     parser = tracker_benchmark_arguments(__doc__.splitlines()[0])
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore")
-    check_default_similarity()
     rows = load_rows(args.fresh)
     RESULTS.parent.mkdir(exist_ok=True)
     if args.fresh and RESULTS.exists():

@@ -21,7 +21,7 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .features import box_iou
+from .features import box_iou, occluded
 from .motchallenge import MOTData
 
 __all__ = ["DetectorConditions", "degrade", "DEVELOPMENT_MATRIX", "random_conditions",
@@ -128,24 +128,8 @@ def _missed(gt: MOTData, conditions: DetectorConditions, rng: np.random.Generato
                 stop = start + rng.integers(shortest, longest + 1)
                 missed[rows[(gt.frames[rows] >= start) & (gt.frames[rows] < stop)]] = True
     if conditions.occlusion < 1:
-        missed |= _occluded(gt, conditions.occlusion)
+        missed |= occluded(gt.frames, gt.boxes, conditions.occlusion)
     return missed
-
-
-def _occluded(gt: MOTData, share: float) -> np.ndarray:
-    """Boxes covered by more than ``share`` of their area by a nearer box of their frame."""
-    hidden = np.zeros(len(gt), dtype=bool)
-    bounds = np.searchsorted(gt.frames, np.unique(gt.frames))
-    for lo, hi in zip(bounds, np.r_[bounds[1:], len(gt)]):  # one step per frame
-        box = gt.boxes[lo:hi]
-        if len(box) < 2:
-            continue
-        top = np.maximum(box[:, None, :2], box[None, :, :2])
-        bottom = np.minimum(box[:, None, :2] + box[:, None, 2:], box[None, :, :2] + box[None, :, 2:])
-        covered = np.prod(np.clip(bottom - top, 0, None), axis=-1) / np.maximum(np.prod(box[:, 2:], axis=-1), 1e-9)[:, None]
-        feet = box[:, 1] + box[:, 3]
-        hidden[lo:hi] = ((covered > share) & (feet[None, :] > feet[:, None])).any(axis=1)
-    return hidden
 
 
 def _false_boxes(gt: MOTData, detected: np.ndarray, boxes: np.ndarray, count: int, kind: str,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .features import box_iou
+from .features import box_iou, same_frame_pairs
 
 __all__ = ["drop_shadow_tracks", "SHADOW_IOU", "SHADOW_SHARE"]
 
@@ -39,15 +39,9 @@ def drop_shadow_tracks(labels, frames, boxes, *, min_iou: float = SHADOW_IOU,
     on = np.flatnonzero(labels >= 0)
     if len(on) < 2:
         return labels
-    # pairs of tracked boxes in one frame (frames sorted: each frame a contiguous run)
+    # pairs of tracked boxes in one frame (stable sort: each frame a contiguous run)
     order = on[np.argsort(frames[on], kind="stable")]
-    f = frames[order]
-    starts = np.searchsorted(f, f, side="left")
-    stops = np.searchsorted(f, f, side="right")
-    counts = stops - np.arange(len(f)) - 1                     # later boxes of the same frame
-    a = np.repeat(np.arange(len(f)), counts)
-    b = a + 1 + (np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts))
-    del starts
+    a, b = same_frame_pairs(frames[order])
     if not len(a):
         return labels
     a, b = order[a], order[b]

@@ -14,7 +14,7 @@ from qvision.files import write_text_atomic
 
 from .motchallenge import MOTData
 
-__all__ = ["FEATURES", "candidate_pairs", "box_iou", "pair_features", "SimilarityModel",
+__all__ = ["FEATURES", "candidate_pairs", "same_frame_pairs", "pairs_in_ranges", "box_iou", "occluded", "pair_features", "SimilarityModel",
            "default_model", "DEFAULT_MODEL_PATH"]
 
 # No detector confidence among them: what a score means differs from detector to detector
@@ -29,8 +29,19 @@ def candidate_pairs(frames: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.nd
     frames = np.asarray(frames)
     start = np.searchsorted(frames, frames, side="right")          # first of a later frame
     stop = np.searchsorted(frames, frames + max_gap, side="right")
-    counts = stop - start
-    a = np.repeat(np.arange(len(frames)), counts)
+    return pairs_in_ranges(start, stop)
+
+
+def same_frame_pairs(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All pairs ``a < b`` of detections in one frame (frames sorted)."""
+    frames = np.asarray(frames)
+    return pairs_in_ranges(np.arange(1, len(frames) + 1), np.searchsorted(frames, frames, side="right"))
+
+
+def pairs_in_ranges(start: np.ndarray, stop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(a, b)`` with ``start[a] <= b < stop[a]``, in order of ``a`` then ``b``."""
+    counts = np.maximum(stop - start, 0)
+    a = np.repeat(np.arange(len(start)), counts)
     offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
     return a, np.repeat(start, counts) + offsets
 
@@ -43,6 +54,29 @@ def box_iou(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     inter = np.prod(np.clip(hi - lo, 0, None), axis=-1)
     union = np.prod(first[..., 2:], axis=-1) + np.prod(second[..., 2:], axis=-1) - inter
     return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
+
+
+def occluded(frames: np.ndarray, boxes: np.ndarray, share: float) -> np.ndarray:
+    """Mask of the boxes covered by more than ``share`` of their area by a nearer box of
+    their frame (lower feet: a camera that looks down on the scene); frames sorted.
+
+    >>> occluded(np.array([1, 1]), np.array([[0.0, 0, 10, 20], [2, 5, 10, 20]]), 0.5).tolist()
+    [True, False]
+    """
+    frames = np.asarray(frames)
+    hidden = np.zeros(len(frames), dtype=bool)
+    bounds = np.searchsorted(frames, np.unique(frames))
+    for lo, hi in zip(bounds, np.r_[bounds[1:], len(frames)]):  # one step per frame
+        box = boxes[lo:hi]
+        if len(box) < 2:
+            continue
+        top = np.maximum(box[:, None, :2], box[None, :, :2])
+        bottom = np.minimum(box[:, None, :2] + box[:, None, 2:], box[None, :, :2] + box[None, :, 2:])
+        area = np.maximum(np.prod(box[:, 2:], axis=-1), 1e-9)
+        covered = np.prod(np.clip(bottom - top, 0, None), axis=-1) / area[:, None]
+        feet = box[:, 1] + box[:, 3]
+        hidden[lo:hi] = ((covered > share) & (feet[None, :] > feet[:, None])).any(axis=1)
+    return hidden
 
 
 def pair_features(data: MOTData, a: np.ndarray, b: np.ndarray, gap_scale: int,

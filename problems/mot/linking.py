@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["link_tracks"]
+__all__ = ["link_tracks", "renumber_by_first_detection"]
 
 
 def link_tracks(labels, frames, reference, max_age: int, min_gap: int = 0) -> np.ndarray:
@@ -57,10 +57,21 @@ def link_tracks(labels, frames, reference, max_age: int, min_gap: int = 0) -> np
             chain_end[ref] = (k, int(end[k]))
     out = np.full(len(labels), -1, dtype=np.int64)
     out[on] = joined[track[on]]
-    # renumber by first detection
-    _, first_index = np.unique(out[on], return_index=True)
-    heads = out[on][np.sort(first_index)]
+    return renumber_by_first_detection(out)
+
+
+def renumber_by_first_detection(labels) -> np.ndarray:
+    """Tracks numbered ``0..`` in the order of their first detection (``-1`` stays).
+
+    >>> renumber_by_first_detection([5, -1, 2, 5, 9]).tolist()
+    [0, -1, 1, 0, 2]
+    """
+    out = np.asarray(labels, dtype=np.int64).copy()
+    on = out >= 0
+    if not on.any():
+        return out
+    ids, first_index, inverse = np.unique(out[on], return_index=True, return_inverse=True)
     rank = np.empty(len(ids), dtype=np.int64)
-    rank[heads] = np.arange(len(heads))
-    out[on] = rank[out[on]]
+    rank[np.argsort(first_index)] = np.arange(len(ids))
+    out[on] = rank[inverse.reshape(-1)]
     return out

@@ -77,6 +77,7 @@ class OnlineTracker:
         self._newest: int | None = None
         self._next_out: int | None = None    # first frame not given out yet
         self._solved_until: int | None = None
+        self._window_start: int | None = None  # first frame of the latest solve
         self._labels: dict[int, int] = {}    # global detection -> id, from the latest solve
         self._given: dict[int, int] = {}     # global detection -> id given out
         self._last_seen: dict[int, tuple[int, np.ndarray]] = {}  # id -> (frame, box) given out
@@ -135,6 +136,7 @@ class OnlineTracker:
 
         frames, boxes, conf = self._all()
         lo = self._next_out - self.history
+        self._window_start = lo
         members = np.flatnonzero(frames >= lo)
         self._solved_until = self._newest
         self.solves += 1
@@ -187,6 +189,10 @@ class OnlineTracker:
                 share = (frame - last_frame) / (later_frame - last_frame)
                 rows.append((frame, t, *(last_box + share * (later_box - last_box)), FILLED_CONF))
         self._next_out = until + 1
+        # a track last seen before the latest solve's window can no longer be continued
+        # (solves tie ids through their window's detections only): forget it, so a long
+        # stream stays fast
+        self._last_seen = {t: seen for t, seen in self._last_seen.items() if seen[0] >= self._window_start}
         if not rows:
             return _empty()
         a = np.array(rows, dtype=float)

@@ -15,6 +15,7 @@ import numpy as np
 from .assignment import min_cost_assignment
 
 from .defaults import DEFAULT_HORIZON
+from .linking import renumber_by_first_detection
 from .motion import to_cxcywh
 
 __all__ = ["reconnect_fragments", "fragment_links"]
@@ -123,7 +124,7 @@ def reconnect_fragments(labels, frames, boxes, *, min_gap: int = 0,
     labels = np.asarray(labels, dtype=np.int64)
     links = fragment_links(labels, frames, boxes, min_gap=min_gap, horizon=horizon)
     if links is None:
-        return _renumber(labels)
+        return renumber_by_first_detection(labels)
     ids, error, size_change, gap, known, candidate = links
     allowed = tolerance * (BASE_TOLERANCE + TOLERANCE_PER_FRAME * gap) * np.where(known > 0, 1.0, 0.5)
     cost = error / np.maximum(allowed, 1e-9) + size_change / MAX_SIZE_CHANGE
@@ -131,7 +132,7 @@ def reconnect_fragments(labels, frames, boxes, *, min_gap: int = 0,
     good = (candidate & (error < allowed) & (size_change < MAX_SIZE_CHANGE)
             & (sizes[:, None] >= MIN_SIZE) & (sizes[None, :] >= MIN_SIZE))
     if not good.any():
-        return _renumber(labels)
+        return renumber_by_first_detection(labels)
     on = labels >= 0
     big = 1e6
     rows, cols = min_cost_assignment(np.where(good, cost, big))
@@ -148,18 +149,5 @@ def reconnect_fragments(labels, frames, boxes, *, min_gap: int = 0,
             chain[k] = first
     out = labels.copy()
     out[on] = chain[np.searchsorted(ids, labels[on])]
-    return _renumber(out)
+    return renumber_by_first_detection(out)
 
-
-def _renumber(labels: np.ndarray) -> np.ndarray:
-    """Tracks numbered ``0..`` in order of their first detection (``-1`` stays)."""
-    out = np.asarray(labels, dtype=np.int64).copy()
-    on = out >= 0
-    if not on.any():
-        return out
-    _, first_index = np.unique(out[on], return_index=True)
-    heads = out[on][np.sort(first_index)]
-    rank = np.full(int(heads.max()) + 1, -1, dtype=np.int64)
-    rank[heads] = np.arange(len(heads))
-    out[on] = rank[out[on]]
-    return out

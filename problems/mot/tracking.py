@@ -197,14 +197,6 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
             "certified": False}
 
 
-def _solve_safely(job: dict[str, Any]) -> dict[str, Any] | Exception:
-    """:func:`_solve_window`, its exception returned as executors return it."""
-    try:
-        return _solve_window(job)
-    except Exception as error:  # noqa: BLE001 - reported by the caller, as a pool's would be
-        return error
-
-
 def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     """Build and solve one window's problem (a top-level function, so pools can send it).
 
@@ -216,7 +208,6 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     any part stopped there, ``optimal`` if all were proven, else the other parts' statuses
     (``sampled`` where a sampler answered).
     """
-
     start = time.perf_counter()
     counts = np.asarray(job["counts"])
     frame_of = np.repeat(np.arange(len(counts)), counts)
@@ -315,7 +306,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     """
     from tqdm import tqdm
 
-    from qvision.executors import executor
+    from qvision.executors import SerialExecutor, executor
     from qvision.registry import get_solver
 
     solver_cls = get_solver(solver)
@@ -392,8 +383,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
             queue = list(pending)
             while queue:
                 if pool is None and spent < serial_budget:
-                    job, began = queue.pop(0), time.perf_counter()
-                    finished = [(job, _solve_safely(job))]
+                    began = time.perf_counter()
+                    finished = list(SerialExecutor().map_unordered(_solve_window, [queue.pop(0)]))
                     spent += time.perf_counter() - began
                 else:
                     if pool is None:

@@ -12,7 +12,7 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .features import box_iou
+from .features import box_iou, occluded
 from .motchallenge import MOTData
 
 __all__ = ["walker_sequence"]
@@ -67,16 +67,9 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
         for _ in range(rng.poisson(stretches)):
             first = rng.integers(0, frames)
             seen[person, first:first + rng.integers(3, 16)] = False
-    for frame in range(frames):  # occlusion by nearer people
-        here = np.flatnonzero(present[:, frame])
-        if len(here) < 2:
-            continue
-        box = boxes[here, frame]
-        lo = np.maximum(box[:, None, :2], box[None, :, :2])
-        hi = np.minimum(box[:, None, :2] + box[:, None, 2:], box[None, :, :2] + box[None, :, 2:])
-        covered = np.prod(np.clip(hi - lo, 0, None), axis=-1) / np.prod(box[:, 2:], axis=-1)[:, None]
-        nearer = feet[here, frame, 1][None, :] > feet[here, frame, 1][:, None]
-        seen[here[((covered > occlusion) & nearer).any(axis=1)], frame] = False
+    at, who = np.nonzero(present.T)  # present boxes, frame by frame: occlusion by nearer people
+    hidden = occluded(at, boxes[who, at], occlusion)
+    seen[who[hidden], at[hidden]] = False
 
     person, frame = np.nonzero(seen)
     true = boxes[person, frame]
