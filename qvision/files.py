@@ -205,10 +205,11 @@ def check_outputs(outputs: Sequence[Output], *, inputs: Iterable[str | Path] = (
     >>> folder = pathlib.Path(tempfile.mkdtemp())
     >>> (folder / "det.txt").write_text("1,-1,1,1,2,2,1\\n")
     15
-    >>> check_outputs([Output("--out", folder / "det.txt")], inputs=[folder / "det.txt"], force=True)
+    >>> check_outputs([Output("--out", folder / "det.txt")], inputs=[folder / "det.txt"],
+    ...               force=True)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    qvision.errors.ValidationError: --out: ... is an input of this command; ...
+    qvision.errors.ValidationError: --out: ... is an input of this command (...); ...
     """
     given = [o for o in outputs if o.path is not None]
     for output in given:

@@ -16,6 +16,7 @@ from qvision.problems.mot.conditions import (DEVELOPMENT_MATRIX, DetectorConditi
 from qvision.problems.mot.duplicates import drop_shadow_tracks
 from qvision.problems.mot.features import box_iou
 from qvision.problems.mot.online import OnlineTracker, track_online
+from qvision.problems.mot.crossings import crossing_episodes, repair_crossings
 from qvision.problems.mot.reconnect import reconnect_fragments
 
 needs_scip = pytest.mark.skipif(__import__("importlib").util.find_spec("pyscipopt") is None,
@@ -158,6 +159,59 @@ def test_a_person_leaving_is_not_joined_to_someone_arriving_elsewhere():
     assert set(reconnect_fragments(labels, frames, boxes, min_gap=3).tolist()) == {0, 1}
 
 
+def test_who_walks_out_of_the_frame_is_not_joined_to_who_comes_in():
+    """A person leaves through the right edge and a fragment appears there 7 frames later
+    where the motion leads: within the tolerance, but who walked out is gone. The same two
+    fragments in a wider frame (nobody at its edge) are joined: the rule is the edge's."""
+    out_frames, in_frames = np.arange(0, 20), np.arange(26, 46)
+    frames = np.r_[out_frames, in_frames, 0, 0]
+    leaving = _walker(out_frames, 562, 2)                       # right edge 632 at frame 19
+    arriving = _walker(in_frames, 606 - 0.3 * 26, 0.3)
+    boxes = np.vstack([leaving, arriving, [[0.0, 300, 40, 100], [600, 300, 40, 100]]])  # the frame
+    labels = np.r_[np.zeros(20, int), np.ones(20, int), -1, -1]
+    order = np.argsort(frames, kind="stable")
+    kept = reconnect_fragments(labels[order], frames[order], boxes[order], min_gap=3)
+    assert set(kept[labels[order] >= 0].tolist()) == {0, 1}
+    boxes[-1, 0] = 900
+    joined = reconnect_fragments(labels[order], frames[order], boxes[order], min_gap=3)
+    assert set(joined[labels[order] >= 0].tolist()) == {0}
+
+
+def _crossing(swap_at: int | None = 15):
+    """Two walkers crossing around frame 15 (opposite directions, equal sizes), labelled
+    swapped from ``swap_at`` on: frames, boxes, true labels, given labels."""
+    t = np.arange(31)
+    frames = np.repeat(t, 2)
+    boxes = np.empty((62, 4))
+    boxes[0::2], boxes[1::2] = _walker(t, 100, 4), _walker(t, 222, -4)
+    truth = np.tile([0, 1], 31)
+    given = truth if swap_at is None else np.where(frames >= swap_at, 1 - truth, truth)
+    return frames, boxes, truth, given
+
+
+def test_a_swap_at_a_crossing_is_undone_by_the_motion_either_side():
+    frames, boxes, truth, given = _crossing()
+    episodes = crossing_episodes(given, frames, boxes)
+    assert len(episodes) == 1 and episodes[0, 2] < 15 < episodes[0, 3]   # the overlap is found
+    assert (repair_crossings(given, frames, boxes) == truth).all()
+    # a right answer stays right, and so does a swap the motion cannot see (no crossing)
+    assert (repair_crossings(truth, frames, boxes) == truth).all()
+    far = boxes.copy()
+    far[1::2, 1] += 300
+    assert (repair_crossings(given, frames, far) == given).all()
+
+
+def test_people_walking_together_are_left_as_labelled():
+    """Two people side by side with the same motion fit either pairing: no exchange,
+    whichever way the problem labelled them."""
+    t = np.arange(40)
+    frames = np.repeat(t, 2)
+    boxes = np.empty((80, 4))
+    boxes[0::2], boxes[1::2] = _walker(t, 100, 3), _walker(t, 112, 3, y=104)
+    for labels in (np.tile([0, 1], 40), np.where(frames >= 20, np.tile([1, 0], 40), np.tile([0, 1], 40))):
+        assert (repair_crossings(labels, frames, boxes) == labels).all()
+
+
 def test_a_double_track_is_dropped_and_a_crossing_kept():
     frames = np.repeat(np.arange(30), 2)
     person = _walker(np.arange(30), 10, 3)
@@ -275,3 +329,61 @@ def test_cli_online_and_its_errors(tmp_path):
         bad = run("track", str(seq), *args)
         assert bad.returncode == 2 and "Traceback" not in bad.stderr, args
         assert len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+
+
+def test_pavement_walkers_keep_to_their_lines_and_walk_both_ways():
+    """``paths``: feet stay near a few horizontal lines, and people pass each other head on."""
+    from qvision.problems.mot.walkers import walker_sequence
+
+    gt = clean_walkers(5, frames=120, people=12, speed=0.005, paths=2)
+    feet = gt.boxes[:, 1] + gt.boxes[:, 3]
+    # two lines: every foot within 5 % of the frame height of one of two clusters
+    sorted_feet = np.sort(feet)
+    split = np.argmax(np.diff(sorted_feet))
+    for cluster in (sorted_feet[:split + 1], sorted_feet[split + 1:]):
+        assert cluster.max() - cluster.min() < 0.1 * 480
+    direction = []
+    for person in np.unique(gt.ids):
+        x = gt.boxes[gt.ids == person, 0]
+        if len(x) > 10:
+            direction.append(np.sign(x[-1] - x[0]))
+    assert {-1.0, 1.0} <= set(direction)
+    with pytest.raises(ValidationError, match="paths"):
+        walker_sequence(paths=-1)
+
+
+def test_a_track_that_hops_to_another_person_is_cut_there():
+    """Walker A goes left and is hidden from frame 20; walker B, coming the other way,
+    was first seen at frames 5-14 and is then missed until frame 20, where A's track
+    takes B's boxes. The cut lands on the hop, and re-identification gives B's boxes
+    back to B's earlier fragment."""
+    from qvision.problems.mot.hops import split_identity_hops
+
+    t = np.arange(40)
+    a_frames, b_early, b_late = t[:20], t[5:15], t[20:]
+    boxes = np.vstack([_walker(a_frames, 300, -4), _walker(b_early, 120, 4), _walker(b_late, 120, 4)])
+    frames = np.r_[a_frames, b_early, b_late]
+    hopped = np.r_[np.zeros(20, int), np.ones(10, int), np.zeros(20, int)]   # A's track runs on into B
+    order = np.argsort(frames, kind="stable")
+    frames, boxes, hopped = frames[order], boxes[order], hopped[order]
+    person = np.r_[np.zeros(20, int), np.ones(30, int)][order]
+    cut = split_identity_hops(hopped, frames, boxes)
+    assert len(set(cut[person == 0].tolist())) == 1                  # A keeps one track ...
+    assert set(cut[person == 0].tolist()).isdisjoint(cut[(person == 1) & (frames >= 20)].tolist())
+    joined = reconnect_fragments(cut, frames, boxes, min_gap=3)
+    assert len(set(joined.tolist())) == 2 and (joined[person == 1] == joined[person == 1][0]).all()
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_one_walker_is_never_cut_for_jitter_or_a_slow_turn(seed):
+    """10 % box jitter (the matrix's worst) and a turn over 30 frames stay one track."""
+    from qvision.problems.mot.hops import split_identity_hops
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(80)
+    vx = np.where(t < 30, 4.0, np.where(t < 60, 4.0 - 8.0 * (t - 30) / 30, -4.0))   # turns round
+    boxes = _walker(t, 100, 0)
+    boxes[:, 0] += np.cumsum(vx)
+    boxes += rng.normal(0, 0.1, boxes.shape) * np.tile(boxes[:, 2:], 2)
+    keep = rng.random(80) > 0.3    # and 30 % missed
+    assert set(split_identity_hops(np.zeros(keep.sum(), int), t[keep], boxes[keep]).tolist()) == {0}

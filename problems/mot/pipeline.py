@@ -20,6 +20,8 @@ from .duplicates import drop_shadow_tracks
 from .reconnect import reconnect_fragments
 from .defaults import (BASELINE, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
                        DEFAULT_WINDOW, DETECTIONS)
+from .crossings import repair_crossings
+from .hops import split_identity_hops
 from .motion import motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
@@ -87,7 +89,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                      warm_start: bool = True, split: bool = True, components: bool = True,
                      max_part: int | float = DEFAULT_MAX_PART, encoding: str = "auto",
                      link: bool = True, reconnect: bool = True, horizon: int = DEFAULT_HORIZON,
-                     drop_duplicates: bool = True,
+                     drop_duplicates: bool = True, crossings: bool = True, hops: bool = True,
                      fill: bool = True,
                      workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
@@ -100,10 +102,13 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     start, annealers start their reads there, and a window that ends without a proven
     optimum keeps the better of its answer and the start, see :func:`~.tracking.track`),
     and join tracks across gaps longer than ``max_gap`` (``link``,
-    :func:`~.linking.link_tracks`); ``reconnect`` then joins fragments of one person across
+    :func:`~.linking.link_tracks`); ``hops`` cuts tracks where their velocity jumps (one
+    track running on from one person to another, :func:`~.hops.split_identity_hops`);
+    ``reconnect`` then joins fragments of one person across
     gaps of up to ``horizon`` frames by their motion (:func:`~.reconnect.reconnect_fragments`),
-    and ``drop_duplicates`` removes tracks that sit on another track's boxes most of their
-    life (a detector firing twice on one person, :func:`~.duplicates.drop_shadow_tracks`).
+    ``crossings`` gives two tracks that cross back the continuations their motion either
+    side leads to (:func:`~.crossings.repair_crossings`), and ``drop_duplicates`` removes
+    tracks that sit on another track's boxes most of their life (a detector firing twice on one person, :func:`~.duplicates.drop_shadow_tracks`).
     ``max_age`` is the classical trackers': frames a track
     may go unseen. Pairs scored below ``min_score`` get no coupling. ``split``: a window
     that stops at its time limit is solved again in halves, and ``components`` solves each
@@ -137,9 +142,13 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
         labels, windows = outcome.labels, outcome.windows
         if link:
             labels = link_tracks(labels, detections.frames, motion, int(max_age), min_gap=max_gap)
+        if hops:
+            labels = split_identity_hops(labels, detections.frames, detections.boxes)
         if reconnect:
             labels = reconnect_fragments(labels, detections.frames, detections.boxes,
                                          min_gap=max_gap, horizon=int(horizon))
+        if crossings:
+            labels = repair_crossings(labels, detections.frames, detections.boxes)
         if drop_duplicates:
             labels = drop_shadow_tracks(labels, detections.frames, detections.boxes)
     seconds = time.perf_counter() - start

@@ -81,7 +81,8 @@ def _track(args) -> int:
                    encoding=args.encoding,
                    link=not args.no_link, fill=not args.no_fill,
                    reconnect=not args.no_reconnect, horizon=args.horizon,
-                   drop_duplicates=not args.keep_duplicates,
+                   drop_duplicates=not args.keep_duplicates, crossings=not args.no_crossings,
+                   hops=not args.no_hops,
                    workers=args.workers,
                    scheduler=args.scheduler, **params)
     if args.online is not None:
@@ -177,6 +178,12 @@ def register_commands(cli):
                      default=None, metavar="LATENCY",
                      help="track as a stream: each frame's tracks are given out LATENCY frames later "
                      "(a sliding window solved every LATENCY/3 frames)")
+    trk.add_argument("--no-hops", action="store_true",
+                     help="do not cut tracks where their velocity jumps (a track running on from one "
+                     "person to another)")
+    trk.add_argument("--no-crossings", action="store_true",
+                     help="leave the ids of two tracks that cross as the problem gave them "
+                     "(by default their motion either side of the crossing decides)")
     trk.add_argument("--keep-duplicates", action="store_true",
                      help="keep tracks that sit on another track's boxes most of their life "
                      "(by default they are dropped as a detector's double boxes)")

@@ -18,7 +18,7 @@ from .defaults import DEFAULT_HORIZON
 from .linking import renumber_by_first_detection
 from .motion import to_cxcywh
 
-__all__ = ["reconnect_fragments", "fragment_links"]
+__all__ = ["reconnect_fragments", "fragment_links", "end_motion", "at_edge_moving_out"]
 # Detections at each end a fragment's velocity is fitted on.
 END_DETECTIONS = 8
 # Tolerance of the prediction, in box heights: a base for the box noise and the spread of
@@ -30,12 +30,15 @@ BASE_TOLERANCE = 0.2
 TOLERANCE_PER_FRAME = 0.0075
 # Largest change of box height (log ratio) across a gap.
 MAX_SIZE_CHANGE = 0.3
+# A box within this share of the frame's size of its edge is at the edge: a fragment that
+# ends there moving out has left the scene, one that starts there moving in has entered it.
+EDGE = 0.02
 # Fragments shorter than this are not joined: their motion is unknown, and near-person
 # false positives form such fragments.
 MIN_SIZE = 3
 
 
-def _end_motion(state: np.ndarray, frames: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+def end_motion(state: np.ndarray, frames: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     """Position ``(cx, cy, h)`` at the end of ``rows`` (in frame order, ending at the end
     of interest), its velocity per frame by least squares, and whether it is known."""
     rows = rows[-END_DETECTIONS:]
@@ -49,12 +52,27 @@ def _end_motion(state: np.ndarray, frames: np.ndarray, rows: np.ndarray) -> tupl
     return at_end, velocity, True
 
 
+def at_edge_moving_out(boxes: np.ndarray, velocity: np.ndarray, known: np.ndarray,
+                       extent: np.ndarray) -> np.ndarray:
+    """Whether each box touches the frame's edge (``extent``: left, top, right, bottom of
+    all detections) while its centre moves ``velocity`` (per frame) out through that edge."""
+    left, top, right, bottom = extent
+    margin = EDGE * np.array([right - left, bottom - top])
+    x0, y0 = boxes[:, 0], boxes[:, 1]
+    x1, y1 = x0 + boxes[:, 2], y0 + boxes[:, 3]
+    out = (((x0 <= left + margin[0]) & (velocity[:, 0] < 0)) | ((x1 >= right - margin[0]) & (velocity[:, 0] > 0))
+           | ((y0 <= top + margin[1]) & (velocity[:, 1] < 0)) | ((y1 >= bottom - margin[1]) & (velocity[:, 1] > 0)))
+    return out & known
+
+
 def fragment_links(labels, frames, boxes, *, min_gap: int = 0, horizon: int = DEFAULT_HORIZON):
     """Every (earlier, later) pair of tracks that could be one person's: ``ids`` of the
     tracks and ``(T, T)`` arrays of the motion's prediction error in box heights (the mean
     larger of the two directions where both fragments have a velocity), the log size change, the gap
     in frames, how many of the two have a velocity (0–2), and whether the pair is a
-    candidate at all (gap in ``(min_gap, horizon]``). ``None`` without two tracks."""
+    candidate at all (gap in ``(min_gap, horizon]``, the earlier one not ending at the
+    frame's edge moving out, the later one not starting there moving in). ``None``
+    without two tracks."""
     labels = np.asarray(labels, dtype=np.int64)
     frames = np.asarray(frames, dtype=np.int64)
     state = to_cxcywh(np.asarray(boxes, dtype=float))
@@ -67,12 +85,18 @@ def fragment_links(labels, frames, boxes, *, min_gap: int = 0, horizon: int = DE
     members = np.split(order, bounds[1:])
     start = np.array([frames[m[0]] for m in members])
     end = np.array([frames[m[-1]] for m in members])
-    tail = [_end_motion(state, frames, m) for m in members]             # forward from the end
-    head = [_end_motion(state, -frames, m[::-1]) for m in members]      # backward from the start
+    tail = [end_motion(state, frames, m) for m in members]             # forward from the end
+    head = [end_motion(state, -frames, m[::-1]) for m in members]      # backward from the start
     tail_pos, tail_vel, tail_known = (np.array(v) for v in zip(*tail))
     head_pos, head_vel, head_known = (np.array(v) for v in zip(*head))
     gap = start[None, :] - end[:, None]                                  # (earlier i, later j)
     candidate = (gap > min_gap) & (gap <= horizon)
+    # who walked out of the frame is gone, and who walked in is someone new
+    boxes = np.asarray(boxes, dtype=float)
+    extent = np.r_[boxes[:, :2].min(0), (boxes[:, :2] + boxes[:, 2:]).max(0)]
+    left = at_edge_moving_out(boxes[[m[-1] for m in members]], tail_vel, tail_known, extent)
+    entered = at_edge_moving_out(boxes[[m[0] for m in members]], head_vel, head_known, extent)
+    candidate &= ~left[:, None] & ~entered[None, :]
     height = (tail_pos[:, None, 2] + head_pos[None, :, 2]) / 2
     # i's motion carried forward to j's start; j's (head velocity is per backward frame) carried back
     forward = tail_pos[:, None, :2] + tail_vel[:, None, :2] * gap[..., None]

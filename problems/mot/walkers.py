@@ -22,12 +22,15 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
                     height: float = 480.0, speed: float = 0.006, drop_rate: float = 0.1,
                     stretches: float = 1.0, jitter: float = 0.04,
                     false_positives: float = 0.05, occlusion: float = 0.5,
+                    depth: float = 0.25, paths: int = 0,
                     seed: int | None = None) -> MOTData:
     """Detections of ``people`` walkers over ``frames`` frames, with their ids.
 
     Each person enters at a random frame (a third are there from the start), walks with a
     constant velocity (``speed`` × image width per frame on average, slowly drifting) and
-    leaves when out of the image or at the end of a random lifetime. A box is hidden while
+    leaves when out of the image or at the end of a random lifetime. ``depth`` scales the
+    vertical part of the velocity (towards or away from the camera); ``paths`` > 0 puts
+    everyone on that many lines across the frame, walking either way (a pavement). A box is hidden while
     a nearer box covers more than ``occlusion`` of it. The detector then misses each box
     with ``drop_rate``, misses ``stretches`` runs of 3–15 frames per person on average,
     jitters corners by ``jitter`` × size, and adds ``false_positives`` boxes per true box
@@ -43,15 +46,21 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
     for name, value in (("drop_rate", drop_rate), ("occlusion", occlusion)):
         if not 0 <= value <= 1:
             raise ValidationError(name, f"is {value!r}", "use a share in [0, 1]")
-    if min(speed, stretches, jitter, false_positives) < 0:
-        raise ValidationError("speed/stretches/jitter/false_positives", "has a negative value",
+    if min(speed, stretches, jitter, false_positives, depth, paths) < 0:
+        raise ValidationError("speed/stretches/jitter/false_positives/depth/paths", "has a negative value",
                               "use values >= 0")
     rng = np.random.default_rng(seed)
     t = np.arange(frames)
     enter = np.where(rng.random(people) < 1 / 3, 0, rng.integers(0, frames, people))
     leave = enter + rng.integers(frames // 4 + 1, frames + 1, people)
     start = rng.uniform([0.05 * width, 0.35 * height], [0.95 * width, 0.95 * height], (people, 2))
-    velocity = rng.normal(0, 1, (people, 2)) * speed * width * np.array([1.0, 0.25])
+    velocity = rng.normal(0, 1, (people, 2)) * speed * width * np.array([1.0, depth])
+    if paths:
+        # a pavement: everyone on one of a few lines across the frame, walking either way,
+        # so people of one size pass each other head on (where pair features cannot tell)
+        lines = rng.uniform(0.45, 0.95, paths) * height
+        start[:, 1] = lines[rng.integers(0, paths, people)] + rng.normal(0, 0.01 * height, people)
+        velocity[:, 1] *= 0.1
     drift = rng.normal(0, 0.02 * speed * width, (people, frames, 2)).cumsum(axis=1)
     steps = np.clip(t[None] - enter[:, None], 0, None)
     feet = start[:, None] + velocity[:, None] * steps[..., None] + drift   # (people, frames, 2)

@@ -1,0 +1,171 @@
+"""Undoing identity swaps where two people cross: the motion on either side decides.
+
+While two people overlap, their boxes look alike to every pair feature, and the frame
+assignment (which links detections at most ``Δf_max`` frames apart) cannot see that one
+walks left and the other right. The swap it then makes is plain once the crossing is
+over: each track's motion before the crossing leads to the *other* track after it. Here
+every stretch where two tracks' boxes overlap is such a crossing; a constant-velocity line
+fitted to each track's detections just before and just after it (:mod:`.reconnect`'s fit)
+says which continuation each track's motion leads to, in both directions, and the two
+tracks exchange their continuations where the exchanged pairing fits clearly better and
+within the tolerance re-identification uses. Detections inside the crossing go to the
+identity whose line (interpolated from before to after) passes nearer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .features import box_iou, same_frame_pairs
+from .motion import to_cxcywh
+from .reconnect import BASE_TOLERANCE, END_DETECTIONS, TOLERANCE_PER_FRAME, end_motion
+
+__all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN"]
+
+# Boxes of two tracks overlapping by more than this in a frame are crossing there.
+CROSSING_IOU = 0.3
+# The exchanged pairing must fit this many times better than the kept one: people walking
+# side by side fit both pairings alike, and stay as the problem labelled them. On the
+# development matrix (after the velocity-jump cuts) the mean IDF1 margin over the best peer
+# was +3.27 at 1.0, +3.26 at 1.25, +3.14 at 1.5, +2.81 at 2, +2.55 at 3 and without the
+# repair: 1.0-1.5 are alike there, and 1.5 leaves side-by-side walkers more room.
+SWAP_MARGIN = 1.5
+# Frames on either side of a crossing whose detections give its motion.
+CONTEXT = 2 * END_DETECTIONS
+
+
+def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
+    """``(first track, second track, first frame, last frame)`` of every stretch where two
+    tracks' boxes overlap by more than ``min_iou`` (frames of one stretch at most
+    ``END_DETECTIONS`` apart), as an ``(E, 4)`` int array."""
+    labels = np.asarray(labels, dtype=np.int64)
+    frames = np.asarray(frames, dtype=np.int64)
+    on = np.flatnonzero(labels >= 0)
+    order = on[np.argsort(frames[on], kind="stable")]
+    a, b = same_frame_pairs(frames[order])
+    a, b = order[a], order[b]
+    close = (labels[a] != labels[b]) & (box_iou(boxes[a], boxes[b]) > min_iou)
+    a, b = a[close], b[close]
+    if not len(a):
+        return np.zeros((0, 4), dtype=np.int64)
+    first, second = np.minimum(labels[a], labels[b]), np.maximum(labels[a], labels[b])
+    at = frames[a]
+    order = np.lexsort((at, second, first))
+    first, second, at = first[order], second[order], at[order]
+    new = np.r_[True, (first[1:] != first[:-1]) | (second[1:] != second[:-1])
+                | (at[1:] - at[:-1] > END_DETECTIONS)]
+    starts = np.flatnonzero(new)
+    ends = np.r_[starts[1:], len(at)] - 1
+    return np.column_stack([first[starts], second[starts], at[starts], at[ends]])
+
+
+def _fit(state, frames, rows, backward: bool):
+    """Position, velocity and whether known at the crossing side of ``rows``."""
+    if not len(rows):
+        return None
+    if backward:  # the line through the first detections after the crossing, run backwards
+        position, velocity, known = end_motion(state, -frames, rows[::-1])
+        return position, -velocity, known
+    return end_motion(state, frames, rows)
+
+
+def _mismatch(before, after, gap: int) -> float:
+    """Prediction error in box heights between the end of one piece and the start of
+    another ``gap`` frames later: the larger of the forward and the backward error."""
+    (p, v, _), (q, w, _) = before, after
+    height = max((p[2] + q[2]) / 2, 1e-6)
+    forward = np.linalg.norm(p[:2] + v[:2] * gap - q[:2])
+    backward = np.linalg.norm(q[:2] - w[:2] * gap - p[:2])
+    return max(forward, backward) / height
+
+
+def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,
+                     margin: float = SWAP_MARGIN) -> np.ndarray:
+    """``labels`` with the continuations of two crossing tracks exchanged where their
+    motion says the problem swapped them.
+
+    Parameters
+    ----------
+    labels : (N,) int array
+        Track of every detection, ``-1`` for none.
+    frames : (N,) int array
+    boxes : (N, 4) array of (left, top, width, height)
+    min_iou : float
+        Overlap at which two tracks are crossing (:data:`CROSSING_IOU`).
+    margin : float
+        How many times better the exchanged pairing must fit (:data:`SWAP_MARGIN`).
+
+    Returns
+    -------
+    (N,) int array
+        The same track ids, exchanged after each repaired crossing.
+
+    Examples
+    --------
+    Two walkers cross at frame 10 and the labels swap there; the repair swaps them back.
+
+    >>> frames = np.repeat(np.arange(21), 2)
+    >>> x = np.column_stack([100 + 5 * np.arange(21), 200 - 5 * np.arange(21)]).ravel()
+    >>> boxes = np.column_stack([x, np.full(42, 50.0), np.full(42, 30.0), np.full(42, 90.0)])
+    >>> truth = np.tile([0, 1], 21)
+    >>> swapped = np.where(frames > 10, 1 - truth, truth)
+    >>> bool((repair_crossings(swapped, frames, boxes) == truth).all())
+    True
+    """
+    labels = np.asarray(labels, dtype=np.int64).copy()
+    frames = np.asarray(frames, dtype=np.int64)
+    boxes = np.asarray(boxes, dtype=float)
+    state = to_cxcywh(boxes)
+    episodes = crossing_episodes(labels, frames, boxes, min_iou=min_iou)
+    episodes = episodes[np.argsort(episodes[:, 2], kind="stable")]
+    by_frame = np.argsort(frames, kind="stable")
+    sorted_frames = frames[by_frame]
+    for k, (first, second, lo, hi) in enumerate(episodes):
+        # the two tracks' detections near the crossing (in frame order): a look-up in the
+        # band of frames around it, not over the sequence
+        band = by_frame[np.searchsorted(sorted_frames, lo - CONTEXT):
+                        np.searchsorted(sorted_frames, hi + CONTEXT, side="right")]
+        rows = [band[labels[band] == t] for t in (first, second)]
+        before = [_fit(state, frames, r[(frames[r] < lo) & (frames[r] >= lo - CONTEXT)], False) for r in rows]
+        after = [_fit(state, frames, r[(frames[r] > hi) & (frames[r] <= hi + CONTEXT)], True) for r in rows]
+        if any(side is None or not side[2] for side in before + after):
+            continue  # a track without motion on both sides: nothing to decide on
+        end = [frames[r][frames[r] < lo].max() for r in rows]
+        start = [frames[r][frames[r] > hi].min() for r in rows]
+        keep = [_mismatch(before[i], after[i], start[i] - end[i]) for i in (0, 1)]
+        swap = [_mismatch(before[i], after[1 - i], start[1 - i] - end[i]) for i in (0, 1)]
+        allowed = [BASE_TOLERANCE + TOLERANCE_PER_FRAME * (start[1 - i] - end[i]) for i in (0, 1)]
+        if not (max(swap[0] - allowed[0], swap[1] - allowed[1]) < 0 and margin * sum(swap) < sum(keep)):
+            continue
+        later = [np.flatnonzero((labels == t) & (frames > hi)) for t in (first, second)]
+        labels[later[0]], labels[later[1]] = second, first
+        # later crossings of these people now carry the exchanged ids
+        rest = episodes[k + 1:]
+        rest[:, :2] = np.where(rest[:, 2:3] > hi, np.select([rest[:, :2] == first, rest[:, :2] == second],
+                                                            [second, first], rest[:, :2]), rest[:, :2])
+        _assign_inside(labels, frames, state, rows, (first, second), before, after, end, start, lo, hi)
+    return labels
+
+
+def _assign_inside(labels, frames, state, rows, ids, before, after, end, start, lo, hi) -> None:
+    """Give the two tracks' detections in frames ``[lo, hi]`` to the identity whose line,
+    interpolated from its end before the crossing to its exchanged start after it, passes
+    nearer (both boxes of a frame by a 2×2 assignment)."""
+    inside = np.concatenate([r[(frames[r] >= lo) & (frames[r] <= hi)] for r in rows])
+    if not len(inside):
+        return
+    t = frames[inside].astype(float)
+    predicted = []
+    for i in (0, 1):  # identity i: before[i] joined to after[1 - i]
+        p, q = before[i][0], after[1 - i][0]
+        share = np.clip((t - end[i]) / max(start[1 - i] - end[i], 1), 0, 1)[:, None]
+        predicted.append(p[None, :2] * (1 - share) + q[None, :2] * share)
+    distance = np.column_stack([np.linalg.norm(state[inside, :2] - predicted[i], axis=1) for i in (0, 1)])
+    choice = (distance[:, 1] < distance[:, 0]).astype(int)
+    for frame in np.unique(t):  # two boxes in one frame go to different identities
+        both = np.flatnonzero(t == frame)
+        if len(both) == 2:
+            d = distance[both]
+            straight = d[0, 0] + d[1, 1] <= d[0, 1] + d[1, 0]
+            choice[both] = [0, 1] if straight else [1, 0]
+    labels[inside] = np.asarray(ids)[choice]
