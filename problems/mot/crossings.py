@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .features import box_iou, same_frame_pairs
+from .features import overlapping_track_pairs
 from .motion import to_cxcywh
-from .reconnect import BASE_TOLERANCE, END_DETECTIONS, TOLERANCE_PER_FRAME, end_motion
+from .reconnect import BASE_TOLERANCE, END_DETECTIONS, TOLERANCE_PER_FRAME, end_motion, two_way_errors
 
 __all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN"]
 
@@ -40,12 +40,7 @@ def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
     ``END_DETECTIONS`` apart), as an ``(E, 4)`` int array."""
     labels = np.asarray(labels, dtype=np.int64)
     frames = np.asarray(frames, dtype=np.int64)
-    on = np.flatnonzero(labels >= 0)
-    order = on[np.argsort(frames[on], kind="stable")]
-    a, b = same_frame_pairs(frames[order])
-    a, b = order[a], order[b]
-    close = (labels[a] != labels[b]) & (box_iou(boxes[a], boxes[b]) > min_iou)
-    a, b = a[close], b[close]
+    a, b = overlapping_track_pairs(labels, frames, boxes, min_iou)
     if not len(a):
         return np.zeros((0, 4), dtype=np.int64)
     first, second = np.minimum(labels[a], labels[b]), np.maximum(labels[a], labels[b])
@@ -60,12 +55,12 @@ def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
 
 
 def _fit(state, frames, rows, backward: bool):
-    """Position, velocity and whether known at the crossing side of ``rows``."""
+    """Position, velocity and whether known at the crossing side of ``rows`` (after the
+    crossing: the line through the first detections, velocity per backward frame)."""
     if not len(rows):
         return None
-    if backward:  # the line through the first detections after the crossing, run backwards
-        position, velocity, known = end_motion(state, -frames, rows[::-1])
-        return position, -velocity, known
+    if backward:
+        return end_motion(state, -frames, rows[::-1])
     return end_motion(state, frames, rows)
 
 
@@ -73,10 +68,7 @@ def _mismatch(before, after, gap: int) -> float:
     """Prediction error in box heights between the end of one piece and the start of
     another ``gap`` frames later: the larger of the forward and the backward error."""
     (p, v, _), (q, w, _) = before, after
-    height = max((p[2] + q[2]) / 2, 1e-6)
-    forward = np.linalg.norm(p[:2] + v[:2] * gap - q[:2])
-    backward = np.linalg.norm(q[:2] - w[:2] * gap - p[:2])
-    return max(forward, backward) / height
+    return max(two_way_errors(p, v, q, w, gap)) / max((p[2] + q[2]) / 2, 1e-6)
 
 
 def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .features import box_iou, same_frame_pairs
+from .features import overlapping_track_pairs
 
 __all__ = ["drop_shadow_tracks", "SHADOW_IOU", "SHADOW_SHARE"]
 
@@ -36,21 +36,11 @@ def drop_shadow_tracks(labels, frames, boxes, *, min_iou: float = SHADOW_IOU,
     labels = np.asarray(labels, dtype=np.int64).copy()
     frames = np.asarray(frames, dtype=np.int64)
     boxes = np.asarray(boxes, dtype=float)
-    on = np.flatnonzero(labels >= 0)
-    if len(on) < 2:
-        return labels
-    # pairs of tracked boxes in one frame (stable sort: each frame a contiguous run)
-    order = on[np.argsort(frames[on], kind="stable")]
-    a, b = same_frame_pairs(frames[order])
+    a, b = overlapping_track_pairs(labels, frames, boxes, min_iou)
     if not len(a):
         return labels
-    a, b = order[a], order[b]
-    overlapping = box_iou(boxes[a], boxes[b]) > min_iou
-    a, b = a[overlapping], b[overlapping]
-    ids, length = np.unique(labels[on], return_counts=True)
+    ids, length = np.unique(labels[labels >= 0], return_counts=True)
     ta, tb = np.searchsorted(ids, labels[a]), np.searchsorted(ids, labels[b])
-    different = ta != tb
-    ta, tb = ta[different], tb[different]
     shorter = np.where(length[ta] < length[tb], ta, tb)
     longer = np.where(length[ta] < length[tb], tb, ta)
     tie = length[ta] == length[tb]

@@ -14,7 +14,7 @@ from qvision.files import write_text_atomic
 
 from .motchallenge import MOTData
 
-__all__ = ["FEATURES", "candidate_pairs", "same_frame_pairs", "pairs_in_ranges", "box_iou", "occluded", "pair_features", "SimilarityModel",
+__all__ = ["FEATURES", "candidate_pairs", "same_frame_pairs", "overlapping_track_pairs", "pairs_in_ranges", "box_iou", "occluded", "pair_features", "SimilarityModel",
            "default_model", "DEFAULT_MODEL_PATH"]
 
 # No detector confidence among them: what a score means differs from detector to detector
@@ -36,6 +36,20 @@ def same_frame_pairs(frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """All pairs ``a < b`` of detections in one frame (frames sorted)."""
     frames = np.asarray(frames)
     return pairs_in_ranges(np.arange(1, len(frames) + 1), np.searchsorted(frames, frames, side="right"))
+
+
+def overlapping_track_pairs(labels, frames, boxes, min_iou: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(a, b)`` of detections on two different tracks (``labels`` ``>= 0``) in one
+    frame whose boxes overlap by IoU more than ``min_iou``: where a track sits on another
+    (a double box) or two tracks cross."""
+    labels = np.asarray(labels, dtype=np.int64)
+    on = np.flatnonzero(labels >= 0)
+    order = on[np.argsort(np.asarray(frames)[on], kind="stable")]  # each frame a contiguous run
+    a, b = same_frame_pairs(np.asarray(frames)[order])
+    a, b = order[a], order[b]
+    boxes = np.asarray(boxes, dtype=float)
+    keep = (labels[a] != labels[b]) & (box_iou(boxes[a], boxes[b]) > min_iou)
+    return a[keep], b[keep]
 
 
 def pairs_in_ranges(start: np.ndarray, stop: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

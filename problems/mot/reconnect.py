@@ -18,7 +18,7 @@ from .defaults import DEFAULT_HORIZON
 from .linking import renumber_by_first_detection
 from .motion import to_cxcywh
 
-__all__ = ["reconnect_fragments", "fragment_links", "end_motion", "at_edge_moving_out"]
+__all__ = ["reconnect_fragments", "fragment_links", "end_motion", "two_way_errors", "at_edge_moving_out"]
 # Detections at each end a fragment's velocity is fitted on.
 END_DETECTIONS = 8
 # Tolerance of the prediction, in box heights: a base for the box noise and the spread of
@@ -50,6 +50,19 @@ def end_motion(state: np.ndarray, frames: np.ndarray, rows: np.ndarray) -> tuple
     velocity = (tc[:, None] * (x - x.mean(0))).sum(0) / (tc ** 2).sum()
     at_end = x.mean(0) + velocity * (t[-1] - t.mean())
     return at_end, velocity, True
+
+
+def two_way_errors(tail_pos, tail_vel, head_pos, head_vel, gap):
+    """Distances (pixels) between where an earlier piece's end motion leads after ``gap``
+    frames and where a later piece starts, and between where the later piece's start
+    motion leads back and where the earlier one ends. Positions ``(..., ≥2)`` (cx, cy
+    first); ``head_vel`` is per *backward* frame (:func:`end_motion` on reversed time).
+    Arrays broadcast, so pairs of many pieces are one call."""
+    gap = np.asarray(gap)[..., None]
+    forward = tail_pos[..., :2] + tail_vel[..., :2] * gap
+    backward = head_pos[..., :2] + head_vel[..., :2] * gap
+    return (np.linalg.norm(forward - head_pos[..., :2], axis=-1),
+            np.linalg.norm(backward - tail_pos[..., :2], axis=-1))
 
 
 def at_edge_moving_out(boxes: np.ndarray, velocity: np.ndarray, known: np.ndarray,
@@ -98,11 +111,9 @@ def fragment_links(labels, frames, boxes, *, min_gap: int = 0, horizon: int = DE
     entered = at_edge_moving_out(boxes[[m[0] for m in members]], head_vel, head_known, extent)
     candidate &= ~left[:, None] & ~entered[None, :]
     height = (tail_pos[:, None, 2] + head_pos[None, :, 2]) / 2
-    # i's motion carried forward to j's start; j's (head velocity is per backward frame) carried back
-    forward = tail_pos[:, None, :2] + tail_vel[:, None, :2] * gap[..., None]
-    backward = head_pos[None, :, :2] + head_vel[None, :, :2] * gap[..., None]
-    err_forward = np.linalg.norm(forward - head_pos[None, :, :2], axis=-1)
-    err_backward = np.linalg.norm(backward - tail_pos[:, None, :2], axis=-1)
+    # i's motion carried forward to j's start; j's carried back to i's end
+    err_forward, err_backward = two_way_errors(tail_pos[:, None], tail_vel[:, None],
+                                               head_pos[None, :], head_vel[None, :], gap)
     known = tail_known[:, None].astype(float) + head_known[None, :]
     both = np.maximum(err_forward, err_backward)  # both motions must agree (the mean joined more wrongly)
     one = np.where(tail_known[:, None], err_forward, err_backward)
