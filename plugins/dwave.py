@@ -112,7 +112,8 @@ def _find_embedding(bqm, variables, target_edges, key, *, seed, timeout, use_cac
         params["random_seed"] = int(seed)
     found = minorminer.find_embedding(list(bqm.quadratic), target_edges, **params)
     elapsed = time.perf_counter() - start
-    if len(found) < len(variables) and bqm.quadratic:
+    coupled = {v for edge in bqm.quadratic for v in edge}  # the only ones minorminer sees
+    if any(v not in found for v in coupled):
         raise EmbeddingError(
             f"minorminer found no embedding of {len(variables)} variables with "
             f"{len(bqm.quadratic)} couplings within {timeout} s; raise embedding_timeout, "
@@ -120,7 +121,11 @@ def _find_embedding(bqm, variables, target_edges, key, *, seed, timeout, use_cac
     # Variables without couplings still need a qubit: give each an unused one.
     used = {q for chain in found.values() for q in chain}
     free = iter(sorted({q for e in target_edges for q in e} - used))
-    chains = [list(found[v]) if v in found else [next(free)] for v in variables]
+    try:
+        chains = [list(found[v]) if v in found else [next(free)] for v in variables]
+    except StopIteration:
+        raise EmbeddingError(f"the {len(variables) - len(found)} uncoupled variables find no free "
+                             "qubit left beside the embedding; choose a larger topology_size") from None
     if use_cache:
         _memory_cache[key] = chains
         try:
@@ -152,11 +157,35 @@ def _polished(bqm, sampleset):
         chain_break_fraction=record.chain_break_fraction, info=dict(sampleset.info))
 
 
+CHAIN_BREAK_METHODS = ("majority_vote", "discard", "weighted_random", "minimize_energy")
+
+
+def _chain_break_method(name: str, bqm, chains: dict):
+    """dwave.embedding's chain-break function (or callable object) of that name."""
+    from dwave.embedding import chain_breaks
+
+    if name == "minimize_energy":
+        chosen = chain_breaks.MinimizeEnergy(bqm, chains)
+
+        def minimize_energy(samples, chain_list):  # a function: dwave-system reads its __name__
+            return chosen(samples, chain_list)
+
+        return minimize_energy
+    return getattr(chain_breaks, name)
+
+
+def qpu_sampler():
+    """The QPU's sampler (``DWaveSampler()``); tests put ``MockDWaveSampler`` here."""
+    from dwave.system import DWaveSampler
+
+    return DWaveSampler()
+
+
 class DWaveSolver(Solver):
     """Quantum annealing of the penalised BQM through minor embedding.
 
     Chains are held at dwave-system's uniform torque compensation of the logical BQM;
-    samples are unembedded by majority vote, with the chain-break rates in ``info``, and by
+    samples are unembedded by ``chain_break_method`` (majority vote by default), with the chain-break rates in ``info``, and by
     default polished on the logical BQM (see :func:`_polished`).
     """
 
@@ -187,6 +216,10 @@ class DWaveSolver(Solver):
         "cache_embeddings": Bool(True, doc="reuse embeddings per problem structure"),
         "seed": Int(None, low=0, high=2**31 - 1, doc="seeds minorminer and the emulator"),
         "polish": Bool(True, doc="steepest descent on the logical BQM after unembedding"),
+        "chain_break_method": Choice("majority_vote", CHAIN_BREAK_METHODS,
+                                     doc="how a broken chain is read (dwave.embedding.chain_breaks): "
+                                     "majority vote, discard the sample, a weighted random qubit, or "
+                                     "the value of lower logical energy"),
     }
 
     @classmethod
@@ -205,7 +238,8 @@ class DWaveSolver(Solver):
 
     def run(self, bqm, *, num_reads: int, annealing_time: float | None, chain_strength,
             embedding, emulate: str | None, topology_size: int | None, num_sweeps: int,
-            embedding_timeout: float, cache_embeddings: bool, seed: int | None, polish: bool):
+            embedding_timeout: float, cache_embeddings: bool, seed: int | None, polish: bool,
+            chain_break_method: str):
         """Sample the BQM on a QPU or its emulation; chain statistics go into the info."""
         from dwave.system import FixedEmbeddingComposite
 
@@ -227,7 +261,12 @@ class DWaveSolver(Solver):
                 child_params["interrupt_function"] = interrupted
             sampleset = sampler.sample(bqm, num_reads=num_reads, chain_strength=strength,
                                        return_embedding=True, chain_break_fraction=True,
+                                       chain_break_method=_chain_break_method(chain_break_method, bqm, chains),
                                        **child_params)
+        if not len(sampleset):
+            raise QvisionError(f"dwave: every one of the {num_reads} reads broke a chain and "
+                               "chain_break_method='discard' kept none; raise chain_strength or "
+                               "num_reads, or use chain_break_method='majority_vote'")
         lengths = np.array([len(c) for c in chains.values()])
         context = sampleset.info.pop("embedding_context", {})  # info keeps it in variable order
         breaks = sampleset.record.chain_break_fraction
@@ -250,6 +289,8 @@ class DWaveSolver(Solver):
             "annealing_time": annealing_time,
             "embedding": [chains[v] for v in variables],
             "polished": polish,
+            "chain_break_method": chain_break_method,
+            "reads_kept": int(sampleset.record.num_occurrences.sum()),
             "unembedded_lowest_energy": raw_lowest,
         })
         if emulate is None and "timing" in sampleset.info:
@@ -283,16 +324,16 @@ class DWaveSolver(Solver):
                 "dwave: no D-Wave API token is configured. Run `dwave config create` or set "
                 "DWAVE_API_TOKEN to use a QPU, or pass emulate='pegasus' (or 'zephyr') to run "
                 "the same embedding path on an emulated QPU here.")
-        from dwave.system import DWaveSampler
-
         try:
-            child = DWaveSampler()
+            child = qpu_sampler()
         except Exception as error:  # noqa: BLE001 - cloud-client errors vary by version
             raise SolverUnavailableError(
                 f"dwave: the QPU could not be reached ({type(error).__name__}: {error}); check "
                 "the network, the token and the solver name, or pass emulate='pegasus'") from None
         params = {} if annealing_time is None else {"annealing_time": annealing_time}
-        return child, str(child.solver.name), params
+        solver = getattr(child, "solver", None)  # the cloud client's; a mock has none
+        name = getattr(solver, "name", None) or child.properties.get("chip_id", "QPU")
+        return child, str(name), params
 
 
 @hookimpl

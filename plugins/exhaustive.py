@@ -249,11 +249,20 @@ class ExhaustiveSolver(Solver):
                                   chunk_size=chunk_size)
         penalised = enumeration.space is None and bool(program.penalty_rows)
         lowest = _Lowest(num_samples)
+        # Inequality rows carry no penalty, so energy alone would rank states that break
+        # them first: with any, feasible states come first, the others after them.
+        split = len(program.ineq_names) > 0
+        lowest_infeasible = _Lowest(num_samples)
         log_terms = []
         num_feasible = 0
         for keys, objective, energy, feasible in enumeration.chunks(
                 multipliers=program.multiplier_vector(multipliers) if penalised else None):
-            lowest.offer(keys, objective if energy is None else energy)
+            energy = objective if energy is None else energy
+            if split and feasible is not None:
+                lowest.offer(keys[feasible], energy[feasible])
+                lowest_infeasible.offer(keys[~feasible], energy[~feasible])
+            else:
+                lowest.offer(keys, energy)
             if feasible is None:
                 num_feasible += len(keys) * enumeration.symmetry
                 log_terms.append(special.logsumexp(-objective / temperature))
@@ -263,6 +272,10 @@ class ExhaustiveSolver(Solver):
                     log_terms.append(special.logsumexp(-objective[feasible] / temperature))
         log_z = enumeration.remember(temperature, log_terms)
         keys, energies = lowest.sorted()
+        if split and len(keys) < num_samples and lowest_infeasible.keys is not None:
+            more, more_energies = lowest_infeasible.sorted()
+            keys = np.concatenate([keys, more[: num_samples - len(keys)]])
+            energies = np.concatenate([energies, more_energies[: num_samples - len(energies)]])
         samples = enumeration.states(keys)
         info = {
             "status": "optimal",

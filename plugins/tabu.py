@@ -1,30 +1,32 @@
-"""``tabu``: tabu search of the penalised BQM (dwave-samplers ``TabuSampler``)."""
+"""``tabu``: tabu search of the penalised BQM — dwave-samplers' ``TabuSampler`` through the
+generic dimod adapter (:func:`qvision.samplers.dimod_solver`), with qvision's rules for
+the parameters a run's length depends on and a guard against hopeless runs."""
 
 from __future__ import annotations
 
 from qvision.budget import BudgetError, ProblemSize, check_bqm_memory, duration
 from qvision.hookspecs import hookimpl
 from qvision.params import Float, Int
-from qvision.solver import Solver
+from qvision.samplers import dimod_solver
+
+# The parameters tabu's length depends on get qvision rules (checked before any work);
+# the rest of TabuSampler's parameters pass through as the sampler takes them.
+RULES = {
+    "num_reads": Int(10, low=1, doc="independent searches"),
+    "timeout": Int(20, low=1, doc="milliseconds each search may run"),
+    "seed": Int(None, low=0, high=2**32 - 1, doc="random seed"),
+}
+BUDGET = Float(1800.0, low=0, low_open=True, doc="refuse a run that would take longer than this")
 
 
-class TabuSolver(Solver):
+class TabuSolver(dimod_solver("dwave.samplers:TabuSampler", name="tabu", parameters=RULES,
+                              summary="tabu search of the penalised BQM (dwave-samplers TabuSampler)")):
     """Multistart tabu search (Palubeckis' MST2) on the penalised BQM: each read searches
     for ``timeout`` milliseconds from a random start."""
 
-    name = "tabu"
-    consumes = "bqm"
-    summary = "tabu search of the penalised BQM (dwave-samplers TabuSampler)"
-    required_modules = ("dwave.samplers",)
-    sample_count_parameter = "num_reads"
-    parameters = {
-        "num_reads": Int(10, low=1, doc="independent searches"),
-        "timeout": Int(20, low=1, doc="milliseconds each search may run"),
-        "tenure": Int(None, low=1, doc="tabu tenure (default: a quarter of the variables, at most 20)"),
-        "seed": Int(None, low=0, high=2**32 - 1, doc="random seed"),
-        "budget_seconds": Float(1800.0, low=0, low_open=True,
-                                doc="refuse a run that would take longer than this"),
-    }
+    @classmethod
+    def declared_parameters(cls):
+        return {**super().declared_parameters(), "budget_seconds": BUDGET}
 
     @classmethod
     def check_size(cls, size: ProblemSize, params) -> None:
@@ -35,16 +37,12 @@ class TabuSolver(Solver):
                               f"{duration(seconds)}, more than budget_seconds="
                               f"{params['budget_seconds']:g}; lower num_reads or timeout")
 
-    def run(self, bqm, *, num_reads: int, timeout: int, tenure: int | None, seed: int | None,
-            budget_seconds: float):
-        from dwave.samplers import TabuSampler
-
-        if tenure is not None:
-            tenure = min(tenure, max(bqm.num_variables - 1, 0))  # the sampler's own bound
-        sampleset = TabuSampler().sample(bqm, num_reads=num_reads, timeout=timeout,
-                                         tenure=tenure, seed=seed)
-        sampleset.info["status"] = "sampled"
-        return sampleset
+    def run(self, bqm, **params):
+        params.pop("budget_seconds", None)
+        tenure = params.get("tenure")
+        if isinstance(tenure, int) and not isinstance(tenure, bool):  # the sampler's own bound
+            params["tenure"] = min(tenure, max(bqm.num_variables - 1, 0))
+        return super().run(bqm, **params)
 
 
 @hookimpl

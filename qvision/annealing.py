@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .budget import ProblemSize, check_annealing_size
+from .budget import ProblemSize, annealing_seconds, check_annealing_size
 from .interrupt import deferred_interrupt, read_progress
 from .lazy import lazy_module
 from .params import Float, Int, Seq
@@ -75,6 +75,34 @@ def warm_start_beta_range(hot: float, cold: float, cooling: float = WARM_START_C
     return [hot ** (1 - cooling) * cold ** cooling, cold]
 
 
+# Seconds a batch of reads may take: Ctrl-C is answered between batches. The sampler's own
+# interrupt_function would answer it between reads, but makes it anneal one read per call
+# (6-9 % slower than one call for all reads on 200-1000 variables, benchmarks/adapter.py).
+BATCH_SECONDS = 0.5
+
+
+def _batches(sample, reads: int, seed: int | None, interrupted, estimate: float):
+    """Samplesets of ``reads`` reads in all, from ``sample(k, seed=...)`` calls of ``k``
+    reads each. A run ``estimate``\ d (:func:`~qvision.budget.annealing_seconds`) far below
+    :data:`BATCH_SECONDS` is one call; a longer one times one read first, then goes on in
+    batches of about :data:`BATCH_SECONDS`, and stops early when ``interrupted()``. Batch
+    ``b > 0`` is seeded by ``seed`` and ``b``."""
+    import time
+
+    done, number, per_read = 0, 0, None
+    if 10 * estimate <= BATCH_SECONDS:  # the estimate can be 8x low on small sparse models
+        per_read = BATCH_SECONDS / reads
+    while done < reads and not (done and interrupted()):
+        size = 1 if per_read is None else max(1, min(reads - done, int(BATCH_SECONDS / max(per_read, 1e-9))))
+        batch_seed = seed if seed is None or number == 0 else int(
+            np.random.SeedSequence([seed, number]).generate_state(1)[0] % 2**31)
+        start = time.perf_counter()
+        batch = sample(size, seed=batch_seed)
+        per_read = (time.perf_counter() - start) / size
+        done, number = done + size, number + 1
+        yield batch
+
+
 class AnnealingSolver(Solver):
     """Base class of samplers with dimod's annealing interface (``num_reads``,
     ``num_sweeps``, ``beta_range``, ``seed``, ``interrupt_function``).
@@ -114,15 +142,19 @@ class AnnealingSolver(Solver):
             if warm < num_reads:
                 runs.append((num_reads - warm, beta_range, None if seed is None else seed + 1, {}))
         samplesets = []
-        # Ctrl-C ends after the current read; a terminal sees the reads go by.
+        sampler = self.sampler()
+        # Ctrl-C ends after the current batch of reads; a terminal sees the reads go by.
         with deferred_interrupt() as interrupted, read_progress(num_reads, self.name) as tick:
             for reads, schedule, run_seed, states in runs:
                 if samplesets and interrupted():
                     break
-                samplesets.append(self.sampler().sample(
-                    bqm, num_reads=reads, num_sweeps=num_sweeps,
-                    beta_range=None if schedule is None else tuple(schedule), seed=run_seed,
-                    interrupt_function=lambda: tick() or interrupted(), **states))
+                for batch in _batches(lambda k, seed=run_seed: sampler.sample(
+                        bqm, num_reads=k, num_sweeps=num_sweeps,
+                        beta_range=None if schedule is None else tuple(schedule), seed=seed, **states),
+                        reads, run_seed, interrupted,
+                        annealing_seconds(bqm.num_variables, bqm.num_interactions, reads, num_sweeps)):
+                    samplesets.append(batch)
+                    tick(len(batch))
         sampleset = samplesets[0] if len(samplesets) == 1 else dimod.concatenate(samplesets)
         facts = {key: samplesets[-1].info[key] for key in self.kept_info if key in samplesets[-1].info}
         if "beta_range" in facts:

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from .bench_spec import BenchSpec, Pair, load_spec
+from .bench_spec import FILE_KIND, BenchSpec, Pair, load_spec
 from .errors import OutputError, QvisionError, ValidationError
 from .executors import WorkerDiedError
 from .files import describe_os_error, numbered_backup, process_alive, write_text_atomic
@@ -63,7 +63,12 @@ def run_pair(pair: Pair) -> dict[str, Any]:
     row = pair.row_head()
     start = time.perf_counter()
     try:
-        problem = get_problem_class(pair.kind).generate(seed=pair.seed, **dict(pair.instance_params))
+        if pair.kind == FILE_KIND:  # a user's model file
+            from .interchange import read_program
+
+            problem = read_program(dict(pair.instance_params)["file"])
+        else:
+            problem = get_problem_class(pair.kind).generate(seed=pair.seed, **dict(pair.instance_params))
         solution = solve(problem, solver=pair.solver, post=list(pair.post),
                          post_params=json.loads(pair.post_params), **dict(pair.solver_params))
     except QvisionError as error:

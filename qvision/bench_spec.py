@@ -11,6 +11,10 @@ parameters::
     seeds = [0, 1, 2]
     grid = { points = [10, 20], clusters = [2] }
 
+    [[problems]]
+    files = "models/*.lp"                # or a list of globs: the user's own model files
+                                         # (LP, MPS, CQM, BQM, COO, JSON QUBO), relative to the spec
+
     [[solvers]]
     name = "neal"
     label = "neal-200"                   # optional; defaults to the name
@@ -49,7 +53,8 @@ else:  # pragma: no cover
 __all__ = ["BenchSpec", "Pair", "load_spec"]
 
 TOP_KEYS = ("output", "x", "title", "problems", "solvers")
-PROBLEM_KEYS = ("kind", "seeds", "grid")
+PROBLEM_KEYS = ("kind", "seeds", "grid", "files")
+FILE_KIND = "model-file"  # the kind of a pair whose instance is a user's model file
 SOLVER_KEYS = ("name", "label", "params", "post", "post_params")
 
 
@@ -102,9 +107,18 @@ class BenchSpec:
     title: str | None = None
 
     def pairs(self) -> list[Pair]:
-        """Every (instance × solver) pair, instances in grid order."""
+        """Every (instance × solver) pair, instances in grid order (model files by name)."""
         out = []
         for entry in self.problems:
+            if "files" in entry:
+                for path in model_files(self.path.parent, entry["files"]):
+                    params = (("file", str(path)), ("sha256", _digest(path)))
+                    for solver in self.solvers:
+                        out.append(Pair(FILE_KIND, params, 0, solver["name"], solver.get("label", solver["name"]),
+                                        tuple(sorted(solver.get("params", {}).items())),
+                                        tuple(solver.get("post", ())),
+                                        json.dumps(solver.get("post_params", {}), sort_keys=True)))
+                continue
             grid = entry.get("grid", {})
             names = sorted(grid)
             for values in itertools.product(*(grid[n] for n in names)):
@@ -168,10 +182,51 @@ def _check_type(value: Any, expected: type, where: str, example: str) -> None:
                               f"write it as {example}")
 
 
-def _check_problem(entry: Any, index: int) -> None:
+def model_files(folder: Path, patterns) -> list[Path]:
+    """The files the globs ``patterns`` (one or a list, relative to ``folder``) match, sorted."""
+    patterns = [patterns] if isinstance(patterns, str) else list(patterns)
+    found = set()
+    for pattern in patterns:
+        path = Path(pattern)
+        base, glob = (Path(path.anchor), str(path.relative_to(path.anchor))) if path.is_absolute() else (folder, pattern)
+        found.update(p.resolve() for p in base.glob(glob) if p.is_file())
+    return sorted(found)
+
+
+def _digest(path: Path) -> str:
+    """The file's content digest: a changed model is a new instance, so resume reruns it."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def _check_files(entry: dict, where: str, folder: Path) -> None:
+    from .interchange import is_model_file
+
+    extra = sorted(set(entry) - {"files"})
+    if extra:
+        raise ValidationError(where, f"has files and {extra[0]!r}",
+                              "a files entry takes no kind, seeds or grid: the files are the instances")
+    patterns = entry["files"]
+    if isinstance(patterns, str):
+        patterns = [patterns]
+    if not isinstance(patterns, list) or not patterns or not all(isinstance(p, str) and p.strip() for p in patterns):
+        raise ValidationError(f"{where}.files", f"is {entry['files']!r}", 'write files = "models/*.lp" or a list of globs')
+    found = model_files(folder, patterns)
+    if not found:
+        raise ValidationError(f"{where}.files", f"{patterns!r} matches no file under {folder}",
+                              "check the glob; it is relative to the spec's folder")
+    for path in found:
+        if not is_model_file(path):
+            raise ValidationError(f"{where}.files", f"matches {path.name}, which is no model file qvision reads",
+                                  "match .lp, .mps, .cqm, .bqm, .coo, .qubo or JSON QUBO files only")
+
+
+def _check_problem(entry: Any, index: int, folder: Path = Path(".")) -> None:
     from .registry import get_problem_class
 
     where = f"problems[{index}]"
+    if isinstance(entry, dict) and "files" in entry:
+        _check_files(entry, where, folder)
+        return
     _check_table(entry, where, PROBLEM_KEYS, "kind", "name a registered problem kind (qvision problems)")
     _check_type(entry["kind"], str, f"{where}.kind", 'kind = "<a kind from qvision problems>"')
     cls = get_problem_class(entry["kind"])
@@ -304,7 +359,7 @@ def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
         raise ValidationError("spec", "needs at least one [[problems]] and one [[solvers]] table",
                               "see the example in qvision/bench_spec.py")
     for index, entry in enumerate(problems):
-        _check_problem(entry, index)
+        _check_problem(entry, index, path.parent)
     for index, entry in enumerate(solvers):
         _check_solver(entry, index)
     labels = [s.get("label", s["name"]) for s in solvers]
@@ -321,7 +376,7 @@ def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
         raise ValidationError("x", f"is {spec.x!r}, not a grid axis",
                               f"use one of {', '.join(spec.axes + ['seed'])}")
     if spec.x not in (None, "seed"):
-        lacking = [f"problems[{i}] ({p['kind']})" for i, p in enumerate(problems)
+        lacking = [f"problems[{i}] ({p.get('kind', 'files')})" for i, p in enumerate(problems)
                    if spec.x not in p.get("grid", {})]
         if lacking:
             raise ValidationError("x", f"is {spec.x!r}, which {', '.join(lacking)} has no grid axis of",

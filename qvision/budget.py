@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from .errors import BudgetError
 
-__all__ = ["ProblemSize", "BudgetError", "magnitude", "duration", "check_annealing_size",
+__all__ = ["ProblemSize", "BudgetError", "magnitude", "duration", "check_annealing_size", "annealing_seconds",
            "check_bqm_memory"]
 
 # Simulated annealing visits about this many variables-or-couplings a second on one core of
@@ -71,12 +71,18 @@ def check_bqm_memory(solver: str, size: ProblemSize) -> None:
             "the problem, or use a solver that works on the problem itself (a classical baseline)")
 
 
+def annealing_seconds(variables: int, couplings: int, reads: int, sweeps: int) -> float:
+    """Estimated seconds of simulated annealing (a lower estimate on small sparse models,
+    where the per-variable work dominates)."""
+    return reads * sweeps * (variables + couplings) / ANNEALING_VISITS_PER_SECOND
+
+
 def check_annealing_size(solver: str, size: ProblemSize, reads: int, sweeps: int,
                          budget_seconds: float) -> None:
     """Refuse an annealing run whose BQM would not fit in memory, or whose estimated time
     exceeds ``budget_seconds``."""
     check_bqm_memory(solver, size)
-    seconds = reads * sweeps * (size.variables + size.couplings) / ANNEALING_VISITS_PER_SECOND
+    seconds = annealing_seconds(size.variables, size.couplings, reads, sweeps)
     if seconds > budget_seconds:
         raise BudgetError(
             f"{solver}: {reads} reads of {sweeps} sweeps over {magnitude(size.variables)} "

@@ -172,24 +172,23 @@ def _post_params(pairs: Sequence[str], post: list[str]) -> dict[str, dict]:
 
 def _cmd_solve(args) -> int:
     from .params import parse_assignments
-    from .problem import load
     from .registry import get_solver
     from .solve import solve
 
     params = parse_assignments(args.param or [], get_solver(args.solver))
     post = [p.strip() for p in (args.post or "").split(",") if p.strip()]
     post_params = _post_params(args.post_param or [], post)
-    problem = load(args.file)
+    problem = _load_model(args.file)
     solution = solve(problem, solver=args.solver, post=post, post_params=post_params, **params)
     if not args.json:
         _print_solution(problem, solution)
         return 0 if solution.feasible else EXIT_INFEASIBLE
     output = {
-        "problem": problem.kind,
+        "problem": getattr(problem, "kind", "binary-program"),
         "solver": args.solver,
         "feasible": solution.feasible,
         "objective": solution.objective,
-        "answer": None if solution.best is None else problem.answer_to_dict(solution.best),
+        "answer": None if solution.best is None else _answer(problem, solution),
         "message": solution.message,
         "post": solution.reports(),
         "info": solution.info,
@@ -201,6 +200,24 @@ def _cmd_solve(args) -> int:
 
 
 SHOWN_ANSWER = 300  # characters of the answer the summary shows; --json shows all
+
+
+def _load_model(path: str):
+    """A problem JSON (:func:`qvision.load`) or a model file (LP, MPS, CQM, BQM, COO, a
+    JSON QUBO: :func:`qvision.read_program`), told apart by suffix and content."""
+    from .interchange import is_model_file, read_program
+    from .problem import load
+
+    return read_program(path) if is_model_file(path) else load(path)
+
+
+def _answer(problem, solution) -> dict:
+    """The answer as JSON data: the family's, or a bare program's labels set to 1."""
+    if hasattr(problem, "answer_to_dict"):
+        return problem.answer_to_dict(solution.best)
+    sample = solution.result.samples[solution.result.best_index]
+    return {"ones": [str(v) if not isinstance(v, (str, int)) else v
+                     for v, bit in zip(solution.program.variables, sample) if bit]}
 
 
 def _print_solution(problem, solution) -> None:
@@ -215,13 +232,46 @@ def _print_solution(problem, solution) -> None:
                           if isinstance(v, (bool, int, float, str)))
         print(f"{name}: {facts}")
     if solution.best is not None:  # (without one, the first line said why; the exit code is 3)
-        answer = json.dumps(jsonable(problem.answer_to_dict(solution.best)))
+        answer = json.dumps(jsonable(_answer(problem, solution)))
         cut = answer if len(answer) <= SHOWN_ANSWER else answer[:SHOWN_ANSWER] + " ... (--json for all)"
         print(f"answer: {cut}")
 
 
 def _short(value) -> str:
     return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+EXPORT_FORMATS = ("lp", "mps", "cqm", "bqm")
+
+
+def _cmd_export(args) -> int:
+    from pathlib import Path
+
+    from .errors import ValidationError
+    from .files import Output, check_outputs
+    from .interchange import LABELS_SUFFIX, write_program
+    from .params import _Reject
+    from .problem import Problem
+    from .solver import MULTIPLIERS
+
+    source = Path(args.file)
+    out = Path(args.out) if args.out else source.with_suffix(f".{args.to}")
+    labels = out.with_name(out.name + LABELS_SUFFIX)
+    check_outputs([Output("--out", out), Output("--out", labels)], inputs=[source], force=args.force)
+    model = _load_model(args.file)
+    program = model.compile() if isinstance(model, Problem) else model
+    multipliers = None
+    if args.multipliers is not None:
+        try:
+            multipliers = MULTIPLIERS.parse(args.multipliers)
+        except _Reject:
+            raise ValidationError("--multipliers", f"is {args.multipliers!r}", f"use {MULTIPLIERS.rule()}") from None
+    if isinstance(multipliers, str):  # 'auto' or 'provable': the provable bound
+        multipliers = None
+    written, mapping = write_program(program, out, format=args.to, multipliers=multipliers)
+    print(f"wrote {written} ({program.num_variables} variables, {len(program.constraint_names)} "
+          f"constraints) and {mapping}")
+    return 0
 
 
 def _cmd_bench(args) -> int:
@@ -280,8 +330,9 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
                          help="also list every solver's parameters, defaults and rules")
     cli.add_command("problems", _cmd_problems, help="list registered problem families")
 
-    solve = cli.add_command("solve", _cmd_solve, help="solve a problem saved with problem.to_json()")
-    solve.add_argument("file", help="problem JSON file")
+    solve = cli.add_command("solve", _cmd_solve, help="solve a problem saved with problem.to_json(), "
+                            "or a binary model file (.lp, .mps, .cqm, .bqm, .coo, JSON QUBO)")
+    solve.add_argument("file", help="problem JSON or model file")
     solve.add_argument("--solver", required=True, help="solver name (see `qvision solvers`)")
     solve.add_argument("--param", action="append", metavar="KEY=VALUE",
                        help="solver parameter, converted by its declared type; repeat for several")
@@ -291,6 +342,16 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
                        help="a parameter of one of the --post post-processors")
     solve.add_argument("--json", action="store_true",
                        help="print everything (answer, info, post-processor reports) as JSON")
+
+    export = cli.add_command("export", _cmd_export, help="write a problem's binary program as an "
+                             "LP, MPS, CQM or BQM file (labels made valid, their mapping beside it)")
+    export.add_argument("file", help="problem JSON or model file")
+    export.add_argument("--to", required=True, choices=EXPORT_FORMATS, help="the format to write")
+    export.add_argument("--out", default=None, help="the file to write (default: FILE with the "
+                        "format's suffix)")
+    export.add_argument("--multipliers", default=None, metavar="VALUE",
+                        help="penalty multipliers of a --to bqm export (default: provable)")
+    export.add_argument("--force", action="store_true", help="overwrite an existing file")
 
     bench = cli.add_command("bench", _cmd_bench, help="run a solver comparison from a TOML spec")
     bench.add_argument("spec", help="benchmark spec (TOML)")

@@ -1,6 +1,8 @@
 """The dispatcher: give a solver what it consumes, read its answer back into a Result.
 
-A ``bqm`` solver gets ``program.to_bqm(multipliers)`` and returns a :class:`dimod.SampleSet`;
+A ``bqm`` solver gets ``program.to_bqm(multipliers)`` through the
+:class:`~qvision.composite.PenaltyComposite` (multiplier rounds, schedule, warm start) and
+returns a :class:`dimod.SampleSet`;
 a ``program`` solver gets the program; a ``problem`` solver gets the problem and the
 program. Whatever comes back is checked and made a :class:`~qvision.Result` here, so no
 solver converts for itself. :class:`Resolve` is the same call bound to one solver and its
@@ -13,25 +15,16 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
 
-from .annealing import logical_beta_range, warm_start_beta_range
 from .errors import PluginError
 from .jsonable import jsonable
-from .multipliers import escalate
+from .multipliers import multiplier_summary
 from .program import BinaryProgram, Multipliers
 from .registry import get_solver
 from .result import Result
-from .solver import MULTIPLIERS, Solver
+from .solver import Solver
 
 __all__ = ["run_solver", "Resolve"]
-
-
-def _multiplier_summary(lam: np.ndarray) -> float | list[float]:
-    """The multipliers as reported in ``info``: a scalar when they are all the same."""
-    if len(lam) and (lam == lam[0]).all():
-        return float(lam[0])
-    return lam.tolist()
 
 
 def _as_result(cls: type[Solver], returned: Any, program: BinaryProgram) -> Result:
@@ -49,39 +42,18 @@ def _as_result(cls: type[Solver], returned: Any, program: BinaryProgram) -> Resu
 def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, Any]) -> Result:
     run_params = {k: v for k, v in params.items() if k in cls.run_parameters()}
     solver = cls()
-    if cls.consumes == "bqm":
-        import dimod
+    if cls.consumes == "bqm":  # penalties, schedule and warm start: the composite's job
+        from .composite import PenaltyComposite
+        from .samplers import SolverSampler
 
-        def sample(lam: np.ndarray) -> Result:
-            bqm = program.to_bqm(lam)
-            if not bqm.num_variables:  # one state, the empty one (some samplers return none)
-                returned = dimod.SampleSet.from_samples_bqm((np.zeros((1, 0), dtype=np.int8), []), bqm)
-                if program.is_feasible(np.zeros((1, 0)))[0]:
-                    returned.info["status"] = "optimal"
-                return _as_result(cls, returned, program)
-            schedule = {}
-            if cls.temperature_schedule and run_params.get("beta_range", ...) is None:
-                schedule["beta_range"] = logical_beta_range(program, bqm)  # not the BQM's alone
-            if cls.takes_initial_states and program.warm_start is not None:
-                schedule["initial_state"] = program.warm_start
-                if "beta_range" in schedule:  # reads from the start refine it, not melt it
-                    schedule["start_beta_range"] = warm_start_beta_range(*schedule["beta_range"])
-            result = _as_result(cls, solver.run(bqm, **{**run_params, **schedule}), program)
-            result.info["multipliers"] = _multiplier_summary(lam)
-            return result
-
-        choice = params.get("multipliers")
-        if MULTIPLIERS.is_default(choice):  # 'auto
-            result, history = escalate(program, sample)
-            result.info.update(multiplier_rounds=len(history), multiplier_history=history)
-        else:
-            result = sample(program.multiplier_vector(None if isinstance(choice, str) else choice))
+        result = PenaltyComposite(SolverSampler(cls)).sample_program(
+            program, multipliers=params.get("multipliers"), **run_params)
     elif cls.consumes == "program":
         if isinstance(run_params.get("multipliers"), str):  # 'auto' or 'provable'
             run_params["multipliers"] = None  # exact search ranks infeasible states by the bound
         result = _as_result(cls, solver.run(program, **run_params), program)
         if cls.supports_multipliers and run_params.get("multipliers") is not None:
-            result.info["multipliers"] = _multiplier_summary(
+            result.info["multipliers"] = multiplier_summary(
                 program.multiplier_vector(run_params["multipliers"]))
     else:
         result = _as_result(cls, solver.run(problem, program, **run_params), program)

@@ -45,4 +45,4 @@ def read_progress(total: int, name: str) -> Iterator[Callable[[], None]]:
     quiet = multiprocessing.parent_process() is not None
     with tqdm(total=total, desc=f"{name} reads", unit="read", leave=False,
               disable=True if quiet else None, mininterval=0.5) as bar:
-        yield lambda: bar.update(1) and None
+        yield lambda count=1: bar.update(count) and None

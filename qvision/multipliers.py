@@ -28,7 +28,7 @@ import numpy as np
 from .program import BinaryProgram
 from .result import Result
 
-__all__ = ["GROWTH", "MAX_ROUNDS", "escalate"]
+__all__ = ["GROWTH", "MAX_ROUNDS", "escalate", "multiplier_summary"]
 
 GROWTH = 1.5
 MAX_ROUNDS = 6
@@ -71,3 +71,10 @@ def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
             top = max(float(lam.max(initial=0)), 1e-12)
             lam = lam * max(GROWTH, (float(bound.max(initial=0)) / top) ** (1.0 / remaining))
     return best[1], history
+
+
+def multiplier_summary(lam: np.ndarray) -> float | list[float]:
+    """The multipliers as reported in ``info``: a scalar when they are all the same."""
+    if len(lam) and (lam == lam[0]).all():
+        return float(lam[0])
+    return lam.tolist()

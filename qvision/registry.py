@@ -189,6 +189,8 @@ def _check_solver(cls) -> str:
     # An annealer's inherited run takes a warm start (initial_state, its start_beta_range,
     # from the dispatcher, and warm_share, declared by the annealers that take one) even
     # where the solver is never given one.
+    if getattr(cls, "parameters_on_demand", False):
+        return cls.name  # read from the wrapped sampler when first asked for, not here
     start = frozenset({"start_beta_range"})
     _check_parameters(cls, cls.run_parameters(),
                       ignored=start if cls.takes_initial_states else

@@ -11,6 +11,7 @@ SOLVER_PARAMS = {
     "exhaustive": {},
     "neal": {"num_reads": 100, "seed": 0},
     "tabu": {"num_reads": 10, "seed": 0},
+    "steepest-descent": {"num_reads": 300, "seed": 0},
     "sqa": {"num_reads": 300, "seed": 0},
     "openjij": {"num_reads": 100, "seed": 0},
     "feasible-anneal": {"num_reads": 20, "num_sweeps": 100, "seed": 0},

@@ -71,7 +71,8 @@ def test_split_evaluation_of_all_states_matches_direct_products(rng, chunk_size)
               + 0.7 * z[:, 0] * z[:, 5] + 3.0 * z[:, 2] * z[:, 7])
     result = qvision.solve(program, solver="exhaustive", num_samples=6, multipliers=lam,
                            chunk_size=chunk_size, temperature=0.8).result
-    order = np.argsort(energy, kind="stable")[:6]
+    # inequality rows carry no penalty, so feasible states come first, each part by energy
+    order = np.lexsort((energy, ~feasible))[:6]
     np.testing.assert_allclose(result.energies, energy[order])
     np.testing.assert_allclose(result.objectives, direct[order])
     np.testing.assert_array_equal(result.feasible, feasible[order])

@@ -11,6 +11,7 @@ import qvision
 from qvision.cli import main
 from qvision.params import Choice, Float, Int, Multipliers, OneOf, Seq, parse_assignments
 from qvision.problems.kmeans import generate_clusters
+from qvision.samplers import Passthrough
 
 
 def declared(kind):
@@ -20,7 +21,11 @@ def declared(kind):
             for key, param in get(name).declared_parameters().items()]
 
 
-EVERY = declared("solver") + declared("post-processor")
+# Parameters a wrapped dimod sampler checks itself (qvision.samplers.Passthrough) have no
+# qvision rule to refuse values by; test_a_value_the_wrapped_sampler_refuses_is_one_line
+# covers them.
+EVERY = [entry for entry in declared("solver") + declared("post-processor")
+         if not isinstance(entry[3], Passthrough)]
 
 
 def as_text(value):
@@ -146,3 +151,17 @@ def test_parameters_are_checked_before_anything_is_compiled():
 
     with pytest.raises(qvision.ParameterError):
         qvision.solve(Exploding(), "neal", num_reads=0)
+
+
+def test_a_value_the_wrapped_sampler_refuses_is_one_line(problem, capsys, tmp_path):
+    passed = [key for key, param in qvision.get_solver("tabu").declared_parameters().items()
+              if isinstance(param, Passthrough)]
+    assert "tenure" in passed
+    with pytest.raises(qvision.ValidationError, match="TabuSampler refused") as error:
+        qvision.solve(problem, "tabu", tenure="abc", num_reads=1, timeout=5)
+    assert "\n" not in str(error.value)
+    path = tmp_path / "p.json"
+    problem.to_json(path)
+    assert main(["solve", str(path), "--solver", "tabu", "--param", "tenure=abc"]) == 2
+    err = capsys.readouterr().err
+    assert "TabuSampler refused" in err and len(err.strip().splitlines()) == 1

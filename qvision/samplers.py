@@ -1,0 +1,247 @@
+"""qvision and Ocean both ways: solvers as :class:`dimod.Sampler`\\ s, samplers as solvers.
+
+:func:`sampler` gives any qvision solver that consumes a BQM or a program as a real
+:class:`dimod.Sampler` (``parameters``, ``properties``, ``sample(bqm) -> SampleSet``), so
+Ocean composites wrap it::
+
+    dimod.SpinReversalTransformComposite(qvision.sampler("scip")).sample(bqm)
+
+:func:`dimod_solver` goes the other way: any :class:`dimod.Sampler` class becomes a qvision
+solver, its parameters read from the sampler's own ``parameters``, so an Ocean sampler
+needs no hand-written wrapper to be solved with by name, benchmarked and post-processed.
+
+>>> import dimod
+>>> bqm = dimod.BinaryQuadraticModel({"a": 1.5, "b": -1.0}, {("a", "b"): -3.0}, 0.0, "SPIN")
+>>> best = sampler("exhaustive").sample(bqm).first
+>>> {v: int(s) for v, s in best.sample.items()}, float(best.energy)
+({'a': -1, 'b': -1}, -3.5)
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any, ClassVar
+
+import numpy as np
+
+import dimod
+
+from .errors import UnsupportedProblemError, ValidationError
+from .params import Param, _json
+from .registry import get_solver
+from .solver import Solver
+
+__all__ = ["sampler", "SolverSampler", "dimod_solver", "DimodSolver", "Passthrough"]
+
+
+def sampler(solver: str | type[Solver], **defaults: Any) -> "SolverSampler":
+    """The qvision solver ``solver`` as a :class:`dimod.Sampler`.
+
+    ``defaults`` are parameters every ``sample`` call gets unless it passes its own. Solvers
+    that consume a ``problem`` (family baselines) are refused: a BQM is not their input.
+    """
+    return SolverSampler(solver, **defaults)
+
+
+class SolverSampler(dimod.Sampler):
+    """A qvision solver as a :class:`dimod.Sampler` (see :func:`sampler`).
+
+    ``sample(bqm, **parameters)`` takes the solver's declared parameters (``qvision
+    solvers --parameters``) and, for annealers that start from a warm start, dimod's
+    ``initial_states``; it returns a :class:`dimod.SampleSet` over the BQM's own labels and
+    vartype, with the solver's ``info`` (status, timings).
+    """
+
+    def __init__(self, solver: str | type[Solver], **defaults: Any):
+        cls = get_solver(solver) if isinstance(solver, str) else solver
+        if not (isinstance(cls, type) and issubclass(cls, Solver)):
+            raise ValidationError("solver", f"is {solver!r}", "give a solver name from qvision.solvers()")
+        if cls.consumes == "problem":
+            raise UnsupportedProblemError(
+                f"solver {cls.name!r} consumes a family's problem, not a BQM; qvision.sampler "
+                "takes solvers that consume 'bqm' or 'program' (see `qvision solvers`)")
+        cls.resolve_parameters({k: v for k, v in defaults.items() if k not in _DIMOD_KEYS})
+        self.solver = cls
+        self.defaults = dict(defaults)
+
+    @property
+    def parameters(self) -> dict[str, list]:
+        names = [k for k in self.solver.declared_parameters() if k != "multipliers"]
+        if self.solver.takes_initial_states:
+            names += list(_DIMOD_KEYS)
+        return {name: [] for name in names}
+
+    @property
+    def temperature_schedule(self) -> bool:
+        """Whether the solver's ``beta_range`` is an annealing schedule (its declaration)."""
+        return bool(self.solver.temperature_schedule)
+
+    @property
+    def properties(self) -> dict[str, Any]:
+        return {"qvision_solver": self.solver.name, "consumes": self.solver.consumes,
+                "summary": self.solver.summary}
+
+    def sample(self, bqm, **parameters) -> "dimod.SampleSet":
+        """Sample ``bqm`` (BINARY or SPIN, any labels) with the solver's parameters."""
+        params = {**self.defaults, **parameters}
+        if not bqm.num_variables:  # one state, the empty one; no solver need be asked
+            self.solver.resolve_parameters({k: v for k, v in params.items() if k not in _DIMOD_KEYS})
+            return dimod.SampleSet.from_samples_bqm((np.zeros((1, 0), dtype=np.int8), []), bqm,
+                                                    info={"status": "optimal"})
+        states = params.pop("initial_states", None)
+        start_range = params.pop("start_beta_range", None)
+        binary = bqm if bqm.vartype is dimod.BINARY else bqm.change_vartype(dimod.BINARY, inplace=False)
+        if self.solver.consumes == "bqm":  # straight to the solver: no program to build
+            warm = None if states is None else _first_state(states, list(binary.variables), bqm.vartype)
+            sampleset = self.run_bqm(binary, params, warm, start_range)
+        else:
+            from .dispatch import run_solver
+            from .interchange import from_bqm
+
+            program = from_bqm(binary)
+            if states is not None:
+                program.warm_start = _first_state(states, program.variables, bqm.vartype)
+            result = run_solver(program, None, self.solver, params)
+            info = {k: v for k, v in result.info.items() if k != "parameters"}
+            sampleset = dimod.SampleSet.from_samples_bqm((result.samples.astype(np.int8), program.variables),
+                                                         binary, num_occurrences=result.num_occurrences, info=info)
+        return sampleset if bqm.vartype is dimod.BINARY else sampleset.change_vartype(dimod.SPIN, inplace=False)
+
+    def run_bqm(self, bqm, params: dict[str, Any], warm_start=None, start_range=None) -> "dimod.SampleSet":
+        """A ``bqm`` solver's own run on a BINARY ``bqm``, its parameters and size checked first."""
+        from .budget import ProblemSize
+        from .errors import PluginError
+
+        cls = self.solver
+        resolved = cls.resolve_parameters(params)
+        resolved.pop("multipliers", None)
+        cls.check_size(ProblemSize(bqm.num_variables, bqm.num_interactions), resolved)
+        cls.require()
+        run = {k: v for k, v in resolved.items() if k in cls.run_parameters()}
+        if cls.takes_initial_states and warm_start is not None:
+            run["initial_state"] = warm_start
+            if start_range is not None:
+                run["start_beta_range"] = start_range
+        returned = cls().run(bqm, **run)
+        if hasattr(returned, "to_sampleset"):  # a qvision Result
+            returned = returned.to_sampleset()
+        if not isinstance(returned, dimod.SampleSet):
+            raise PluginError(f"solver {cls.name!r} ({cls.__module__}) returned "
+                              f"{type(returned).__name__} from run; it must return a dimod.SampleSet")
+        return returned
+
+
+# dimod's names for a warm start, which SolverSampler turns into the solver's own.
+_DIMOD_KEYS = ("initial_states", "start_beta_range")
+
+
+def _first_state(states, variables: list, vartype) -> np.ndarray:
+    """The first of dimod ``initial_states`` (samples-like) as a 0/1 vector over ``variables``."""
+    array, labels = dimod.as_samples(states)
+    if not len(array):
+        raise ValidationError("initial_states", "is empty", "give at least one state")
+    position = {v: k for k, v in enumerate(labels)}
+    missing = [v for v in variables if v not in position]
+    if missing:
+        raise ValidationError("initial_states", f"lack variable {missing[0]!r}", "give a value for every variable")
+    row = array[0, [position[v] for v in variables]].astype(float)
+    return (row + 1) / 2 if vartype is dimod.SPIN else row
+
+
+# ---------------------------------------------------------------------- the other way
+
+class Passthrough(Param):
+    """A parameter the wrapped sampler checks itself: any value; on the command line, JSON
+    if it parses as JSON, else the text."""
+
+    def _check(self, value):
+        return value
+
+    def _rule(self):
+        return "what the sampler accepts"
+
+    def _parse(self, text):
+        try:
+            return _json(text)
+        except Exception:  # not JSON: the text itself
+            return text
+
+    def invalid_examples(self) -> list[Any]:
+        return []  # the sampler, not qvision, knows its rules
+
+
+class DimodSolver(Solver):
+    """Base of the solvers :func:`dimod_solver` makes: ``run`` hands the BQM to the sampler
+    with the parameters that were given (the others stay at the sampler's own defaults)."""
+
+    consumes = "bqm"
+    sampler_path: ClassVar[str]
+    sampler_args: ClassVar[dict[str, Any]] = {}
+    declared: ClassVar[dict[str, Param]] = {}  # qvision rules for some of the sampler's parameters
+    parameters_on_demand = True  # the registry does not import the sampler to check them
+    _read: ClassVar[dict[str, Param] | None] = None
+
+    @classmethod
+    def declared_parameters(cls) -> dict[str, Param]:
+        if "_read" not in cls.__dict__ or cls._read is None:
+            if cls.missing_module() is not None:  # not installed: what qvision itself declares
+                return {**cls.declared, **super().declared_parameters()}
+            own = cls.sampler_class()(**cls.sampler_args).parameters
+            cls._read = {key: cls.declared.get(key, Passthrough(None, doc=f"{cls.sampler_path} parameter"))
+                         for key in own if key not in ("initial_states", "initial_states_generator")}
+            cls.parameters = cls._read
+            cls.sample_count_parameter = next((k for k in ("num_reads", "num_samples") if k in own), None)
+            cls.temperature_schedule = "beta_range" in own
+            cls.takes_initial_states = "initial_states" in own
+        return super().declared_parameters()
+
+    @classmethod
+    def sampler_class(cls):
+        module, _, name = cls.sampler_path.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+    def run(self, bqm, **params):
+        given = {k: v for k, v in params.items() if v is not None}
+        if "initial_state" in given:  # the program's warm start, as dimod's initial_states
+            given["initial_states"] = (np.asarray(given.pop("initial_state"), dtype=np.int8)[None],
+                                       list(bqm.variables))
+        given.pop("start_beta_range", None)
+        try:
+            sampleset = self.sampler_class()(**self.sampler_args).sample(bqm, **given)
+        except (TypeError, ValueError) as error:  # the sampler's own rules for its parameters
+            shown = ", ".join(f"{k}={v!r}" for k, v in params.items() if v is not None and k != "initial_state")
+            raise ValidationError("parameters", f"{self.sampler_path} refused {shown or 'its defaults'} "
+                                  f"({type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''})",
+                                  "check the values against the sampler's documentation") from None
+        sampleset.info.setdefault("status", "sampled")
+        return sampleset
+
+
+def dimod_solver(sampler_path: str, *, name: str, summary: str = "", parameters: dict | None = None,
+                 required_modules: tuple[str, ...] | None = None, extra: str = "",
+                 sampler_args: dict[str, Any] | None = None) -> type[DimodSolver]:
+    """A qvision solver class that runs the :class:`dimod.Sampler` at ``"module:Class"``.
+
+    Its parameters are the sampler's own (``Sampler.parameters``), read when first asked
+    for, each passed through untouched (:class:`Passthrough`) unless ``parameters`` declares
+    it with a qvision rule. ``num_reads`` (or ``num_samples``) becomes the sample count
+    post-processors raise; ``beta_range`` gives the program's annealing schedule;
+    ``initial_states`` the program's warm start. Availability is checked without importing
+    the sampler's module.
+
+    >>> cls = dimod_solver("dimod:ExactSolver", name="dimod-exact", summary="dimod's exact solver")
+    >>> sorted(cls.declared_parameters())
+    ['multipliers']
+    """
+    module = sampler_path.partition(":")[0]
+    declared = dict(parameters or {})
+
+    Adapted = type("Adapted", (DimodSolver,), {"declared": declared, "_read": None})
+    Adapted.__name__ = Adapted.__qualname__ = "".join(part.title() for part in name.replace("_", "-").split("-")) + "Solver"
+    Adapted.name = name
+    Adapted.summary = summary or f"{sampler_path} through the dimod adapter"
+    Adapted.sampler_path = sampler_path
+    Adapted.sampler_args = dict(sampler_args or {})
+    Adapted.required_modules = required_modules if required_modules is not None else (module,)
+    Adapted.extra = extra
+    return Adapted
