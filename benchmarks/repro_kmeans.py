@@ -40,7 +40,8 @@ METRICS = ("accuracy", "completeness", "adjusted_rand", "fowlkes_mallows")
 SIM = {"num_reads": 5000, "num_sweeps": 30}
 POST = {"post": ["lagrange", "boltzmann"],
         "post_params": {"lagrange": {"start": "feasible", "base": 0.1, "max_iter": 10},
-                        "boltzmann": {"resample": True, "resample_factor": 4}}}
+                        # the thesis' scheme: its own reads (no sampling draw of boltzmann's default)
+                        "boltzmann": {"regime": "as-solved", "resample": True, "resample_factor": 4}}}
 # Rows are reused only when made with these settings.
 SCHEME = json.dumps([SIM, POST], sort_keys=True)
 CONFIGS = [  # (points per cluster, clusters, dimensions, methods)

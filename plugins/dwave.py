@@ -158,6 +158,40 @@ def _polished(bqm, sampleset):
 
 
 CHAIN_BREAK_METHODS = ("majority_vote", "discard", "weighted_random", "minimize_energy")
+# Share of all variable pairs coupled above which 'auto' embeds as a clique: minorminer's
+# heuristic slows down and fails on dense problems, where busclique's native clique
+# embeddings (what DWaveCliqueSampler uses) are found at once. Balanced k-means with 3
+# clusters couples about a third of all pairs: on 45 points (seed 1, pegasus(16) emulated)
+# minorminer took 70 s for chains up to 18 and an answer 125 % above the best known, the
+# clique embedding 5.8 s, chains up to 13, 3.4 % above; at 90 points minorminer found none
+# in 60 s, and the clique refusal says what fits at once. MOT windows couple far fewer.
+CLIQUE_DENSITY = 0.3
+
+
+def coupling_density(variables: int, couplings: int) -> float:
+    """Couplings as a share of all ``n(n−1)/2`` pairs."""
+    pairs = variables * (variables - 1) // 2
+    return couplings / pairs if pairs else 0.0
+
+
+def largest_clique(graph) -> int:
+    """The largest clique busclique embeds in ``graph`` (cached per topology by busclique)."""
+    import minorminer.busclique as busclique
+
+    return len(busclique.busgraph_cache(graph).largest_clique())
+
+
+def _clique_embedding(variables: list, graph, target: str) -> dict:
+    """busclique's clique embedding of ``variables``, or an EmbeddingError with the size that fits."""
+    import minorminer.busclique as busclique
+
+    chains = busclique.find_clique_embedding(list(variables), graph)
+    if len(chains) < len(variables):
+        raise EmbeddingError(
+            f"{len(variables)} variables exceed the largest clique of {target}, "
+            f"{largest_clique(graph)} variables; shrink the problem, choose a larger "
+            "topology_size, or use embedding_method='minorminer' for a sparse problem")
+    return {v: list(chains[v]) for v in variables}
 
 
 def _chain_break_method(name: str, bqm, chains: dict):
@@ -213,6 +247,10 @@ class DWaveSolver(Solver):
                              doc="Pegasus m / Zephyr m of the emulated graph (16 / 12 by default)"),
         "num_sweeps": Int(1000, low=1, doc="sweeps of the emulator's simulated-annealing child"),
         "embedding_timeout": Float(60.0, low=0, low_open=True, doc="seconds minorminer may search"),
+        "embedding_method": Choice("auto", ("auto", "minorminer", "clique"),
+                                   doc="minorminer's heuristic, busclique's clique embedding (dense "
+                                   "problems), or 'auto': clique when couplings fill 0.3 or more "
+                                   "of all pairs"),
         "cache_embeddings": Bool(True, doc="reuse embeddings per problem structure"),
         "seed": Int(None, low=0, high=2**31 - 1, doc="seeds minorminer and the emulator"),
         "polish": Bool(True, doc="steepest descent on the logical BQM after unembedding"),
@@ -233,13 +271,22 @@ class DWaveSolver(Solver):
             raise BudgetError(
                 f"dwave: {magnitude(size.variables)} logical variables cannot embed in a "
                 f"{kind}({m}) of {magnitude(qubits)} qubits; shrink the problem or use neal")
+        dense = coupling_density(size.variables, size.couplings) >= CLIQUE_DENSITY
+        if params["embedding"] is None and (params["embedding_method"] == "clique" or
+                                            (params["embedding_method"] == "auto" and dense)):
+            fits = largest_clique(_topology_graph(kind, m))
+            if size.variables > fits:
+                raise BudgetError(
+                    f"dwave: {magnitude(size.variables)} densely coupled variables exceed the largest "
+                    f"clique of {kind}({m}), {fits} variables; shrink the problem, raise topology_size "
+                    "(Pegasus up to 32, Zephyr up to 32), or use neal")
         # The emulator anneals the physical graph: at least as long as the logical one.
         check_annealing_size(cls.name, size, params["num_reads"], params["num_sweeps"], 1800.0)
 
     def run(self, bqm, *, num_reads: int, annealing_time: float | None, chain_strength,
             embedding, emulate: str | None, topology_size: int | None, num_sweeps: int,
             embedding_timeout: float, cache_embeddings: bool, seed: int | None, polish: bool,
-            chain_break_method: str):
+            chain_break_method: str, embedding_method: str):
         """Sample the BQM on a QPU or its emulation; chain statistics go into the info."""
         from dwave.system import FixedEmbeddingComposite
 
@@ -247,13 +294,21 @@ class DWaveSolver(Solver):
         child, target, child_params = self._child(emulate, topology_size, num_sweeps, seed,
                                                   annealing_time)
         target_edges = list(child.edgelist)
-        if embedding is None:
+        method = embedding_method
+        if method == "auto":
+            method = ("clique" if coupling_density(len(variables), bqm.num_interactions) >= CLIQUE_DENSITY
+                      and len(variables) > 2 else "minorminer")
+        if embedding is not None:
+            chains, embedding_time, cached, method = _chains_to_embedding(embedding, variables), 0.0, "given", "given"
+        elif method == "clique":
+            start = time.perf_counter()
+            chains = _clique_embedding(variables, self._graph(child, emulate, topology_size), target)
+            embedding_time, cached = time.perf_counter() - start, "busclique"
+        else:
             key = structure_key(bqm, variables, target)
             chains, embedding_time, cached = _find_embedding(
                 bqm, variables, target_edges, key, seed=seed,
                 timeout=embedding_timeout, use_cache=cache_embeddings)
-        else:
-            chains, embedding_time, cached = _chains_to_embedding(embedding, variables), 0.0, "given"
         strength = self._chain_strength(chain_strength)
         sampler = FixedEmbeddingComposite(child, chains)
         with deferred_interrupt() as interrupted:  # the emulator's reads end on Ctrl-C
@@ -285,6 +340,7 @@ class DWaveSolver(Solver):
             "chain_strength": float(np.nan if context.get("chain_strength") is None
                                     else context["chain_strength"]),  # None: no chain to hold
             "embedding_time": embedding_time,
+            "embedding_method": method,
             "embedding_cached": cached,
             "annealing_time": annealing_time,
             "embedding": [chains[v] for v in variables],
@@ -296,6 +352,13 @@ class DWaveSolver(Solver):
         if emulate is None and "timing" in sampleset.info:
             sampleset.info["qpu_timing"] = dict(sampleset.info.pop("timing"))
         return sampleset
+
+    @staticmethod
+    def _graph(child, emulate, topology_size):
+        """The target graph with its topology attributes, which busclique reads."""
+        if emulate is not None:
+            return _topology_graph(emulate, int(topology_size or DEFAULT_TOPOLOGY_SIZE[emulate]))
+        return child.to_networkx_graph()
 
     @staticmethod
     def _chain_strength(chain_strength):

@@ -26,11 +26,13 @@ class Maxset:
     reached: bool              # whether p_min was reached before the solutions ran out
     history: list[dict[str, Any]] = field(default_factory=list)
     rounds: int = 0            # times the solver was asked for more samples
+    reliable: bool = True      # whether the posterior it rests on is (Posterior.reliable)
 
     def to_dict(self) -> dict[str, Any]:
         return {"items": self.items.tolist(), "answer": self.answer.tolist(),
                 "points": int(len(self.items)), "probability": self.probability,
-                "steps": self.steps, "reached": self.reached, "rounds": self.rounds}
+                "steps": self.steps, "reached": self.reached, "rounds": self.rounds,
+                "reliable": self.reliable}
 
 
 def maxset_search(posterior: Posterior, problem, p_min: float = 0.9) -> Maxset:
@@ -58,10 +60,16 @@ class MaxsetPostProcessor(PostProcessor):
                        doc="accumulate aligned solutions until their posterior mass exceeds this"),
         "max_rounds": Int(4, low=0, doc="times to ask the solver for 8x more samples when the "
                                         "solutions run out before p_min"),
+        "budget_seconds": Float(60.0, low=0, low_open=True,
+                                doc="ask for no round of more samples that would end later than this "
+                                "(a round of 8x the samples is taken to last 8x the one before)"),
     }
 
-    def run(self, solution, resolve, *, p_min: float, max_rounds: int):
-        rounds = 0
+    def run(self, solution, resolve, *, p_min: float, max_rounds: int, budget_seconds: float):
+        import time
+
+        rounds, start = 0, time.perf_counter()
+        last = float(solution.info.get("wall_time") or 0.0)  # the solve this one starts from
         while True:
             posterior = solution.extra_of_type(Posterior)
             if posterior is None:
@@ -71,16 +79,24 @@ class MaxsetPostProcessor(PostProcessor):
             found = maxset_search(posterior, solution.problem, p_min)
             if found.reached or rounds == max_rounds:
                 break
+            if time.perf_counter() - start + 8 * last > budget_seconds:
+                break  # the next round would end past the budget
+            before = time.perf_counter()
             larger = resolve.more_samples(8)  # the solutions ran out: ask for more
             if larger is None:
                 break
-            solution, rounds = larger, rounds + 1
+            solution, rounds, last = larger, rounds + 1, time.perf_counter() - before
         found.rounds = rounds
-        if not found.reached:
+        if found.reached and not posterior.reliable:  # its probabilities are overstated
+            found.reached, found.reliable = False, False
+            warnings.warn(f"maxset: the posterior is unreliable (see boltzmann's warning), so "
+                          f"probability {found.probability:.3f} does not show p_min={p_min} is reached; "
+                          "raise the reads or use an exact solver", stacklevel=2)
+        elif not found.reached:
             warnings.warn(f"maxset reached probability {found.probability:.3f}, not p_min={p_min}, "
                           f"after {rounds} rounds of more samples: the {len(posterior.samples)} "
                           f"solutions ran out; raise {resolve.solver.sample_count_parameter or 'the samples'}"
-                          " or max_rounds", stacklevel=2)
+                          ", max_rounds or budget_seconds", stacklevel=2)
         return solution.with_extra(self.name, found)
 
 

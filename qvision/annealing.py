@@ -82,25 +82,21 @@ BATCH_SECONDS = 0.5
 
 
 def _batches(sample, reads: int, seed: int | None, interrupted, estimate: float):
-    """Samplesets of ``reads`` reads in all, from ``sample(k, seed=...)`` calls of ``k``
-    reads each. A run ``estimate``\ d (:func:`~qvision.budget.annealing_seconds`) far below
-    :data:`BATCH_SECONDS` is one call; a longer one times one read first, then goes on in
-    batches of about :data:`BATCH_SECONDS`, and stops early when ``interrupted()``. Batch
-    ``b > 0`` is seeded by ``seed`` and ``b``."""
-    import time
-
-    done, number, per_read = 0, 0, None
-    if 10 * estimate <= BATCH_SECONDS:  # the estimate can be 8x low on small sparse models
-        per_read = BATCH_SECONDS / reads
+    r"""Samplesets of ``reads`` reads in all, from ``sample(k, seed=...)`` calls of ``k``
+    reads each, in batches of about :data:`BATCH_SECONDS` by the run's ``estimate``\ d
+    seconds (:func:`~qvision.budget.annealing_seconds`, taken 8 times over, as it can be that
+    low on small sparse models); stops early when ``interrupted()``. The sizes depend on the
+    estimate alone, never on a clock, so a seed gives the same reads on every machine; a run
+    estimated far below a batch is one call. Batch ``b > 0`` is seeded by ``seed`` and ``b``."""
+    per_read = 8 * estimate / max(reads, 1)
+    size = reads if 10 * estimate <= BATCH_SECONDS else max(1, int(BATCH_SECONDS / max(per_read, 1e-12)))
+    done, number = 0, 0
     while done < reads and not (done and interrupted()):
-        size = 1 if per_read is None else max(1, min(reads - done, int(BATCH_SECONDS / max(per_read, 1e-9))))
         batch_seed = seed if seed is None or number == 0 else int(
             np.random.SeedSequence([seed, number]).generate_state(1)[0] % 2**31)
-        start = time.perf_counter()
-        batch = sample(size, seed=batch_seed)
-        per_read = (time.perf_counter() - start) / size
-        done, number = done + size, number + 1
-        yield batch
+        count = min(size, reads - done)
+        yield sample(count, seed=batch_seed)
+        done, number = done + count, number + 1
 
 
 class AnnealingSolver(Solver):

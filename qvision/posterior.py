@@ -47,6 +47,12 @@ class Posterior:
         return float(self.probabilities[0]) if len(self.probabilities) else 0.0
 
     @property
+    def reliable(self) -> bool:
+        """Whether the sample behind it can be trusted (see the ``boltzmann`` plugin's
+        ``sample_reliability``); exact posteriors always are."""
+        return bool(self.exact or self.info.get("reliable", True))
+
+    @property
     def covered_mass(self) -> float:
         """Posterior mass of the solutions listed (1 unless ``exact`` and some are missing)."""
         return float(self.probabilities.sum())

@@ -157,13 +157,13 @@ def test_post_processors_run_inside_the_bench(tmp_path):
     path = tmp_path / "spec.toml"
     path.write_text('[[problems]]\nkind = "balanced-kmeans"\nseeds = [0]\n'
                     'grid = { points = [9], clusters = [3] }\n'
-                    '[[solvers]]\nname = "neal"\nparams = { num_reads = 200, seed = 0 }\n'
+                    '[[solvers]]\nname = "neal"\nparams = { num_reads = 5000, num_sweeps = 100, seed = 0 }\n'
                     'post = ["lagrange", "boltzmann", "maxset"]\n'
                     'post_params = { lagrange = { base = 0.2 }, maxset = { p_min = 0.8 } }\n')
     row = run_bench(load_spec(path), workers=0, progress=False)[0]
     assert row["post"] == ["lagrange", "boltzmann", "maxset"]
     assert 0 < row["boltzmann_map_probability"] <= 1 and row["maxset_probability"] > 0.8
-    assert row["maxset_reached"] is True and row["maxset_points"] >= 1
+    assert row["maxset_reached"] is True and row["maxset_points"] >= 1 and row["boltzmann_reliable"] is True
     assert row["lagrange_iterations"] >= 1 and row["lagrange_max_multiplier"] > 0
     # every scalar the solver reported is a column, without the bench naming it
     assert row["compile_time"] > 0 and "parameters" not in row

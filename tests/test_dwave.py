@@ -48,8 +48,9 @@ def test_embedding_is_valid_and_cached_per_structure():
     import dwave.graphs
 
     target = dwave.graphs.pegasus_graph(16)
+    # (k-means is dense enough for a clique embedding under 'auto': minorminer's path here)
     first = qvision.solve(generate_clusters((4, 4), seed=0).problem(), solver="dwave",
-                          emulate="pegasus", num_reads=20, seed=0)
+                          emulate="pegasus", num_reads=20, seed=0, embedding_method="minorminer")
     chains = first.info["embedding"]
     # Chains are disjoint, connected in the target, and cover every coupling of the BQM.
     flat = [q for c in chains for q in c]
@@ -63,7 +64,7 @@ def test_embedding_is_valid_and_cached_per_structure():
     assert first.info["embedding_cached"] == "none"
     # Same structure, other points: the embedding is reused.
     second = qvision.solve(generate_clusters((4, 4), seed=1).problem(), solver="dwave",
-                           emulate="pegasus", num_reads=20, seed=0)
+                           emulate="pegasus", num_reads=20, seed=0, embedding_method="minorminer")
     assert second.info["embedding_cached"] == "memory" and second.info["embedding"] == chains
 
 
@@ -108,14 +109,14 @@ def test_a_truncated_embedding_cache_is_named_ignored_and_replaced(cache):
 
     problem = generate_clusters((3, 3), seed=0).problem()
     first = qvision.solve(problem, solver="dwave", emulate="pegasus", num_reads=10, seed=0,
-                          multipliers="provable")
+                          multipliers="provable", embedding_method="minorminer")
     files = list((cache / "embeddings").glob("*.json"))
     assert len(files) == 1 and not list((cache / "embeddings").glob(".*tmp"))
     files[0].write_text(files[0].read_text()[:15])  # cut off, as a kill mid-write once did
     dwave._memory_cache.clear()
     with pytest.warns(UserWarning, match=f"{files[0].name} is damaged"):
         again = qvision.solve(problem, solver="dwave", emulate="pegasus", num_reads=10, seed=0,
-                              multipliers="provable")
+                              multipliers="provable", embedding_method="minorminer")
     assert again.info["embedding_cached"] == "none" and again.feasible
     assert json.loads(files[0].read_text()) == again.info["embedding"]
     assert first.objective == pytest.approx(again.objective)

@@ -387,3 +387,31 @@ def test_qpu_branch_runs_against_mock_dwave_sampler(monkeypatch):
     assert info["physical_qubits"] >= info["logical_variables"] and 0 <= info["chain_break_fraction"] <= 1
     assert solution.feasible
     assert solution.objective == pytest.approx(qvision.solve(problem, solver="exhaustive").objective)
+
+
+def test_a_dense_problem_gets_a_clique_embedding_and_one_too_large_is_refused_at_once():
+    available("dwave")
+    import time
+
+    from qvision.plugins import dwave
+
+    problem = qvision.problems.kmeans.generate_clusters((5, 5, 5), seed=2).problem()
+    program = problem.compile()
+    bqm = program.to_bqm()
+    assert dwave.coupling_density(bqm.num_variables, bqm.num_interactions) >= dwave.CLIQUE_DENSITY
+    solution = qvision.solve(problem, solver="dwave", emulate="pegasus", topology_size=8, seed=0, num_reads=50)
+    info = solution.info
+    assert info["embedding_method"] == "clique" and info["logical_variables"] == program.num_variables
+    qubits = [q for chain in info["embedding"] for q in chain]
+    assert len(set(qubits)) == len(qubits) and solution.feasible
+    fits = dwave.largest_clique(dwave._topology_graph("pegasus", 4))
+    assert fits < program.num_variables
+    start = time.perf_counter()
+    with pytest.raises(qvision.BudgetError, match=f"largest clique of pegasus\\(4\\), {fits} variables"):
+        qvision.solve(problem, solver="dwave", emulate="pegasus", topology_size=4, seed=0)
+    assert time.perf_counter() - start < 5  # refused before any embedding is tried (needs ~0.1 s)
+    sparse = dimod.BinaryQuadraticModel({i: 0.1 * i for i in range(12)}, {(i, i + 1): -1.0 for i in range(11)},
+                                        0.0, "BINARY")
+    chain = qvision.sampler("dwave", **SAMPLER_PARAMS["dwave"]).sample(sparse)
+    assert chain.info["embedding_method"] == "minorminer"
+    assert chain.first.energy == pytest.approx(dimod.ExactSolver().sample(sparse).first.energy)

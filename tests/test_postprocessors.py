@@ -120,9 +120,10 @@ def test_boltzmann_resample_adds_the_alternatives_of_a_run_stopping_at_the_poste
     exact = qvision.solve(problem, "exhaustive", num_samples=300, temperature=4.0,
                           post=["boltzmann"])
     common = dict(num_reads=2000, num_sweeps=30, seed=0)
-    plain = qvision.solve(problem, "neal", **common, post=["boltzmann"])
+    as_solved = {"regime": "as-solved"}  # the reads of the solve itself, no sampling draw
+    plain = qvision.solve(problem, "neal", **common, post=["boltzmann"], post_params={"boltzmann": as_solved})
     resampled = qvision.solve(problem, "neal", **common, post=["boltzmann"],
-                              post_params={"boltzmann": {"resample": True, "resample_factor": 2}})
+                              post_params={"boltzmann": {**as_solved, "resample": True, "resample_factor": 2}})
     temperature = problem.posterior_temperature(1.0)
     assert resampled.info["resampled_beta_range"][1] == pytest.approx(1 / temperature)
     assert resampled.result.num_reads == plain.result.num_reads * 3
@@ -162,14 +163,13 @@ def test_lagrange_uses_the_first_solve_and_counts_every_sampler_run(monkeypatch)
 
 
 @pytest.mark.parametrize("solver, params", [("exhaustive", {"num_samples": 400}),
-                                            ("neal", {"num_reads": 1000, "num_sweeps": 30,
-                                                      "seed": 0, "multipliers": 8.0})])
+                                            ("neal", {"seed": 0, "num_reads": 6000, "multipliers": 8.0})])
 def test_maxset_reaches_p_min_and_its_points_agree_across_the_solutions_used(solver, params):
     problem = generate_clusters((5, 5, 5), seed=3).problem()
     sol = qvision.solve(problem, solver=solver, **params, post=["boltzmann", "maxset"],
                         post_params={"maxset": {"p_min": 0.9}})
     found, posterior = sol.maxset, sol.posterior
-    assert found.reached and found.probability >= 0.9
+    assert found.reached and found.probability >= 0.9 and posterior.reliable
     assert found.probability == pytest.approx(posterior.probabilities[:found.steps].sum())
     map_labels = problem.labels_of(posterior.samples[0])[0]
     np.testing.assert_array_equal(found.answer, map_labels[found.items])
