@@ -144,7 +144,7 @@ class AnnealingSolver(Solver):
             for reads, schedule, run_seed, states in runs:
                 if samplesets and interrupted():
                     break
-                for batch in _batches(lambda k, seed=run_seed: sampler.sample(
+                for batch in _batches(lambda k, seed: sampler.sample(
                         bqm, num_reads=k, num_sweeps=num_sweeps,
                         beta_range=None if schedule is None else tuple(schedule), seed=seed, **states),
                         reads, run_seed, interrupted,

@@ -76,11 +76,10 @@ class PenaltyComposite(dimod.ComposedSampler):
             from .slack import with_slack_variables
 
             slacked = self.sample_program(with_slack_variables(program), multipliers=multipliers, **parameters)
-            back = Result.from_samples(program, slacked.samples[:, :program.num_variables],
-                                       energies=slacked.energies, num_occurrences=slacked.num_occurrences,
-                                       info={**slacked.info, "slack_variables": slacked.samples.shape[1]
-                                             - program.num_variables})
-            return back
+            n = program.num_variables  # the slack bits come after the program's variables
+            return Result.from_samples(program, slacked.samples[:, :n], energies=slacked.energies,
+                                       num_occurrences=slacked.num_occurrences,
+                                       info={**slacked.info, "slack_variables": slacked.samples.shape[1] - n})
         if MULTIPLIERS.is_default(multipliers):
             result, history = escalate(program, lambda lam: self._sample_at(program, lam, parameters))
             result.info.update(multiplier_rounds=len(history), multiplier_history=history)
@@ -135,9 +134,6 @@ class PenaltyComposite(dimod.ComposedSampler):
         parameters.pop("multipliers", None)
         binary = bqm if bqm.vartype is dimod.BINARY else bqm.change_vartype(dimod.BINARY, inplace=False)
         result = self._sample_at(from_bqm(binary), np.zeros(0), parameters)
-        samples = result.samples.astype(np.int8)
-        if bqm.vartype is dimod.SPIN:
-            samples = 2 * samples - 1
-        return dimod.SampleSet.from_samples_bqm((samples, result.variables), bqm,
-                                                num_occurrences=result.num_occurrences,
-                                                info=dict(result.info))
+        sampleset = dimod.SampleSet.from_samples_bqm((result.samples.astype(np.int8), result.variables), binary,
+                                                     num_occurrences=result.num_occurrences, info=dict(result.info))
+        return sampleset if bqm.vartype is dimod.BINARY else sampleset.change_vartype(dimod.SPIN, inplace=False)

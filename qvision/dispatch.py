@@ -15,7 +15,6 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-
 from .errors import PluginError
 from .jsonable import jsonable
 from .multipliers import multiplier_summary

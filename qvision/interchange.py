@@ -132,7 +132,7 @@ def from_cqm(cqm) -> BinaryProgram:
     linear = np.zeros(n)
     np.add.at(linear, columns, values)
     quadratic = sp.csr_matrix((weights, (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    rows = {"eq": ([], [], [], []), "ineq": ([], [], [], [])}  # row ids, columns, values, rhs
+    rows: dict[str, list] = {"eq": [], "ineq": []}  # (columns, values, rhs, name) per row
     exclusions, exclusion_names = [], []
     soft = set(cqm._soft) if cqm.num_soft_constraints else set()  # dimod has no public test
     for label, comparison in cqm.constraints.items():
@@ -144,7 +144,6 @@ def from_cqm(cqm) -> BinaryProgram:
         rhs = float(comparison.rhs) - float(lhs.offset)
         cols, vals, qpairs, qweights, _ = _quadratic_model_arrays(lhs, index)
         _check_finite(f"cqm constraint {label!r}", np.concatenate([vals, qweights, [rhs]]))
-        vals = vals[vals != 0] if len(qpairs) else vals
         if len(qpairs):
             if (len(qpairs) == 1 and not np.any(vals) and rhs == 0 and qweights[0] > 0
                     and sense in ("==", "<=")):
@@ -154,29 +153,32 @@ def from_cqm(cqm) -> BinaryProgram:
             raise ValidationError("cqm", f"constraint {label!r} is quadratic",
                                   "qvision takes linear constraints and exclusions z_i z_j = 0 "
                                   "only; linearise it or move it into the objective as a penalty")
-        cols, vals = cols[vals != 0] if len(cols) else cols, vals[vals != 0]
+        cols, vals = cols[vals != 0], vals[vals != 0]
         if sense == ">=":
             vals, rhs = -vals, -rhs
-        kind = "eq" if sense == "==" else "ineq"
-        ids, all_cols, all_vals, rhs_list = rows[kind]
-        ids.append(np.full(len(cols), len(rhs_list)))
-        all_cols.append(cols)
-        all_vals.append(vals)
-        rhs_list.append((rhs, str(label)))
+        rows["eq" if sense == "==" else "ineq"].append((cols, vals, rhs, str(label)))
+    return _assembled(variables, quadratic, linear, offset, rows, exclusions, exclusion_names)
+
+
+def _assembled(variables: list, quadratic, linear: np.ndarray, offset: float, rows: dict[str, list],
+               exclusions: list, exclusion_names: list[str]) -> BinaryProgram:
+    """The program of a reader's pieces: ``rows["eq"]`` and ``rows["ineq"]`` hold one
+    ``(columns, values, rhs, name)`` per row (``<=`` for inequalities)."""
+    n = len(variables)
 
     def matrix(kind):
-        ids, cols, vals, rhs = rows[kind]
-        if not rhs:
+        if not rows[kind]:
             return None, None, None
-        built = sp.csr_matrix((np.concatenate(vals), (np.concatenate(ids), np.concatenate(cols))),
-                              shape=(len(rhs), n))
-        return built, np.array([r for r, _ in rhs]), [name for _, name in rhs]
+        ids = np.concatenate([np.full(len(c), k) for k, (c, _, _, _) in enumerate(rows[kind])])
+        built = sp.csr_matrix((np.concatenate([v for _, v, _, _ in rows[kind]]),
+                               (ids, np.concatenate([c for c, _, _, _ in rows[kind]]))),
+                              shape=(len(rows[kind]), n))
+        return built, np.array([r for _, _, r, _ in rows[kind]]), [name for *_, name in rows[kind]]
 
     eq, eq_rhs, eq_names = matrix("eq")
     ineq, ineq_rhs, ineq_names = matrix("ineq")
     return BinaryProgram(variables, quadratic, linear, offset, eq_matrix=eq, eq_rhs=eq_rhs,
-                         eq_names=eq_names, ineq_matrix=ineq, ineq_rhs=ineq_rhs,
-                         ineq_names=ineq_names,
+                         eq_names=eq_names, ineq_matrix=ineq, ineq_rhs=ineq_rhs, ineq_names=ineq_names,
                          exclusions=np.array(exclusions, dtype=np.int64).reshape(-1, 2),
                          exclusion_names=exclusion_names)
 
@@ -233,16 +235,18 @@ def _restore(program: BinaryProgram, mapping: dict, where: Path) -> BinaryProgra
     """``program`` (read under the written names) under its original labels and in its
     original order of variables and rows (readers order them as they meet them)."""
     try:
-        columns = [program.variables.index(v) for v in mapping["variables"]] \
-            if len(mapping["variables"]) == program.num_variables else None
+        if len(mapping["variables"]) != program.num_variables:
+            raise ValidationError("labels file", f"{where} names {len(mapping['variables'])} variables, "
+                                  f"the model has {program.num_variables}", "export the model again")
+        column = {v: k for k, v in enumerate(program.variables)}
+        columns = [column[v] for v in mapping["variables"]]
         variables = [ast.literal_eval(mapping["variables"][v]) for v in program.variables]
         names = [mapping["constraints"][c] for c in program.constraint_names]
     except (KeyError, TypeError, ValueError, SyntaxError) as error:
+        if isinstance(error, ValidationError):
+            raise
         raise ValidationError("labels file", f"{where} does not match the model ({error!r} not in it)",
                               "delete it to read the model under its own names, or export again") from None
-    if columns is None:
-        raise ValidationError("labels file", f"{where} names {len(mapping['variables'])} variables, the "
-                              f"model has {program.num_variables}", "export the model again")
     rank = {name: k for k, name in enumerate(mapping["constraints"])}
     r, s = len(program.eq_names), len(program.ineq_names)
     eq_rows = sorted(range(r), key=lambda i: rank[program.eq_names[i]])
@@ -285,7 +289,7 @@ def _read_scip(path: Path) -> BinaryProgram:
     model.hideOutput()
     try:
         model.readProblem(str(path))
-    except (OSError, Exception) as error:  # SCIP raises a bare Exception on a parse error
+    except Exception as error:  # SCIP raises a bare Exception on a parse error, OSError on I/O
         raise ValidationError("model file", f"SCIP cannot read {path} ({error})",
                               "check that it is a valid LP or MPS file") from None
     scip_vars = model.getVars()
@@ -370,23 +374,8 @@ def _read_scip(path: Path) -> BinaryProgram:
     if epigraph:
         raise ValidationError("model file", f"variable {next(iter(epigraph))!r} of {path} is continuous",
                               "qvision solves binary programs")
-
-    def matrix(kind):
-        if not rows[kind]:
-            return None, None, None
-        ids = np.concatenate([np.full(len(c), k) for k, (c, _, _, _) in enumerate(rows[kind])])
-        built = sp.csr_matrix((np.concatenate([v for _, v, _, _ in rows[kind]]),
-                               (ids, np.concatenate([c for c, _, _, _ in rows[kind]]))),
-                              shape=(len(rows[kind]), n))
-        return built, np.array([r for _, _, r, _ in rows[kind]]), [name for *_, name in rows[kind]]
-
-    eq, eq_rhs, eq_names = matrix("eq")
-    ineq, ineq_rhs, ineq_names = matrix("ineq")
     quadratic = sp.csr_matrix((quad_vals, (quad_rows, quad_cols)), shape=(n, n))
-    return BinaryProgram(variables, quadratic, linear, offset, eq_matrix=eq, eq_rhs=eq_rhs,
-                         eq_names=eq_names, ineq_matrix=ineq, ineq_rhs=ineq_rhs, ineq_names=ineq_names,
-                         exclusions=np.array(exclusions, dtype=np.int64).reshape(-1, 2),
-                         exclusion_names=exclusion_names)
+    return _assembled(variables, quadratic, linear, offset, rows, exclusions, exclusion_names)
 
 
 def _read_json_qubo(path: Path):

@@ -28,7 +28,7 @@ sp = lazy_module("scipy.sparse")
 if TYPE_CHECKING:
     import dimod
 
-__all__ = ["BinaryProgram", "FeasibleSpace", "Multipliers", "product_chunks"]
+__all__ = ["BinaryProgram", "FeasibleSpace", "Multipliers", "product_chunks", "columns_of"]
 
 Multipliers = Union[float, Sequence[float], np.ndarray, Mapping[str, float], None]
 
@@ -94,6 +94,17 @@ def _names(names, count: int, prefix: str, field: str) -> list[str]:
         raise ValidationError(field, f"has {len(names)} names for {count} rows",
                               "give exactly one name per row")
     return names
+
+
+def columns_of(variables: Sequence[Hashable], labels: Sequence[Hashable], field: str) -> np.ndarray:
+    """Where each of ``variables`` sits among ``labels`` (columns of samples so labelled);
+    a variable missing from ``labels`` is a :class:`ValidationError` naming ``field``."""
+    position = {v: k for k, v in enumerate(labels)}
+    try:
+        return np.fromiter((position[v] for v in variables), dtype=np.int64, count=len(variables))
+    except KeyError as missing:
+        raise ValidationError(field, f"lack variable {missing.args[0]!r}",
+                              "give a value for every variable of the program") from None
 
 
 class BinaryProgram:
@@ -520,15 +531,7 @@ class BinaryProgram:
         Labels that are not program variables (slack or auxiliary variables a sampler
         added) are dropped; a program variable missing from ``labels`` is an error.
         """
-        samples = np.asarray(samples)
-        position = {v: k for k, v in enumerate(labels)}
-        try:
-            columns = np.fromiter((position[v] for v in self.variables), dtype=np.int64,
-                                  count=self.num_variables)
-        except KeyError as missing:
-            raise ValidationError("samples", f"lack variable {missing.args[0]!r}",
-                                  "sample every variable of the program") from None
-        return samples[:, columns]
+        return np.asarray(samples)[:, columns_of(self.variables, labels, "samples")]
 
     def __repr__(self) -> str:
         return (f"BinaryProgram({self.num_variables} variables, {self.couplings.nnz} couplings, "

@@ -186,11 +186,11 @@ def _check_solver(cls) -> str:
         raise PluginError(f"consumes is {consumes!r}{hint}; use one of {', '.join(CONSUMES)}")
     if consumes == "problem" and not cls.problem_types:
         raise PluginError("consumes 'problem' but declares no problem_types")
+    if getattr(cls, "parameters_on_demand", False):
+        return cls.name  # read from the wrapped sampler when first asked for, not here
     # An annealer's inherited run takes a warm start (initial_state, its start_beta_range,
     # from the dispatcher, and warm_share, declared by the annealers that take one) even
     # where the solver is never given one.
-    if getattr(cls, "parameters_on_demand", False):
-        return cls.name  # read from the wrapped sampler when first asked for, not here
     start = frozenset({"start_beta_range"})
     _check_parameters(cls, cls.run_parameters(),
                       ignored=start if cls.takes_initial_states else

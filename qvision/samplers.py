@@ -27,7 +27,8 @@ import numpy as np
 import dimod
 
 from .errors import UnsupportedProblemError, ValidationError
-from .params import Param, _json
+from .params import Param, _json, _Reject
+from .program import columns_of
 from .registry import get_solver
 from .solver import Solver
 
@@ -140,11 +141,7 @@ def _first_state(states, variables: list, vartype) -> np.ndarray:
     array, labels = dimod.as_samples(states)
     if not len(array):
         raise ValidationError("initial_states", "is empty", "give at least one state")
-    position = {v: k for k, v in enumerate(labels)}
-    missing = [v for v in variables if v not in position]
-    if missing:
-        raise ValidationError("initial_states", f"lack variable {missing[0]!r}", "give a value for every variable")
-    row = array[0, [position[v] for v in variables]].astype(float)
+    row = array[0, columns_of(variables, labels, "initial_states")].astype(float)
     return (row + 1) / 2 if vartype is dimod.SPIN else row
 
 
@@ -163,7 +160,7 @@ class Passthrough(Param):
     def _parse(self, text):
         try:
             return _json(text)
-        except Exception:  # not JSON: the text itself
+        except _Reject:  # not JSON: the text itself
             return text
 
     def invalid_examples(self) -> list[Any]:
@@ -233,15 +230,9 @@ def dimod_solver(sampler_path: str, *, name: str, summary: str = "", parameters:
     >>> sorted(cls.declared_parameters())
     ['multipliers']
     """
-    module = sampler_path.partition(":")[0]
-    declared = dict(parameters or {})
-
-    Adapted = type("Adapted", (DimodSolver,), {"declared": declared, "_read": None})
-    Adapted.__name__ = Adapted.__qualname__ = "".join(part.title() for part in name.replace("_", "-").split("-")) + "Solver"
-    Adapted.name = name
-    Adapted.summary = summary or f"{sampler_path} through the dimod adapter"
-    Adapted.sampler_path = sampler_path
-    Adapted.sampler_args = dict(sampler_args or {})
-    Adapted.required_modules = required_modules if required_modules is not None else (module,)
-    Adapted.extra = extra
-    return Adapted
+    class_name = "".join(part.title() for part in name.replace("_", "-").split("-")) + "Solver"
+    return type(class_name, (DimodSolver,), {
+        "name": name, "summary": summary or f"{sampler_path} through the dimod adapter",
+        "sampler_path": sampler_path, "sampler_args": dict(sampler_args or {}),
+        "declared": dict(parameters or {}), "_read": None, "extra": extra,
+        "required_modules": (sampler_path.partition(":")[0],) if required_modules is None else required_modules})
