@@ -41,6 +41,8 @@ if __name__ == "__main__":
     section("samplers_mot.toml", "`qvision bench benchmarks/samplers_mot.toml --workers 2`.")
     section("samplers_mot_exclusion.toml",
             "`qvision bench benchmarks/samplers_mot_exclusion.toml --workers 2`.")
+    section("qpu.toml", "`qvision bench benchmarks/qpu.toml --workers 2`.")
+    section("qpu_mot.toml", "`qvision bench benchmarks/qpu_mot.toml --workers 2`.")
     section("regularisation.toml", "`qvision bench benchmarks/regularisation.toml --workers 1`.")
     section("regularisation_mot.toml",
             "`qvision bench benchmarks/regularisation_mot.toml --workers 1`.")

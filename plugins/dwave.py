@@ -23,7 +23,7 @@ from qvision.budget import BudgetError, ProblemSize, check_annealing_size, magni
 from qvision.files import write_text_atomic
 from qvision.interrupt import deferred_interrupt
 from qvision.hookspecs import hookimpl
-from qvision.params import Bool, Choice, Float, Int, OneOf, Typed
+from qvision.params import Bool, Choice, Float, Int, OneOf, Seq, Typed
 from qvision.solver import Solver
 
 # Advantage systems are Pegasus P16; Advantage2 systems are Zephyr Z12 (t = 4).
@@ -208,6 +208,20 @@ def _chain_break_method(name: str, bqm, chains: dict):
     return getattr(chain_breaks, name)
 
 
+def logical_beta_range(bqm) -> list[float]:
+    """dwave-samplers' ``[hot, cold]`` rule on the logical BQM, for the embedded anneal.
+
+    On balanced k-means (45 points, seeds 0-2, clique embedding on pegasus(16)) the answer
+    after polishing is 5.7 / 3.4 / 8.9 % above the best known, against 6.7 / 3.4 / 14.7 %
+    with the embedded BQM's own range; the chain-break fractions (0.58 / 0.44 / 0.47) do
+    not change.
+    """
+    from dwave.samplers.sa.sampler import default_beta_range
+
+    hot, cold = (float(b) for b in default_beta_range(bqm))
+    return [hot, max(hot, cold)]
+
+
 def qpu_sampler():
     """The QPU's sampler (``DWaveSampler()``); tests put ``MockDWaveSampler`` here."""
     from dwave.system import DWaveSampler
@@ -218,9 +232,22 @@ def qpu_sampler():
 class DWaveSolver(Solver):
     """Quantum annealing of the penalised BQM through minor embedding.
 
-    Chains are held at dwave-system's uniform torque compensation of the logical BQM;
-    samples are unembedded by ``chain_break_method`` (majority vote by default), with the chain-break rates in ``info``, and by
-    default polished on the logical BQM (see :func:`_polished`).
+    Both knobs that decide how the embedded anneal behaves are read off the logical BQM, for
+    the emulator and the QPU alike, and reported in ``info``:
+
+    - the chain strength is dwave-system's uniform torque compensation of the logical BQM
+      (``chain_strength``);
+    - the emulator's schedule (``beta_range``) is dwave-samplers' rule applied to the
+      logical BQM, not the embedded one. The embedded BQM's rule puts the hot end where a
+      whole chain bond is accepted half the time and the cold end where a sliver of a split
+      linear bias is, so most sweeps run where only chains move or nothing does (45-point
+      k-means: β from 1.9e-4 to 3.3 embedded, from 2.9e-4 to 0.26 logical). A QPU runs its
+      own schedule (``annealing_time``); ``beta_range`` is refused there.
+
+    The emulator anneals the embedded (physical) BQM, chains included, so chain breaks and
+    their cost are measured rather than assumed away. Samples are unembedded by
+    ``chain_break_method`` (majority vote by default), with the chain-break rates in
+    ``info``, and by default polished on the logical BQM (see :func:`_polished`).
     """
 
     name = "dwave"
@@ -246,6 +273,9 @@ class DWaveSolver(Solver):
         "topology_size": Int(None, low=1, high=32,
                              doc="Pegasus m / Zephyr m of the emulated graph (16 / 12 by default)"),
         "num_sweeps": Int(1000, low=1, doc="sweeps of the emulator's simulated-annealing child"),
+        "beta_range": Seq(Float(low=0, low_open=True), length=2, optional=True, increasing=True,
+                          doc="the emulator's [hot, cold] inverse temperatures (default: the "
+                          "logical BQM's, see DWaveSolver)"),
         "embedding_timeout": Float(60.0, low=0, low_open=True, doc="seconds minorminer may search"),
         "embedding_method": Choice("auto", ("auto", "minorminer", "clique"),
                                    doc="minorminer's heuristic, busclique's clique embedding (dense "
@@ -286,13 +316,19 @@ class DWaveSolver(Solver):
     def run(self, bqm, *, num_reads: int, annealing_time: float | None, chain_strength,
             embedding, emulate: str | None, topology_size: int | None, num_sweeps: int,
             embedding_timeout: float, cache_embeddings: bool, seed: int | None, polish: bool,
-            chain_break_method: str, embedding_method: str):
+            chain_break_method: str, embedding_method: str, beta_range: list[float] | None):
         """Sample the BQM on a QPU or its emulation; chain statistics go into the info."""
         from dwave.system import FixedEmbeddingComposite
 
+        if emulate is None and beta_range is not None:
+            raise ValidationError("beta_range", "is the emulator's schedule; a QPU anneals on its own",
+                                  "drop beta_range, or set annealing_time for a QPU")
         variables = list(bqm.variables)
         child, target, child_params = self._child(emulate, topology_size, num_sweeps, seed,
                                                   annealing_time)
+        if emulate is not None:
+            beta_range = list(beta_range or logical_beta_range(bqm))
+            child_params["beta_range"] = beta_range
         target_edges = list(child.edgelist)
         method = embedding_method
         if method == "auto":
@@ -343,6 +379,7 @@ class DWaveSolver(Solver):
             "embedding_method": method,
             "embedding_cached": cached,
             "annealing_time": annealing_time,
+            "beta_range": beta_range if emulate is not None else None,
             "embedding": [chains[v] for v in variables],
             "polished": polish,
             "chain_break_method": chain_break_method,

@@ -75,8 +75,12 @@ def time_to_target(row: dict[str, Any], target: float = 0.99) -> float | None:
     return per_read * math.log(1 - target) / math.log(1 - p)
 
 
+# Facts some solvers report of their own (an embedded anneal's chains): averaged, and given
+# a column, only where a row has them.
+OPTIONAL_MEANS = {"chain_break_fraction": ("chain breaks", ".2f"),
+                  "max_chain_length": ("longest chain", ".3g")}
 _SUMMARY_FIELDS = ("instances", "errors", "infrastructure_errors", "wall_time", "gap_to_best",
-                   "solved", "proven", "p_optimum", "feasible_fraction", "tts99")
+                   "solved", "proven", "p_optimum", "feasible_fraction", "tts99", *OPTIONAL_MEANS)
 
 
 def _other_axes(summary: list[dict[str, Any]], x: str) -> list[str]:
@@ -139,6 +143,7 @@ def summarise(rows: list[dict[str, Any]], x: str) -> list[dict[str, Any]]:
             "p_optimum": _mean(r.get("p_optimum") for r in ok),
             "feasible_fraction": _mean(r.get("feasible_fraction") for r in ok),
             "tts99": _median(r.get("tts99") for r in ok),
+            **{field: _mean(r.get(field) for r in ok) for field in OPTIONAL_MEANS},
         })
     return summary
 
@@ -175,7 +180,8 @@ _COLUMNS = ("instances", "errors", "time (s)", "gap to best", "solved", "proven 
 def format_table(summary: list[dict[str, Any]], x: str) -> str:
     """The summary as a Markdown table, one column per grouping axis."""
     axes = [x] + _other_axes(summary, x)
-    header = ["solver", *axes, *_COLUMNS]
+    optional = [f for f in OPTIONAL_MEANS if any(s.get(f) is not None for s in summary)]
+    header = ["solver", *axes, *_COLUMNS, *(OPTIONAL_MEANS[f][0] for f in optional)]
     lines = ["| " + " | ".join(_cell(h) for h in header) + " |",
              "|---|" + "---:|" * (len(header) - 1)]
     for s in summary:
@@ -186,7 +192,8 @@ def format_table(summary: list[dict[str, Any]], x: str) -> str:
                      f"{_fmt(s['wall_time'])} | {_fmt_gap(s['gap_to_best'])} | {_fmt(s['solved'], '.0%')} | "
                      f"{_fmt(s['proven'], '.0%')} | "
                      f"{_fmt(s['p_optimum'], '.3f')} | {_fmt(s['feasible_fraction'], '.2f')} | "
-                     f"{_fmt_time(s['tts99'])} |")
+                     f"{_fmt_time(s['tts99'])} |" + "".join(
+                         f" {_fmt(s.get(f), OPTIONAL_MEANS[f][1])} |" for f in optional))
     return "\n".join(lines)
 
 

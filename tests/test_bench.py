@@ -331,3 +331,25 @@ def test_time_to_target_is_the_fewest_reads_that_hit_with_99_percent():
     assert time_to_target({"status": "optimal", "wall_time": 3.0, "gap_to_best": 0.0}) == 3.0
     assert time_to_target({"status": "time_limit", "wall_time": 3.0, "gap_to_best": 0.2}) == math.inf
     assert time_to_target({"status": "error", "wall_time": None}) is None
+
+
+def test_chain_statistics_get_columns_only_where_a_solver_reports_them():
+    """Mean chain-break fraction per row group from the rows themselves, and no empty column
+    in a table whose solvers have no chains."""
+    from qvision.bench_report import format_table, summarise
+
+    def row(label, seed, **facts):
+        return {"label": label, "seed": seed, "instance_params": {"points": 30}, "status": "sampled",
+                "wall_time": 1.0, "gap_to_best": 0.0, "feasible_fraction": 0.5, "tts99": 1.0, **facts}
+
+    chained = [row("qpu", 0, chain_break_fraction=0.2, max_chain_length=7),
+               row("qpu", 1, chain_break_fraction=0.5, max_chain_length=9), row("sa", 0)]
+    summary = {s["label"]: s for s in summarise(chained, "points")}
+    assert summary["qpu"]["chain_break_fraction"] == pytest.approx(0.35)
+    assert summary["qpu"]["max_chain_length"] == pytest.approx(8.0)
+    assert summary["sa"]["chain_break_fraction"] is None
+    table = format_table(list(summary.values()), "points")
+    assert table.splitlines()[0].endswith("| chain breaks | longest chain |")
+    assert "| 0.35 | 8 |" in table and all(line.count("|") == table.splitlines()[0].count("|")
+                                           for line in table.splitlines())
+    assert "chain breaks" not in format_table(summarise([row("sa", 0)], "points"), "points")

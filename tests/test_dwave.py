@@ -120,3 +120,33 @@ def test_a_truncated_embedding_cache_is_named_ignored_and_replaced(cache):
     assert again.info["embedding_cached"] == "none" and again.feasible
     assert json.loads(files[0].read_text()) == again.info["embedding"]
     assert first.objective == pytest.approx(again.objective)
+
+
+def test_the_emulator_anneals_the_embedded_bqm_on_the_logical_bqms_schedule(monkeypatch):
+    """The schedule passed to the physical anneal is dwave-samplers' rule on the logical
+    BQM (at the run's multipliers), not on the embedded one, which chain bonds make hotter
+    at the hot end; a schedule the caller gives is used as given. Chains are in the
+    annealed BQM: it has more variables than the logical one."""
+    from dwave.samplers import SimulatedAnnealingSampler
+    from dwave.samplers.sa.sampler import default_beta_range
+
+    seen = []
+    original = SimulatedAnnealingSampler.sample
+
+    def spy(self, bqm, **kwargs):
+        seen.append((bqm, kwargs.get("beta_range")))
+        return original(self, bqm, **kwargs)
+
+    monkeypatch.setattr(SimulatedAnnealingSampler, "sample", spy)
+    problem = generate_clusters((4, 4), seed=5).problem()
+    sol = qvision.solve(problem, solver="dwave", emulate="pegasus", seed=2, num_reads=20,
+                        multipliers="provable")
+    logical = sol.program.to_bqm(sol.info["multipliers"])
+    embedded, used = seen[-1]
+    assert embedded.num_variables == sol.info["physical_qubits"] > logical.num_variables
+    np.testing.assert_allclose(used, default_beta_range(logical))
+    assert sol.info["beta_range"] == pytest.approx(list(used))
+    assert default_beta_range(embedded)[0] < used[0]  # the embedded rule would start hotter
+    given = qvision.solve(problem, solver="dwave", emulate="pegasus", seed=2, num_reads=5,
+                          beta_range=[0.01, 3.0])
+    assert list(seen[-1][1]) == [0.01, 3.0] and given.info["beta_range"] == [0.01, 3.0]

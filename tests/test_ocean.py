@@ -383,6 +383,9 @@ def test_qpu_branch_runs_against_mock_dwave_sampler(monkeypatch):
     info = solution.info
     assert info["emulated"] is False and info["target"] == "MockDWaveSampler"
     assert info["annealing_time"] == 20.0 and "qpu_access_time" in info["qpu_timing"]
+    assert info["beta_range"] is None  # a QPU runs its own schedule; only the emulator takes one
+    with pytest.raises(qvision.ValidationError, match="beta_range"):
+        qvision.solve(problem, solver="dwave", num_reads=5, beta_range=[0.1, 1.0])
     assert info["logical_variables"] == problem.compile().num_variables
     assert info["physical_qubits"] >= info["logical_variables"] and 0 <= info["chain_break_fraction"] <= 1
     assert solution.feasible
