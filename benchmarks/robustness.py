@@ -6,8 +6,8 @@ a rerun skips rows already there (``--fresh`` starts over), so a killed run resu
 
 Development inputs (what models and defaults were chosen on): every cell of
 :data:`~qvision.problems.mot.conditions.DEVELOPMENT_MATRIX` applied to TUD-Campus ground
-truth and four clean walker sequences (seeds 7000 + 10·cell + source; the fourth a two-way
-pavement), plus TUD-Campus's
+truth and five clean walker sequences (seeds 7000 + 10·cell + source; the fourth a two-way
+pavement, the fifth people walking in groups, added after the models were trained), plus TUD-Campus's
 shipped tracker output. Held out (reported, never tuned on): TUD-Stadtmitte's tracker
 output and Stadtmitte ground truth under four matrix cells with seeds 9000 + cell. (Its
 failures were diagnosed once, which is where the edge and crossing rules of re-identification
@@ -164,7 +164,7 @@ def main(argv=None) -> int:
     for line in sorted(skipped):
         print(f"skipped {line}", file=sys.stderr)
     lines = [f"Machine: {machine()}.", "",
-             "Each cell: the mean over its sources (TUD-Campus ground truth and four walker sequences, one a two-way pavement, "
+             "Each cell: the mean over its sources (TUD-Campus ground truth and five walker sequences, one a two-way pavement, one of people walking in groups, "
              "under the cell's detector; TUD-Campus's shipped tracker output for \"tracker output\"). "
              "Peers as in the peer table, at defaults, one obvious tuning, and their own examples' "
              "settings; \"best peer\" is the best of them in that cell.", "",

@@ -352,6 +352,34 @@ def test_pavement_walkers_keep_to_their_lines_and_walk_both_ways():
         walker_sequence(paths=-1)
 
 
+def test_walkers_in_groups_walk_side_by_side_and_never_on_one_spot():
+    """``groups``: some people share another's entry, lifetime and velocity and walk a
+    step of 0.4-0.9 box widths beside them, so their boxes overlap for as long as both are
+    seen; a run of companions walks in a row, never two on one spot; without groups the
+    random stream (and so every earlier sequence) is untouched."""
+    from qvision.problems.mot.features import box_iou
+    from qvision.problems.mot.walkers import walker_sequence
+
+    gt = clean_walkers(11, people=14, groups=0.4)
+    tracks = {p: (gt.frames[gt.ids == p], gt.boxes[gt.ids == p]) for p in np.unique(gt.ids)}
+    companions = 0
+    for p, (frames, boxes) in tracks.items():
+        for q, (other_frames, other_boxes) in tracks.items():
+            common, i, j = np.intersect1d(frames, other_frames, return_indices=True)
+            if q <= p or len(common) < 10:
+                continue
+            offset = (boxes[i, 0] + boxes[i, 2] / 2 - other_boxes[j, 0] - other_boxes[j, 2] / 2) / other_boxes[j, 2]
+            assert np.abs(offset).mean() > 0.2 or box_iou(boxes[i], other_boxes[j]).mean() < 0.3, (p, q)
+            if box_iou(boxes[i], other_boxes[j]).min() > 0:  # overlapping in every shared frame
+                companions += 1
+                assert frames[0] == other_frames[0]  # same entry (one may walk out of the image first)
+    assert companions >= 3
+    plain = walker_sequence(seed=3)
+    np.testing.assert_array_equal(walker_sequence(seed=3, groups=0.0).boxes, plain.boxes)
+    with pytest.raises(ValidationError, match="groups"):
+        walker_sequence(groups=1.5)
+
+
 def test_a_track_that_hops_to_another_person_is_cut_there():
     """Walker A goes left and is hidden from frame 20; walker B, coming the other way,
     was first seen at frames 5-14 and is then missed until frame 20, where A's track

@@ -277,23 +277,25 @@ def random_conditions(rng: np.random.Generator) -> DetectorConditions:
 
 
 def clean_walkers(seed: int, frames: int = 150, people: int = 10, speed: float = 0.006,
-                  paths: int = 0) -> MOTData:
+                  paths: int = 0, groups: float = 0.0) -> MOTData:
     """Ground truth of a synthetic walker sequence: every box of every person, occluded or
     not, exact (as MOTChallenge ground truth is), confidence 1."""
     from .walkers import walker_sequence
 
     data = walker_sequence(frames=frames, people=people, speed=speed, drop_rate=0.0, stretches=0.0, jitter=0.0,
-                           false_positives=0.0, occlusion=1.0, paths=paths, seed=seed)
+                           false_positives=0.0, occlusion=1.0, paths=paths, groups=groups, seed=seed)
     return MOTData(data.frames, data.ids + 1, data.boxes, np.ones(len(data)))
 
 
 def development_sources() -> dict[str, MOTData]:
-    """Ground truth the matrix is applied to: TUD-Campus and four walker sequences (seeds
-    7100-7103, used for nothing else; the third a slow, dense crowd whose people cross, the
-    fourth a two-way pavement where people of one size pass head on)."""
+    """Ground truth the matrix is applied to: TUD-Campus and five walker sequences (seeds
+    7100-7104, used for nothing else; the third a slow, dense crowd whose people cross, the
+    fourth a two-way pavement where people of one size pass head on, the fifth people who
+    walk in groups, side by side, their boxes overlapping as long as both are seen)."""
     from .motchallenge import read_mot, sample_sequence
 
     return {"TUD-Campus": read_mot(sample_sequence("TUD-Campus")["gt"]),
             "walkers 7100": clean_walkers(7100), "walkers 7101": clean_walkers(7101, people=14),
             "walkers 7102": clean_walkers(7102, people=20, speed=0.004),
-            "walkers 7103 (pavement)": clean_walkers(7103, frames=180, people=12, speed=0.005, paths=2)}
+            "walkers 7103 (pavement)": clean_walkers(7103, frames=180, people=12, speed=0.005, paths=2),
+            "walkers 7104 (groups)": clean_walkers(7104, people=12, groups=0.3)}

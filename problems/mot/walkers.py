@@ -22,7 +22,7 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
                     height: float = 480.0, speed: float = 0.006, drop_rate: float = 0.1,
                     stretches: float = 1.0, jitter: float = 0.04,
                     false_positives: float = 0.05, occlusion: float = 0.5,
-                    depth: float = 0.25, paths: int = 0,
+                    depth: float = 0.25, paths: int = 0, groups: float = 0.0,
                     seed: int | None = None) -> MOTData:
     """Detections of ``people`` walkers over ``frames`` frames, with their ids.
 
@@ -30,7 +30,10 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
     constant velocity (``speed`` × image width per frame on average, slowly drifting) and
     leaves when out of the image or at the end of a random lifetime. ``depth`` scales the
     vertical part of the velocity (towards or away from the camera); ``paths`` > 0 puts
-    everyone on that many lines across the frame, walking either way (a pavement). A box is hidden while
+    everyone on that many lines across the frame, walking either way (a pavement). ``groups``
+    is the share of people who walk with the person before them, side by side (a step of
+    0.4–0.9 box widths apart, same entry, velocity and lifetime, their own sway): friends
+    walking together, whose boxes overlap for as long as both are seen. A box is hidden while
     a nearer box covers more than ``occlusion`` of it. The detector then misses each box
     with ``drop_rate``, misses ``stretches`` runs of 3–15 frames per person on average,
     jitters corners by ``jitter`` × size, and adds ``false_positives`` boxes per true box
@@ -49,6 +52,8 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
     if min(speed, stretches, jitter, false_positives, depth, paths) < 0:
         raise ValidationError("speed/stretches/jitter/false_positives/depth/paths", "has a negative value",
                               "use values >= 0")
+    if not 0 <= groups <= 1:
+        raise ValidationError("groups", f"is {groups!r}", "use a share of people in [0, 1]")
     rng = np.random.default_rng(seed)
     t = np.arange(frames)
     enter = np.where(rng.random(people) < 1 / 3, 0, rng.integers(0, frames, people))
@@ -61,6 +66,18 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
         lines = rng.uniform(0.45, 0.95, paths) * height
         start[:, 1] = lines[rng.integers(0, paths, people)] + rng.normal(0, 0.01 * height, people)
         velocity[:, 1] *= 0.1
+    # person k walks beside person k - 1 (runs of them make groups of 3+); no draw without
+    # groups, so the sequences of every seed stay what they were before groups existed
+    follows = np.flatnonzero(rng.random(people) < groups) if groups > 0 else np.zeros(0, dtype=int)
+    follows = follows[follows > 0]
+    side = rng.choice([-1.0, 1.0], people) if len(follows) else None
+    for k in follows:
+        enter[k], leave[k], velocity[k] = enter[k - 1], leave[k - 1], velocity[k - 1]
+        if k - 1 in follows:
+            side[k] = side[k - 1]  # a group of three or more walks in a row, not on one spot
+        box_width = 0.4 * height * (0.1 + 0.35 * start[k - 1, 1] / height)  # as drawn below
+        start[k] = start[k - 1] + [side[k] * rng.uniform(0.4, 0.9) * box_width,
+                                   rng.normal(0, 0.01 * height)]
     drift = rng.normal(0, 0.02 * speed * width, (people, frames, 2)).cumsum(axis=1)
     steps = np.clip(t[None] - enter[:, None], 0, None)
     feet = start[:, None] + velocity[:, None] * steps[..., None] + drift   # (people, frames, 2)
