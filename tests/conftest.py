@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+import qvision
 from qvision.problems.kmeans import generate_clusters
 
 
@@ -18,3 +19,28 @@ def small_task():
 def all_states(n: int) -> np.ndarray:
     """Every binary vector of length n, one per row."""
     return ((np.arange(1 << n)[:, None] >> np.arange(n)) & 1).astype(float)
+
+
+def plugin_registering(cls):
+    """A plugin object whose ``register_solvers`` hook registers ``cls``."""
+    class Plugin:
+        @qvision.hookimpl
+        def register_solvers(self, register):
+            register(cls)
+    return Plugin()
+
+
+@pytest.fixture
+def registered_solver():
+    """``registered_solver(cls)`` registers ``cls`` through a run-time plugin for this test;
+    it is unregistered when the test ends, pass or fail."""
+    plugins = []
+
+    def register(cls):
+        plugin = plugin_registering(cls)
+        qvision.register_plugin(plugin)
+        plugins.append(plugin)
+
+    yield register
+    for plugin in plugins:
+        qvision.unregister_plugin(plugin)

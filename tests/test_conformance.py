@@ -43,7 +43,7 @@ def test_kit_optima_agree_with_the_exhaustive_solver():
             case.optimum)
 
 
-def test_kit_catches_a_wrong_solver():
+def test_kit_catches_a_wrong_solver(registered_solver):
     class Wrong(qvision.Solver):
         name = "wrong-for-test"
         consumes = "program"
@@ -54,15 +54,6 @@ def test_kit_catches_a_wrong_solver():
             return qvision.Result.from_samples(
                 program, rng.integers(0, 2, size=(3, program.num_variables)))
 
-    class Plugin:
-        @qvision.hookimpl
-        def register_solvers(self, register):
-            register(Wrong)
-
-    plugin = Plugin()
-    qvision.register_plugin(plugin)
-    try:
-        with pytest.raises(AssertionError):
-            check_solver("wrong-for-test")
-    finally:
-        qvision.registry.unregister_plugin(plugin)
+    registered_solver(Wrong)
+    with pytest.raises(AssertionError):
+        check_solver("wrong-for-test")

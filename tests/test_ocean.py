@@ -174,24 +174,13 @@ def test_composite_hands_a_warm_start_to_a_child_that_takes_initial_states():
     assert result.objectives[result.best_index] == -1.0 and result.info["multipliers"] == 3.0
 
 
-def test_any_dimod_sampler_registers_as_a_solver_through_one_adapter():
-    cls = qvision.dimod_solver("dimod:ExactSolver", name="dimod-exact-for-test")
+def test_any_dimod_sampler_registers_as_a_solver_through_one_adapter(registered_solver):
+    from qvision.testing import check_solver
 
-    class Plugin:
-        @qvision.hookimpl
-        def register_solvers(self, register):
-            register(cls)
-
-    plugin = Plugin()
-    qvision.register_plugin(plugin)
-    try:
-        from qvision.testing import check_solver
-
-        assert check_solver("dimod-exact-for-test")
-        declared = qvision.get_solver("dimod-exact-for-test").declared_parameters()
-        assert set(declared) == {"multipliers"}  # ExactSolver takes no parameters
-    finally:
-        qvision.unregister_plugin(plugin)
+    registered_solver(qvision.dimod_solver("dimod:ExactSolver", name="dimod-exact-for-test"))
+    assert check_solver("dimod-exact-for-test")
+    declared = qvision.get_solver("dimod-exact-for-test").declared_parameters()
+    assert set(declared) == {"multipliers"}  # ExactSolver takes no parameters
     tabu = qvision.get_solver("tabu")
     assert {"num_reads", "timeout", "tenure", "num_restarts"} <= set(tabu.declared_parameters())
     with pytest.raises(qvision.QvisionError, match="timeout"):

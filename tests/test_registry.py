@@ -12,6 +12,8 @@ from qvision import hookspecs
 from qvision.params import Int
 from qvision.problems.kmeans import BalancedKMeans
 
+from conftest import plugin_registering
+
 
 @pytest.fixture
 def problem():
@@ -75,16 +77,8 @@ class AllZeros(qvision.Solver):
         return qvision.Result.from_samples(program, np.zeros((repeat, program.num_variables)))
 
 
-def _plugin_registering(cls):
-    class Plugin:
-        @qvision.hookimpl
-        def register_solvers(self, register):
-            register(cls)
-    return Plugin()
-
-
 def test_third_party_plugin_registers_and_unregisters(problem):
-    plugin = _plugin_registering(AllZeros)
+    plugin = plugin_registering(AllZeros)
     qvision.register_plugin(plugin, name="third-party-test")
     try:
         assert "all-zeros" in qvision.solvers()
@@ -112,7 +106,7 @@ def _broken(**attributes):
     ({"consumes": "problem"}, "declares no problem_types"),
 ])
 def test_a_class_that_breaks_the_contract_is_refused_naming_the_plugin(attributes, message):
-    plugin = _plugin_registering(_broken(**attributes))
+    plugin = plugin_registering(_broken(**attributes))
     with pytest.warns(UserWarning), pytest.raises(qvision.PluginError) as error:
         qvision.register_plugin(plugin, name="broken-plugin")
     assert message in str(error.value) and "broken-plugin" in str(error.value)
@@ -121,7 +115,7 @@ def test_a_class_that_breaks_the_contract_is_refused_naming_the_plugin(attribute
 
 def test_registering_something_that_is_not_a_solver_class_is_refused():
     with pytest.warns(UserWarning), pytest.raises(qvision.PluginError, match="not a subclass"):
-        qvision.register_plugin(_plugin_registering(int), name="registers-int")
+        qvision.register_plugin(plugin_registering(int), name="registers-int")
 
 
 def test_a_misspelt_hook_is_refused_naming_the_plugin_and_the_right_hook():
@@ -145,7 +139,7 @@ def test_a_run_that_returns_none_is_a_plugin_error_naming_the_solver(problem):
         def run(self, program, *, repeat):
             return None
 
-    plugin = _plugin_registering(ReturnsNothing)
+    plugin = plugin_registering(ReturnsNothing)
     qvision.register_plugin(plugin, name="returns-nothing-plugin")
     try:
         with pytest.raises(qvision.PluginError, match="'returns-nothing'.*returned NoneType"):
@@ -157,7 +151,7 @@ def test_a_run_that_returns_none_is_a_plugin_error_naming_the_solver(problem):
 def test_a_second_plugin_with_the_same_name_is_refused_and_the_first_kept(problem):
     clone = type("Clone", (AllZeros,), {"name": "exhaustive"})
     with pytest.warns(UserWarning), pytest.raises(qvision.PluginError, match="registered twice"):
-        qvision.register_plugin(_plugin_registering(clone), name="clone-plugin")
+        qvision.register_plugin(plugin_registering(clone), name="clone-plugin")
     assert qvision.get_solver("exhaustive").__name__ == "ExhaustiveSolver"
 
 
