@@ -87,6 +87,11 @@ def one(config: str, seed: int, exact: bool, setting: str = "15/3/2") -> dict:
     return row
 
 
+def map_gap(row: dict) -> float:
+    """How far a row's posterior puts the exact MAP solution from its exact probability."""
+    return abs(row["probability_of_exact_map"] - row["exact_map_probability"])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--tasks", type=int, default=15, help="tasks of 15/3/2 per sampler")
@@ -115,7 +120,7 @@ def main() -> None:
                     and "exact_map_probability" in r and r["seed"] < FIRST_SEED + counts[setting]]
             if not mine:
                 continue
-            gaps = [abs(r["probability_of_exact_map"] - r["exact_map_probability"]) for r in mine]
+            gaps = [map_gap(r) for r in mine]
             real = [1 - r["exact_map_probability"] / r["probability_of_exact_map"] if r["probability_of_exact_map"]
                     else 1.0 for r in mine]
             lines.append(f"| {config} | {setting} | {len(mine)} | {np.mean(gaps):.3f} | {np.max(gaps):.3f} | "
@@ -127,8 +132,8 @@ def main() -> None:
     mean_p = float(np.mean([r["map_probability"] for r in calibration]))
     accuracy = float(np.mean([r["map_is_truth"] for r in calibration]))
     table = "\n".join(lines)
-    judged = {flag: [abs(r["probability_of_exact_map"] - r["exact_map_probability"]) for r in rows
-                     if "exact_map_probability" in r and r["reliable"] == flag] for flag in (True, False)}
+    judged = {flag: [map_gap(r) for r in rows if "exact_map_probability" in r and r["reliable"] == flag]
+              for flag in (True, False)}
     trust = " ".join(f"Posteriors that call themselves {'reliable' if flag else 'unreliable'}: {len(gaps)}, "
                      f"MAP probability off by {np.mean(gaps):.3f} on average, {np.max(gaps):.3f} at worst."
                      for flag, gaps in judged.items() if gaps)

@@ -208,13 +208,14 @@ def _chain_break_method(name: str, bqm, chains: dict):
     return getattr(chain_breaks, name)
 
 
-def logical_beta_range(bqm) -> list[float]:
+def emulator_beta_range(bqm) -> list[float]:
     """dwave-samplers' ``[hot, cold]`` rule on the logical BQM, for the embedded anneal.
 
-    On balanced k-means (45 points, seeds 0-2, clique embedding on pegasus(16)) the answer
-    after polishing is 5.7 / 3.4 / 8.9 % above the best known, against 6.7 / 3.4 / 14.7 %
-    with the embedded BQM's own range; the chain-break fractions (0.58 / 0.44 / 0.47) do
-    not change.
+    It spends the sweeps where the logical problem is resolved rather than where nothing
+    moves; on the answers it is about neutral. Balanced k-means, 45 points, clique embedding
+    on pegasus(16), gap to the best known after polishing: seeds 0-2 (where it was tried)
+    5.7 / 3.4 / 8.9 % against 6.7 / 3.4 / 14.7 % with the embedded BQM's own range; seeds
+    3-7 mean 29 % (worst 85 %) against 28 % (worst 94 %). Chain-break fractions do not change.
     """
     from dwave.samplers.sa.sampler import default_beta_range
 
@@ -327,7 +328,7 @@ class DWaveSolver(Solver):
         child, target, child_params = self._child(emulate, topology_size, num_sweeps, seed,
                                                   annealing_time)
         if emulate is not None:
-            beta_range = list(beta_range or logical_beta_range(bqm))
+            beta_range = list(beta_range or emulator_beta_range(bqm))
             child_params["beta_range"] = beta_range
         target_edges = list(child.edgelist)
         method = embedding_method
@@ -379,7 +380,7 @@ class DWaveSolver(Solver):
             "embedding_method": method,
             "embedding_cached": cached,
             "annealing_time": annealing_time,
-            "beta_range": beta_range if emulate is not None else None,
+            "beta_range": beta_range,  # None on a QPU, which refuses one
             "embedding": [chains[v] for v in variables],
             "polished": polish,
             "chain_break_method": chain_break_method,
