@@ -415,3 +415,145 @@ def test_one_walker_is_never_cut_for_jitter_or_a_slow_turn(seed):
     boxes += rng.normal(0, 0.1, boxes.shape) * np.tile(boxes[:, 2:], 2)
     keep = rng.random(80) > 0.3    # and 30 % missed
     assert set(split_identity_hops(np.zeros(keep.sum(), int), t[keep], boxes[keep]).tolist()) == {0}
+
+
+# -- smoothing boxes over time ------------------------------------------------------------
+
+def _line_fit_at(frames, values, at, half_window):
+    """The least-squares line through (frames, values) within half_window of ``at``, by
+    numpy's own polynomial fit: the reference for the cumulative-sum windows."""
+    near = np.abs(frames - at) <= half_window
+    if near.sum() < 2 or np.ptp(frames[near]) == 0:
+        return values[near].mean(axis=0)
+    return np.array([np.polyval(np.polyfit(frames[near], column, 1), at) for column in values[near].T])
+
+
+def test_smoothed_boxes_are_each_window_s_least_squares_line():
+    from qvision.problems.mot.smoothing import smooth_tracks
+
+    rng = np.random.default_rng(0)
+    frames = np.r_[np.sort(rng.choice(60, 40, replace=False)), np.sort(rng.choice(60, 25, replace=False))]
+    ids = np.r_[np.full(40, 3), np.full(25, 7)]
+    boxes = np.vstack([_walker(frames[:40], 100, 3), _walker(frames[40:], 400, -2)])
+    boxes += rng.normal(0, 4, boxes.shape)
+    tracks = MOTData(frames, ids, boxes, rng.random(65))
+    smoothed = smooth_tracks(tracks, 4)
+    assert sorted(zip(smoothed.frames.tolist(), smoothed.ids.tolist())) == sorted(zip(frames.tolist(), ids.tolist()))
+    for f, i, box, conf in zip(smoothed.frames, smoothed.ids, smoothed.boxes, smoothed.conf):
+        own = ids == i
+        np.testing.assert_allclose(box, _line_fit_at(frames[own], boxes[own], f, 4), atol=1e-6)
+        assert conf == tracks.conf[own & (frames == f)][0]     # confidences travel with their box
+
+
+def test_smoothing_brings_jittered_boxes_closer_and_leaves_a_steady_walk_alone():
+    from qvision.problems.mot.features import box_iou as iou
+    from qvision.problems.mot.smoothing import smooth_tracks
+
+    t = np.arange(100)
+    truth = _walker(t, 50, 3)
+    exact = smooth_tracks(MOTData(t, np.ones(100, int), truth, np.ones(100)), 4)
+    np.testing.assert_allclose(exact.boxes, truth, atol=1e-6)        # constant velocity is kept
+    rng = np.random.default_rng(1)
+    noisy = truth + rng.normal(0, 0.1, truth.shape) * np.tile(truth[:, 2:], 2)
+    smoothed = smooth_tracks(MOTData(t, np.ones(100, int), noisy, np.ones(100)), 4)
+    before, after = iou(noisy, truth), iou(smoothed.boxes, truth)      # box by box
+    assert after.mean() > before.mean() + 0.05 and (after >= 0.5).mean() > (before >= 0.5).mean()
+    assert smooth_tracks(MOTData(t, np.ones(100, int), noisy, np.ones(100)), 0).boxes.tolist() == noisy.tolist()
+
+
+def test_smoothing_is_refused_with_a_bad_window(tmp_path):
+    from qvision.problems.mot.smoothing import smooth_tracks
+
+    tracks = MOTData(np.arange(5), np.ones(5, int), _walker(np.arange(5), 0, 1), np.ones(5))
+    for bad in (-1, 1.5):
+        with pytest.raises(ValidationError, match="half_window"):
+            smooth_tracks(tracks, bad)
+        with pytest.raises(ValidationError, match="smooth"):
+            track_detections(tracks, smooth=bad, workers=0, progress=False)
+    empty = smooth_tracks(MOTData(np.zeros(0, int), np.zeros(0, int), np.zeros((0, 4)), np.zeros(0)), 3)
+    assert len(empty) == 0
+    run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
+                                       capture_output=True, text=True, timeout=600)
+    seq = tmp_path / "TUD-Campus"
+    assert run("sample", "TUD-Campus", "--out", str(seq)).returncode == 0
+    for args in (["--smooth", "-1"], ["--smooth", "x"], ["--smooth", "2.5"]):
+        bad = run("track", str(seq), *args)
+        assert bad.returncode == 2 and "Traceback" not in bad.stderr, args
+        assert len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+
+
+# -- a detector's double boxes at a track's ends -------------------------------------------
+
+def _shadow_ends_by_loops(labels, frames, boxes, longest):
+    """trim_shadow_ends written as plain loops over tracks and their boxes (the reference)."""
+    from qvision.problems.mot.features import box_iou as iou
+
+    out = labels.copy()
+    ids = [t for t in np.unique(labels) if t >= 0]
+    size = {t: int((labels == t).sum()) for t in ids}
+    rank = {}  # box -> how many boxes of its track lie between it and the nearer end
+    for t in ids:
+        rows = sorted(np.flatnonzero(labels == t), key=lambda i: frames[i])
+        for k, i in enumerate(rows):
+            rank[i] = min(k, len(rows) - 1 - k)
+    def on_longer(i):
+        others = np.flatnonzero((frames == frames[i]) & (labels >= 0) & (labels != labels[i]))
+        return any(size[labels[j]] > size[labels[i]] and rank[j] < longest and iou(boxes[i], boxes[j]) > 0.3
+                   for j in others)
+    for t in ids:
+        rows = sorted(np.flatnonzero(labels == t), key=lambda i: frames[i])
+        for run in (rows, rows[::-1]):
+            k = 0
+            while k < len(run) and on_longer(run[k]):
+                k += 1
+            if 0 < k <= longest and k < len(run):
+                out[run[:k]] = -1
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_shadow_ends_match_the_loops(seed):
+    from qvision.problems.mot.duplicates import trim_shadow_ends
+
+    rng = np.random.default_rng(seed)
+    frames = np.sort(rng.integers(0, 25, 90))
+    boxes = np.column_stack([rng.uniform(0, 120, 90), np.zeros(90), np.full(90, 30.0), np.full(90, 60.0)])
+    labels = rng.integers(-1, 6, 90)
+    for longest in (1, 3, 5):
+        np.testing.assert_array_equal(trim_shadow_ends(labels, frames, boxes, longest=longest),
+                                      _shadow_ends_by_loops(labels, frames, boxes, longest))
+
+
+def test_a_track_that_ends_on_a_double_box_is_rejoined_and_a_crossing_is_not_cut():
+    from qvision.problems.mot.duplicates import trim_shadow_ends
+    from qvision.problems.mot.reconnect import DECIDED_GAP
+
+    # the person, seen from frame 10, is missed in frames 28-29; their track then takes the
+    # detector's double boxes in frames 30-32, while a new track picks the person up there
+    t = np.arange(60)
+    person = _walker(t, 50, 3)
+    double = person[30:33] + np.array([8.0, 4.0, 0, 0])
+    frames = np.r_[t[10:28], t[30:33], t[30:]]
+    boxes = np.vstack([person[10:28], double, person[30:]])
+    labels = np.r_[np.zeros(21, int), np.ones(30, int)]
+    trimmed = trim_shadow_ends(labels, frames, boxes)
+    assert (trimmed[18:21] == -1).all() and (trimmed[:18] == 0).all() and (trimmed[21:] == 1).all()
+    joined = reconnect_fragments(trimmed, frames, boxes, min_gap=DECIDED_GAP)
+    assert len(set(joined[joined >= 0].tolist())) == 1
+    assert len(set(reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP).tolist())) == 2  # overlap: no join
+    # a person passing in front of another who then vanishes: the passer's boxes are
+    # mid-track, so the vanishing one's last boxes are the person's, not doubles
+    passer = _walker(t, 20, 4)
+    frames, boxes = np.r_[t[:40], t[:33]], np.vstack([passer[:40], person[:33]])
+    labels = np.r_[np.zeros(40, int), np.ones(33, int)]
+    assert box_iou(passer[28:33], person[28:33]).min() > 0.3
+    np.testing.assert_array_equal(trim_shadow_ends(labels, frames, boxes), labels)
+    # two people crossing overlap in the middle of both tracks: nothing is cut
+    a, b = _walker(t, 50, 3), _walker(t, 230, -3)
+    frames, boxes = np.r_[t, t], np.vstack([a, b])
+    labels = np.r_[np.zeros(60, int), np.ones(60, int)]
+    np.testing.assert_array_equal(trim_shadow_ends(labels, frames, boxes), labels)
+    # a short track that sits wholly on a longer one is left for drop_shadow_tracks
+    frames, boxes = np.r_[t, t[10:14]], np.vstack([a, a[10:14] + 3])
+    labels = np.r_[np.zeros(60, int), np.ones(4, int)]
+    np.testing.assert_array_equal(trim_shadow_ends(labels, frames, boxes), labels)

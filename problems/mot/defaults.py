@@ -5,7 +5,8 @@ from qvision.params import Choice
 
 __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
            "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
-           "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "MAX_HORIZON"]
+           "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "MAX_HORIZON",
+           "DEFAULT_SMOOTH", "MAX_SMOOTH"]
 
 # Δf_max everywhere in the family (problem, windowed tracking, CLI). On the development
 # matrix (benchmarks/robustness.py) 5 gave the same mean IDF1 margin over the best peer as 3
@@ -44,10 +45,19 @@ DEFAULT_HORIZON = 50
 # On TUD-Campus windows this cut SCIP's time 2-3x at the same IDF1 on noisy ground truth.
 DEFAULT_MIN_SCORE = -0.9
 
+# Frames either side of a box that the line it is replaced by is fitted on
+# (:mod:`.smoothing`). On four cells of the development matrix (benchmarks/robustness.py)
+# 2, 4, 6 and 10 gave jitter 10 % 90.8-90.9 IDF1 against 87.0 unsmoothed, base 96.9-97.0
+# against 96.8, TUD-Campus tracker output 62.8 (2, 4) or 63.1 (6, 10); on the whole matrix
+# 4 raised the mean margin over the best peer from +4.30 to +4.62 and the worst cell from
+# -6.7 to -2.75, with no cell down.
+DEFAULT_SMOOTH = 4
+
 # Budgets on the size knobs (the CLI's and the generator's): beyond them a window is
 # millions of couplings, not a tracking problem.
 MAX_GAP = 1000
 MAX_TRACKS = 1000
 MAX_HORIZON = 100_000
+MAX_SMOOTH = 10_000
 MAX_GENERATED_FRAMES = 10_000
 MAX_GENERATED_DETECTIONS = 1000

@@ -16,6 +16,7 @@ import numpy as np
 from .linking import renumber_by_first_detection
 from .motion import to_cxcywh
 from .reconnect import END_DETECTIONS
+from .windowed import window_lines
 
 __all__ = ["split_identity_hops", "velocity_jumps", "MAX_VELOCITY_CHANGE", "MIN_FIT"]
 
@@ -30,30 +31,6 @@ __all__ = ["split_identity_hops", "velocity_jumps", "MAX_VELOCITY_CHANGE", "MIN_
 MAX_VELOCITY_CHANGE = 0.09
 # Detections each line is fitted on at least.
 MIN_FIT = 4
-
-
-def _window_sums(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Sums of ``values`` (rows) over ``[lo, hi)`` for every position, by cumulative sums."""
-    total = np.concatenate([np.zeros((1,) + values.shape[1:]), np.cumsum(values, axis=0)])
-    return total[hi] - total[lo]
-
-
-def _lines(t: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-    """Least-squares lines of ``x`` over ``t`` on the rows ``[lo, hi)`` of every window:
-    their slopes, the squared residuals they leave (summed over columns), and how many
-    rows each window has."""
-    n = (hi - lo).astype(float)
-    st = _window_sums(t, lo, hi)
-    stt = _window_sums(t * t, lo, hi)
-    sx = _window_sums(x, lo, hi)
-    stx = _window_sums(t[:, None] * x, lo, hi)
-    sxx = _window_sums(x * x, lo, hi)
-    spread = n * stt - st * st
-    with np.errstate(divide="ignore", invalid="ignore"):
-        covariance = n[:, None] * stx - st[:, None] * sx
-        slope = np.where(spread[:, None] > 0, covariance / spread[:, None], 0.0)
-        residual = sxx - sx * sx / n[:, None] - np.where(spread[:, None] > 0, covariance ** 2 / (n * spread)[:, None], 0.0)
-    return slope, np.nan_to_num(residual).sum(axis=1), n
 
 
 def velocity_jumps(labels, frames, boxes, *, window: int = END_DETECTIONS):
@@ -76,12 +53,12 @@ def velocity_jumps(labels, frames, boxes, *, window: int = END_DETECTIONS):
     t = frames[rows].astype(float)
     t = t - t.mean()  # conditioning of the sums
     state = to_cxcywh(np.asarray(boxes, dtype=float)[rows])
-    before, residual_before, n_before = _lines(t, state[:, :2], np.maximum(start, position - window), position)
-    after, residual_after, n_after = _lines(t, state[:, :2], position, np.minimum(stop, position + window))
+    before = window_lines(t, state[:, :2], np.maximum(start, position - window), position)
+    after = window_lines(t, state[:, :2], position, np.minimum(stop, position + window))
     height = np.maximum(state[:, 3], 1e-6)
-    change = np.linalg.norm(after - before, axis=1) / height
-    residual = (residual_before + residual_after) / height ** 2
-    return rows, change, (n_before >= MIN_FIT) & (n_after >= MIN_FIT), residual
+    change = np.linalg.norm(after.slope - before.slope, axis=1) / height
+    residual = (before.residual + after.residual) / height ** 2
+    return rows, change, (before.count >= MIN_FIT) & (after.count >= MIN_FIT), residual
 
 
 def split_identity_hops(labels, frames, boxes, *, max_change: float = MAX_VELOCITY_CHANGE) -> np.ndarray:

@@ -15,11 +15,12 @@ from qvision.files import check_output_folder, staged_folder
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
 from .filling import fill_gaps
+from .smoothing import smooth_tracks
 from .linking import link_tracks
-from .duplicates import drop_shadow_tracks
-from .reconnect import reconnect_fragments
+from .duplicates import drop_shadow_tracks, trim_shadow_ends
+from .reconnect import DECIDED_GAP, reconnect_fragments
 from .defaults import (BASELINE, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
-                       DEFAULT_WINDOW, DETECTIONS)
+                       DEFAULT_SMOOTH, DEFAULT_WINDOW, DETECTIONS)
 from .crossings import repair_crossings
 from .hops import split_identity_hops
 from .motion import motion_tracker, track_velocities
@@ -90,7 +91,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                      max_part: int | float = DEFAULT_MAX_PART, encoding: str = "auto",
                      link: bool = True, reconnect: bool = True, horizon: int = DEFAULT_HORIZON,
                      drop_duplicates: bool = True, crossings: bool = True, hops: bool = True,
-                     fill: bool = True,
+                     fill: bool = True, smooth: int = DEFAULT_SMOOTH,
                      workers: int | None = None,
                      scheduler: str | None = None, progress: bool = True,
                      **solver_params) -> TrackOutput:
@@ -105,23 +106,29 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     :func:`~.linking.link_tracks`); ``hops`` cuts tracks where their velocity jumps (one
     track running on from one person to another, :func:`~.hops.split_identity_hops`);
     ``reconnect`` then joins fragments of one person across
-    gaps of up to ``horizon`` frames by their motion (:func:`~.reconnect.reconnect_fragments`),
+    gaps of more than :data:`~.reconnect.DECIDED_GAP` and up to ``horizon`` frames by their motion (:func:`~.reconnect.reconnect_fragments`),
     ``crossings`` gives two tracks that cross back the continuations their motion either
     side leads to (:func:`~.crossings.repair_crossings`), and ``drop_duplicates`` removes
-    tracks that sit on another track's boxes most of their life (a detector firing twice on one person, :func:`~.duplicates.drop_shadow_tracks`).
+    tracks that sit on another track's boxes most of their life (a detector firing twice on one person, :func:`~.duplicates.drop_shadow_tracks`)
+    and, before re-identification, the few first or last boxes of a track that sit on a
+    longer one (:func:`~.duplicates.trim_shadow_ends`).
     ``max_age`` is the classical trackers': frames a track
     may go unseen. Pairs scored below ``min_score`` get no coupling. ``split``: a window
     that stops at its time limit is solved again in halves, and ``components`` solves each
     window as its independent parts, halving windows with a part over ``max_part``
     detections; ``encoding`` picks the parts' binary programs (see :func:`~.tracking.track`). ``fill`` adds
     interpolated boxes for the frames missed inside each track
-    (:func:`~.filling.fill_gaps`, confidence −2).
+    (:func:`~.filling.fill_gaps`, confidence −2); before that, ``smooth`` replaces each
+    box by the constant-velocity line through its track's boxes within that many frames
+    of it (:func:`~.smoothing.smooth_tracks`; 0 keeps the detector's boxes).
     """
     BASELINE.ensure(baseline, "track_detections", "baseline")
     if not (np.isfinite(min_score) and -1.0 <= min_score <= 1.0):
         raise ValidationError("min_score", f"is {min_score!r}", "use a score in [-1, 1], e.g. -0.9")
     if not float(max_age).is_integer() or max_age < 1:
         raise ValidationError("max_age", f"is {max_age!r}", "use at least 1 frame")
+    if not float(smooth).is_integer() or smooth < 0:
+        raise ValidationError("smooth", f"is {smooth!r}", "use a whole number of frames, 0 for none")
     start = time.perf_counter()
     windows: list[dict[str, Any]] = []
     name = None
@@ -144,9 +151,11 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
             labels = link_tracks(labels, detections.frames, motion, int(max_age), min_gap=max_gap)
         if hops:
             labels = split_identity_hops(labels, detections.frames, detections.boxes)
+        if drop_duplicates:  # a piece cut off its double boxes can then be re-identified
+            labels = trim_shadow_ends(labels, detections.frames, detections.boxes)
         if reconnect:
             labels = reconnect_fragments(labels, detections.frames, detections.boxes,
-                                         min_gap=max_gap, horizon=int(horizon))
+                                         min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon))
         if crossings:
             labels = repair_crossings(labels, detections.frames, detections.boxes)
         if drop_duplicates:
@@ -155,6 +164,8 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     kept = labels >= 0
     result = MOTData(detections.frames[kept], labels[kept] + 1, detections.boxes[kept],
                      detections.conf[kept])
+    if smooth:
+        result = smooth_tracks(result, int(smooth))
     if fill:
         result = fill_gaps(result)
     lo, hi = detections.frame_range

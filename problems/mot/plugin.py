@@ -9,7 +9,8 @@ from qvision.cli import int_at_least, number_at_least
 from qvision.hookspecs import hookimpl
 
 from .defaults import (BASELINE, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART,
-                       DEFAULT_MIN_SCORE, DEFAULT_WINDOW, DETECTIONS, FILLED_CONF, MAX_GAP, MAX_HORIZON,
+                       DEFAULT_MIN_SCORE, DEFAULT_SMOOTH, DEFAULT_WINDOW, DETECTIONS, FILLED_CONF, MAX_GAP, MAX_HORIZON,
+                       MAX_SMOOTH,
                        MAX_TRACKS)
 
 
@@ -79,7 +80,7 @@ def _track(args) -> int:
                    min_score=args.min_score, warm_start=not args.no_warm_start,
                    split=not args.no_split, components=not args.whole_windows,
                    encoding=args.encoding,
-                   link=not args.no_link, fill=not args.no_fill,
+                   link=not args.no_link, fill=not args.no_fill, smooth=args.smooth,
                    reconnect=not args.no_reconnect, horizon=args.horizon,
                    drop_duplicates=not args.keep_duplicates, crossings=not args.no_crossings,
                    hops=not args.no_hops,
@@ -189,6 +190,10 @@ def register_commands(cli):
                      "(by default they are dropped as a detector's double boxes)")
     trk.add_argument("--no-fill", action="store_true",
                      help="only label the given boxes: no interpolated boxes (confidence -2) in a track's gaps")
+    trk.add_argument("--smooth", type=int_at_least(0, MAX_SMOOTH, why="a window longer than any sequence"),
+                     default=DEFAULT_SMOOTH, metavar="FRAMES",
+                     help="replace each box by the constant-velocity line through its track's boxes "
+                     "within FRAMES frames of it (detector box noise averaged out; 0: the given boxes)")
     trk.add_argument("--no-split", action="store_true",
                      help="keep a window that stops at its time limit as it is, instead of solving it again in halves")
     trk.add_argument("--whole-windows", action="store_true",

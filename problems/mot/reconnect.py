@@ -18,7 +18,16 @@ from .defaults import DEFAULT_HORIZON
 from .linking import renumber_by_first_detection
 from .motion import to_cxcywh
 
-__all__ = ["reconnect_fragments", "fragment_links", "end_motion", "two_way_errors", "at_edge_moving_out"]
+__all__ = ["reconnect_fragments", "fragment_links", "end_motion", "two_way_errors", "at_edge_moving_out",
+           "DECIDED_GAP"]
+# Gaps of up to this many frames are left as the problem and the hop cuts decided them; the
+# pipeline re-examines longer ones by motion even within ``Δf_max``, where noisy boxes
+# (jitter, a detector's double box taking a person's track for a frame) make the problem
+# start a new track. On the development matrix (after smoothing) 1 gained 1.4 IDF1 under
+# 10 % jitter and 2.1 with 35 % misses and near false positives (mean margin over the best
+# peer +4.62 -> +4.77, no cell down by more than 0.7); 0 undid hop cuts and lost 9.7 on
+# TUD-Campus tracker output; Δf_max (3) is where it was.
+DECIDED_GAP = 1
 # Detections at each end a fragment's velocity is fitted on.
 END_DETECTIONS = 8
 # Tolerance of the prediction, in box heights: a base for the box noise and the spread of
