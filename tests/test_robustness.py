@@ -465,7 +465,7 @@ def test_smoothing_is_refused_with_a_bad_window(tmp_path):
     from qvision.problems.mot.smoothing import smooth_tracks
 
     tracks = MOTData(np.arange(5), np.ones(5, int), _walker(np.arange(5), 0, 1), np.ones(5))
-    for bad in (-1, 1.5):
+    for bad in (-1, 1.5, "x", None, float("nan")):
         with pytest.raises(ValidationError, match="half_window"):
             smooth_tracks(tracks, bad)
         with pytest.raises(ValidationError, match="smooth"):

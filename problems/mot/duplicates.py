@@ -105,7 +105,7 @@ def trim_shadow_ends(labels, frames, boxes, *, min_iou: float = SHADOW_IOU,
     first = np.r_[True, track[1:] != track[:-1]]
     from_start = np.arange(len(rows)) - np.flatnonzero(first)[np.cumsum(first) - 1]
     index = np.searchsorted(ids, track)
-    to_end = np.empty(len(labels), dtype=np.int64)
+    to_end = np.zeros(len(labels), dtype=np.int64)
     to_end[rows] = np.minimum(from_start, length[index] - 1 - from_start)
     on_longer = np.zeros(len(labels), dtype=bool)
     on_longer[a[(length_a < length_b) & (to_end[b] < longest)]] = True

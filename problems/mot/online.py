@@ -69,7 +69,8 @@ class OnlineTracker:
             raise ValidationError("refresh", f"is {refresh!r}",
                                   f"use 1 to latency + 1 = {latency + 1} frames between solves")
         self.latency, self.refresh, self.history = int(latency), int(refresh), int(history)
-        self.options = {"progress": False, "workers": 0, **options, "fill": False}
+        # each solve is read for its labels only: no boxes filled or smoothed there
+        self.options = {"progress": False, "workers": 0, **options, "fill": False, "smooth": 0}
         self.max_gap = int(self.options.get("max_gap", DEFAULT_MAX_GAP))
         self._frames: list[np.ndarray] = []
         self._boxes: list[np.ndarray] = []

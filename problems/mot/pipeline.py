@@ -11,6 +11,7 @@ import numpy as np
 
 from qvision.errors import ValidationError
 from qvision.files import check_output_folder, staged_folder
+from qvision.validate import whole_number
 
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
@@ -125,19 +126,17 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     BASELINE.ensure(baseline, "track_detections", "baseline")
     if not (np.isfinite(min_score) and -1.0 <= min_score <= 1.0):
         raise ValidationError("min_score", f"is {min_score!r}", "use a score in [-1, 1], e.g. -0.9")
-    if not float(max_age).is_integer() or max_age < 1:
-        raise ValidationError("max_age", f"is {max_age!r}", "use at least 1 frame")
-    if not float(smooth).is_integer() or smooth < 0:
-        raise ValidationError("smooth", f"is {smooth!r}", "use a whole number of frames, 0 for none")
+    max_age = whole_number(max_age, "max_age", "use at least 1 frame", low=1)
+    smooth = whole_number(smooth, "smooth", "use a whole number of frames, 0 for none", low=0)
     start = time.perf_counter()
     windows: list[dict[str, Any]] = []
     name = None
     if baseline is not None:
-        labels = BASELINES[baseline](detections, max_age=int(max_age))
+        labels = BASELINES[baseline](detections, max_age=max_age)
     else:
         name = similarity_name(model)
         model = similarity_model(model)
-        motion = motion_tracker(detections, max_age=int(max_age))
+        motion = motion_tracker(detections, max_age=max_age)
         similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
         similarity = similarity[similarity[:, 2] >= min_score]
         outcome = track(detections.frames, similarity, solver=solver, window=window,
@@ -148,7 +147,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
                         **solver_params)
         labels, windows = outcome.labels, outcome.windows
         if link:
-            labels = link_tracks(labels, detections.frames, motion, int(max_age), min_gap=max_gap)
+            labels = link_tracks(labels, detections.frames, motion, max_age, min_gap=max_gap)
         if hops:
             labels = split_identity_hops(labels, detections.frames, detections.boxes)
         if drop_duplicates:  # a piece cut off its double boxes can then be re-identified
@@ -165,7 +164,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     result = MOTData(detections.frames[kept], labels[kept] + 1, detections.boxes[kept],
                      detections.conf[kept])
     if smooth:
-        result = smooth_tracks(result, int(smooth))
+        result = smooth_tracks(result, smooth)
     if fill:
         result = fill_gaps(result)
     lo, hi = detections.frame_range

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvision.errors import ValidationError
+from qvision.validate import whole_number
 
 from .motchallenge import MOTData
 from .windowed import window_lines
@@ -40,16 +40,15 @@ def smooth_tracks(tracks: MOTData, half_window: int) -> MOTData:
     >>> bool(np.abs(smoothed.boxes - walk).max() < np.abs(noise).max() / 2)
     True
     """
-    if not float(half_window).is_integer() or half_window < 0:
-        raise ValidationError("half_window", f"is {half_window!r}",
-                              "give a whole number of frames, 0 to keep the boxes as they are")
+    half_window = whole_number(half_window, "half_window",
+                               "give a whole number of frames, 0 to keep the boxes as they are", low=0)
     order = np.lexsort((tracks.frames, tracks.ids))
     if half_window == 0 or not len(order):
         return tracks.subset(np.lexsort((tracks.ids, tracks.frames)))
     frames, ids = tracks.frames[order], tracks.ids[order]
-    # (id, frame) as one sorted key: a window never reaches into the next track
-    key = (ids.astype(np.int64) - ids.min()) * (np.int64(frames.max() - frames.min()) + 2 * int(half_window) + 2) \
-        + (frames - frames.min())
+    # (track, frame) as one sorted key, tracks spaced wider than a window reaches
+    track = np.cumsum(np.r_[True, ids[1:] != ids[:-1]]) - 1
+    key = track * (np.int64(np.ptp(frames)) + 2 * half_window + 2) + (frames - frames.min())
     lo = np.searchsorted(key, key - half_window, side="left")
     hi = np.searchsorted(key, key + half_window, side="right")
     t = (frames - frames.mean()).astype(float)
