@@ -117,6 +117,29 @@ def table(rows: list[dict], split: str, ours: str = "qvision (default)") -> tupl
     return lines, deltas
 
 
+def by_source(rows: list[dict], split: str, ours: str = "qvision (default)") -> list[str]:
+    """Per source: qvision's IDF1 margin over the best peer of each cell on that source,
+    mean and worst, so a source the cell means hide shows."""
+    best: dict[tuple[str, str], float] = {}
+    mine: dict[tuple[str, str], float] = {}
+    for row in rows:
+        if row["split"] != split:
+            continue
+        k = (row["source"], row["cell"])
+        if row["tracker"] == ours:
+            mine[k] = row["IDF1"]
+        elif row["tracker"] in PEERS:
+            best[k] = max(best.get(k, 0.0), row["IDF1"])
+    lines = ["| source | cells | mean ΔIDF1 | worst ΔIDF1 (cell) |", "|---|---:|---:|---|"]
+    for source in dict.fromkeys(s for s, _ in mine):
+        deltas = {c: 100 * (mine[(s, c)] - best[(s, c)]) for s, c in mine if s == source and (s, c) in best}
+        if deltas:
+            worst = min(deltas, key=deltas.get)
+            lines.append(f"| {source} | {len(deltas)} | {np.mean(list(deltas.values())):+.1f} "
+                         f"| {deltas[worst]:+.1f} ({worst}) |")
+    return lines
+
+
 def plot(rows: list[dict]) -> None:
     plt = pyplot()
     means = cell_means(rows, "development")
@@ -135,34 +158,42 @@ def plot(rows: list[dict]) -> None:
     save_plot(fig, FIGURE)
 
 
-def main(argv=None) -> int:
-    parser = tracker_benchmark_arguments(__doc__.splitlines()[0])
-    args = parser.parse_args(argv)
-    warnings.filterwarnings("ignore")
-    RESULTS.parent.mkdir(exist_ok=True)
-    if args.fresh and RESULTS.exists():
-        RESULTS.unlink()
-    rows = read_rows(RESULTS, required="tracker")
+def run_all(args, parser, results: Path, split_inputs, trackers, desc: str) -> list[dict]:
+    """Every row of ``results`` after running the (split, input, tracker) jobs not there yet,
+    one row appended at a time (a killed run resumes): ``split_inputs`` gives ``(split,
+    inputs)`` pairs, ``trackers`` the names ``--only`` filters."""
+    results.parent.mkdir(exist_ok=True)
+    if args.fresh and results.exists():
+        results.unlink()
+    rows = read_rows(results, required="tracker")
     done = {key(r) for r in rows}
-    names = [n for n in list(OURS) + list(PEERS) if not args.only or any(o in n for o in args.only)]
+    names = [n for n in trackers if not args.only or any(o in n for o in args.only)]
     if not names:
         parser.error(f"no tracker name contains {' or '.join(map(repr, args.only))}")
-    jobs = [(split, cell, source, name, dets, gt)
-            for split, inputs in (("development", development_inputs()), ("held out", held_out_inputs()))
+    jobs = [(split, cell, source, name, dets, gt) for split, inputs in split_inputs
             for cell, source, dets, gt in inputs for name in names
             if (split, cell, source, name) not in done]
     from tqdm import tqdm
 
     skipped = set()
     with ProcessPoolExecutor(args.workers) as pool:
-        for row in tqdm(pool.map(_job, jobs), total=len(jobs), desc="robustness", unit="run", mininterval=5):
+        for row in tqdm(pool.map(_job, jobs), total=len(jobs), desc=desc, unit="run", mininterval=5):
             if "skip" in row:
                 skipped.add(row["skip"])
                 continue
             rows.append(row)
-            append_row(RESULTS, row)
+            append_row(results, row)
     for line in sorted(skipped):
         print(f"skipped {line}", file=sys.stderr)
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = tracker_benchmark_arguments(__doc__.splitlines()[0])
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore")
+    rows = run_all(args, parser, RESULTS, (("development", development_inputs()), ("held out", held_out_inputs())),
+                   list(OURS) + list(PEERS), "robustness")
     lines = [f"Machine: {machine()}.", "",
              "Each cell: the mean over its sources (TUD-Campus ground truth and five walker sequences, one a two-way pavement, one of people walking in groups, "
              "under the cell's detector; TUD-Campus's shipped tracker output for \"tracker output\"). "
@@ -173,6 +204,8 @@ def main(argv=None) -> int:
     lines += body
     if deltas:
         lines += ["", f"qvision − best peer, IDF1: mean {np.mean(deltas):+.1f}, worst cell {min(deltas):+.1f}."]
+        lines += ["", "By source (qvision − the best peer of each cell on that source):", ""]
+        lines += by_source(rows, "development")
     lines += ["", "**Held out: TUD-Stadtmitte** (never trained or tuned on; the noisy rows use the "
               "matrix's own detector models with seeds used for nothing else)", ""]
     held, held_deltas = table(rows, "held out")

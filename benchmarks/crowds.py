@@ -1,0 +1,93 @@
+"""qvision track and its peers on crowds with groups, seed by seed: what the matrix's means hide.
+
+Run: ``python benchmarks/crowds.py --write-readme`` (about 6 minutes on two cores). Rows go
+to ``benchmarks/results/crowds.jsonl`` one at a time and a rerun resumes (``--fresh``
+starts over).
+
+Inputs: walker ground truth of three kinds (a crowd of 14 walking slowly, half of them in
+groups; a crowd of 16, a third in groups; a two-way pavement of 12 with groups), four seeds
+each (7300-7311, used for nothing else), under the development matrix's ``base`` and
+``miss 40%`` detectors. Nothing was chosen on them: they were made after the defaults, to
+look for sequences where the tracker falls behind the peers (people who leave and arrive
+in mid-frame beside others, friends walking side by side). The table gives every
+sequence against the best peer on that sequence, and the mean and worst.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from _peers import PEERS
+from _report import machine, tracker_benchmark_arguments, write_section
+from robustness import by_source, run_all
+from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
+
+RESULTS = Path(__file__).with_name("results") / "crowds.jsonl"
+SEEDS = range(7300, 7312)
+CELLS = ("base", "miss 40%")
+SPLIT = "crowds"
+OURS = "qvision (default)"
+
+
+def crowd(seed: int):
+    """``(name, ground truth)`` of crowd ``seed``: its kind is ``seed % 3``."""
+    kind = seed % 3
+    if kind == 0:
+        return f"{seed}: 14 slow, groups 0.5", clean_walkers(seed, people=14, speed=0.003, groups=0.5)
+    if kind == 1:
+        return f"{seed}: 16, groups 0.3", clean_walkers(seed, people=16, speed=0.004, groups=0.3)
+    return f"{seed}: pavement of 12, groups 0.4", clean_walkers(seed, frames=180, people=12, speed=0.003,
+                                                                paths=2, groups=0.4)
+
+
+def inputs():
+    """``(cell, source, detections, ground truth)`` of every crowd under every cell."""
+    for seed in SEEDS:
+        name, gt = crowd(seed)
+        for c, cell in enumerate(CELLS):
+            yield cell, name, degrade(gt, DEVELOPMENT_MATRIX[cell], seed=10 * seed + c), gt
+
+
+def per_sequence(rows: list[dict]) -> tuple[list[str], list[float]]:
+    """One line per (sequence, cell): qvision against that sequence's best peer."""
+    lines = ["| sequence | cell | qvision IDF1 / IDSW | best peer | its IDF1 / IDSW | ΔIDF1 |",
+             "|---|---|---:|---|---:|---:|"]
+    by_key: dict[tuple[str, str], dict[str, dict]] = {}
+    for row in rows:
+        by_key.setdefault((row["source"], row["cell"]), {})[row["tracker"]] = row
+    deltas = []
+    for (source, cell), runs in by_key.items():
+        peers = {t: r for t, r in runs.items() if t in PEERS}
+        if OURS not in runs or not peers:
+            continue
+        name, best = max(peers.items(), key=lambda item: item[1]["IDF1"])
+        mine = runs[OURS]
+        deltas.append(100 * (mine["IDF1"] - best["IDF1"]))
+        lines.append(f"| {source} | {cell} | {100 * mine['IDF1']:.1f} / {mine['IDSW']:.0f} | {name} "
+                     f"| {100 * best['IDF1']:.1f} / {best['IDSW']:.0f} | {deltas[-1]:+.1f} |")
+    return lines, deltas
+
+
+def main(argv=None) -> int:
+    parser = tracker_benchmark_arguments(__doc__.splitlines()[0])
+    args = parser.parse_args(argv)
+    warnings.filterwarnings("ignore")
+    rows = run_all(args, parser, RESULTS, ((SPLIT, inputs()),), [OURS, *PEERS], "crowds")
+    body, deltas = per_sequence(rows)
+    lines = [f"Machine: {machine()}.", "", *body]
+    if deltas:
+        lines += ["", f"qvision − best peer, IDF1 over {len(deltas)} sequence runs: mean {np.mean(deltas):+.1f}, "
+                  f"worst {min(deltas):+.1f}, behind by more than 2 on {sum(d < -2 for d in deltas)}.", "",
+                  "By sequence, both cells:", "", *by_source(rows, SPLIT)]
+    print("\n".join(lines))
+    if args.write_readme:
+        write_section("crowds", "\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
