@@ -1,6 +1,6 @@
 """qvision track and its peers on crowds with groups, seed by seed: what the matrix's means hide.
 
-Run: ``python benchmarks/crowds.py --write-readme`` (about 6 minutes on two cores). Rows go
+Run: ``python benchmarks/crowds.py --write-readme`` (about 3 minutes on two cores). Rows go
 to ``benchmarks/results/crowds.jsonl`` one at a time and a rerun resumes (``--fresh``
 starts over).
 
