@@ -47,8 +47,21 @@ def tracker_benchmark_arguments(description: str):
     parser.add_argument("--write-readme", action="store_true")
     parser.add_argument("--fresh", action="store_true", help="ignore earlier results")
     parser.add_argument("--only", action="append", help="run only trackers whose name contains this")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=_workers, default=2, help="worker processes (0: in this one)")
     return parser
+
+
+def _workers(text: str) -> int:
+    """``--workers``: a whole number of processes, 0 or more (argparse's one-line error else)."""
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of worker processes (0 or more)")
+    return value
 
 
 def save_plot(fig, path: Path) -> None:

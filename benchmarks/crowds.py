@@ -23,7 +23,7 @@ import numpy as np
 
 from _peers import PEERS
 from _report import machine, tracker_benchmark_arguments, write_section
-from robustness import by_source, run_all
+from robustness import against_best_peer, by_source, run_all
 from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
 
 RESULTS = Path(__file__).with_name("results") / "crowds.jsonl"
@@ -56,16 +56,8 @@ def per_sequence(rows: list[dict]) -> tuple[list[str], list[float]]:
     """One line per (sequence, cell): qvision against that sequence's best peer."""
     lines = ["| sequence | cell | qvision IDF1 / IDSW | best peer | its IDF1 / IDSW | ΔIDF1 |",
              "|---|---|---:|---|---:|---:|"]
-    by_key: dict[tuple[str, str], dict[str, dict]] = {}
-    for row in rows:
-        by_key.setdefault((row["source"], row["cell"]), {})[row["tracker"]] = row
     deltas = []
-    for (source, cell), runs in by_key.items():
-        peers = {t: r for t, r in runs.items() if t in PEERS}
-        if OURS not in runs or not peers:
-            continue
-        name, best = max(peers.items(), key=lambda item: item[1]["IDF1"])
-        mine = runs[OURS]
+    for (source, cell), (mine, name, best) in against_best_peer(rows, SPLIT, OURS).items():
         deltas.append(100 * (mine["IDF1"] - best["IDF1"]))
         lines.append(f"| {source} | {cell} | {100 * mine['IDF1']:.1f} / {mine['IDSW']:.0f} | {name} "
                      f"| {100 * best['IDF1']:.1f} / {best['IDSW']:.0f} | {deltas[-1]:+.1f} |")

@@ -21,7 +21,6 @@ from __future__ import annotations
 import sys
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -117,26 +116,33 @@ def table(rows: list[dict], split: str, ours: str = "qvision (default)") -> tupl
     return lines, deltas
 
 
+def against_best_peer(rows: list[dict], split: str, ours: str = "qvision (default)"):
+    """``{(source, cell): (our row, best peer's name, its row)}`` for every input of
+    ``split`` that ``ours`` and at least one peer ran on (best: highest IDF1)."""
+    runs: dict[tuple[str, str], dict[str, dict]] = {}
+    for row in rows:
+        if row["split"] == split:
+            runs.setdefault((row["source"], row["cell"]), {})[row["tracker"]] = row
+    out = {}
+    for k, by_tracker in runs.items():
+        peers = {t: r for t, r in by_tracker.items() if t in PEERS}
+        if ours in by_tracker and peers:
+            name, best = max(peers.items(), key=lambda item: item[1]["IDF1"])
+            out[k] = (by_tracker[ours], name, best)
+    return out
+
+
 def by_source(rows: list[dict], split: str, ours: str = "qvision (default)") -> list[str]:
     """Per source: qvision's IDF1 margin over the best peer of each cell on that source,
     mean and worst, so a source the cell means hide shows."""
-    best: dict[tuple[str, str], float] = {}
-    mine: dict[tuple[str, str], float] = {}
-    for row in rows:
-        if row["split"] != split:
-            continue
-        k = (row["source"], row["cell"])
-        if row["tracker"] == ours:
-            mine[k] = row["IDF1"]
-        elif row["tracker"] in PEERS:
-            best[k] = max(best.get(k, 0.0), row["IDF1"])
+    deltas: dict[str, dict[str, float]] = {}
+    for (source, cell), (mine, _, best) in against_best_peer(rows, split, ours).items():
+        deltas.setdefault(source, {})[cell] = 100 * (mine["IDF1"] - best["IDF1"])
     lines = ["| source | cells | mean ΔIDF1 | worst ΔIDF1 (cell) |", "|---|---:|---:|---|"]
-    for source in dict.fromkeys(s for s, _ in mine):
-        deltas = {c: 100 * (mine[(s, c)] - best[(s, c)]) for s, c in mine if s == source and (s, c) in best}
-        if deltas:
-            worst = min(deltas, key=deltas.get)
-            lines.append(f"| {source} | {len(deltas)} | {np.mean(list(deltas.values())):+.1f} "
-                         f"| {deltas[worst]:+.1f} ({worst}) |")
+    for source, cells in deltas.items():
+        worst = min(cells, key=cells.get)
+        lines.append(f"| {source} | {len(cells)} | {np.mean(list(cells.values())):+.1f} "
+                     f"| {cells[worst]:+.1f} ({worst}) |")
     return lines
 
 
@@ -170,22 +176,34 @@ def run_all(args, parser, results: Path, split_inputs, trackers, desc: str) -> l
     names = [n for n in trackers if not args.only or any(o in n for o in args.only)]
     if not names:
         parser.error(f"no tracker name contains {' or '.join(map(repr, args.only))}")
-    jobs = [(split, cell, source, name, dets, gt) for split, inputs in split_inputs
-            for cell, source, dets, gt in inputs for name in names
-            if (split, cell, source, name) not in done]
+    every = [(split, cell, source, name, dets, gt) for split, inputs in split_inputs
+             for cell, source, dets, gt in inputs for name in names]
+    jobs = [job for job in every if job[:4] not in done]
     from tqdm import tqdm
 
+    from qvision.cli import EXIT_INTERRUPTED
+    from qvision.executors import executor
+
     skipped = set()
-    with ProcessPoolExecutor(args.workers) as pool:
-        for row in tqdm(pool.map(_job, jobs), total=len(jobs), desc=desc, unit="run", mininterval=5):
-            if "skip" in row:
-                skipped.add(row["skip"])
-                continue
-            rows.append(row)
-            append_row(results, row)
+    try:
+        with executor(args.workers if jobs else 0, jobs=len(jobs)) as pool:
+            for _, row in tqdm(pool.map_unordered(_job, jobs), total=len(jobs), desc=desc, unit="run", mininterval=5):
+                if isinstance(row, BaseException):
+                    raise row
+                if "skip" in row:
+                    skipped.add(row["skip"])
+                    continue
+                rows.append(row)
+                append_row(results, row)
+    except KeyboardInterrupt:
+        print(f"interrupted; the rows recorded so far are in {results}, "
+              "and the same command resumes from them", file=sys.stderr)
+        raise SystemExit(EXIT_INTERRUPTED) from None
     for line in sorted(skipped):
         print(f"skipped {line}", file=sys.stderr)
-    return rows
+    # rows in the inputs' order (they finish in any), so the tables keep theirs
+    position = {job[:4]: k for k, job in enumerate(every)}
+    return sorted(rows, key=lambda row: position.get(key(row), len(position)))
 
 
 def main(argv=None) -> int:
