@@ -28,7 +28,7 @@ from _report import machine, write_section
 from qvision import BinaryProgram
 from qvision.problems.kmeans import generate_clusters
 from qvision.problems.mot import synthetic_scenario
-from qvision.problems.mot.enumeration import frame_options
+from qvision.spaces import injection_options
 
 
 def timed(fn, repeats: int):
@@ -73,7 +73,7 @@ def mot_compile(frames: int, detections: int, repeats: int) -> tuple[float, floa
     def eager():  # what compile used to build for every solver: each frame's options
         program = problem.compile()
         space = program.feasible_space
-        return program, [frame_options(d, space.num_tracks) for d in space.detections_per_frame]
+        return program, [injection_options(d, space.num_tracks) for d in space.detections_per_frame]
 
     t_lazy, _ = timed(problem.compile, repeats)
     t_eager, _ = timed(eager, repeats)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qvision.errors import QvisionError, SolverUnavailableError, ValidationError
+from qvision.errors import EmbeddingError, QvisionError, SolverUnavailableError, ValidationError
 from qvision.budget import BudgetError, ProblemSize, check_annealing_size, magnitude
 from qvision.files import write_text_atomic
 from qvision.interrupt import deferred_interrupt
@@ -30,10 +30,6 @@ from qvision.solver import Solver
 DEFAULT_TOPOLOGY_SIZE = {"pegasus": 16, "zephyr": 12}
 
 _memory_cache: dict[str, list[list]] = {}
-
-
-class EmbeddingError(QvisionError, RuntimeError):
-    """minorminer found no embedding of the problem into the target graph."""
 
 
 def _topology_graph(kind: str, size: int):

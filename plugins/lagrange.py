@@ -90,7 +90,7 @@ class LagrangePostProcessor(PostProcessor):
     def _start(program: BinaryProgram, base: float, epsilon: float, start: str) -> np.ndarray:
         """``λ'`` of the first iteration."""
         if start == "feasible":
-            point = program.feasible_point()
+            point = program.feasible_point
             if point is None:
                 raise ValidationError("start", "is 'feasible' but the problem gives no feasible point",
                                       "use start='zero'")
@@ -100,7 +100,7 @@ class LagrangePostProcessor(PostProcessor):
     @classmethod
     def first_solve(cls, program: BinaryProgram, params: dict[str, Any]) -> dict[str, Any]:
         if not program.penalty_rows or (params["start"] == "feasible"
-                                        and program.feasible_point() is None):
+                                        and program.feasible_point is None):
             return {}
         tuned = cls._start(program, params["base"], params["epsilon"], params["start"])
         return {"multipliers": (params["base"] + tuned).tolist()}

@@ -19,7 +19,7 @@ except _metadata.PackageNotFoundError:  # run from a source tree that was never 
 # Where each public name lives. They load on first use (PEP 562), so that `import qvision`,
 # `qvision --version` and `qvision --help` do not pay for dimod and scipy up front.
 _HOMES = {
-    "Resolve": "dispatch", "ParameterError": "params", "Posterior": "posterior",
+    "Resolve": "dispatch", "Posterior": "posterior",
     "Problem": "problem", "load": "problem", "BinaryProgram": "program",
     "PartitionFunction": "result", "Result": "result", "Solution": "solution",
     "PostProcessor": "solver", "Solver": "solver", "hookimpl": "hookspecs",
@@ -34,7 +34,8 @@ _HOMES = {
         "BudgetError", "LicenceError", "MissingDependencyError", "MissingExtraError",
         "PluginError", "QvisionError", "SolverUnavailableError", "StateBudgetError",
         "UnknownNameError", "UnknownParameterError", "UnknownSolverError",
-        "UnsupportedProblemError", "ValidationError", "OutputError")},
+        "UnsupportedProblemError", "ValidationError", "OutputError", "ParameterError",
+        "WorkerDiedError", "BenchInterrupted", "EmbeddingError", "WindowError")},
 }
 
 # Bound now, not lazily: the submodule of the same name would otherwise shadow the function
@@ -51,7 +52,8 @@ __all__ = [
     "QvisionError", "ValidationError", "ParameterError", "UnknownNameError", "UnknownSolverError",
     "UnknownParameterError", "UnsupportedProblemError", "MissingDependencyError",
     "BudgetError", "StateBudgetError", "LicenceError", "SolverUnavailableError", "PluginError",
-    "MissingExtraError", "OutputError", "__version__",
+    "MissingExtraError", "OutputError", "WorkerDiedError", "BenchInterrupted", "EmbeddingError",
+    "WindowError", "__version__",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _HOMES)

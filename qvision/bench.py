@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from .bench_spec import FILE_KIND, BenchSpec, Pair, load_spec
-from .errors import OutputError, QvisionError, ValidationError
+from .errors import BenchInterrupted, OutputError, QvisionError, ValidationError
 from .executors import WorkerDiedError
 from .files import describe_os_error, numbered_backup, process_alive, write_text_atomic
 from .jsonable import jsonable
@@ -36,10 +36,6 @@ __all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows
 OBJECTIVE_TOLERANCE = 1e-7
 _SCALARS = (bool, int, float, str, type(None), np.generic)
 RETRIED = ("infrastructure",)
-
-
-class BenchInterrupted(QvisionError, KeyboardInterrupt):
-    """Ctrl-C during a bench run; the rows recorded so far are kept."""
 
 
 def _scalars(mapping: dict[str, Any], prefix: str = "") -> dict[str, Any]:

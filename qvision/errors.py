@@ -23,6 +23,11 @@ __all__ = [
     "LicenceError",
     "SolverUnavailableError",
     "PluginError",
+    "ParameterError",
+    "WorkerDiedError",
+    "BenchInterrupted",
+    "EmbeddingError",
+    "WindowError",
     "MissingExtraError",
     "OutputError",
 ]
@@ -158,3 +163,30 @@ class OutputError(QvisionError, OSError):
 
     def __str__(self) -> str:  # OSError would otherwise print its errno fields
         return self.message
+
+
+class ParameterError(ValidationError):
+    """A plugin parameter has a wrong type, is out of range, or is not one of the choices."""
+
+    def __init__(self, owner: str, name: str, value, rule: str):
+        self.owner, self.name, self.value, self.rule = owner, name, value, rule
+        shown = repr(value)
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        super().__init__(f"{owner} parameter {name}", f"is {shown}", f"use {rule}")
+
+
+class WorkerDiedError(QvisionError, RuntimeError):
+    """A worker process ended while running a job (an infrastructure failure, not the job's)."""
+
+
+class BenchInterrupted(QvisionError, KeyboardInterrupt):
+    """Ctrl-C during a bench run; the rows recorded so far are kept."""
+
+
+class EmbeddingError(QvisionError, RuntimeError):
+    """minorminer found no embedding of the problem into the target graph."""
+
+
+class WindowError(QvisionError, RuntimeError):
+    """A tracking window's solve failed; the message names the window and the cause."""
+

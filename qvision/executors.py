@@ -26,7 +26,7 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Any
 
-from .errors import MissingDependencyError, QvisionError, SolverUnavailableError, ValidationError
+from .errors import MissingDependencyError, SolverUnavailableError, ValidationError, WorkerDiedError
 
 __all__ = ["executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "WorkerDiedError",
            "close_in_workers"]
@@ -44,10 +44,6 @@ def close_in_workers(fd: int):
         yield
     finally:
         _CLOSE_IN_WORKERS.discard(fd)
-
-
-class WorkerDiedError(QvisionError, RuntimeError):
-    """A worker process ended while running a job (an infrastructure failure, not the job's)."""
 
 
 def _worker_start(parent: int) -> None:

@@ -58,12 +58,13 @@ def lazy_module(name: str):
 def lazy_exports(package: str, homes: dict[str, str]):
     """A module's ``__getattr__`` and ``__dir__`` (PEP 562) that import each public name of
     ``package`` from its submodule when first asked for: ``homes`` maps a name to its
-    submodule. Use as ``__getattr__, __dir__ = lazy_exports(__name__, {...})``."""
+    submodule (or, with a dot in it, to a module by its full name). Use as
+    ``__getattr__, __dir__ = lazy_exports(__name__, {...})``."""
     def __getattr__(name: str):
         home = homes.get(name)
         if home is None:
             raise AttributeError(f"module {package!r} has no attribute {name!r}")
-        value = getattr(importlib.import_module(f"{package}.{home}"), name)
+        value = getattr(importlib.import_module(home if "." in home else f"{package}.{home}"), name)
         setattr(sys.modules[package], name, value)
         return value
 

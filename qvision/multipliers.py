@@ -39,7 +39,7 @@ def escalate(program: BinaryProgram, sample: Callable[[np.ndarray], Result]
     """Sample at rising multipliers (see the module docstring); return the best round's
     Result and the history. Without a feasible point, or with the problem's own per-row
     proof, the provable multipliers are used once."""
-    point = program.feasible_point()
+    point = program.feasible_point
     if program.has_row_multipliers or point is None or not len(program.penalty_rows):
         lam = program.multiplier_vector(None)
         source = "row proof" if program.has_row_multipliers else "provable"

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import UnknownParameterError, ValidationError
+from .errors import ParameterError, UnknownParameterError, ValidationError
 
 __all__ = ["Param", "Int", "Float", "Bool", "Choice", "Seq", "Typed", "OneOf", "Multipliers",
            "ParameterError", "resolve_parameters", "parse_assignments"]
@@ -36,16 +36,6 @@ _UNSET = object()  # no default given: an inner declaration (a list item, an alt
 
 class _Reject(Exception):
     """Internal: a value does not satisfy a rule."""
-
-
-class ParameterError(ValidationError):
-    """A plugin parameter has a wrong type, is out of range, or is not one of the choices."""
-
-    def __init__(self, owner: str, name: str, value: Any, rule: str):
-        self.owner, self.name, self.value, self.rule = owner, name, value, rule
-        shown = repr(value)
-        shown = shown if len(shown) <= 60 else shown[:57] + "..."
-        super().__init__(f"{owner} parameter {name}", f"is {shown}", f"use {rule}")
 
 
 class Param:

@@ -14,13 +14,14 @@ sparse matrix product, never a Python loop over samples or variables.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
-from typing import TYPE_CHECKING, Protocol, Union
+from collections.abc import Hashable, Mapping, Sequence
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
 
 from .errors import ValidationError
 from .lazy import lazy_module
+from .spaces import FeasibleSpace
 from .sparse import row_entries, row_ids
 
 sp = lazy_module("scipy.sparse")
@@ -28,38 +29,9 @@ sp = lazy_module("scipy.sparse")
 if TYPE_CHECKING:
     import dimod
 
-__all__ = ["BinaryProgram", "FeasibleSpace", "Multipliers", "product_chunks", "columns_of"]
+__all__ = ["BinaryProgram", "Multipliers", "columns_of"]
 
 Multipliers = Union[float, Sequence[float], np.ndarray, Mapping[str, float], None]
-
-
-class FeasibleSpace(Protocol):
-    """An enumerable description of a program's feasible set, supplied by a problem.
-
-    The exhaustive solver uses it to visit only feasible assignments instead of all
-    ``2**n`` states. Where the problem has a symmetry (for example relabelling clusters of
-    equal size), the space may list one representative per orbit; ``symmetry`` is then the
-    number of feasible assignments each representative stands for.
-    """
-
-    symmetry: int
-
-    def count(self) -> int:
-        """Number of states that :meth:`chunks` yields."""
-
-    def chunks(self, chunk_size: int) -> Iterator[np.ndarray]:
-        """Yield ``(m, n)`` binary matrices of feasible states, ``m <= chunk_size``."""
-
-
-def product_chunks(sizes: Sequence[int], chunk_size: int) -> Iterator[tuple[np.ndarray, ...]]:
-    """Every combination of one option per group (``sizes[g]`` options in group ``g``), in
-    lexicographic order, as per-group index arrays of at most ``chunk_size`` combinations:
-    the enumeration a product-shaped :class:`FeasibleSpace` needs."""
-    total = 1
-    for size in sizes:
-        total *= int(size)
-    for lo in range(0, total, chunk_size):
-        yield np.unravel_index(np.arange(lo, min(lo + chunk_size, total), dtype=np.int64), sizes)
 
 
 def _as_csr(matrix, shape: tuple[int, int], field: str) -> sp.csr_matrix:
@@ -132,19 +104,23 @@ class BinaryProgram:
         Pairs of variable indices that must not both be 1 (``z_i z_j = 0``).
     exclusion_names : sequence of str, optional
     feasible_space : FeasibleSpace, optional
-        Enumerable feasible set, for exact solvers.
-    feasible_point : callable or (n,) array, optional
-        Any one feasible assignment (or a function computing one on demand). It tightens
-        the default penalty multiplier, see :meth:`default_multiplier`.
-    multiplier_bound : callable, optional
-        A problem-specific proof: returns a multiplier above which the feasible optimum is
-        the ground state. :meth:`default_multiplier` takes the smaller of it and the
-        generic bound.
-    row_multipliers : callable, optional
-        A problem-specific proof per penalty row: returns one multiplier per row of
+        Enumerable feasible set, for exact solvers (one of :mod:`qvision.spaces`, or any
+        object of that protocol; it should hold data only, so the program pickles).
+    feasible_point : (n,) 0/1 array, optional
+        Any one feasible assignment. It tightens the default penalty multiplier (see
+        :meth:`default_multiplier`) and starts the multiplier escalation.
+    multiplier_bound : float, optional
+        A problem-specific proof: a multiplier above which the feasible optimum is the
+        ground state. :meth:`default_multiplier` takes the smaller of it and the generic
+        bound.
+    row_multipliers : (rows,) array, optional
+        A problem-specific proof per penalty row: one multiplier per row of
         :attr:`penalty_rows` under which the feasible optimum is the ground state. The
         provable multipliers (:meth:`provable_multipliers`) take the smaller of it and
         :meth:`default_multiplier`, row by row.
+
+    Every argument is data: a compiled program holds no callback into the problem that
+    made it, so it pickles, and it solves in a process that never imported that family.
     implied_matrix, implied_rhs : (s, n) array and (s,) array, optional
         Valid inequalities ``C z <= f`` that the constraints already imply (for example one
         clique row ``Σ z <= 1`` standing for many exclusions). They change no feasible set:
@@ -177,9 +153,9 @@ class BinaryProgram:
         exclusions=None,
         exclusion_names: Sequence[str] | None = None,
         feasible_space: FeasibleSpace | None = None,
-        feasible_point: Callable[[], np.ndarray] | np.ndarray | None = None,
-        multiplier_bound: Callable[[], float] | None = None,
-        row_multipliers: Callable[[], np.ndarray] | None = None,
+        feasible_point=None,
+        multiplier_bound: float | None = None,
+        row_multipliers=None,
         implied_matrix=None,
         implied_rhs=None,
         warm_start=None,
@@ -235,9 +211,23 @@ class BinaryProgram:
                                   "give every constraint row a distinct name")
 
         self.feasible_space = feasible_space
-        self._feasible_point = feasible_point
-        self._multiplier_bound = multiplier_bound
-        self._row_multipliers = row_multipliers
+        self.feasible_point = None if feasible_point is None else _as_vector(feasible_point, n, "feasible_point")
+        if self.feasible_point is not None and not np.isin(self.feasible_point, (0.0, 1.0)).all():
+            raise ValidationError("feasible_point", "holds a value other than 0 and 1", "give a binary assignment")
+        self.multiplier_bound = None
+        if multiplier_bound is not None:
+            self.multiplier_bound = float(multiplier_bound)
+            if not (np.isfinite(self.multiplier_bound) and self.multiplier_bound >= 0):
+                raise ValidationError("multiplier_bound", f"is {multiplier_bound!r}",
+                                      "give a finite non-negative multiplier")
+        self.row_multipliers = None
+        if row_multipliers is not None:
+            rows = np.asarray(row_multipliers, dtype=np.float64).reshape(-1)
+            if rows.shape != (len(names) - len(self.ineq_names),) or not np.all(np.isfinite(rows)) or np.any(rows < 0):
+                raise ValidationError("row_multipliers", f"has {rows.size} values for "
+                                      f"{len(names) - len(self.ineq_names)} penalty rows, or a negative "
+                                      "or non-finite one", "give one non-negative multiplier per penalty row")
+            self.row_multipliers = rows
         self._eq_matrix_t = self.eq_matrix.T.tocsr()
 
     # ------------------------------------------------------------------ sizes and names
@@ -370,13 +360,6 @@ class BinaryProgram:
         high = self.offset + b[b > 0].sum() + c[c > 0].sum()
         return float(low), float(high)
 
-    def feasible_point(self) -> np.ndarray | None:
-        """A known feasible assignment, or ``None`` when the problem supplied none."""
-        point = self._feasible_point
-        if callable(point):
-            point = self._feasible_point = np.asarray(point(), dtype=np.float64)
-        return None if point is None else np.asarray(point, dtype=np.float64)
-
     def default_multiplier(self) -> float:
         """A multiplier that provably makes the feasible optimum the ground state.
 
@@ -385,7 +368,7 @@ class BinaryProgram:
         least ``L + λ``, where ``L`` is a lower bound of the objective over all states. Any
         feasible ``z_f`` has energy ``objective(z_f)``, an upper bound of the feasible
         optimum. Hence every ``λ > objective(z_f) − L`` puts every infeasible state above
-        the feasible optimum. ``z_f`` is the problem's :meth:`feasible_point` when it gives
+        the feasible optimum. ``z_f`` is the problem's :attr:`feasible_point` when it gives
         one; otherwise ``objective(z_f)`` is replaced by the upper bound of
         :meth:`objective_bounds`, which is looser. A problem may supply its own, tighter
         proof (``multiplier_bound``); the smaller of the two is used. The returned value adds
@@ -402,31 +385,25 @@ class BinaryProgram:
                 "multipliers", "have no provable default because a constraint row has "
                 "non-integer coefficients", "pass multipliers= explicitly")
         low, high = self.objective_bounds()
-        point = self.feasible_point()
-        if point is not None:
-            high = float(self.objective(point)[0])
+        if self.feasible_point is not None:
+            high = float(self.objective(self.feasible_point)[0])
         bound = max(high - low, 0.0)
-        if self._multiplier_bound is not None:
-            bound = min(bound, float(self._multiplier_bound()))
+        if self.multiplier_bound is not None:
+            bound = min(bound, self.multiplier_bound)
         return bound * (1 + 1e-6) + 1e-9
 
     @property
     def has_row_multipliers(self) -> bool:
         """Whether the problem proves multipliers row by row (``row_multipliers``)."""
-        return self._row_multipliers is not None
+        return self.row_multipliers is not None
 
     def provable_multipliers(self) -> np.ndarray:
         """One multiplier per penalty row under which the feasible optimum is the ground
         state: :meth:`default_multiplier`, lowered row by row where the problem proves a
         smaller one (``row_multipliers``)."""
         lam = np.full(len(self.penalty_rows), self.default_multiplier())
-        if self._row_multipliers is not None:
-            rows = np.asarray(self._row_multipliers(), dtype=np.float64).reshape(-1)
-            if rows.shape != lam.shape or not np.all(np.isfinite(rows)) or np.any(rows < 0):
-                raise ValidationError("row_multipliers", f"returned {rows.size} values for "
-                                      f"{lam.size} penalty rows, or a negative or non-finite one",
-                                      "return one non-negative multiplier per penalty row")
-            lam = np.minimum(lam, rows)
+        if self.row_multipliers is not None:
+            lam = np.minimum(lam, self.row_multipliers)
         return lam
 
     def marginal_objective(self, z: np.ndarray) -> np.ndarray:

@@ -5,6 +5,13 @@ import qvision
 from qvision.problems.kmeans import generate_clusters
 
 
+def pytest_runtest_setup(item):
+    # @pytest.mark.needs("module", ...): skipped, saying which, where an optional extra is absent.
+    for marker in item.iter_markers("needs"):
+        for module in marker.args:
+            pytest.importorskip(module)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)

@@ -76,3 +76,18 @@ def test_every_package_folder_is_installed_without_a_list_to_edit():
     text = (ROOT / "pyproject.toml").read_text()
     assert "packages = [" not in text  # setup.py discovers them
     assert "find_packages" in (ROOT / "setup.py").read_text()
+
+
+def test_every_error_class_lives_in_qvision_errors():
+    # One module to read for what qvision raises; private control-flow exceptions aside.
+    sources = sorted((ROOT / "qvision").glob("*.py")) + sorted((ROOT / "plugins").glob("*.py")) \
+        + sorted((ROOT / "problems").rglob("*.py"))
+    for path in sources:
+        if path == ROOT / "qvision" / "errors.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+                bases = {getattr(b, "id", getattr(b, "attr", "")) for b in node.bases}
+                assert not any(b.endswith(("Error", "Exception", "Interrupt", "Interrupted"))
+                               for b in bases), f"{path.relative_to(ROOT)} defines {node.name}"
+    assert issubclass(qvision.WindowError, qvision.QvisionError)

@@ -85,12 +85,14 @@ def start_bench(tmp_path, reads: int, workers: int, **popen):
     return process, tmp_path / "out" / "rows.jsonl", command, spec_path
 
 
+@pytest.mark.slow
 def test_killed_run_restarts_with_every_row_exactly_once(tmp_path):
     process, output, command, _ = start_bench(tmp_path, reads=400, workers=1)
     deadline = time.time() + 120
-    while time.time() < deadline and (not output.exists() or
-                                      len(output.read_text().splitlines()) < 3):
+    while time.time() < deadline and process.poll() is None and (
+            not output.exists() or len(output.read_text().splitlines()) < 3):
         time.sleep(0.05)
+    assert process.poll() is None, f"the run ended (exit {process.returncode}) before it was killed"
     os.killpg(process.pid, signal.SIGKILL)
     process.wait()
     before = len(read_rows(output))
@@ -101,6 +103,7 @@ def test_killed_run_restarts_with_every_row_exactly_once(tmp_path):
     assert len(keys) == 12 and len(set(keys)) == 12
 
 
+@pytest.mark.slow
 def test_process_pool_and_dask_give_the_same_rows(tmp_path):
     pytest.importorskip("dask.distributed")
     spec = load_spec(write_spec(tmp_path))
@@ -223,6 +226,7 @@ def wait_for(condition, seconds):
 needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
 
 
+@pytest.mark.slow
 @needs_proc
 def test_sigkill_of_the_parent_takes_its_workers_and_a_restart_proceeds_at_once(tmp_path):
     process, output, command, _ = start_bench(tmp_path, reads=3000, workers=2)
@@ -245,6 +249,7 @@ def test_sigkill_of_the_parent_takes_its_workers_and_a_restart_proceeds_at_once(
     assert time.time() - start < 300
 
 
+@pytest.mark.slow
 @needs_proc
 def test_sigkill_of_one_worker_costs_only_its_rows_which_the_next_run_redoes(tmp_path):
     process, output, command, spec_path = start_bench(

@@ -18,6 +18,7 @@ def run_cli(*args):
                           text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_solve_round_trip_equals_the_python_api(tmp_path):
     problem = generate_clusters((4, 4, 4), seed=8).problem()
     path = tmp_path / "problem.json"

@@ -41,6 +41,7 @@ def test_parts_are_the_connected_components_of_the_attracting_pairs(seed):
     assert attraction_components(np.zeros(0, dtype=int), np.zeros((0, 3)), 3) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(4))
 def test_the_parts_optima_add_up_to_the_whole_problems_optimum(seed):
     """The claim of :mod:`components`, by brute force: with a track for every detection, the

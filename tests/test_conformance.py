@@ -16,6 +16,7 @@ SOLVER_PARAMS = {
     "openjij": {"num_reads": 100, "seed": 0},
     "feasible-anneal": {"num_reads": 20, "num_sweeps": 100, "seed": 0},
     "balanced-kmeans": {"n_init": 10, "seed": 0},
+    "linear-assignment": {},
     "viterbi": {},
     "gurobi": {"seed": 0},
     "scip": {},
@@ -23,7 +24,11 @@ SOLVER_PARAMS = {
 }
 
 
-@pytest.mark.parametrize("name", sorted(SOLVER_PARAMS))
+SLOW = {"sqa", "dwave", "openjij", "tabu"}  # 3-16 s each here; the rest take under one
+
+
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.slow) if name in SLOW else name
+                                  for name in sorted(SOLVER_PARAMS)])
 def test_built_in_solver_conforms(name, tmp_path, monkeypatch):
     cls = qvision.get_solver(name)
     if not cls.is_available():

@@ -199,6 +199,7 @@ solvers = Solvers()
 '''
 
 
+@pytest.mark.slow
 def test_broken_plugins_are_named_and_the_rest_keeps_working(tmp_path):
     site = tmp_path / "site"
     install(site, "qv_broken", {"qv_broken/plugins.py": BROKEN},

@@ -25,6 +25,7 @@ def cache(tmp_path, monkeypatch):
     return tmp_path
 
 
+@pytest.mark.slow
 def test_cli_emulated_pegasus_reports_embedding_and_finds_the_optimum(tmp_path):
     problem = generate_clusters((5, 5), seed=42).problem()
     path = tmp_path / "p.json"
@@ -80,6 +81,7 @@ def test_zephyr_with_a_fixed_embedding_and_numeric_chain_strength():
                                fixed.program.energy(fixed.result.samples, fixed.info["multipliers"]))
 
 
+@pytest.mark.slow
 def test_emulated_qpu_at_defaults_is_feasible_at_thirty_points_and_polish_is_a_descent():
     problem = generate_clusters((10, 10, 10), seed=1).problem()
     baseline = qvision.solve(problem, solver="balanced-kmeans", n_init=20, seed=0).objective

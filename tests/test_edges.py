@@ -128,6 +128,7 @@ def test_written_files_respect_the_umask(user):
         os.umask(previous)
 
 
+@pytest.mark.slow
 def test_fresh_touches_nothing_until_the_run_starts_and_never_overwrites_a_backup(user, capsys):
     assert main(["bench", "spec.toml", "--workers", "0", "--no-plots"]) == 0
     rows = (user / "spec.jsonl").read_text()
@@ -294,6 +295,7 @@ def test_a_wrong_argument_in_python_is_a_validation_error(call, message):
         call()
 
 
+@pytest.mark.slow
 def test_a_long_trajectory_decodes_without_underflow():
     from qvision.problems.lanes import action_probabilities, drive, path_posterior, urban_map
     from qvision.problems.lanes.model import LaneAssignment
@@ -411,6 +413,7 @@ def test_a_folder_written_halfway_leaves_nothing_behind(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["game"]
 
 
+@pytest.mark.slow
 def test_a_dask_scheduler_without_workers_is_reached_not_a_type_error(user, capsys):
     pytest.importorskip("distributed")
     assert_refused(["track", "seq", "--solver", "exhaustive", "--scheduler", "tcp://127.0.0.1:1"],

@@ -12,7 +12,7 @@ import pytest
 import qvision
 from qvision.errors import UnsupportedProblemError, ValidationError
 from qvision.problems.mot import ExclusionFrameAssignmentMOT, FrameAssignmentMOT, synthetic_scenario
-from qvision.problems.mot.enumeration import FrameAssignments
+from qvision.spaces import PartialInjections
 
 
 def random_problem(counts, tracks, gap, seed):
@@ -37,7 +37,7 @@ def test_every_state_is_a_labelling_of_the_thesis_problem_with_its_objective(cou
     program = exclusion.compile()
     states = np.array(list(itertools.product([0, 1], repeat=program.num_variables)), dtype=np.uint8)
     feasible = states[program.is_feasible(states)]
-    assert len(feasible) == FrameAssignments(None, thesis.counts, tracks).count()
+    assert len(feasible) == PartialInjections.count_for(thesis.counts, tracks)
     on = feasible.reshape(len(feasible), -1, tracks)
     labels = np.where(on.any(axis=2), on.argmax(axis=2), -1)  # track slots, not renumbered
     # Each state is the encoding of its labelling, and scores what the thesis program does.
@@ -110,6 +110,7 @@ def test_json_round_trip_keeps_the_encoding(tmp_path):
         qvision.solve(problem, solver="exhaustive").objective)
 
 
+@pytest.mark.needs("pyscipopt")
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_neal_on_the_exclusion_encoding_finds_the_exact_optimum(seed):
     scenario = synthetic_scenario(5, 3, sigma=0.3, max_gap=3, num_tracks=4, seed=seed)
@@ -148,6 +149,7 @@ def test_track_picks_the_encoding_by_solver_and_refuses_an_unknown_one():
         track(np.zeros(2, dtype=int), np.zeros((0, 3)), encoding=["thesis"])
 
 
+@pytest.mark.needs("pyscipopt")
 def test_track_solves_parts_in_either_encoding_to_the_same_optimum():
     from qvision.problems.mot.tracking import track
 

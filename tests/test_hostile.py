@@ -238,6 +238,7 @@ def interrupt_after(process, seconds: float):
     return out, err, time.perf_counter() - sent
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver, params", [
     ("neal", ["num_reads=20000"]),
     ("feasible-anneal", ["num_sweeps=20000", "budget_seconds=1e6"]),
@@ -257,6 +258,7 @@ def test_ctrl_c_ends_a_long_sampler_run_within_two_seconds(world, tmp_path, solv
     assert err.strip().splitlines()[-1] == "qvision: interrupted" and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_a_bench_keeps_the_rows_and_the_next_run_resumes(tmp_path):
     spec = tmp_path / "spec.toml"
     spec.write_text('[[problems]]\nkind = "balanced-kmeans"\nseeds = [0, 1, 2, 3, 4, 5]\n'
@@ -280,6 +282,7 @@ def test_ctrl_c_during_a_bench_keeps_the_rows_and_the_next_run_resumes(tmp_path)
     assert final[:len(kept)] == [json.loads(line) for line in kept]
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_tracking_stops_the_workers(world):
     # Whole windows, no warm start (whose parts can be proven optimal without a solver):
     # long enough a run to interrupt.
@@ -295,6 +298,7 @@ def test_ctrl_c_during_tracking_stops_the_workers(world):
 
 
 # ---------------------------------------------------------------- correct results, not errors
+@pytest.mark.slow
 def test_an_empty_stretch_longer_than_a_window_is_tracked_through():
     scenario = synthetic_scenario(6, 2, sigma=0.1, max_gap=3, seed=0)
     p = scenario.problem

@@ -157,6 +157,7 @@ def test_list_viterbi_gives_the_best_paths_in_order():
     np.testing.assert_allclose(by_viterbi.probabilities, by_enumeration.probabilities, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_neal_finds_viterbis_path_on_fifty_step_trajectories():
     hits = 0
     trajectories = drive_many(WORLD, 20, seed=4040, steps=50)
@@ -194,6 +195,7 @@ def test_a_path_across_unconnected_segments_is_invalid_and_sequences_collapse():
     assert sum(p for _, p in sequences) <= 1 + 1e-9
 
 
+@pytest.mark.slow
 def test_cli_generate_and_annotate(tmp_path):
     run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", "lanes", *args],  # noqa: E731
                                        capture_output=True, text=True, timeout=600)

@@ -55,6 +55,7 @@ def test_scip_without_or_with_more_cuts_and_heuristics_finds_the_exhaustive_opti
         qvision.solve(problem, solver="scip", separating="none")
 
 
+@pytest.mark.slow
 def test_scip_proves_optimality_on_thirty_points():
     pytest.importorskip("pyscipopt")
     problem = generate_clusters((10, 10, 10), seed=0).problem()

@@ -1,13 +1,15 @@
 """Frame-assignment MOT: the program against eq. 6.3–6.6 evaluated directly, exact optima
 against ground truth, the penalty bound against brute force, and validation."""
 
+import itertools
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
 
 import qvision
 from qvision.problems.mot import FrameAssignmentMOT, synthetic_scenario
-from qvision.problems.mot.enumeration import frame_options
+from qvision.spaces import injection_options
 
 
 def same_tracks(a, b):
@@ -18,9 +20,24 @@ def test_exact_optimum_on_three_frames_is_the_ground_truth():
     scenario = synthetic_scenario(3, 3, sigma=0.2, max_gap=3, num_tracks=4, seed=0)
     problem = scenario.problem
     sol = qvision.solve(problem, solver="exhaustive")
-    assert sol.info["num_states_visited"] == len(frame_options(3, 4)) ** 3 == 73 ** 3
+    assert sol.info["num_states_visited"] == len(injection_options(3, 4)) ** 3 == 73 ** 3
     truth = problem.tracking_from_labels(scenario.true_labels())
     assert same_tracks(sol.best, truth)
+
+
+@pytest.mark.parametrize("model", ["frame-assignment-mot", "frame-assignment-mot-exclusion"])
+@pytest.mark.parametrize("counts", [(2, 0, 3), (1, 2), (0,)])
+def test_the_feasible_space_is_every_labelling_encoded_and_nothing_else(model, counts):
+    # The space is data (a column per detection and label); encode is the reference.
+    data = {"detections_per_frame": list(counts), "similarity": [], "num_tracks": 3}
+    problem = qvision.registry.get_problem_class(model).from_dict(data)
+    program = problem.compile()
+    states = np.vstack(list(program.feasible_space.chunks(7)))
+    per_frame = [injection_options(c, problem.num_tracks) for c in counts]
+    labels = [np.hstack(rows) for rows in itertools.product(*per_frame)]
+    np.testing.assert_array_equal(states, np.atleast_2d(problem.encode(np.array(labels))))
+    assert len(states) == program.feasible_space.count() == len(np.unique(states, axis=0))
+    assert program.is_feasible(states).all()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

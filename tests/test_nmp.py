@@ -160,6 +160,7 @@ def test_shipped_nmp_separates_pairs_better_than_the_logistic_model_on_unseen_wa
         assert nmp_accuracy > logistic_accuracy and nmp_accuracy > 0.98
 
 
+@pytest.mark.slow
 @needs_torch
 def test_training_is_deterministic_across_runs_and_learns(tmp_path):
     """The same seed gives the same weights bit for bit here and in another process, and
@@ -228,6 +229,7 @@ def test_model_card_ships_beside_the_weights():
     assert f"{model.metrics['train_pairs']}" in card
 
 
+@pytest.mark.slow
 def test_cli_track_with_the_nmp_model_and_a_broken_model_file(tmp_path):
     pytest.importorskip("pyscipopt")
     pytest.importorskip("motmetrics")

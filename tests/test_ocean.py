@@ -122,6 +122,7 @@ def exact_cqm_optimum(cqm):
     return dimod.ExactCQMSolver().sample_cqm(cqm).filter(lambda row: row.is_feasible).first.energy
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(30))
 def test_cqm_in_and_through_lp_gives_the_exact_cqm_optimum(seed, tmp_path):
     available("scip")
@@ -239,6 +240,7 @@ def test_exported_lp_is_valid_for_dimod_where_raw_labels_were_not(tmp_path):
     assert valid_names(["e5", "5e", "a b", "a_b", "a b"], "x") == ["x_e5", "x5e", "a_b", "a_b_1", "a_b_2"]
 
 
+@pytest.mark.slow
 def test_export_cli_writes_refuses_to_overwrite_and_solves_back(tmp_path):
     from qvision.problems.kmeans import generate_clusters
 

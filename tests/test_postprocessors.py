@@ -162,6 +162,7 @@ def test_lagrange_uses_the_first_solve_and_counts_every_sampler_run(monkeypatch)
     assert sol.objective <= exact * 1.01
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("solver, params", [("exhaustive", {"num_samples": 400}),
                                             ("neal", {"seed": 0, "num_reads": 6000, "multipliers": 8.0})])
 def test_maxset_reaches_p_min_and_its_points_agree_across_the_solutions_used(solver, params):

@@ -96,16 +96,23 @@ def test_row_multipliers_lower_the_provable_ones_row_by_row_and_are_checked():
     # One exclusion and one equality row; the problem's own proof is smaller on the first.
     program = BinaryProgram(range(3), quadratic=[[0, -1, 0], [0, 0, 0], [0, 0, 0]],
                             eq_matrix=[[0, 1, 1]], eq_rhs=[1], exclusions=[[0, 1]],
-                            row_multipliers=lambda: np.array([0.5, 100.0]))
+                            row_multipliers=[0.5, 100.0])
     scalar = program.default_multiplier()
     assert scalar < 100
     np.testing.assert_allclose(program.multiplier_vector(None), [0.5, scalar])
     np.testing.assert_allclose(program.provable_multipliers(), [0.5, scalar])
     for bad in (np.array([1.0]), np.array([1.0, -1.0]), np.array([np.nan, 1.0])):
-        broken = BinaryProgram(range(2), exclusions=[[0, 1]], eq_matrix=[[1, 1]], eq_rhs=[1],
-                               row_multipliers=lambda bad=bad: bad)
         with pytest.raises(qvision.ValidationError, match="row_multipliers"):
-            broken.multiplier_vector(None)
+            BinaryProgram(range(2), exclusions=[[0, 1]], eq_matrix=[[1, 1]], eq_rhs=[1],
+                          row_multipliers=bad)
+
+
+@pytest.mark.parametrize("field, value", [
+    ("feasible_point", [0, 2]), ("feasible_point", [1.0]), ("feasible_point", [np.nan, 0]),
+    ("multiplier_bound", -1.0), ("multiplier_bound", np.inf), ("multiplier_bound", np.nan)])
+def test_program_hints_are_checked_data(field, value):
+    with pytest.raises(qvision.ValidationError, match=field):
+        BinaryProgram(range(2), exclusions=[[0, 1]], **{field: value})
 
 
 @pytest.mark.parametrize("solver", ["exhaustive", "scip", "neal", "tabu", "sqa"])

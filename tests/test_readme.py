@@ -28,6 +28,7 @@ def qvision(*args, cwd):
                           text=True, timeout=300, cwd=cwd)
 
 
+@pytest.mark.slow
 def test_the_shell_commands_on_the_saved_problem(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     exec(compile(BLOCKS[0], "README.md python block 1", "exec"), {})

@@ -316,6 +316,7 @@ def test_online_refuses_bad_input():
     assert len(OnlineTracker(3).finish()) == 0
 
 
+@pytest.mark.slow
 @needs_scip
 def test_cli_online_and_its_errors(tmp_path):
     run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731

@@ -36,6 +36,19 @@ def test_stitching_matches_tracks_by_shared_detections():
     assert sol.objective == pytest.approx(-4.0)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_linear_assignment_solves_stitching_exactly(seed):
+    # The solver track stitches through, against exhaustive search of the compiled program.
+    rng = np.random.default_rng(seed)
+    shared = int(rng.integers(0, 12))
+    later = rng.integers(-1, 3, shared)
+    stitching = TrackStitching(rng.integers(-1, 4, shared), np.where(later >= 0, later + 10, -1))
+    fast = qvision.solve(stitching, solver="linear-assignment")
+    exact = qvision.solve(stitching, solver="exhaustive")
+    assert fast.feasible and fast.objective == pytest.approx(exact.objective)
+    assert fast.best.pairs == stitching.match().pairs  # ties may pick another optimum
+
+
 def test_windows_cover_the_sequence_with_the_requested_overlap():
     plan = plan_windows(50, 20, 3)
     assert plan[0] == (0, 20) and plan[-1][1] == 50
@@ -247,6 +260,7 @@ def test_windows_that_stop_at_their_limit_are_split_until_they_cannot_be():
     assert len(kept.windows) == len(proven.windows)
 
 
+@pytest.mark.slow
 @needs_sample
 @needs_trackeval
 def test_cli_windows_at_their_time_limit_keep_the_warm_start(tmp_path):

@@ -15,7 +15,7 @@ from qvision.problem import Problem
 from qvision.program import BinaryProgram
 from qvision.validate import whole_number
 
-from .enumeration import BalancedPartitions
+from qvision.spaces import BalancedPartitions
 
 __all__ = ["BalancedKMeans", "Clustering", "validate_points", "validate_sizes"]
 
@@ -154,8 +154,8 @@ class BalancedKMeans(Problem):
             eq_rhs=np.concatenate([np.ones(n), self.sizes]),
             eq_names=[f"point[{i}]" for i in range(n)] + [f"cluster[{c}]" for c in range(k)],
             feasible_space=BalancedPartitions(self.sizes),
-            feasible_point=self._baseline_sample,
-            multiplier_bound=self.multiplier_bound,
+            feasible_point=self._baseline_sample(),
+            multiplier_bound=self.multiplier_bound(),
         )
 
     def size_estimate(self) -> ProblemSize:

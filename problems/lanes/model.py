@@ -29,7 +29,8 @@ import scipy.sparse as sp
 from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
-from qvision.program import BinaryProgram, product_chunks
+from qvision.program import BinaryProgram
+from qvision.spaces import OneHotProduct
 from qvision.validate import whole_number
 
 from .defaults import MAX_STEPS
@@ -207,8 +208,8 @@ class LaneAssignment(Problem):
         labels = [(int(t), self.lane_map.ids[s]) for t, s in zip(self.step, self.segment)]
         return BinaryProgram(labels, quadratic, self.unary, eq_matrix=rows, eq_rhs=np.ones(self.num_steps),
                              eq_names=[f"step[{t}]" for t in range(self.num_steps)],
-                             feasible_space=PathSpace(self),
-                             feasible_point=lambda: self.encode(self._nearest()),
+                             feasible_space=OneHotProduct(self.offsets),
+                             feasible_point=self.encode(self._nearest()),
                              energy_resolution=ENERGY_RESOLUTION)
 
     def _nearest(self) -> np.ndarray:
@@ -289,19 +290,3 @@ class LaneAssignment(Problem):
     def __repr__(self) -> str:
         return (f"LaneAssignment({self.num_steps} steps, {self.num_variables} candidates, "
                 f"map of {self.lane_map.num_segments} segments)")
-
-
-class PathSpace:
-    """Every path through the candidates (one per step), for the exhaustive solver."""
-
-    symmetry = 1
-
-    def __init__(self, problem: LaneAssignment):
-        self.problem = problem
-
-    def count(self) -> int:
-        return math.prod(int(k) for k in self.problem.counts)
-
-    def chunks(self, chunk_size: int = 1 << 16):
-        for picks in product_chunks([int(k) for k in self.problem.counts], chunk_size):
-            yield self.problem.encode(np.column_stack(picks))

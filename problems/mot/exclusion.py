@@ -24,8 +24,8 @@ from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
+from qvision.spaces import PartialInjections
 
-from .enumeration import FrameAssignments
 from .defaults import DEFAULT_MAX_GAP
 from .model import FrameAssignmentMOT
 
@@ -71,7 +71,7 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
         T, counts = self.num_tracks, self.counts
         exclusions = int(self.num_detections * T * (T - 1) // 2 + T * (counts * (counts - 1) // 2).sum())
         return ProblemSize(self.num_variables, len(self.pair_a) * T + exclusions,
-                           FrameAssignments(None, counts, T).count(), items=self.num_detections)
+                           PartialInjections.count_for(counts, T), items=self.num_detections)
 
     # ------------------------------------------------------------------ compile
     def _exclusion_pairs(self) -> np.ndarray:
@@ -124,10 +124,17 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
             labels, quadratic, np.full(n, -self.beta), offset=self.beta * self.num_detections,
             exclusions=pairs, exclusion_names=self._exclusion_names(pairs),
             implied_matrix=implied, implied_rhs=np.ones(implied.shape[0]),
-            feasible_space=FrameAssignments(self.encode, self.counts, T),
+            feasible_space=self._feasible_space(),
             feasible_point=np.zeros(n), warm_start=self._warm_sample,
-            multiplier_bound=lambda: float(self._release().max(initial=0.0)),
-            row_multipliers=lambda: self._multipliers_of(pairs))
+            multiplier_bound=float(self._release().max(initial=0.0)),
+            row_multipliers=self._multipliers_of(pairs))
+
+    def _feasible_space(self) -> PartialInjections:
+        """Per frame, detections on distinct tracks or on none (no variable of its own)."""
+        T = self.num_tracks
+        items = np.arange(self.num_detections)[:, None] * T + np.arange(T + 1)[None, :]
+        items[:, T] = -1
+        return PartialInjections(self.counts, T, items)
 
     def exclusion_multipliers(self) -> np.ndarray:
         """Per exclusion ``(i, j)`` (the compiled program's penalty rows, in order):

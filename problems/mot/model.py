@@ -12,10 +12,10 @@ from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
+from qvision.spaces import PartialInjections
 from qvision.validate import finite_number, numeric_array, whole_number
 
 from .defaults import DEFAULT_MAX_GAP, MAX_GENERATED_DETECTIONS, MAX_GENERATED_FRAMES
-from .enumeration import FrameAssignments
 
 __all__ = ["FrameAssignmentMOT", "Tracking", "validate_similarity", "split_interrupted"]
 
@@ -203,12 +203,10 @@ class FrameAssignmentMOT(Problem):
     def size_estimate(self) -> ProblemSize:
         """Variables from the layout; couplings from the scored pairs (each pair couples it
         on every real track) and the per-frame rows; feasible states by formula."""
-        from .enumeration import FrameAssignments
-
         t1 = self.num_tracks + 1
         rows = int(((self.counts + 1) * t1 * (self.counts + t1)).sum()) // 2
         return ProblemSize(self.num_variables, 2 * len(self.pair_a) * self.num_tracks + rows,
-                           FrameAssignments(None, self.counts, self.num_tracks).count(),
+                           PartialInjections.count_for(self.counts, self.num_tracks),
                            items=int(self.counts.sum()))
 
     def variable(self, frame, det, track) -> np.ndarray:
@@ -262,10 +260,20 @@ class FrameAssignmentMOT(Problem):
             labels, quadratic, linear,
             eq_matrix=sp.vstack([g_track, g_det], format="csr"),
             eq_rhs=np.ones(num_track_rows + self.num_detections), eq_names=names,
-            feasible_space=FrameAssignments(self.encode, self.counts, T),
-            feasible_point=lambda: self.encode(np.full(self.num_detections, -1)),
+            feasible_space=self._feasible_space(),
+            feasible_point=self.encode(np.full(self.num_detections, -1)),
             warm_start=self._warm_sample,
-            multiplier_bound=lambda: self._multiplier_bound(quadratic))
+            multiplier_bound=self._multiplier_bound(quadratic))
+
+    def _feasible_space(self) -> PartialInjections:
+        """Per frame, detections on distinct tracks or marked false (their own variable);
+        a track without a detection holds the frame's dummy detection."""
+        T = self.num_tracks
+        local = np.arange(self.num_detections) - self.first[self.frame_of]
+        items = self.variable(self.frame_of[:, None], local[:, None], np.arange(T + 1)[None, :])
+        frames = np.arange(self.num_frames)[:, None]
+        vacant = self.variable(frames, self.counts[:, None], np.arange(T)[None, :])
+        return PartialInjections(self.counts, T, items, vacant)
 
     def _multiplier_bound(self, quadratic: sp.csr_matrix) -> float:
         """``λ* = max(max_v Σ_u max(0, −w_uv) + max(β, 0), |β|)``.

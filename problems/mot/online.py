@@ -133,7 +133,7 @@ class OnlineTracker:
 
     def _solve(self) -> None:
         from .pipeline import track_detections
-        from .stitching import TrackStitching
+        from .stitching import stitch
 
         frames, boxes, conf = self._all()
         lo = self._next_out - self.history
@@ -149,7 +149,7 @@ class OnlineTracker:
         old = np.array([self._given.get(int(g), -1) for g in members])
         given = frames[members] < self._next_out
         # the solve's tracks that continue given-out ids keep them (one to one); the rest are new
-        mapping = TrackStitching(old[given], labels[given]).match().pairs if given.any() else {}
+        mapping = stitch(old[given], labels[given]) if given.any() else {}
         for t in np.unique(labels[labels >= 0]):
             if mapping.get(int(t), -1) < 0:
                 mapping[int(t)] = self._next_id

@@ -26,6 +26,13 @@ def register_problems(register):
     register(TrackStitching)
 
 
+@hookimpl
+def register_solvers(register):
+    from .solver import LinearAssignmentSolver  # light: qvision.solver and qvision.result
+
+    register(LinearAssignmentSolver)
+
+
 def _sample(args) -> int:
     from .pipeline import write_sample
 
@@ -220,3 +227,34 @@ def register_commands(cli):
     trk.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")
     trk.add_argument("--clip", action="store_true",
                      help="drop detections with NaN or non-positive boxes instead of refusing them")
+
+
+def _stitching_case(seed: int):
+    import itertools
+
+    import numpy as np
+
+    from qvision.testing import KnownAnswer
+
+    from .stitching import TrackStitching
+
+    rng = np.random.default_rng(seed)
+    earlier, later = rng.integers(-1, 4, 14), rng.integers(-1, 3, 14)
+    problem = TrackStitching(earlier, later)
+    # Every matching of earlier to later tracks (injective, any subset), scored directly from
+    # the shared-detection counts: shared pairs count, pairs that share none cost 0.01.
+    a, b = np.unique(earlier[earlier >= 0]), np.unique(later[later >= 0])
+    count = {(i, j): int(np.sum((earlier == i) & (later == j))) for i in a for j in b}
+    best = 0.0
+    for size in range(1, min(len(a), len(b)) + 1):
+        for rows in itertools.combinations(a, size):
+            for cols in itertools.permutations(b, size):
+                value = sum(count[i, j] if count[i, j] else -0.01 for i, j in zip(rows, cols))
+                best = min(best, -value)
+    return KnownAnswer(f"track-stitching-{seed}", problem, best)
+
+
+@hookimpl
+def register_known_answers(register):
+    register(_stitching_case(seed=2))
+

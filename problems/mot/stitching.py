@@ -12,7 +12,7 @@ from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
 
-__all__ = ["TrackStitching", "Matching"]
+__all__ = ["TrackStitching", "Matching", "stitch"]
 
 
 @dataclass(frozen=True)
@@ -59,22 +59,29 @@ class TrackStitching(Problem):
         self.shared = np.where(shared > 0, shared, self.no_overlap)
 
     def match(self) -> Matching:
-        """The optimum by :func:`~.assignment.min_cost_assignment` (a linear sum assignment)."""
-        if not self.shared.size:
-            return Matching({})
-        rows, cols = min_cost_assignment(-self.shared)
-        keep = self.shared[rows, cols] > 0
-        return Matching({int(self.tracks_b[c]): int(self.tracks_a[r])
-                         for r, c in zip(rows[keep], cols[keep])})
+        """The optimum by :func:`~.assignment.min_cost_assignment` (a linear sum assignment);
+        what the ``linear-assignment`` solver returns."""
+        return self.decode(self.optimum())
+
+    def optimum(self) -> np.ndarray:
+        """The optimal sample: pairs of the assignment that share a detection."""
+        z = np.zeros(self.shared.shape, dtype=np.uint8)
+        if self.shared.size:
+            rows, cols = min_cost_assignment(-self.shared)
+            keep = self.shared[rows, cols] > 0
+            z[rows[keep], cols[keep]] = 1
+        return z.ravel()
 
     def compile(self) -> BinaryProgram:
         na, nb = self.shared.shape
         labels = [(int(a), int(b)) for a in self.tracks_a for b in self.tracks_b]
         index = np.arange(na * nb).reshape(na, nb)
         # Σ_j x_ij <= 1 and Σ_i x_ij <= 1 are, for binaries, pairwise exclusions.
-        pairs = [(r[i], r[j]) for r in index for i in range(nb) for j in range(i + 1, nb)]
-        pairs += [(c[i], c[j]) for c in index.T for i in range(na) for j in range(i + 1, na)]
-        return BinaryProgram(labels, linear=-self.shared.ravel(), exclusions=np.array(pairs).reshape(-1, 2))
+        first, second = np.triu_indices(nb, 1)
+        pairs = [np.column_stack([index[:, first].ravel(), index[:, second].ravel()])]
+        first, second = np.triu_indices(na, 1)
+        pairs.append(np.column_stack([index[first].ravel(), index[second].ravel()]))
+        return BinaryProgram(labels, linear=-self.shared.ravel(), exclusions=np.vstack(pairs))
 
     def decode(self, sample) -> Matching:
         z = np.asarray(sample).reshape(self.shared.shape)
@@ -89,3 +96,11 @@ class TrackStitching(Problem):
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrackStitching":
         return cls(data["earlier"], data["later"], no_overlap=data.get("no_overlap", -0.01))
+
+
+def stitch(earlier, later) -> dict[int, int]:
+    """Later-window track -> earlier-window track: the :class:`TrackStitching` of the shared
+    detections, solved through :func:`qvision.solve` by ``linear-assignment``."""
+    import qvision
+
+    return qvision.solve(TrackStitching(earlier, later), solver="linear-assignment").best.pairs

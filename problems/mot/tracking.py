@@ -11,13 +11,13 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from qvision.errors import QvisionError, ValidationError
+from qvision.errors import ValidationError, WindowError
 
 from .components import attraction_components, cut_unattracted, labelling_objective, objective_lower_bound
 from .exclusion import ExclusionFrameAssignmentMOT
 from .defaults import DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_WINDOW
 from .model import FrameAssignmentMOT, split_interrupted
-from .stitching import TrackStitching
+from .stitching import stitch
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
            "WINDOW_TIME_LIMIT", "WindowError", "DEFAULT_WINDOW", "DEFAULT_MAX_PART",
@@ -63,10 +63,6 @@ def encoding_for(solver: str, encoding: str = "auto") -> str:
     return encoding
 
 
-
-
-class WindowError(QvisionError, RuntimeError):
-    """A window's solve failed; the message names the window and the cause."""
 
 
 @dataclass
@@ -417,7 +413,7 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     for job, outcome in solved:
         members, local = job["members"], outcome["labels"]
         shared = local_frame[members] < owned_until
-        mapping = TrackStitching(labels[members[shared]], local[shared]).match().pairs
+        mapping = stitch(labels[members[shared]], local[shared])
         for t in np.unique(local[local >= 0]):
             if int(t) not in mapping:
                 mapping[int(t)] = next_id
