@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -32,6 +32,42 @@ SAMPLING_READS = 2000
 SAMPLING_SWEEPS = 200
 
 
+class PosteriorProblem(Protocol):
+    """What boltzmann reads from a problem. Each method is optional: a family defines the
+    ones its structure needs, and the functions below stand in for the rest."""
+
+    def canonical(self, samples: np.ndarray) -> np.ndarray:
+        """Keys under which samples that are the same answer (a symmetry) coincide."""
+
+    def posterior_temperature(self, sigma: float) -> float:
+        """``T`` with data energy ``E(X|Z) = objective / T``."""
+
+    def agreement_marginals(self, samples: np.ndarray, probabilities: np.ndarray) -> np.ndarray:
+        """Per item, the posterior probability of agreeing with the first (MAP) sample."""
+
+
+def canonical(problem, samples) -> np.ndarray:
+    """The problem's ``canonical`` keys, or the samples themselves (no symmetry)."""
+    hook = getattr(problem, "canonical", None)
+    return hook(samples) if hook is not None else np.asarray(samples)
+
+
+def posterior_temperature(problem, sigma: float) -> float:
+    """The problem's ``posterior_temperature``, or ``sigma`` itself."""
+    hook = getattr(problem, "posterior_temperature", None)
+    return float(hook(sigma)) if hook is not None else float(sigma)
+
+
+def agreement_marginals(problem, samples, probabilities) -> np.ndarray:
+    """The problem's ``agreement_marginals``, or per variable the probability of taking the
+    MAP sample's value."""
+    hook = getattr(problem, "agreement_marginals", None)
+    if hook is not None:
+        return hook(samples, probabilities)
+    samples = np.asarray(samples)
+    return probabilities @ (samples == samples[0])
+
+
 def sample_reliability(result: Result, problem, temperature: float) -> dict[str, Any]:
     """How far the feasible reads of ``result`` can be trusted to carry a posterior.
 
@@ -53,7 +89,7 @@ def sample_reliability(result: Result, problem, temperature: float) -> dict[str,
     facts: dict[str, Any] = {"feasible_reads": reads, "drawn_beta": drawn_beta, "posterior_beta": 1.0 / temperature}
     if not reads:
         return {**facts, "missed_mass": 1.0, "reliable": False, "why": "no feasible read"}
-    _, inverse = np.unique(problem.canonical(result.samples[rows]), axis=0, return_inverse=True)
+    _, inverse = np.unique(canonical(problem, result.samples[rows]), axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     counts = np.bincount(inverse, weights=result.num_occurrences[rows])
     objectives = np.zeros(len(counts))
@@ -85,16 +121,16 @@ def boltzmann_posterior(result: Result, problem, *, sigma: float = 1.0,
     """
     rows = np.flatnonzero(result.feasible)
     samples = result.samples[rows]
-    keys = problem.canonical(samples)
+    keys = canonical(problem, samples)
     _, first = np.unique(keys, axis=0, return_index=True)
     samples, objectives = samples[first], result.objectives[rows][first]
-    energies = objectives / problem.posterior_temperature(sigma)
+    energies = objectives / posterior_temperature(problem, sigma)
     order = np.argsort(energies, kind="stable")
     samples, objectives, energies = samples[order], objectives[order], energies[order]
     exact = log_partition is not None
     log_a = float(log_partition) if exact else float(special.logsumexp(-energies)) if len(energies) else 0.0
     probabilities = np.exp(-energies - log_a)
-    marginals = problem.agreement_marginals(samples, probabilities) if len(samples) else np.zeros(0)
+    marginals = agreement_marginals(problem, samples, probabilities) if len(samples) else np.zeros(0)
     return Posterior(samples, objectives, energies, probabilities, log_a, exact, marginals,
                      {"sigma": sigma, "distinct_solutions": int(len(samples))})
 
@@ -174,7 +210,7 @@ class BoltzmannPostProcessor(PostProcessor):
         if solution.problem is None:
             raise ValidationError("problem", "is a bare program", "boltzmann needs a declared problem")
         problem = solution.problem
-        temperature = problem.posterior_temperature(sigma)
+        temperature = posterior_temperature(problem, sigma)
         result = solution.result
         partition = solution.result.partition
         log_partition = None

@@ -3,7 +3,8 @@
 Penalty samplers walk through infeasible states and need a multiplier large enough to
 come back, which raises the barriers between feasible states (about twice the
 multiplier). This annealer moves only between feasible states, through the move set a
-family supplies (:meth:`qvision.Problem.feasible_chains`: swap moves for balanced k-means,
+family supplies (its ``feasible_chains(reads, rng)`` method, returning
+:class:`qvision.moves.FeasibleChains`: swap moves for balanced k-means,
 per-frame partial-injection moves for frame assignment), so its energy is the objective
 itself and no multiplier exists. All ``num_reads`` chains advance together: each step
 proposes one move per chain and evaluates every chain's energy change from a running
@@ -83,10 +84,10 @@ class FeasibleAnnealSolver(Solver):
     @classmethod
     def check_problem(cls, problem) -> None:
         super().check_problem(problem)
-        if not problem.has_feasible_chains():
+        if not callable(getattr(problem, "feasible_chains", None)):
             raise UnsupportedProblemError(
                 f"solver {cls.name!r} needs a family with a feasible move set; "
-                f"{type(problem).__name__} has none (Problem.feasible_chains); use neal or scip")
+                f"{type(problem).__name__} has none (no feasible_chains method); use neal or scip")
 
     @classmethod
     def check_size(cls, size: ProblemSize, params) -> None:

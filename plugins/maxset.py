@@ -35,14 +35,32 @@ class Maxset:
                 "reliable": self.reliable}
 
 
+def item_answer(problem, sample) -> np.ndarray:
+    """The MAP answer as per-item values (``-1`` marks a removed item): the problem's
+    ``item_answer`` where it defines one, else the sample's variables."""
+    hook = getattr(problem, "item_answer", None)
+    return hook(sample) if hook is not None else np.asarray(sample, dtype=np.int64).copy()
+
+
+def intersect_answers(problem, current, sample) -> np.ndarray:
+    """``current`` without the items on which ``sample`` disagrees: the problem's
+    ``intersect_answers`` where it defines one (after aligning labels), else item by item."""
+    hook = getattr(problem, "intersect_answers", None)
+    if hook is not None:
+        return hook(current, sample)
+    out = current.copy()
+    out[(out >= 0) & (np.asarray(sample) != out)] = -1
+    return out
+
+
 def maxset_search(posterior: Posterior, problem, p_min: float = 0.9) -> Maxset:
     """Algorithm 1: intersect aligned solutions, most probable first, until ``p > p_min``."""
-    current = problem.item_answer(posterior.samples[0])
+    current = item_answer(problem, posterior.samples[0])
     p = float(posterior.probabilities[0])
     history = [{"probability": p, "items": int(np.sum(current >= 0))}]
     i = 1
     while p <= p_min and i < len(posterior.samples):
-        current = problem.intersect_answers(current, posterior.samples[i])
+        current = intersect_answers(problem, current, posterior.samples[i])
         p += float(posterior.probabilities[i])
         history.append({"probability": p, "items": int(np.sum(current >= 0))})
         i += 1

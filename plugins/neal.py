@@ -2,9 +2,22 @@
 
 from __future__ import annotations
 
-from qvision.annealing import ANNEALING_PARAMETERS, WARM_SHARE, AnnealingSolver
+from qvision.annealing import ANNEALING_PARAMETERS, AnnealingSolver
 from qvision.hookspecs import hookimpl
 from qvision.params import Float
+
+# Where on the log-β scale between the hot and the cold end an anneal from a warm start
+# begins: hot enough to leave a local optimum, too cold to forget the start. On TUD-Campus
+# tracking windows (motion-tracker warm start), 0.5 melted the start in 9 of 10 windows
+# and neal kept the warm start; 0.8 improved on it in all of them.
+WARM_START_COOLING = 0.8
+# Share of the reads that start from a warm start; the others start from random states on
+# the full schedule. All from the start, neal could not leave it where a better answer
+# lies many single flips away (identities swapped along a track): over 51 development
+# tracking parts (TUD-Campus noisy, walkers) it ended above SCIP's optimum on 14, by 82.8
+# in total; half and half, on 11 by 35.3, and on development sequences its worst IDF1
+# against SCIP went from -13.0 to -2.1.
+WARM_SHARE = 0.5
 
 
 class NealSolver(AnnealingSolver):
@@ -17,10 +30,18 @@ class NealSolver(AnnealingSolver):
     summary = "simulated annealing of the penalised BQM (dwave-samplers)"
     required_modules = ("dwave.samplers",)
     takes_initial_states = True
+    warm_start_cooling = WARM_START_COOLING
     parameters = {**ANNEALING_PARAMETERS,
                   "warm_share": Float(WARM_SHARE, low=0, high=1,
                                       doc="share of reads started from a warm start, where the "
                                       "problem gives one (the rest start at random)")}
+
+    def run(self, bqm, *, num_reads: int, num_sweeps: int, beta_range: list[float] | None,
+            seed: int | None, budget_seconds: float, warm_share: float, initial_state=None,
+            start_beta_range: list[float] | None = None):
+        return self.anneal(bqm, num_reads=num_reads, num_sweeps=num_sweeps, beta_range=beta_range,
+                           seed=seed, initial_state=initial_state, start_beta_range=start_beta_range,
+                           warm_share=warm_share)
 
     def sampler(self):
         from dwave.samplers import SimulatedAnnealingSampler

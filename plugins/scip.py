@@ -37,6 +37,16 @@ def _rows(model, x, matrix, rhs, sense):
 # SCIP's parameter-group settings, as in its setSeparating / setHeuristics.
 SETTINGS = ("default", "aggressive", "fast", "off")
 
+# Many small programs, each with a warm start that is already a good incumbent (tracking
+# windows). The MILP form (one product variable per coupling) took 10.4 s where the
+# quadratic epigraph took 22.7 s over the 108 parts SCIP needed longest for on development
+# sequences (TUD-Campus noisy at drop rates 0.05 and 0.1, seeds 5-8; walkers of 30 people),
+# at the same proven optima. Over the 51 such parts left then, separators and primal
+# heuristics off (the warm start is the incumbent) cut SCIP's time from 8.5 s to 3.3 s
+# (symmetry handling off: 19.6 s); over all development sequences, 8.2 to 6.7 ms/frame on
+# average, 19 to 14 at worst.
+WARM_STARTED_PARTS = {"formulation": "linearised", "separating": "off", "heuristics": "off"}
+
 
 class ScipSolver(MIQPSolver):
     """SCIP on the constrained program."""
@@ -45,6 +55,7 @@ class ScipSolver(MIQPSolver):
     summary = "SCIP MIQP/MILP on the constrained program, no size limit (pyscipopt)"
     required_modules = ("pyscipopt",)
     extra = "scip"
+    profiles = {"warm-started-parts": WARM_STARTED_PARTS}
     parameters = {**MIQPSolver.parameters,
                   "formulation": Choice("epigraph", ("epigraph", "linearised"),
                                         doc="how the quadratic objective is carried (module docstring)"),

@@ -17,20 +17,11 @@ from .solver import Solver
 dimod = lazy_module("dimod")
 
 __all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS", "logical_beta_range", "warm_start_beta_range",
-           "WARM_START_COOLING", "WARM_SHARE"]
+           "WARM_START_ARGUMENTS"]
 
-# Where on the log-β scale between the hot and the cold end an anneal from a warm start
-# begins: hot enough to leave a local optimum, too cold to forget the start. On TUD-Campus
-# tracking windows (motion-tracker warm start), 0.5 melted the start in 9 of 10 windows
-# and neal kept the warm start; 0.8 improved on it in all of them.
-WARM_START_COOLING = 0.8
-# Share of the reads that start from a warm start; the others start from random states on
-# the full schedule. All from the start, neal could not leave it where a better answer
-# lies many single flips away (identities swapped along a track): over 51 development
-# tracking parts (TUD-Campus noisy, walkers) it ended above SCIP's optimum on 14, by 82.8
-# in total; half and half, on 11 by 35.3, and on development sequences its worst IDF1
-# against SCIP went from -13.0 to -2.1.
-WARM_SHARE = 0.5
+# Keywords of AnnealingSolver.run that carry a warm start: the dispatcher passes them to a
+# solver that declares takes_initial_states, never to one that does not.
+WARM_START_ARGUMENTS = frozenset({"initial_state", "start_beta_range"})
 
 # The parameter block of every annealer (dimod's annealing interface).
 ANNEALING_PARAMETERS = {
@@ -69,9 +60,14 @@ def logical_beta_range(program, bqm, quantile: float = 0.1) -> list[float]:
     return [hot, max(hot, cold)]
 
 
-def warm_start_beta_range(hot: float, cold: float, cooling: float = WARM_START_COOLING) -> list[float]:
+def warm_start_beta_range(hot: float, cold: float, cooling: float) -> list[float]:
     """``[β_hot^(1−c) β_cold^c, β_cold]``: the cold part of a schedule, for reads that
-    start from a warm start rather than from random states."""
+    start from a warm start rather than from random states (``c``: the solver's
+    ``warm_start_cooling``).
+
+    >>> warm_start_beta_range(0.01, 100.0, 0.5)
+    [1.0, 100.0]
+    """
     return [hot ** (1 - cooling) * cold ** cooling, cold]
 
 
@@ -110,6 +106,7 @@ class AnnealingSolver(Solver):
     consumes = "bqm"
     sample_count_parameter = "num_reads"
     temperature_schedule = True
+    supplied_arguments = WARM_START_ARGUMENTS
     parameters = ANNEALING_PARAMETERS
     # Facts of the sampler's own info kept in the Result (schedules and arrays are not).
     kept_info: ClassVar[tuple[str, ...]] = ("beta_range",)
@@ -125,7 +122,14 @@ class AnnealingSolver(Solver):
 
     def run(self, bqm, *, num_reads: int, num_sweeps: int, beta_range: list[float] | None,
             seed: int | None, budget_seconds: float, initial_state=None,
-            start_beta_range: list[float] | None = None, warm_share: float = 1.0):
+            start_beta_range: list[float] | None = None):
+        """Sample ``bqm``; with ``initial_state`` every read starts there (see :meth:`anneal`)."""
+        return self.anneal(bqm, num_reads=num_reads, num_sweeps=num_sweeps, beta_range=beta_range,
+                           seed=seed, initial_state=initial_state, start_beta_range=start_beta_range)
+
+    def anneal(self, bqm, *, num_reads: int, num_sweeps: int, beta_range: list[float] | None,
+               seed: int | None, initial_state=None, start_beta_range: list[float] | None = None,
+               warm_share: float = 1.0):
         """Sample ``bqm``. With ``initial_state``, ``warm_share`` of the reads (at least
         one) start there, on ``start_beta_range`` if given (the cold part of the schedule),
         and the rest start from random states on ``beta_range`` (seed + 1)."""

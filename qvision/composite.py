@@ -108,9 +108,10 @@ class PenaltyComposite(dimod.ComposedSampler):
         params = dict(parameters)
         if schedule and params.get("beta_range") is None:
             params["beta_range"] = logical_beta_range(program, bqm)  # not the BQM's alone
-            if program.warm_start is not None and "start_beta_range" in takes:
+            cooling = getattr(self.child, "warm_start_cooling", None)
+            if program.warm_start is not None and "start_beta_range" in takes and cooling is not None:
                 # reads from the start refine it, not melt it
-                params["start_beta_range"] = warm_start_beta_range(*params["beta_range"])
+                params["start_beta_range"] = warm_start_beta_range(*params["beta_range"], cooling)
         if program.warm_start is not None and "initial_states" in takes and "initial_states" not in params:
             params["initial_states"] = (program.warm_start.astype(np.int8)[None], program.variables)
         return params

@@ -63,14 +63,15 @@ def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, 
 
 
 def run_solver(program: BinaryProgram, problem, solver: str | type[Solver],
-               params: Mapping[str, Any]) -> Result:
+               params: Mapping[str, Any], resolved: Mapping[str, Any] | None = None) -> Result:
     """Run a solver (a name or a class) on an already compiled program; return its Result.
 
     ``params`` are checked against the solver's declarations first, so a wrong name, type
-    or value fails here with one :class:`~qvision.QvisionError` line, before any work.
+    or value fails here with one :class:`~qvision.QvisionError` line, before any work;
+    ``resolved`` is that check's outcome where the caller has it already.
     """
     cls = get_solver(solver) if isinstance(solver, str) else solver
-    resolved = cls.resolve_parameters(params)
+    resolved = cls.resolve_parameters(params) if resolved is None else dict(resolved)
     cls.check_problem(problem)
     cls.require()
     start = time.perf_counter()

@@ -256,6 +256,7 @@ class MIQPSolver(Solver):
     """
 
     consumes = "program"
+    time_limit_parameter = "time_limit"
     parameters = {
         "time_limit": Float(None, low=0, low_open=True,
                             doc="seconds; the status is time_limit when it is reached"),

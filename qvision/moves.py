@@ -2,7 +2,8 @@
 
 A family whose constraints have a simple combinatorial form (one-hot rows with fixed
 cluster sizes, per-frame partial injections) implements
-:meth:`qvision.Problem.feasible_chains`, returning an object of this protocol. Each of its
+a ``feasible_chains(reads, rng)`` method (feasible-anneal's protocol; a problem without
+one has no move set), returning an object of this protocol. Each of its
 ``reads`` chains holds one feasible state; a move changes a handful of variables and
 keeps every constraint satisfied, so the annealer never needs a penalty.
 """

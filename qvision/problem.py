@@ -16,7 +16,6 @@ from .program import BinaryProgram
 
 if TYPE_CHECKING:
     from .budget import ProblemSize
-    from .moves import FeasibleChains
 
 __all__ = ["Problem", "load", "FORMAT"]
 
@@ -31,6 +30,12 @@ class Problem(abc.ABC):
     :class:`~qvision.errors.ValidationError`), build a :class:`BinaryProgram` in
     :meth:`compile` and turn a sample back into a domain answer in :meth:`decode`.
     ``kind`` names the family in JSON files and in the problem registry.
+
+    That is the whole contract. A plugin that needs more of a problem owns the protocol it
+    reads, and a family opts in by defining its methods: ``feasible_chains`` for
+    feasible-anneal (:mod:`qvision.moves`), the posterior hooks ``canonical``,
+    ``posterior_temperature`` and ``agreement_marginals`` for boltzmann, ``item_answer``
+    and ``intersect_answers`` for maxset (see those plugins' modules).
     """
 
     kind: ClassVar[str]
@@ -66,42 +71,6 @@ class Problem(abc.ABC):
     def generate(cls, *, seed: int | None = None, **params: Any) -> "Problem":
         """A random instance of this family (used by ``qvision bench`` problem grids)."""
         raise NotImplementedError(f"problem kind {cls.kind!r} has no instance generator")
-
-    @classmethod
-    def has_feasible_chains(cls) -> bool:
-        """Whether the family overrides :meth:`feasible_chains` (the constraint-preserving
-        annealer needs it)."""
-        return cls.feasible_chains is not Problem.feasible_chains
-
-    def feasible_chains(self, reads: int, rng: np.random.Generator) -> "FeasibleChains | None":
-        """``reads`` Markov chains that move only between feasible states, for the
-        constraint-preserving annealer; ``None`` (the default) when the family has no move
-        set. See :class:`qvision.moves.FeasibleChains`."""
-        return None
-
-    # ---- hooks of the probabilistic post-processors; problems with structure override them
-    def canonical(self, samples: np.ndarray) -> np.ndarray:
-        """Keys under which samples that are the same answer (a symmetry) coincide."""
-        return np.asarray(samples)
-
-    def posterior_temperature(self, sigma: float) -> float:
-        """``T`` with data energy ``E(X|Z) = objective / T`` (default: ``sigma`` itself)."""
-        return float(sigma)
-
-    def agreement_marginals(self, samples: np.ndarray, probabilities: np.ndarray) -> np.ndarray:
-        """Per item, the posterior probability of agreeing with the first (MAP) sample."""
-        samples = np.asarray(samples)
-        return probabilities @ (samples == samples[0])
-
-    def item_answer(self, sample: np.ndarray) -> np.ndarray:
-        """The MAP answer as per-item values (``-1`` marks a removed item)."""
-        return np.asarray(sample, dtype=np.int64).copy()
-
-    def intersect_answers(self, current: np.ndarray, sample: np.ndarray) -> np.ndarray:
-        """Remove the items on which ``sample`` disagrees with ``current``."""
-        out = current.copy()
-        out[(out >= 0) & (np.asarray(sample) != out)] = -1
-        return out
 
     def answer_to_dict(self, answer: Any) -> Any:
         """A decoded answer as JSON-serialisable data (for the CLI)."""

@@ -188,13 +188,9 @@ def _check_solver(cls) -> str:
         raise PluginError("consumes 'problem' but declares no problem_types")
     if getattr(cls, "parameters_on_demand", False):
         return cls.name  # read from the wrapped sampler when first asked for, not here
-    # An annealer's inherited run takes a warm start (initial_state, its start_beta_range,
-    # from the dispatcher, and warm_share, declared by the annealers that take one) even
-    # where the solver is never given one.
-    start = frozenset({"start_beta_range"})
+    # Keywords the dispatcher supplies (a warm start) are taken by run without a declaration.
     _check_parameters(cls, cls.run_parameters(),
-                      ignored=start if cls.takes_initial_states else
-                      start | {"initial_state", "warm_share"})
+                      ignored=frozenset(cls.supplied_arguments) - cls.run_parameters())
     return cls.name
 
 

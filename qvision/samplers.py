@@ -78,6 +78,11 @@ class SolverSampler(dimod.Sampler):
         return bool(self.solver.temperature_schedule)
 
     @property
+    def warm_start_cooling(self) -> float | None:
+        """Where the solver's reads from a warm start begin (its declaration)."""
+        return self.solver.warm_start_cooling
+
+    @property
     def properties(self) -> dict[str, Any]:
         return {"qvision_solver": self.solver.name, "consumes": self.solver.consumes,
                 "summary": self.solver.summary}

@@ -86,13 +86,16 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
         compile_time = time.perf_counter() - start
     if declared is None or estimate is None:  # the family gave no estimate: measure
         cls.check_size(ProblemSize.of(program), resolved)
-    first = dict(params)
+    first, taken = dict(params), {}
     if chain:  # the first post-processor may make this solve its own first step
         asked = chain[0][0].first_solve(program, chain[0][1])
         declarations = cls.declared_parameters()
-        first.update({k: v for k, v in asked.items()
-                      if k in declarations and declarations[k].is_default(params.get(k))})
-    solution = Solution(declared, program, run_solver(program, declared, cls, first))
+        taken = {k: v for k, v in asked.items()
+                 if k in declarations and declarations[k].is_default(params.get(k))}
+        first.update(taken)
+    # Parameters are resolved once: above, unless the first post-processor changed them.
+    solution = Solution(declared, program,
+                        run_solver(program, declared, cls, first, None if taken else resolved))
     resolve = Resolve(cls, params, program, declared)
     for post_cls, options in chain:
         solution = post_cls().run(solution, resolve, **options)

@@ -123,6 +123,18 @@ class Solver(_Plugin, abc.ABC):
     # ``run`` takes ``initial_state=`` (the program's warm start, a 0/1 vector over its
     # variables) and starts some of its reads there (annealers with dimod initial states).
     takes_initial_states: ClassVar[bool] = False
+    # Where on the log-β scale (0 hot, 1 cold) reads from a warm start begin their anneal
+    # (``start_beta_range``); None: on the whole schedule.
+    warm_start_cooling: ClassVar[float | None] = None
+    # Keywords ``run`` takes that the dispatcher supplies rather than the user (a warm
+    # start); they are not declared parameters, and the registry does not ask for them.
+    supplied_arguments: ClassVar[frozenset[str]] = frozenset()
+    # The declared parameter that bounds the run's wall time in seconds, if any, so that a
+    # caller with a deadline (tracking windows) can set it without knowing the solver.
+    time_limit_parameter: ClassVar[str | None] = None
+    # Parameter sets for a kind of use, asked for by name with :meth:`profile`; a caller
+    # that solves many small warm-started programs asks for "warm-started-parts".
+    profiles: ClassVar[dict[str, dict[str, Any]]] = {}
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -140,6 +152,11 @@ class Solver(_Plugin, abc.ABC):
         if cls.supports_multipliers:
             params["multipliers"] = MULTIPLIERS
         return params
+
+    @classmethod
+    def profile(cls, name: str) -> dict[str, Any]:
+        """The solver's parameters for a kind of use (``{}`` when it declares none)."""
+        return dict(cls.profiles.get(name, {}))
 
     @classmethod
     def run_parameters(cls) -> set[str]:

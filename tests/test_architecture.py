@@ -91,3 +91,22 @@ def test_every_error_class_lives_in_qvision_errors():
                 assert not any(b.endswith(("Error", "Exception", "Interrupt", "Interrupted"))
                                for b in bases), f"{path.relative_to(ROOT)} defines {node.name}"
     assert issubclass(qvision.WindowError, qvision.QvisionError)
+
+
+def test_no_core_module_names_a_parameter_only_a_plugin_declares():
+    # Capabilities are declared (time_limit_parameter, profiles, supplied_arguments), so the
+    # core never reads a plugin's parameter by its name. Names with an underscore only: a
+    # plain word ("polish", "method") also says other things in a message.
+    from qvision.annealing import ANNEALING_PARAMETERS
+    from qvision.miqp import MIQPSolver
+
+    dimod_names = {"num_samples"}  # dimod samplers' own convention, which the adapter reads
+    core = set(ANNEALING_PARAMETERS) | set(MIQPSolver.parameters) | {"multipliers"} | dimod_names
+    own = {name for solver in qvision.solvers()
+           for name in qvision.get_solver(solver).declared_parameters()} - core
+    own = {name for name in own if "_" in name}
+    assert {"warm_share", "chain_strength"} <= own
+    for path in sorted((ROOT / "qvision").glob("*.py")):
+        for line, text in string_literals(path):
+            named = set(re.findall(r"[a-z][a-z_]*", text)) & own
+            assert not named, f"{path.name}:{line} names {sorted(named)}: {text!r}"

@@ -206,3 +206,49 @@ def test_exhaustive_at_the_posterior_temperature_reuses_its_partition_function()
                            post=["boltzmann"])
     np.testing.assert_allclose(reused.posterior.probabilities, again.posterior.probabilities)
     assert reused.posterior.log_partition == pytest.approx(again.posterior.log_partition)
+
+
+class OneOfFour(qvision.Problem):
+    """The contract and nothing else: pick one of four costs (no posterior or move hooks)."""
+
+    kind = "test-one-of-four"
+
+    def __init__(self, costs):
+        self.costs = np.asarray(costs, dtype=float)
+
+    def compile(self):
+        return qvision.BinaryProgram(range(4), linear=self.costs, eq_matrix=[[1, 1, 1, 1]], eq_rhs=[1])
+
+    def decode(self, sample):
+        return int(np.argmax(sample))
+
+    def to_dict(self):
+        return {"costs": self.costs.tolist()}
+
+    @classmethod
+    def from_dict(cls, data):
+        return cls(data["costs"])
+
+
+def test_a_problem_with_only_the_contract_gets_the_plugins_defaults():
+    costs = [0.3, 0.0, 1.2, 0.5]
+    sol = qvision.solve(OneOfFour(costs), solver="exhaustive", num_samples=4,
+                        post=["boltzmann", "maxset"], post_params={"boltzmann": {"sigma": 0.5},
+                                                                    "maxset": {"p_min": 0.9}})
+    direct = np.exp(-np.asarray(costs) / 0.5)  # T = sigma without posterior_temperature
+    direct /= direct.sum()
+    assert sol.best == 1 and sol.probability == pytest.approx(direct[1])
+    np.testing.assert_allclose(sorted(sol.posterior.probabilities), sorted(direct))
+    # Per variable, the mass agreeing with the MAP sample's value (no agreement hook).
+    by_answer = {int(np.argmax(s)): p for s, p in zip(sol.posterior.samples, sol.posterior.probabilities)}
+    expected = [direct[1] + sum(by_answer[a] for a in (0, 2, 3) if a != k) if k != 1 else direct[1]
+                for k in range(4)]
+    np.testing.assert_allclose(sol.posterior.marginals, expected)
+    with pytest.raises(qvision.UnsupportedProblemError, match="feasible_chains"):
+        qvision.solve(OneOfFour(costs), solver="feasible-anneal")
+
+
+def test_the_problem_contract_is_small():
+    public = {name for name in vars(qvision.Problem) if not name.startswith("_")}
+    assert public == {"compile", "decode", "to_dict", "from_dict", "size_estimate", "generate",
+                      "has_generator", "answer_to_dict", "to_json"}

@@ -186,3 +186,15 @@ def test_errors_pickle_with_their_message(error):
     back = pickle.loads(pickle.dumps(error))
     assert type(back) is type(error) and str(back) == str(error)
     assert back.__dict__ == error.__dict__
+
+
+def test_a_solve_resolves_its_parameters_once(monkeypatch):
+    import qvision.solver as solver_module
+
+    calls = []
+    real = solver_module.resolve_parameters
+    monkeypatch.setattr(solver_module, "resolve_parameters",
+                        lambda cls, params: calls.append(cls.name) or real(cls, params))
+    program = qvision.BinaryProgram(range(3), linear=[1.0, -1.0, 0.5])
+    assert qvision.solve(program, solver="exhaustive").objective == pytest.approx(-1.0)
+    assert calls == ["exhaustive"]

@@ -22,7 +22,6 @@ import scipy.sparse as sp
 
 from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
-from qvision.problem import Problem
 from qvision.program import BinaryProgram
 from qvision.spaces import PartialInjections
 
@@ -53,7 +52,7 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
 
     kind = "frame-assignment-mot-exclusion"
     # The constraint-preserving moves of the thesis layout do not apply to this one.
-    feasible_chains = Problem.feasible_chains
+    feasible_chains = None
 
     def _layout(self) -> None:
         T = self.num_tracks

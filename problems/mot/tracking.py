@@ -21,7 +21,7 @@ from .stitching import stitch
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
            "WINDOW_TIME_LIMIT", "WindowError", "DEFAULT_WINDOW", "DEFAULT_MAX_PART",
-           "SOLVER_DEFAULTS", "ENCODINGS", "encoding_for"]
+           "SOLVER_PROFILE", "ENCODINGS", "encoding_for"]
 
 # Seconds per window for solvers that take a time limit, unless the caller gives one. A
 # window that stops there is split in two (see ``track``): hardness, not size, makes the
@@ -34,14 +34,10 @@ SERIAL_SECONDS = 1.0
 # Tracks of a part beyond its densest frame's detections: one lets a track end and another
 # start within the gap.
 SPARE_TRACKS = 1
-# Solver parameters for window parts unless the caller gives them. SCIP's MILP form (one
-# product variable per coupling) took 10.4 s where the quadratic epigraph took 22.7 s over
-# the 108 parts SCIP needed longest for on development sequences (TUD-Campus noisy at
-# drop rates 0.05 and 0.1, seeds 5-8; walkers of 30 people), at the same proven optima.
-# Over the 51 such parts left then, separators and primal heuristics off (the warm start
-# is the incumbent) cut SCIP's time from 8.5 s to 3.3 s (symmetry handling off: 19.6 s);
-# over all development sequences, 8.2 to 6.7 ms/frame on average, 19 to 14 at worst.
-SOLVER_DEFAULTS = {"scip": {"formulation": "linearised", "separating": "off", "heuristics": "off"}}
+# The solver profile window parts are solved with, unless the caller gives the parameters:
+# many small programs, each warm-started by the motion tracker (see the solver's own
+# declaration, e.g. plugins/scip.py).
+SOLVER_PROFILE = "warm-started-parts"
 # How a window part becomes a binary program. The thesis' one-hot rows with dummy variables
 # suit MIQP solvers (SCIP's relaxation is tight); samplers get the exclusion encoding, whose
 # moves pass through feasible states (:mod:`.exclusion`): over the 51 development parts
@@ -294,11 +290,12 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     (:func:`~.components.cut_unattracted`): such pieces score the same together or apart,
     and cut, the tracks do not depend on which solver found the optimum.
 
-    A solver that declares ``time_limit`` gets :data:`WINDOW_TIME_LIMIT` seconds per part
-    (per window with ``components=False``) unless one is given, so one hard window cannot
-    stall a sequence; such a window reports status ``time_limit`` and its incumbent. Other
-    parameters the caller does not give come from :data:`SOLVER_DEFAULTS`. Windows without
-    detections are skipped: tracks end before the gap and new ones start after it.
+    A solver that declares a ``time_limit_parameter`` gets :data:`WINDOW_TIME_LIMIT`
+    seconds per part (per window with ``components=False``) unless one is given, so one hard
+    window cannot stall a sequence; such a window reports status ``time_limit`` and its
+    incumbent. Other parameters the caller does not give come from the solver's profile
+    :data:`SOLVER_PROFILE`. Windows without detections are skipped: tracks end before the
+    gap and new ones start after it.
     """
     from tqdm import tqdm
 
@@ -307,9 +304,10 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
 
     solver_cls = get_solver(solver)
     solver_cls.resolve_parameters(solver_params)  # fail here, not in every worker
-    if "time_limit" in solver_cls.declared_parameters() and "time_limit" not in solver_params:
-        solver_params = {**solver_params, "time_limit": WINDOW_TIME_LIMIT}
-    solver_params = {**SOLVER_DEFAULTS.get(solver, {}), **solver_params}
+    limit = solver_cls.time_limit_parameter
+    if limit is not None and limit not in solver_params:
+        solver_params = {**solver_params, limit: WINDOW_TIME_LIMIT}
+    solver_params = {**solver_cls.profile(SOLVER_PROFILE), **solver_params}
     encoding = encoding_for(solver, encoding)
     # A solver that cannot take the encoding's problems says so here, not in every worker.
     solver_cls.check_problem(ENCODINGS[encoding]([1], np.zeros((0, 3)), 1))
