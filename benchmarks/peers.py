@@ -62,8 +62,8 @@ def run_one(name: str, detections, workers: int):
         windows = output.windows
         return output.result, output.seconds, {
             "windows": len(windows),
-            "time_limit": sum(w["status"] == "time_limit" for w in windows),
-            "fallback": sum(bool(w.get("fallback")) for w in windows)}
+            "time_limit": sum(w.status == "time_limit" for w in windows),
+            "fallback": sum(w.fallback for w in windows)}
     start = time.perf_counter()
     result = run_peer(name, detections)
     return result, time.perf_counter() - start, {}

@@ -48,7 +48,7 @@ def main(argv=None) -> None:
     for name, params in RUNS:
         output = track_detections(detections, workers=args.workers, progress=True, **params)
         s = evaluate(gt, output.result)
-        statuses = ", ".join(sorted({str(w["status"]) for w in output.windows})) or "–"
+        statuses = ", ".join(sorted({str(w.status) for w in output.windows})) or "–"
         lines.append(f"| {name} | {s['HOTA']:.3f} | {s['MOTA']:.3f} | {s['IDF1']:.3f} | {s['IDSW']} "
                      f"| {s['FP']} | {s['FN']} | {output.seconds_per_frame * 1000:.0f} | {statuses} |")
         print(lines[-1], flush=True)

@@ -46,6 +46,9 @@ SETTINGS = ("default", "aggressive", "fast", "off")
 # (symmetry handling off: 19.6 s); over all development sequences, 8.2 to 6.7 ms/frame on
 # average, 19 to 14 at worst.
 WARM_STARTED_PARTS = {"formulation": "linearised", "separating": "off", "heuristics": "off"}
+# Time windows of an assignment with a sparse objective (tracklets to robots): the MILP form
+# closed them about twice as fast as the epigraph form; diagonal terms change nothing there.
+ASSIGNMENT_WINDOWS = {"formulation": "linearised", "regularisation": "none"}
 
 
 class ScipSolver(MIQPSolver):
@@ -55,7 +58,7 @@ class ScipSolver(MIQPSolver):
     summary = "SCIP MIQP/MILP on the constrained program, no size limit (pyscipopt)"
     required_modules = ("pyscipopt",)
     extra = "scip"
-    profiles = {"warm-started-parts": WARM_STARTED_PARTS}
+    profiles = {"warm-started-parts": WARM_STARTED_PARTS, "assignment-windows": ASSIGNMENT_WINDOWS}
     parameters = {**MIQPSolver.parameters,
                   "formulation": Choice("epigraph", ("epigraph", "linearised"),
                                         doc="how the quadratic objective is carried (module docstring)"),

@@ -86,10 +86,10 @@ def test_windows_as_parts_track_like_whole_windows(seed):
     parts, whole = runs
     assert adjusted_rand_score(whole.labels, parts.labels) == 1.0
     for a, b in zip(parts.windows, whole.windows):
-        assert a["status"] == b["status"] == "optimal"
-        assert a["objective"] == pytest.approx(b["objective"])
-        assert a["components"] >= 1 and b["components"] == 1
-    assert sum(w["variables"] for w in parts.windows) < sum(w["variables"] for w in whole.windows)
+        assert a.status == b.status == "optimal"
+        assert a.objective == pytest.approx(b.objective)
+        assert a.components >= 1 and b.components == 1
+    assert sum(w.variables for w in parts.windows) < sum(w.variables for w in whole.windows)
 
 
 def test_windows_with_a_part_over_max_part_are_halved():
@@ -102,16 +102,16 @@ def test_windows_with_a_part_over_max_part_are_halved():
     similarity = np.column_stack([p.pair_a, p.pair_b, p.pair_score])
     halved = track(p.frame_of, similarity, window=30, max_gap=3, workers=0, progress=False,
                    max_part=8)
-    spans = [w["frames"] for w in halved.windows]
-    assert all(w["split_reason"] == "part_size" for w in halved.windows)
+    spans = [w.frames for w in halved.windows]
+    assert all(w.split_reason == "part_size" for w in halved.windows)
     assert spans[0][0] == 0 and spans[-1][1] == 39
     for (lo, hi), (next_lo, _) in zip(spans, spans[1:]):
         assert hi - next_lo + 1 == 3
     for w, (lo, hi) in zip(halved.windows, spans):
-        assert w["largest"] <= 8 or split_window(lo, hi + 1, 3) is None
+        assert w.largest <= 8 or split_window(lo, hi + 1, 3) is None
     plain = track(p.frame_of, similarity, window=30, max_gap=3, workers=0, progress=False,
                   max_part=float("inf"))
-    assert not any(w["split_from"] for w in plain.windows)
+    assert not any(w.split_from for w in plain.windows)
     assert adjusted_rand_score(scenario.objects, halved.labels) == 1.0
     assert adjusted_rand_score(scenario.objects, plain.labels) == 1.0
 
@@ -156,13 +156,13 @@ def test_a_start_that_meets_the_bound_is_taken_without_a_solver():
                              progress=False, warm_start=warm)
     certified, solved = run(scenario.objects), run(None)
     (window,) = certified.windows
-    assert window["certified"] == window["components"] and window["variables"] == 0
-    assert window["objective"] == pytest.approx(solved.windows[0]["objective"])
+    assert window.certified == window.components and window.variables == 0
+    assert window.objective == pytest.approx(solved.windows[0].objective)
     assert adjusted_rand_score(solved.labels, certified.labels) == 1.0
     wrong = scenario.objects.copy()
     wrong[:6] = wrong[:6][::-1]
     (window,) = run(wrong).windows
-    assert window["certified"] < window["components"] and window["variables"] > 0
+    assert window.certified < window.components and window.variables > 0
 
 
 def test_max_part_below_one_is_refused():

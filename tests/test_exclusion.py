@@ -159,13 +159,13 @@ def test_track_solves_parts_in_either_encoding_to_the_same_optimum():
     runs = {encoding: track(problem.frame_of, sim, solver="scip", window=6, max_gap=2,
                             progress=False, workers=0, encoding=encoding)
             for encoding in ("thesis", "exclusion")}
-    assert {w["encoding"] for r in runs.values() for w in r.windows} == {"thesis", "exclusion"}
-    objectives = {e: [w["objective"] for w in r.windows] for e, r in runs.items()}
+    assert {w.encoding for r in runs.values() for w in r.windows} == {"thesis", "exclusion"}
+    objectives = {e: [w.objective for w in r.windows] for e, r in runs.items()}
     assert np.allclose(objectives["thesis"], objectives["exclusion"])
     neal = track(problem.frame_of, sim, solver="neal", window=6, max_gap=2, progress=False,
                  workers=0, seed=0)
-    assert np.allclose([w["objective"] for w in neal.windows], objectives["thesis"])
-    assert {w["encoding"] for w in neal.windows} == {"exclusion"}
+    assert np.allclose([w.objective for w in neal.windows], objectives["thesis"])
+    assert {w.encoding for w in neal.windows} == {"exclusion"}
     # Ties are cut the same way whichever solver found the optimum.
     assert all(np.array_equal(neal.labels, r.labels) for r in runs.values())
 

@@ -198,3 +198,17 @@ def test_a_solve_resolves_its_parameters_once(monkeypatch):
     program = qvision.BinaryProgram(range(3), linear=[1.0, -1.0, 0.5])
     assert qvision.solve(program, solver="exhaustive").objective == pytest.approx(-1.0)
     assert calls == ["exhaustive"]
+
+
+def test_every_declared_profile_passes_its_solvers_own_rules():
+    declared = {name: qvision.get_solver(name).profiles for name in qvision.solvers()}
+    assert "warm-started-parts" in declared["scip"] and "assignment-windows" in declared["scip"]
+    for name, profiles in declared.items():
+        cls = qvision.get_solver(name)
+        for profile, params in profiles.items():
+            resolved = cls.resolve_parameters(params)
+            assert {k: resolved[k] for k in params} == params, (name, profile)
+    scip = qvision.get_solver("scip")
+    scip.profile("warm-started-parts")["formulation"] = "epigraph"  # a copy: the class keeps its own
+    assert scip.profile("warm-started-parts")["formulation"] == "linearised"
+    assert qvision.get_solver("neal").profile("warm-started-parts") == {}

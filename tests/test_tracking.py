@@ -66,7 +66,7 @@ def test_two_hundred_synthetic_frames_tracked_in_windows_give_the_ground_truth()
     result = track(p.frame_of, similarity, solver="scip", window=20, max_gap=3, tracks=4, workers=2,
                    progress=False)
     assert len(result.windows) == len(plan_windows(200, 20, 3))
-    assert all(w["status"] == "optimal" for w in result.windows)
+    assert all(w.status == "optimal" for w in result.windows)
     assert result.num_tracks == 3
     assert adjusted_rand_score(scenario.objects, result.labels) == 1.0
 
@@ -207,16 +207,16 @@ def test_a_window_never_answers_worse_than_its_warm_start():
                        workers=0, progress=False, warm_start=warm, split=False, components=False,
                        **params)
         (window,) = result.windows
-        assert window["objective"] <= warm_objective + 1e-9
+        assert window.objective <= warm_objective + 1e-9
         runs[name] = window, result.labels
         # As independent parts, each part keeps the better of its answer and its start, and
         # cutting the start between parts only drops repelling pairs: still no worse.
         parts = track(p.frame_of, similarity, solver=solver, window=24, max_gap=3, workers=0,
                       progress=False, warm_start=warm, split=False, max_part=np.inf, **params)
         (window,) = parts.windows
-        assert window["components"] > 1 and window["objective"] <= warm_objective + 1e-9
-    assert runs["stopped"][0]["status"] != "optimal"
-    assert runs["proven"][0]["status"] == "optimal" and not runs["proven"][0]["fallback"]
+        assert window.components > 1 and window.objective <= warm_objective + 1e-9
+    assert runs["stopped"][0].status != "optimal"
+    assert runs["proven"][0].status == "optimal" and not runs["proven"][0].fallback
     sampled, labels = runs["sampler"]
     assert adjusted_rand_score(scenario.objects, labels) == 1.0
     with pytest.raises(qvision.ValidationError, match="warm_start"):
@@ -245,15 +245,15 @@ def test_windows_that_stop_at_their_limit_are_split_until_they_cannot_be():
     similarity = np.column_stack([p.pair_a, p.pair_b, p.pair_score])
     stopped = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False,
                     time_limit=1e-4)
-    spans = [w["frames"] for w in stopped.windows]
-    assert len(spans) > 4 and all(w["split_reason"] == "time_limit" for w in stopped.windows)
-    assert {w["status"] for w in stopped.windows} == {"time_limit"}
+    spans = [w.frames for w in stopped.windows]
+    assert len(spans) > 4 and all(w.split_reason == "time_limit" for w in stopped.windows)
+    assert {w.status for w in stopped.windows} == {"time_limit"}
     assert spans[0][0] == 0 and spans[-1][1] == 39
     for (lo, hi), (next_lo, _) in zip(spans, spans[1:]):
         assert hi - next_lo + 1 == 3 and split_window(lo, hi + 1, 3) is None
     proven = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False)
-    assert not any(w["split_from"] for w in proven.windows)
-    assert {w["status"] for w in proven.windows} == {"optimal"}
+    assert not any(w.split_from for w in proven.windows)
+    assert {w.status for w in proven.windows} == {"optimal"}
     assert adjusted_rand_score(scenario.objects, proven.labels) == 1.0
     kept = track(p.frame_of, similarity, window=20, max_gap=3, workers=0, progress=False,
                  time_limit=1e-4, split=False)

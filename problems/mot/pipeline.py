@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -17,6 +16,7 @@ from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
 from .filling import fill_gaps
 from .smoothing import smooth_tracks
+from .windows import WindowRecord
 from .linking import link_tracks
 from .duplicates import drop_shadow_tracks, trim_shadow_ends
 from .reconnect import DECIDED_GAP, reconnect_fragments
@@ -74,7 +74,7 @@ class TrackOutput:
     result: MOTData
     seconds: float
     num_frames: int
-    windows: list[dict[str, Any]] = field(default_factory=list)
+    windows: list[WindowRecord] = field(default_factory=list)
     similarity: str | None = None  # the similarity model used (None for a baseline)
     labels: np.ndarray | None = None  # track of every input detection (0..), -1: false positive
 
@@ -129,7 +129,7 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     max_age = whole_number(max_age, "max_age", "use at least 1 frame", low=1)
     smooth = whole_number(smooth, "smooth", "use a whole number of frames, 0 for none", low=0)
     start = time.perf_counter()
-    windows: list[dict[str, Any]] = []
+    windows: list[WindowRecord] = []
     name = None
     if baseline is not None:
         labels = BASELINES[baseline](detections, max_age=max_age)

@@ -113,24 +113,24 @@ def _track(args) -> int:
         drawn = plot_tracks(output.result, args.plot, title=f"{Path(args.seq).name}: {name}")
         print(f"plot of {drawn} tracks written to {args.plot}")
     if output.windows:
-        statuses = sorted({w["status"] for w in output.windows})
-        parts = sum(w["components"] for w in output.windows)
-        halved = sum(w.get("split_reason") == "part_size" for w in output.windows)
+        statuses = sorted({w.status for w in output.windows})
+        parts = sum(w.components for w in output.windows)
+        halved = sum(w.split_reason == "part_size" for w in output.windows)
         halved = (f", {halved} of them cut from windows with a part over {DEFAULT_MAX_PART} detections"
                   if halved else "")
-        encodings = "/".join(sorted({w["encoding"] for w in output.windows}))
+        encodings = "/".join(sorted({w.encoding for w in output.windows}))
         print(f"windows: {len(output.windows)}{halved} ({parts} independent parts, the largest "
-              f"{max(w['largest'] for w in output.windows)} detections, {encodings} encoding), statuses: "
+              f"{max(w.largest for w in output.windows)} detections, {encodings} encoding), statuses: "
               f"{', '.join(map(str, statuses))}; most per window: "
-              f"{max(w['variables'] for w in output.windows)} variables, "
-              f"{max(w['couplings'] for w in output.windows)} couplings, "
-              f"{max(w['time'] for w in output.windows):.1f} s")
-        split = len({w["split_from"] for w in output.windows if w.get("split_reason") == "time_limit"})
+              f"{max(w.variables for w in output.windows)} variables, "
+              f"{max(w.couplings for w in output.windows)} couplings, "
+              f"{max(w.time for w in output.windows):.1f} s")
+        split = len({w.split_from for w in output.windows if w.split_reason == "time_limit"})
         if split:
             print(f"qvision: {split} windows stopped at their time limit and were solved again "
                   "in shorter windows", file=sys.stderr)
-        stopped = sum(w["status"] == "time_limit" for w in output.windows)
-        fell_back = sum(bool(w.get("fallback")) for w in output.windows)
+        stopped = sum(w.status == "time_limit" for w in output.windows)
+        fell_back = sum(bool(w.fallback) for w in output.windows)
         if stopped:
             print(f"qvision: {stopped} of {len(output.windows)} windows stopped at their time limit; their "
                   "answers are the solver's incumbent or the motion-tracker warm start, whichever scored better. "

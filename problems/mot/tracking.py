@@ -6,7 +6,6 @@ import itertools
 import time
 from contextlib import ExitStack
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -18,6 +17,7 @@ from .exclusion import ExclusionFrameAssignmentMOT
 from .defaults import DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_WINDOW
 from .model import FrameAssignmentMOT, split_interrupted
 from .stitching import stitch
+from .windows import PartOutcome, PartSettings, WindowJob, WindowOutcome, WindowRecord
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
            "WINDOW_TIME_LIMIT", "WindowError", "DEFAULT_WINDOW", "DEFAULT_MAX_PART",
@@ -68,18 +68,12 @@ class SequenceTracking:
     Attributes
     ----------
     labels : (N,) int array — global track of every detection, ``-1`` for a false positive.
-    windows : list of dict — per window: frames, detections, tracks, variables, couplings,
-        objective, status, gap (MIQP solvers' relative gap), fallback, time, components
-        (independent parts solved), largest (detections of the largest part), certified
-        (parts whose warm start met the objective's lower bound, so no solver ran), encoding
-        (``"thesis"`` or ``"exclusion"``, :data:`ENCODINGS`), split_from
-        (the frames of the window this one is part of, or None) and split_reason
-        (``"time_limit"``: that window stopped there; ``"part_size"``: it had a part over
-        ``max_part`` detections).
+    windows : list of :class:`~.windows.WindowRecord` — per window its frames, size, solver
+        status and time, parts, encoding (:data:`ENCODINGS`) and where it was split from.
     """
 
     labels: np.ndarray
-    windows: list[dict[str, Any]] = field(default_factory=list)
+    windows: list[WindowRecord] = field(default_factory=list)
 
     @property
     def num_tracks(self) -> int:
@@ -139,39 +133,39 @@ def window_slots(labels, frames, num_tracks: int, max_gap: int) -> np.ndarray:
     return out
 
 
-def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
-                tracks: int) -> dict[str, Any]:
+def _solve_part(job: WindowJob, members: np.ndarray, frame_of: np.ndarray,
+                tracks: int) -> PartOutcome:
     """Solve the window's problem over ``members`` (window detection indices, sorted) with
     ``tracks`` real tracks; labels are ``0..tracks−1`` or ``-1``.
 
-    With warm-start labels (``job["warm"]``, another tracker's), MIQP solvers get them as a
+    With warm-start labels (``job.warm``, another tracker's), MIQP solvers get them as a
     MIP start (:func:`window_slots`), and a part whose solver returns nothing feasible, or
     stops without a proven optimum at a worse objective, answers with them (``fallback``).
     """
     from qvision.solve import solve
 
+    settings = job.settings
     frames = frame_of[members] - frame_of[members[0]]
     position = np.full(len(frame_of), -1)
     position[members] = np.arange(len(members))
-    triples = job["similarity"]
+    triples = job.similarity
     a, b = position[triples[:, 0].astype(np.int64)], position[triples[:, 1].astype(np.int64)]
     inside = (a >= 0) & (b >= 0)
     # A sparse matrix, not (m, 3) rows: three pairs of three detections would read as a matrix.
     similarity = sp.coo_matrix((triples[inside, 2], (a[inside], b[inside])),
                                shape=(len(members), len(members)))
     pairs = np.column_stack([a[inside], b[inside], triples[inside, 2]])
-    warm = None if job["warm"] is None else window_slots(job["warm"][members], frames, tracks,
-                                                         job["max_gap"])
+    gap_, beta = settings.max_gap, settings.beta
+    warm = None if job.warm is None else window_slots(job.warm[members], frames, tracks, gap_)
     if warm is not None:  # a start that meets the bound is optimal: no solver needed
-        warm_objective = labelling_objective(warm, frames, pairs, job["beta"], job["max_gap"])
-        if warm_objective <= objective_lower_bound(frames, pairs, job["beta"], job["max_gap"]) + 1e-9:
-            return {"labels": cut_unattracted(warm, frames, pairs, job["max_gap"]), "objective": warm_objective,
-                    "status": "optimal", "fallback": False, "variables": 0, "couplings": 0,
-                    "gap": 0.0, "certified": True}
-    problem = ENCODINGS[job["encoding"]](np.bincount(frames), similarity, tracks, max_gap=job["max_gap"],
-                                         beta=job["beta"], allow_any_scores=job["allow_any_scores"],
-                                         warm_start=warm)
-    solution = solve(problem, solver=job["solver"], **job["params"])
+        warm_objective = labelling_objective(warm, frames, pairs, beta, gap_)
+        if warm_objective <= objective_lower_bound(frames, pairs, beta, gap_) + 1e-9:
+            return PartOutcome(cut_unattracted(warm, frames, pairs, gap_), warm_objective, "optimal",
+                               fallback=False, variables=0, couplings=0, gap=0.0, certified=True)
+    problem = ENCODINGS[settings.encoding](np.bincount(frames), similarity, tracks, max_gap=gap_,
+                                           beta=beta, allow_any_scores=settings.allow_any_scores,
+                                           warm_start=warm)
+    solution = solve(problem, solver=settings.solver, **settings.params)
     labels = solution.best.labels if solution.best is not None else np.full(len(members), -1)
     objective, status, fallback = solution.objective, solution.info.get("status"), False
     if warm is not None:  # MIQP solvers had it as a MIP start; samplers did not
@@ -180,19 +174,17 @@ def _solve_part(job: dict[str, Any], members: np.ndarray, frame_of: np.ndarray,
             labels, objective, fallback = warm, warm_objective, True
     # Equally good answers differ by where unattracted pieces of a track sit: cut them apart,
     # so the tracks do not depend on the solver (the objective can only fall).
-    labels = cut_unattracted(labels, frames, pairs, job["max_gap"])
+    labels = cut_unattracted(labels, frames, pairs, gap_)
     if objective is not None:
-        objective = labelling_objective(labels, frames, pairs, job["beta"], job["max_gap"])
-    return {"labels": labels, "objective": objective, "status": status, "fallback": fallback,
-            "variables": solution.program.num_variables,
-            "couplings": int(solution.program.couplings.nnz), "gap": solution.info.get("gap"),
-            "certified": False}
+        objective = labelling_objective(labels, frames, pairs, beta, gap_)
+    return PartOutcome(labels, objective, status, fallback, solution.program.num_variables,
+                       int(solution.program.couplings.nnz), solution.info.get("gap"), certified=False)
 
 
-def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
+def _solve_window(job: WindowJob) -> WindowOutcome:
     """Build and solve one window's problem (a top-level function, so pools can send it).
 
-    With ``job["components"]`` the window is solved as its parts (``job["parts"]``,
+    With ``settings.components`` the window is solved as its parts (``job.parts``,
     :func:`attraction_components`),
     each with its densest frame's detections plus one tracks (at most ``job["tracks"]``);
     a lone detection needs no solver (a false positive when ``β < 0``). The record sums
@@ -201,39 +193,35 @@ def _solve_window(job: dict[str, Any]) -> dict[str, Any]:
     (``sampled`` where a sampler answered).
     """
     start = time.perf_counter()
-    counts = np.asarray(job["counts"])
-    frame_of = np.repeat(np.arange(len(counts)), counts)
-    parts = job["parts"]
+    settings = job.settings
+    frame_of = np.repeat(np.arange(len(job.counts)), job.counts)
     labels = np.full(len(frame_of), -1, dtype=np.int64)
     outcomes, objectives, next_track = [], [], 0
-    for members in parts:
-        if job["components"] and len(members) == 1:
-            objectives.append(min(job["beta"], 0.0))
-            labels[members] = -1 if job["beta"] < 0 else next_track
-            next_track += job["beta"] >= 0
+    for members in job.parts:
+        if settings.components and len(members) == 1:
+            objectives.append(min(settings.beta, 0.0))
+            labels[members] = -1 if settings.beta < 0 else next_track
+            next_track += settings.beta >= 0
             continue
-        tracks = job["tracks"]
-        if job["components"]:
+        tracks = settings.tracks
+        if settings.components:
             tracks = min(tracks, int(np.bincount(frame_of[members]).max()) + SPARE_TRACKS)
         outcome = _solve_part(job, members, frame_of, tracks)
-        local = outcome["labels"]
-        labels[members] = np.where(local >= 0, local + next_track, -1)
-        next_track += int(local.max(initial=-1)) + 1
-        objectives.append(outcome["objective"])
+        labels[members] = np.where(outcome.labels >= 0, outcome.labels + next_track, -1)
+        next_track += int(outcome.labels.max(initial=-1)) + 1
+        objectives.append(outcome.objective)
         outcomes.append(outcome)
     objective = None if None in objectives else float(sum(objectives))
     # The window is as good as its weakest part: proven only if every part is.
-    statuses = {str(outcome["status"]) for outcome in outcomes} - {"optimal"}
+    statuses = {str(outcome.status) for outcome in outcomes} - {"optimal"}
     status = "time_limit" if "time_limit" in statuses else ", ".join(sorted(statuses)) or "optimal"
-    gaps = [outcome["gap"] for outcome in outcomes if outcome["gap"] is not None]
-    return {"index": job["index"], "labels": labels, "objective": objective, "status": status,
-            "fallback": any(outcome["fallback"] for outcome in outcomes),
-            "time": time.perf_counter() - start, "components": len(parts), "encoding": job["encoding"],
-            "certified": sum(outcome["certified"] for outcome in outcomes),
-            "largest": max(map(len, parts), default=0),
-            "variables": sum(outcome["variables"] for outcome in outcomes),
-            "couplings": sum(outcome["couplings"] for outcome in outcomes),
-            "gap": max(gaps) if gaps else None}
+    gaps = [outcome.gap for outcome in outcomes if outcome.gap is not None]
+    return WindowOutcome(
+        job.index, labels, objective, status, fallback=any(o.fallback for o in outcomes),
+        time=time.perf_counter() - start, components=len(job.parts), encoding=settings.encoding,
+        certified=sum(o.certified for o in outcomes), largest=max(map(len, job.parts), default=0),
+        variables=sum(o.variables for o in outcomes), couplings=sum(o.couplings for o in outcomes),
+        gap=max(gaps) if gaps else None)
 
 
 def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WINDOW,
@@ -297,9 +285,23 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     :data:`SOLVER_PROFILE`. Windows without detections are skipped: tracks end before the
     gap and new ones start after it.
     """
-    from tqdm import tqdm
+    settings, frames, triples, warm_start = _settings(
+        frames, similarity, solver=solver, max_gap=max_gap, tracks=tracks, beta=beta,
+        allow_any_scores=allow_any_scores, components=components, max_part=max_part,
+        encoding=encoding, warm_start=warm_start, solver_params=solver_params)
+    planner = _Planner(frames, triples, warm_start, settings, max_part)
+    plan = plan_windows(planner.num_frames, window, max_gap) if len(frames) else []
+    pending = [job for lo, hi in plan for job in planner.sized_jobs(lo, hi)]
+    solved = _solve_jobs(pending, planner, split=split, workers=workers, scheduler=scheduler,
+                         progress=progress)
+    labels, records = _stitch(solved, planner)
+    return SequenceTracking(split_interrupted(labels, frames, max_gap), records)
 
-    from qvision.executors import SerialExecutor, executor
+
+def _settings(frames, similarity, *, solver, max_gap, tracks, beta, allow_any_scores, components,
+              max_part, encoding, warm_start, solver_params):
+    """The run's checked inputs: settings shared by every window, frames, pair triples and
+    the warm start; every refusal happens here, before a window is planned."""
     from qvision.registry import get_solver
 
     solver_cls = get_solver(solver)
@@ -314,66 +316,87 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     if not max_part >= 1:
         raise ValidationError("max_part", f"is {max_part!r}",
                               "use at least 1 detection (float('inf'): never halve for size)")
-
     frames = np.asarray(getattr(frames, "frames", frames), dtype=np.int64)
     if len(frames) and np.any(np.diff(frames) < 0):
         raise ValidationError("frames", "are not sorted", "sort detections by frame first")
     n = len(frames)
-    first = int(frames.min()) if n else 0
-    num_frames = int(frames.max()) - first + 1 if n else 0
-    local_frame = frames - first
     triples = _as_triples(similarity, n)
     if warm_start is not None:
         warm_start = np.asarray(warm_start, dtype=np.int64)
         if warm_start.shape != (n,):
             raise ValidationError("warm_start", f"has shape {warm_start.shape}, expected ({n},)",
                                   "give one label per detection (-1 for none)")
-    counts_all = np.bincount(local_frame, minlength=num_frames)
-    tracks = tracks or int(counts_all.max(initial=0)) + 1
+    counts = np.bincount(frames - frames.min(), minlength=1) if n else np.zeros(0, dtype=np.int64)
+    settings = PartSettings(solver, solver_params, encoding, tracks or int(counts.max(initial=0)) + 1,
+                            max_gap, beta, allow_any_scores, components)
+    return settings, frames, triples, warm_start
 
-    a, b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
-    count = itertools.count()
 
-    def window_job(lo: int, hi: int, split_from=None, reason=None) -> dict[str, Any] | None:
-        members = np.flatnonzero((local_frame >= lo) & (local_frame < hi))
+class _Planner:
+    """Window jobs of one sequence: a window's detections, pairs and parts."""
+
+    def __init__(self, frames: np.ndarray, triples: np.ndarray, warm_start, settings: PartSettings,
+                 max_part):
+        n = len(frames)
+        self.first = int(frames.min()) if n else 0
+        self.num_frames = int(frames.max()) - self.first + 1 if n else 0
+        self.local_frame = frames - self.first
+        self.counts = np.bincount(self.local_frame, minlength=self.num_frames)
+        self.triples, self.warm_start, self.settings, self.max_part = triples, warm_start, settings, max_part
+        self.a, self.b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
+        self.count = itertools.count()
+
+    def job(self, lo: int, hi: int, split_from=None, reason=None) -> WindowJob | None:
+        """The window ``[lo, hi)``, or ``None`` when it holds no detection."""
+        members = np.flatnonzero((self.local_frame >= lo) & (self.local_frame < hi))
         if not len(members):
             return None
-        position = np.full(n, -1)
+        position = np.full(len(self.local_frame), -1)
         position[members] = np.arange(len(members))
-        inside = (position[a] >= 0) & (position[b] >= 0)
-        local = np.column_stack([position[a[inside]], position[b[inside]], triples[inside, 2]])
-        parts = (attraction_components(local_frame[members] - lo, local, max_gap) if components
-                 else [np.arange(len(members))])
-        return {"index": next(count), "span": (lo, hi), "split_from": split_from, "split_reason": reason,
-                "members": members, "counts": counts_all[lo:hi], "parts": parts,
-                "similarity": local, "tracks": tracks, "max_gap": max_gap, "beta": beta,
-                "allow_any_scores": allow_any_scores, "solver": solver,
-                "params": solver_params, "frames": (lo + first, hi - 1 + first),
-                "components": components, "encoding": encoding,
-                "warm": None if warm_start is None else warm_start[members]}
+        inside = (position[self.a] >= 0) & (position[self.b] >= 0)
+        local = np.column_stack([position[self.a[inside]], position[self.b[inside]], self.triples[inside, 2]])
+        parts = (attraction_components(self.local_frame[members] - lo, local, self.settings.max_gap)
+                 if self.settings.components else [np.arange(len(members))])
+        return WindowJob(next(self.count), (lo, hi), (lo + self.first, hi - 1 + self.first), members,
+                         self.counts[lo:hi], parts, local,
+                         None if self.warm_start is None else self.warm_start[members], self.settings,
+                         split_from, reason)
 
-    def sized_jobs(lo: int, hi: int, split_from=None) -> list[dict[str, Any]]:
+    def sized_jobs(self, lo: int, hi: int, split_from=None) -> list[WindowJob]:
         """The window's job, or its halves' (recursively) while a part is over ``max_part``."""
-        job = window_job(lo, hi, split_from, "part_size" if split_from else None)
+        job = self.job(lo, hi, split_from, "part_size" if split_from else None)
         if job is None:
             return []
-        too_large = components and max(map(len, job["parts"])) > max_part
-        spans = split_window(lo, hi, max_gap) if too_large else None
+        too_large = self.settings.components and max(map(len, job.parts)) > self.max_part
+        spans = split_window(lo, hi, self.settings.max_gap) if too_large else None
         if spans is None:
             return [job]
-        return [part for span in spans for part in sized_jobs(*span, split_from or job["frames"])]
+        return [part for span in spans for part in self.sized_jobs(*span, split_from or job.frames)]
 
-    plan = plan_windows(num_frames, window, max_gap) if n else []
-    pending = [job for lo, hi in plan for job in sized_jobs(lo, hi)]
-    solved: list[tuple[dict, dict]] = []
-    # workers=None: windows run here until they have taken SERIAL_SECONDS, and the rest in a
-    # pool (starting one costs more than a short sequence takes to solve).
+    def halves(self, job: WindowJob) -> list[WindowJob]:
+        """The two halves of a window that stopped at its time limit (none if it cannot split)."""
+        spans = split_window(*job.span, self.settings.max_gap) or ()
+        return [half for half in (self.job(*span, split_from=job.frames, reason="time_limit")
+                                  for span in spans) if half is not None]
+
+
+def _solve_jobs(pending: list[WindowJob], planner: _Planner, *, split: bool, workers, scheduler,
+                progress: bool) -> list[tuple[WindowJob, WindowOutcome]]:
+    """Every job solved, in span order; a window at its time limit is replaced by its halves
+    (``split``). By default (``workers=None``, no scheduler) windows run in this process until
+    they have taken :data:`SERIAL_SECONDS`, and the rest in a pool: starting one costs more
+    than a short sequence takes to solve."""
+    from tqdm import tqdm
+
+    from qvision.executors import SerialExecutor, executor
+
+    solved: list[tuple[WindowJob, WindowOutcome]] = []
     serial_budget = SERIAL_SECONDS if workers is None and scheduler is None else 0.0
-    with tqdm(total=len(pending), desc=f"windows ({solver})", unit="window",
+    with tqdm(total=len(pending), desc=f"windows ({planner.settings.solver})", unit="window",
               disable=not progress) as bar, ExitStack() as stack:
         pool, spent = None, 0.0
         while pending:  # rounds: the windows of a round, then the halves of those that stopped
-            halves: list[dict] = []
+            halves: list[WindowJob] = []
             queue = list(pending)
             while queue:
                 if pool is None and spent < serial_budget:
@@ -386,14 +409,10 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
                     finished, queue = pool.map_unordered(_solve_window, queue), []
                 for job, outcome in finished:
                     if isinstance(outcome, BaseException):
-                        raise WindowError(f"window {job['index']} (frames {job['frames'][0]}–"
-                                          f"{job['frames'][1]}) failed: {type(outcome).__name__}: "
+                        raise WindowError(f"window {job.index} (frames {job.frames[0]}–"
+                                          f"{job.frames[1]}) failed: {type(outcome).__name__}: "
                                           f"{outcome}") from outcome
-                    spans = (split_window(*job["span"], max_gap)
-                             if split and outcome["status"] == "time_limit" else None)
-                    parts = [window_job(*span, split_from=job["frames"], reason="time_limit")
-                             for span in spans or ()]
-                    parts = [part for part in parts if part is not None]
+                    parts = planner.halves(job) if split and outcome.status == "time_limit" else []
                     if parts:
                         halves += parts
                         bar.total += len(parts)
@@ -402,14 +421,21 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
                         solved.append((job, outcome))
                     bar.update(1)
             pending = halves
-    solved.sort(key=lambda pair: pair[0]["span"])
+    solved.sort(key=lambda pair: pair[0].span)
+    return solved
 
-    labels = np.full(n, -1, dtype=np.int64)
+
+def _stitch(solved: list[tuple[WindowJob, WindowOutcome]], planner: _Planner
+            ) -> tuple[np.ndarray, list[WindowRecord]]:
+    """Global labels from the windows' own (eq. 6.21 on the detections each shares with the
+    windows before it), and each window's record."""
+    local_frame = planner.local_frame
+    labels = np.full(len(local_frame), -1, dtype=np.int64)
     next_id = 0
     owned_until = 0  # frames before this already carry labels from an earlier window
-    windows = []
+    records = []
     for job, outcome in solved:
-        members, local = job["members"], outcome["labels"]
+        members, local = job.members, outcome.labels
         shared = local_frame[members] < owned_until
         mapping = stitch(labels[members[shared]], local[shared])
         for t in np.unique(local[local >= 0]):
@@ -419,13 +445,9 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         fresh = members[~shared]
         labels[fresh] = [mapping[int(t)] if t >= 0 else -1 for t in local[~shared]]
         owned_until = int(local_frame[members].max(initial=-1)) + 1 if len(members) else owned_until
-        windows.append({"frames": job["frames"], "detections": int(len(members)),
-                        "tracks": tracks, "variables": outcome["variables"],
-                        "couplings": outcome["couplings"], "gap": outcome["gap"],
-                        "objective": outcome["objective"], "status": outcome["status"],
-                        "fallback": outcome.get("fallback", False),
-                        "time": outcome["time"], "stitched": int(shared.sum()),
-                        "components": outcome["components"], "largest": outcome["largest"],
-                        "certified": outcome["certified"], "encoding": outcome["encoding"],
-                        "split_from": job["split_from"], "split_reason": job["split_reason"]})
-    return SequenceTracking(split_interrupted(labels, frames, max_gap), windows)
+        records.append(WindowRecord(
+            job.frames, int(len(members)), planner.settings.tracks, outcome.variables,
+            outcome.couplings, outcome.gap, outcome.objective, outcome.status, outcome.fallback,
+            outcome.time, int(shared.sum()), outcome.components, outcome.largest, outcome.certified,
+            outcome.encoding, job.split_from, job.split_reason))
+    return labels, records

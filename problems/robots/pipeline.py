@@ -78,9 +78,9 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
              costs: CostTerms | None = None, scorer=None, progress=None, **params) -> IdentifyOutput:
     """Assign every tracklet of ``game`` to a robot (thesis 5.2); MPIR where the game has
     ground truth. ``weights``/``offset`` default to the shipped ones; ``terms`` keeps a
-    subset of the cost terms (ablation); ``window`` solves in time windows. With ``scip``
-    the linearised formulation is the default here (it closes this family's windows about
-    twice as fast as the epigraph form)."""
+    subset of the cost terms (ablation); ``window`` solves in time windows. Parameters not
+    given come from the solver's ``"assignment-windows"`` profile (:meth:`qvision.Solver.profile`:
+    scip's linearised form closes this family's windows about twice as fast)."""
     import qvision
 
     from .metrics import MPIRScorer
@@ -93,9 +93,7 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
             total = sum(weights.values()) or 1.0
             weights = {k: v / total for k, v in weights.items()}
         offset = default_offset if offset is None else offset
-    if solver == "scip":  # measured on this family: the MILP form closes windows 2x faster
-        params.setdefault("formulation", "linearised")
-        params.setdefault("regularisation", "none")
+    params = {**qvision.get_solver(solver).profile("assignment-windows"), **params}
     costs = costs or build_costs(game)
     problem = TrackletAssignment.from_costs(costs, weights, offset, terms=terms, penalties=penalties)
     began = time.perf_counter()
