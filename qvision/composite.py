@@ -47,6 +47,8 @@ class PenaltyComposite(dimod.ComposedSampler):
     child : dimod.Sampler
         Any sampler of BQMs (an Ocean sampler, a composite, ``qvision.sampler(name)``).
 
+    Notes
+    -----
     ``sample_program(program, multipliers="auto", **parameters)`` returns a
     :class:`~qvision.Result` (objective, feasibility, multiplier rounds in ``info``);
     ``sample_cqm(cqm, ...)`` and ``sample(bqm, ...)`` return a :class:`dimod.SampleSet`

@@ -438,6 +438,8 @@ def read_program(path: str | Path, *, format: str | None = None, reader: str = "
     reader : {"dimod", "pyscipopt"}
         Who parses an LP file: ``dimod.lp`` or SCIP (MPS files are always read by SCIP).
 
+    Notes
+    -----
     A ``labels.json`` written beside the file by :func:`write_program` restores the
     original labels.
     """

@@ -274,6 +274,8 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
         default the exclusion encoding for samplers (whose default multipliers are then its
         per-exclusion proof, one round) and the thesis' otherwise.
 
+    Notes
+    -----
     Each part's answer is cut where no attracting pair joins two pieces of a track
     (:func:`~.components.cut_unattracted`): such pieces score the same together or apart,
     and cut, the tracks do not depend on which solver found the optimum.
