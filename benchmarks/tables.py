@@ -11,7 +11,7 @@ from pathlib import Path
 
 from _report import machine, write_section
 from qvision.bench import load_spec, read_rows
-from qvision.bench_report import write_reports
+from qvision.bench import write_reports
 
 HERE = Path(__file__).parent
 

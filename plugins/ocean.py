@@ -8,7 +8,7 @@ random or given states). Any other :class:`dimod.Sampler` registers the same way
 from __future__ import annotations
 
 from qvision.hookspecs import hookimpl
-from qvision.samplers import dimod_solver
+from qvision.dimod_adapter import dimod_solver
 
 SteepestDescent = dimod_solver("dwave.samplers:SteepestDescentSolver", name="steepest-descent",
                                summary="greedy steepest descent of the penalised BQM (dwave-samplers)")

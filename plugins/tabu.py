@@ -7,7 +7,7 @@ from __future__ import annotations
 from qvision.budget import BudgetError, ProblemSize, check_bqm_memory, duration
 from qvision.hookspecs import hookimpl
 from qvision.params import Float, Int
-from qvision.samplers import dimod_solver
+from qvision.dimod_adapter import dimod_solver
 
 # The parameters tabu's length depends on get qvision rules (checked before any work);
 # the rest of TabuSampler's parameters pass through as the sampler takes them.

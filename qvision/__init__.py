@@ -23,7 +23,7 @@ _HOMES = {
     "Problem": "problem", "load": "problem", "BinaryProgram": "program",
     "PartitionFunction": "result", "Result": "result", "Solution": "solution",
     "PostProcessor": "solver", "Solver": "solver", "hookimpl": "hookspecs",
-    "sampler": "samplers", "SolverSampler": "samplers", "dimod_solver": "samplers",
+    "sampler": "samplers", "SolverSampler": "samplers", "dimod_solver": "dimod_adapter",
     "PenaltyComposite": "composite",
     "from_bqm": "interchange", "from_cqm": "interchange", "read_program": "interchange",
     "write_program": "interchange",

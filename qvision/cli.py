@@ -276,7 +276,7 @@ def _cmd_export(args) -> int:
 
 def _cmd_bench(args) -> int:
     from .bench import load_spec, run_bench
-    from .bench_report import report_paths, write_reports
+    from .bench import report_paths, write_reports
     from .files import Output, check_outputs
 
     if args.output is not None and not args.output.strip():  # before report paths are derived from it

@@ -4,6 +4,10 @@ Every class a plugin registers is checked against its contract here (a class of 
 base, a name, a valid ``consumes``, parameter declarations that match ``run``). A plugin
 that breaks the contract is rejected with a warning naming it, the others go on, and asking
 for what it would have provided raises a :class:`~qvision.errors.PluginError` that says why.
+
+A :class:`Registry` owns its pluggy manager and the tables built from it. The functions of
+this module (``qvision.solvers()``, ``qvision.get_solver(name)``, ...) ask the current one,
+which :func:`use_registry` swaps for a fresh one (a test that registers plugins).
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ import importlib.metadata
 import inspect
 import warnings
 from collections.abc import Callable, Iterator, Mapping
-from functools import cache
+from contextlib import contextmanager
 from typing import Any
 
 import pluggy
@@ -21,13 +25,13 @@ import pluggy
 from . import hookspecs
 from .errors import PluginError, UnknownNameError, UnknownSolverError
 
-__all__ = ["plugin_manager", "plugin_errors", "register_plugin", "unregister_plugin", "solvers",
-           "postprocessors", "problem_kinds", "get_solver", "get_postprocessor",
-           "get_problem_class", "accessors", "hook_implementations"]
+__all__ = ["Registry", "current_registry", "use_registry", "plugin_manager", "plugin_errors",
+           "register_plugin", "unregister_plugin", "solvers", "postprocessors", "problem_kinds",
+           "get_solver", "get_postprocessor", "get_problem_class", "accessors",
+           "hook_implementations"]
 
 ENTRY_POINT_GROUP = "qvision"
 
-_load_errors: dict[str, str] = {}
 _HOOKS = sorted(name for name in vars(hookspecs) if name.startswith("register_"))
 
 
@@ -59,91 +63,6 @@ def _register_checked(manager: pluggy.PluginManager, plugin, name: str | None) -
     if reason is not None:
         manager.unregister(plugin)
     return reason
-
-
-@cache
-def plugin_manager() -> pluggy.PluginManager:
-    """The process-wide plugin manager, with every ``qvision`` entry point loaded.
-
-    An entry point that fails to import, or implements a hook qvision does not define, is
-    skipped with a warning (see :func:`plugin_errors`), so one broken plugin does not take
-    the others down.
-    """
-    manager = pluggy.PluginManager("qvision")
-    manager.add_hookspecs(hookspecs)
-    for entry_point in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        if manager.get_plugin(entry_point.name) is not None:
-            continue
-        try:
-            plugin = entry_point.load()
-        except Exception as error:  # noqa: BLE001 - any failure of foreign code
-            _reject_plugin(entry_point.name, f"{entry_point.value}: {type(error).__name__}: {error}")
-            continue
-        reason = _register_checked(manager, plugin, entry_point.name)
-        if reason is not None:
-            _reject_plugin(entry_point.name, reason)
-    return manager
-
-
-def _reject_plugin(name: str, reason: str) -> None:
-    _load_errors[name] = reason
-    warnings.warn(f"qvision plugin {name!r} is skipped: {reason}", stacklevel=3)
-
-
-def plugin_errors(hook: str | None = None) -> dict[str, str]:
-    """Plugins (and classes) that were skipped, with the reason; with ``hook`` (such as
-    ``"register_solvers"``) only the classes of that table, which is all that is built."""
-    plugin_manager()
-    if hook is None:
-        tables = _all_rejections()
-    else:
-        _registry(hook)  # builds the table, and with it the rejections of that hook
-        tables = {hook: _rejections[hook]}
-    return dict(_load_errors) | {key: why for table in tables.values() for key, why in table.items()}
-
-
-def register_plugin(plugin, name: str | None = None) -> None:
-    """Register a plugin object or module at run time (as an entry point would).
-
-    Raises
-    ------
-    PluginError
-        When the plugin implements a hook qvision does not define, or registers a class
-        that breaks its contract; the plugin is then not registered.
-    """
-    manager = plugin_manager()
-    if name is None:
-        name = getattr(plugin, "__name__", None) or f"{type(plugin).__qualname__}@{id(plugin):x}"
-    reason = _register_checked(manager, plugin, name)
-    if reason is not None:
-        raise PluginError(reason)
-    _clear()
-    label = manager.get_name(plugin)
-    for hook, table in _all_rejections().items():
-        for key, why in table.items():
-            if why.startswith(f"plugin {label!r}"):
-                manager.unregister(plugin)
-                _clear()
-                raise PluginError(why)
-
-
-def unregister_plugin(plugin) -> None:
-    """Remove a plugin registered with :func:`register_plugin`."""
-    plugin_manager().unregister(plugin)
-    _clear()
-
-
-def _clear() -> None:
-    _registry.cache_clear()
-    accessors.cache_clear()
-    _rejections.clear()
-
-
-def hook_implementations(hook_name: str) -> Iterator[tuple[str, Callable]]:
-    """``(plugin name, function)`` for every implementation of a hook, in registration order
-    (built-ins first, so a later plugin cannot take over a name they hold)."""
-    for impl in getattr(plugin_manager().hook, hook_name).get_hookimpls():
-        yield impl.plugin_name, impl.function
 
 
 # ---------------------------------------------------------------- contract checks
@@ -231,106 +150,255 @@ def _check_class(cls, base: type, base_name: str, key: str = "name") -> None:
 
 _CHECKS = {"register_solvers": _check_solver, "register_postprocessors": _check_postprocessor,
            "register_problems": _check_problem}
-_rejections: dict[str, dict[str, str]] = {}
 
+class Registry:
+    """A pluggy manager with the ``qvision`` entry points, and the checked tables of what
+    its plugins register (solvers, post-processors, problem kinds, solution accessors).
 
-@cache
-def _registry(hook_name: str) -> dict[str, type]:
-    found: dict[str, type] = {}
-    rejected: dict[str, str] = {}
-    check = _CHECKS[hook_name]
-    for plugin, function in hook_implementations(hook_name):
-        def register(cls, plugin=plugin) -> None:
+    Nothing is loaded until something is asked for: the entry points on the first use of
+    :attr:`manager`, each table on its first lookup.
+    """
+
+    def __init__(self, group: str = ENTRY_POINT_GROUP):
+        self.group = group
+        self._manager: pluggy.PluginManager | None = None
+        self.load_errors: dict[str, str] = {}        # entry point -> why it was skipped
+        self.rejections: dict[str, dict[str, str]] = {}  # hook -> class -> why
+        self._tables: dict[str, dict[str, type]] = {}
+        self._accessors: dict[str, tuple[str, Callable]] | None = None
+
+    # ------------------------------------------------------------ plugins
+    @property
+    def manager(self) -> pluggy.PluginManager:
+        """The plugin manager, with every entry point of the group loaded.
+
+        An entry point that fails to import, or implements a hook qvision does not define, is
+        skipped with a warning (see :meth:`errors`), so one broken plugin does not take the
+        others down.
+        """
+        if self._manager is None:
+            manager = pluggy.PluginManager("qvision")
+            manager.add_hookspecs(hookspecs)
+            for entry_point in importlib.metadata.entry_points(group=self.group):
+                if manager.get_plugin(entry_point.name) is not None:
+                    continue
+                try:
+                    plugin = entry_point.load()
+                except Exception as error:  # noqa: BLE001 - any failure of foreign code
+                    self._reject_plugin(entry_point.name, f"{entry_point.value}: {type(error).__name__}: {error}")
+                    continue
+                reason = _register_checked(manager, plugin, entry_point.name)
+                if reason is not None:
+                    self._reject_plugin(entry_point.name, reason)
+            self._manager = manager
+        return self._manager
+
+    def _reject_plugin(self, name: str, reason: str) -> None:
+        self.load_errors[name] = reason
+        warnings.warn(f"qvision plugin {name!r} is skipped: {reason}", stacklevel=4)
+
+    def errors(self, hook: str | None = None) -> dict[str, str]:
+        """Plugins (and classes) that were skipped, with the reason; with ``hook`` (such as
+        ``"register_solvers"``) only the classes of that table, which is all that is built."""
+        self.manager  # noqa: B018 - loads the entry points, recording their failures
+        if hook is None:
+            tables = self.all_rejections()
+        else:
+            self.table(hook)  # builds the table, and with it the rejections of that hook
+            tables = {hook: self.rejections[hook]}
+        return dict(self.load_errors) | {key: why for table in tables.values() for key, why in table.items()}
+
+    def register(self, plugin, name: str | None = None) -> None:
+        """Register a plugin object or module at run time (as an entry point would).
+
+        Raises
+        ------
+        PluginError
+            When the plugin implements a hook qvision does not define, or registers a class
+            that breaks its contract; the plugin is then not registered.
+        """
+        manager = self.manager
+        if name is None:
+            name = getattr(plugin, "__name__", None) or f"{type(plugin).__qualname__}@{id(plugin):x}"
+        reason = _register_checked(manager, plugin, name)
+        if reason is not None:
+            raise PluginError(reason)
+        self.clear()
+        label = manager.get_name(plugin)
+        for hook, table in self.all_rejections().items():
+            for key, why in table.items():
+                if why.startswith(f"plugin {label!r}"):
+                    manager.unregister(plugin)
+                    self.clear()
+                    raise PluginError(why)
+
+    def unregister(self, plugin) -> None:
+        """Remove a plugin registered with :meth:`register`."""
+        self.manager.unregister(plugin)
+        self.clear()
+
+    def clear(self) -> None:
+        """Forget the tables (they are built again from the plugins on the next lookup)."""
+        self._tables.clear()
+        self._accessors = None
+        self.rejections.clear()
+
+    def implementations(self, hook_name: str) -> Iterator[tuple[str, Callable]]:
+        """``(plugin name, function)`` for every implementation of a hook, in registration
+        order (built-ins first, so a later plugin cannot take over a name they hold)."""
+        for impl in getattr(self.manager.hook, hook_name).get_hookimpls():
+            yield impl.plugin_name, impl.function
+
+    # ------------------------------------------------------------ tables
+    def table(self, hook_name: str) -> dict[str, type]:
+        """Every class registered through ``hook_name`` that passes its contract, by name."""
+        if hook_name in self._tables:
+            return self._tables[hook_name]
+        found: dict[str, type] = {}
+        rejected: dict[str, str] = {}
+        check = _CHECKS[hook_name]
+        for plugin, function in self.implementations(hook_name):
+            def register(cls, plugin=plugin) -> None:
+                try:
+                    key = check(cls)
+                except PluginError as error:
+                    label = getattr(cls, "name", None) or getattr(cls, "kind", None) or repr(cls)
+                    rejected[str(label)] = f"plugin {plugin!r}: {getattr(cls, '__name__', cls)}: {error}"
+                    return
+                if key in found and found[key] is not cls:
+                    rejected[key] = (f"plugin {plugin!r}: {key!r} is registered twice ({found[key].__module__}"
+                                     f" and {cls.__module__}); uninstall one of them")
+                    return
+                found[key] = cls
+
             try:
-                key = check(cls)
-            except PluginError as error:
-                label = getattr(cls, "name", None) or getattr(cls, "kind", None) or repr(cls)
-                rejected[str(label)] = f"plugin {plugin!r}: {getattr(cls, '__name__', cls)}: {error}"
-                return
-            if key in found and found[key] is not cls:
-                rejected[key] = (f"plugin {plugin!r}: {key!r} is registered twice ({found[key].__module__}"
-                                 f" and {cls.__module__}); uninstall one of them")
-                return
-            found[key] = cls
+                function(register=register)
+            except Exception as error:  # noqa: BLE001 - a broken plugin must not take others down
+                rejected[f"{plugin}:{hook_name}"] = (f"plugin {plugin!r}: {hook_name} raised "
+                                                     f"{type(error).__name__}: {error}")
+        for key, why in rejected.items():
+            if why not in self.rejections.get(hook_name, {}).values():
+                warnings.warn(f"qvision: {why}; it is skipped", stacklevel=4)
+        self.rejections[hook_name] = rejected
+        self._tables[hook_name] = found
+        return found
 
-        try:
-            function(register=register)
-        except Exception as error:  # noqa: BLE001 - a broken plugin must not take others down
-            rejected[f"{plugin}:{hook_name}"] = (f"plugin {plugin!r}: {hook_name} raised "
-                                                 f"{type(error).__name__}: {error}")
-    for key, why in rejected.items():
-        if why not in _rejections.get(hook_name, {}).values():
-            warnings.warn(f"qvision: {why}; it is skipped", stacklevel=3)
-    _rejections[hook_name] = rejected
-    return found
+    def all_rejections(self) -> dict[str, dict[str, str]]:
+        for hook in _CHECKS:
+            self.table(hook)
+        return dict(self.rejections)
+
+    def hint(self) -> str:
+        if not importlib.metadata.entry_points(group=self.group):
+            return ("No qvision entry points are installed: install qvision with "
+                    "`pip install -e .` from its source folder so that its built-in plugins register.")
+        broken = sorted(self.load_errors)
+        return f"Skipped plugins (see qvision.registry.plugin_errors()): {', '.join(broken)}." if broken else ""
+
+    def lookup(self, hook_name: str, what: str, name: str, error=None) -> type:
+        """The class registered as ``name``, or the error that says why there is none."""
+        table = self.table(hook_name)
+        if name in table:
+            return table[name]
+        why = self.rejections.get(hook_name, {}).get(name)
+        if why is not None:
+            raise PluginError(f"{what} {name!r} was rejected: {why}")
+        if error is not None:
+            raise error(name, table, self.hint())
+        raise UnknownNameError(what, name, table, self.hint())
+
+    def accessors(self) -> dict[str, tuple[str, Callable[[Any, Any], Any]]]:
+        """Solution attributes that post-processors provide: name -> (post-processor, accessor)."""
+        if self._accessors is None:
+            table: dict[str, tuple[str, Callable]] = {}
+            for name, cls in sorted(self.table("register_postprocessors").items()):
+                for attribute, accessor in cls.accessors().items():
+                    if attribute in table:
+                        warnings.warn(f"qvision: post-processors {table[attribute][0]!r} and {name!r} "
+                                      f"both provide solution.{attribute}; {table[attribute][0]!r} keeps it",
+                                      stacklevel=3)
+                        continue
+                    table[attribute] = (name, accessor)
+            self._accessors = table
+        return self._accessors
 
 
-def _all_rejections() -> dict[str, dict[str, str]]:
-    for hook in _CHECKS:
-        _registry(hook)
-    return dict(_rejections)
+_current = Registry()
 
 
-def _hint() -> str:
-    if not importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-        return ("No qvision entry points are installed: install qvision with "
-                "`pip install -e .` from its source folder so that its built-in plugins register.")
-    broken = sorted(_load_errors)
-    return f"Skipped plugins (see qvision.registry.plugin_errors()): {', '.join(broken)}." if broken else ""
+def current_registry() -> Registry:
+    """The registry the functions of this module ask."""
+    return _current
 
 
-def _lookup(hook_name: str, what: str, name: str, error=None) -> type:
-    table = _registry(hook_name)
-    if name in table:
-        return table[name]
-    why = _rejections.get(hook_name, {}).get(name)
-    if why is not None:
-        raise PluginError(f"{what} {name!r} was rejected: {why}")
-    if error is not None:
-        raise error(name, table, _hint())
-    raise UnknownNameError(what, name, table, _hint())
+@contextmanager
+def use_registry(registry: Registry | None = None) -> Iterator[Registry]:
+    """Within the block, the module's functions ask ``registry`` (a fresh one by default);
+    the one before is back afterwards. What a test registers then stays in the test."""
+    global _current
+    saved, _current = _current, Registry() if registry is None else registry
+    try:
+        yield _current
+    finally:
+        _current = saved
+
+
+def plugin_manager() -> pluggy.PluginManager:
+    """The current registry's plugin manager, with every ``qvision`` entry point loaded."""
+    return _current.manager
+
+
+def plugin_errors(hook: str | None = None) -> dict[str, str]:
+    """Plugins (and classes) that were skipped, with the reason (:meth:`Registry.errors`)."""
+    return _current.errors(hook)
+
+
+def register_plugin(plugin, name: str | None = None) -> None:
+    """Register a plugin object or module at run time, as an entry point would
+    (:meth:`Registry.register`; a :class:`~qvision.errors.PluginError` says why not)."""
+    _current.register(plugin, name)
+
+
+def unregister_plugin(plugin) -> None:
+    """Remove a plugin registered with :func:`register_plugin`."""
+    _current.unregister(plugin)
+
+
+def hook_implementations(hook_name: str) -> Iterator[tuple[str, Callable]]:
+    """``(plugin name, function)`` for every implementation of a hook, in registration order."""
+    return _current.implementations(hook_name)
 
 
 def solvers() -> list[str]:
     """Names of every registered solver, sorted."""
-    return sorted(_registry("register_solvers"))
+    return sorted(_current.table("register_solvers"))
 
 
 def postprocessors() -> list[str]:
     """Names of every registered post-processor, sorted."""
-    return sorted(_registry("register_postprocessors"))
+    return sorted(_current.table("register_postprocessors"))
 
 
 def problem_kinds() -> list[str]:
     """Kinds of every registered problem family, sorted."""
-    return sorted(_registry("register_problems"))
+    return sorted(_current.table("register_problems"))
 
 
 def get_solver(name: str) -> type:
     """The solver class registered as ``name``."""
-    return _lookup("register_solvers", "solver", name, UnknownSolverError)
+    return _current.lookup("register_solvers", "solver", name, UnknownSolverError)
 
 
 def get_postprocessor(name: str) -> type:
     """The post-processor class registered as ``name``."""
-    return _lookup("register_postprocessors", "post-processor", name)
+    return _current.lookup("register_postprocessors", "post-processor", name)
 
 
 def get_problem_class(kind: str) -> type:
     """The problem class registered under ``kind``."""
-    return _lookup("register_problems", "problem kind", kind)
+    return _current.lookup("register_problems", "problem kind", kind)
 
 
-@cache
 def accessors() -> dict[str, tuple[str, Callable[[Any, Any], Any]]]:
     """Solution attributes that post-processors provide: name -> (post-processor, accessor)."""
-    table: dict[str, tuple[str, Callable]] = {}
-    for name, cls in sorted(_registry("register_postprocessors").items()):
-        for attribute, accessor in cls.accessors().items():
-            if attribute in table:
-                warnings.warn(f"qvision: post-processors {table[attribute][0]!r} and {name!r} both "
-                              f"provide solution.{attribute}; {table[attribute][0]!r} keeps it",
-                              stacklevel=2)
-                continue
-            table[attribute] = (name, accessor)
-    return table
+    return _current.accessors()

@@ -38,16 +38,20 @@ def plugin_registering(cls):
 
 
 @pytest.fixture
-def registered_solver():
-    """``registered_solver(cls)`` registers ``cls`` through a run-time plugin for this test;
-    it is unregistered when the test ends, pass or fail."""
-    plugins = []
+def fresh_registry():
+    """A registry of this test's own (entry points loaded anew): what the test registers
+    cannot leak into another, pass or fail."""
+    from qvision.registry import use_registry
 
+    with use_registry() as registry:
+        yield registry
+
+
+@pytest.fixture
+def registered_solver(fresh_registry):
+    """``registered_solver(cls)`` registers ``cls`` through a run-time plugin, in this
+    test's own registry."""
     def register(cls):
-        plugin = plugin_registering(cls)
-        qvision.register_plugin(plugin)
-        plugins.append(plugin)
+        fresh_registry.register(plugin_registering(cls))
 
-    yield register
-    for plugin in plugins:
-        qvision.unregister_plugin(plugin)
+    return register

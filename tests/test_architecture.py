@@ -40,7 +40,7 @@ def string_literals(path: Path) -> list[tuple[int, str]]:
 
 
 def test_no_core_module_imports_a_family_or_a_plugin():
-    for path in sorted((ROOT / "qvision").glob("*.py")):
+    for path in sorted((ROOT / "qvision").rglob("*.py")):
         bad = {m for m in imported_modules(path)
                if m.startswith(("qvision.problems", "qvision.plugins"))}
         assert not bad, f"{path.name} imports {sorted(bad)}"
@@ -66,7 +66,7 @@ def test_no_core_module_names_a_solver_post_processor_or_family():
     names = (set(qvision.solvers()) | set(qvision.postprocessors()) | set(qvision.problem_kinds())
              | {p.name for p in (ROOT / "problems").iterdir() if p.is_dir()} - {"__pycache__"})
     assert {"exhaustive", "boltzmann", "kmeans"} <= names
-    for path in sorted((ROOT / "qvision").glob("*.py")):
+    for path in sorted((ROOT / "qvision").rglob("*.py")):
         for line, text in string_literals(path):
             words = set(re.findall(r"[a-z][a-z_-]*", text))
             assert not words & names, f"{path.name}:{line} names {sorted(words & names)}: {text!r}"
@@ -80,7 +80,7 @@ def test_every_package_folder_is_installed_without_a_list_to_edit():
 
 def test_every_error_class_lives_in_qvision_errors():
     # One module to read for what qvision raises; private control-flow exceptions aside.
-    sources = sorted((ROOT / "qvision").glob("*.py")) + sorted((ROOT / "plugins").glob("*.py")) \
+    sources = sorted((ROOT / "qvision").rglob("*.py")) + sorted((ROOT / "plugins").glob("*.py")) \
         + sorted((ROOT / "problems").rglob("*.py"))
     for path in sources:
         if path == ROOT / "qvision" / "errors.py":
@@ -106,7 +106,7 @@ def test_no_core_module_names_a_parameter_only_a_plugin_declares():
            for name in qvision.get_solver(solver).declared_parameters()} - core
     own = {name for name in own if "_" in name}
     assert {"warm_share", "chain_strength"} <= own
-    for path in sorted((ROOT / "qvision").glob("*.py")):
+    for path in sorted((ROOT / "qvision").rglob("*.py")):
         for line, text in string_literals(path):
             named = set(re.findall(r"[a-z][a-z_]*", text)) & own
             assert not named, f"{path.name}:{line} names {sorted(named)}: {text!r}"

@@ -12,7 +12,7 @@ import pytest
 
 import qvision
 from qvision.bench import load_spec, read_rows, run_bench
-from qvision.bench_report import annotate, write_reports
+from qvision.bench import annotate, write_reports
 
 SPEC = """
 output = "out/rows.jsonl"
@@ -173,7 +173,7 @@ def test_post_processors_run_inside_the_bench(tmp_path):
 
 
 def test_a_second_run_on_the_same_rows_file_is_refused(tmp_path):
-    from qvision.bench import _exclusive
+    from qvision.bench.runner import _exclusive
 
     spec = load_spec(write_spec(tmp_path))
     spec.output.parent.mkdir(parents=True)
@@ -324,7 +324,7 @@ def test_time_to_target_is_the_fewest_reads_that_hit_with_99_percent():
     at least 0.99, one read fewer does not."""
     import math
 
-    from qvision.bench_report import time_to_target
+    from qvision.bench.report import time_to_target
 
     for p, reads, seconds in ((0.1, 100, 2.0), (0.013, 1000, 5.0), (0.5, 10, 1.0)):
         row = {"status": "sampled", "wall_time": seconds, "num_reads": reads, "p_optimum": p}
@@ -341,7 +341,7 @@ def test_time_to_target_is_the_fewest_reads_that_hit_with_99_percent():
 def test_chain_statistics_get_columns_only_where_a_solver_reports_them():
     """Mean chain-break fraction per row group from the rows themselves, and no empty column
     in a table whose solvers have no chains."""
-    from qvision.bench_report import format_table, summarise
+    from qvision.bench import format_table, summarise
 
     def row(label, seed, **facts):
         return {"label": label, "seed": seed, "instance_params": {"points": 30}, "status": "sampled",

@@ -14,7 +14,7 @@ import pytest
 
 import qvision
 from qvision.bench import run_bench
-from qvision.bench_spec import load_spec
+from qvision.bench import load_spec
 from qvision.interchange import from_bqm, from_cqm, read_program, valid_names, write_program
 
 # Parameters that keep each sampler quick and seeded; the solvers qvision.sampler must take.

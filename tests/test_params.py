@@ -11,7 +11,7 @@ import qvision
 from qvision.cli import main
 from qvision.params import Choice, Float, Int, Multipliers, OneOf, Seq, parse_assignments
 from qvision.problems.kmeans import generate_clusters
-from qvision.samplers import Passthrough
+from qvision.dimod_adapter import Passthrough
 
 
 def declared(kind):
@@ -21,7 +21,7 @@ def declared(kind):
             for key, param in get(name).declared_parameters().items()]
 
 
-# Parameters a wrapped dimod sampler checks itself (qvision.samplers.Passthrough) have no
+# Parameters a wrapped dimod sampler checks itself (qvision.dimod_adapter.Passthrough) have no
 # qvision rule to refuse values by; test_a_value_the_wrapped_sampler_refuses_is_one_line
 # covers them.
 EVERY = [entry for entry in declared("solver") + declared("post-processor")

@@ -11,7 +11,7 @@ import pytest
 
 import qvision
 from qvision.bench import run_bench
-from qvision.bench_spec import load_spec
+from qvision.bench import load_spec
 from qvision.problems.kmeans import BalancedKMeans, generate_clusters
 
 

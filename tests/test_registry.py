@@ -3,6 +3,8 @@
 import importlib.metadata
 import inspect
 import pickle
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -212,3 +214,36 @@ def test_every_declared_profile_passes_its_solvers_own_rules():
     scip.profile("warm-started-parts")["formulation"] = "epigraph"  # a copy: the class keeps its own
     assert scip.profile("warm-started-parts")["formulation"] == "linearised"
     assert qvision.get_solver("neal").profile("warm-started-parts") == {}
+
+
+def test_a_registry_loads_nothing_until_asked_and_a_fresh_one_keeps_what_a_test_adds(fresh_registry):
+    from qvision.registry import Registry, current_registry, use_registry
+
+    idle = Registry()
+    assert idle._manager is None and not idle.load_errors  # nothing loaded yet
+    assert sorted(idle.table("register_solvers")) == qvision.solvers()
+    assert current_registry() is fresh_registry
+
+    class Extra(qvision.Solver):
+        name = "test-extra"
+        consumes = "program"
+        parameters = {}
+
+        def run(self, program):
+            return qvision.Result.from_samples(program, np.zeros((1, program.num_variables)))
+
+    with use_registry() as inner:
+        inner.register(plugin_registering(Extra))
+        assert "test-extra" in qvision.solvers()
+        assert qvision.solve(qvision.BinaryProgram(range(2)), solver="test-extra").objective == 0.0
+    assert current_registry() is fresh_registry and "test-extra" not in qvision.solvers()
+
+
+def test_listing_solvers_loads_neither_dimod_nor_scipy():
+    # What solver.py promises: `qvision solvers` and --help never pay for a heavy library.
+    code = ("import sys, qvision; qvision.solvers(); qvision.postprocessors(); "
+            "print(sorted(m for m in ('dimod', 'scipy.sparse', 'pyscipopt', 'torch', 'sklearn') "
+            "if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "[]"

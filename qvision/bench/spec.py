@@ -42,8 +42,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import ValidationError
-from .files import read_text
+from .. import __version__
+from ..errors import ValidationError
+from ..files import read_text
+from ..interchange import is_model_file
+from ..registry import get_postprocessor, get_problem_class, get_solver
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -80,8 +83,6 @@ class Pair:
     def config(self) -> str:
         """Digest of everything that decides this pair's row: the instance, the solver, its
         parameters, the post-processors and the qvision version. Resume is keyed by it."""
-        from . import __version__
-
         text = json.dumps([self.instance_id, self.solver, self.label, list(self.solver_params),
                            list(self.post), self.post_params, __version__], sort_keys=True,
                           default=str)
@@ -199,7 +200,6 @@ def _digest(path: Path) -> str:
 
 
 def _check_files(entry: dict, where: str, folder: Path) -> None:
-    from .interchange import is_model_file
 
     extra = sorted(set(entry) - {"files"})
     if extra:
@@ -221,7 +221,6 @@ def _check_files(entry: dict, where: str, folder: Path) -> None:
 
 
 def _check_problem(entry: Any, index: int, folder: Path = Path(".")) -> None:
-    from .registry import get_problem_class
 
     where = f"problems[{index}]"
     if isinstance(entry, dict) and "files" in entry:
@@ -312,7 +311,6 @@ def _example(declared) -> str:
 
 
 def _check_solver(entry: Any, index: int) -> None:
-    from .registry import get_postprocessor, get_solver
 
     where = f"solvers[{index}]"
     _check_table(entry, where, SOLVER_KEYS, "name", "name a registered solver (qvision solvers)")
@@ -357,7 +355,7 @@ def load_spec(path: str | Path, output: str | Path | None = None) -> BenchSpec:
     _check_type(solvers, list, "solvers", "[[solvers]] tables")
     if not problems or not solvers:
         raise ValidationError("spec", "needs at least one [[problems]] and one [[solvers]] table",
-                              "see the example in qvision/bench_spec.py")
+                              "see the example in qvision/bench/spec.py")
     for index, entry in enumerate(problems):
         _check_problem(entry, index, path.parent)
     for index, entry in enumerate(solvers):

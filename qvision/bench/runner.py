@@ -1,6 +1,6 @@
 """``qvision bench``: solver comparison runs from a TOML spec, incremental and resumable.
 
-Every (instance × solver) pair of a spec (:mod:`qvision.bench_spec`) becomes one JSON
+Every (instance × solver) pair of a spec (:mod:`qvision.bench.spec`) becomes one JSON
 line, appended and flushed the moment it finishes. A rerun of the same spec skips the
 pairs already recorded under the same configuration (the instance, the solver, its
 parameters, the post-processors and the qvision version), so an interrupted run resumes
@@ -24,14 +24,16 @@ from typing import Any
 
 import numpy as np
 
-from .bench_spec import FILE_KIND, BenchSpec, Pair, load_spec
-from .errors import BenchInterrupted, OutputError, QvisionError, ValidationError
-from .executors import WorkerDiedError
-from .files import describe_os_error, numbered_backup, process_alive, write_text_atomic
-from .jsonable import jsonable
+from ..errors import BenchInterrupted, OutputError, QvisionError, ValidationError, WorkerDiedError
+from ..executors import close_in_workers, executor
+from ..files import describe_os_error, numbered_backup, process_alive, write_text_atomic
+from ..jsonable import jsonable
+from ..interchange import read_program
+from ..registry import get_problem_class
+from ..solve import solve
+from .spec import FILE_KIND, BenchSpec, Pair
 
-__all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row",
-           "current_rows", "BenchInterrupted"]
+__all__ = ["run_pair", "run_bench", "read_rows", "append_row", "current_rows"]
 
 OBJECTIVE_TOLERANCE = 1e-7
 _SCALARS = (bool, int, float, str, type(None), np.generic)
@@ -53,15 +55,10 @@ def error_row(pair: Pair, error: BaseException, kind: str, seconds: float | None
 
 def run_pair(pair: Pair) -> dict[str, Any]:
     """Generate the instance, solve it, and return its row. Qvision errors become rows too."""
-    from .registry import get_problem_class
-    from .solve import solve
-
     row = pair.row_head()
     start = time.perf_counter()
     try:
         if pair.kind == FILE_KIND:  # a user's model file
-            from .interchange import read_program
-
             problem = read_program(dict(pair.instance_params)["file"])
         else:
             problem = get_problem_class(pair.kind).generate(seed=pair.seed, **dict(pair.instance_params))
@@ -204,7 +201,6 @@ def _exclusive(output: Path):
     """
     import fcntl
 
-    from .executors import close_in_workers
 
     lock_path = output.with_name(output.name + ".lock")
     with open(lock_path, "a+") as lock:
@@ -237,7 +233,6 @@ def _exclusive(output: Path):
 def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[dict[str, Any]]:
     from tqdm import tqdm
 
-    from .executors import executor
 
     written = []
     pairs = spec.pairs()
