@@ -20,7 +20,7 @@ except _metadata.PackageNotFoundError:  # run from a source tree that was never 
 # `qvision --version` and `qvision --help` do not pay for dimod and scipy up front.
 _HOMES = {
     "Resolve": "dispatch", "Posterior": "posterior",
-    "Problem": "problem", "load": "problem", "BinaryProgram": "program",
+    "Problem": "problem", "load": "loading", "BinaryProgram": "program",
     "PartitionFunction": "result", "Result": "result", "Solution": "solution",
     "PostProcessor": "solver", "Solver": "solver", "hookimpl": "hookspecs",
     "sampler": "samplers", "SolverSampler": "samplers", "dimod_solver": "dimod_adapter",

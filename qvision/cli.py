@@ -206,7 +206,7 @@ def _load_model(path: str):
     """A problem JSON (:func:`qvision.load`) or a model file (LP, MPS, CQM, BQM, COO, a
     JSON QUBO: :func:`qvision.read_program`), told apart by suffix and content."""
     from .interchange import is_model_file, read_program
-    from .problem import load
+    from .loading import load
 
     return read_program(path) if is_model_file(path) else load(path)
 

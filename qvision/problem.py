@@ -1,4 +1,4 @@
-"""The contract every problem family fulfils, and reading problems back from JSON."""
+"""The contract every problem family fulfils (reading problems back: :mod:`qvision.loading`)."""
 
 from __future__ import annotations
 
@@ -9,15 +9,14 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from .errors import QvisionError, ValidationError
-from .files import parse_json, read_text, write_text_atomic
+from .files import write_text_atomic
 from .jsonable import jsonable
 from .program import BinaryProgram
 
 if TYPE_CHECKING:
     from .budget import ProblemSize
 
-__all__ = ["Problem", "load", "FORMAT"]
+__all__ = ["Problem", "FORMAT", "VERSION"]
 
 FORMAT = "qvision-problem"
 VERSION = 1
@@ -84,45 +83,3 @@ class Problem(abc.ABC):
         if path is not None:
             write_text_atomic(Path(path), text)
         return text
-
-
-def load(source: str | Path) -> Problem:
-    """Read a problem saved with :meth:`Problem.to_json`, from a path or a JSON string.
-
-    A string is a path when a file of that name exists (even one whose name starts with
-    ``{``); otherwise a string starting with ``{`` is read as the JSON itself.
-    """
-    from .registry import get_problem_class
-
-    text = str(source)
-    path = Path(text) if len(text) < 4096 and "\n" not in text else None
-    fix = "give the file written by problem.to_json(path)"
-    is_json = text.lstrip().startswith("{")
-    if path is not None and (path.exists() or not is_json):
-        text = read_text(path, "problem file", fix)  # a folder, a FIFO, not UTF-8: one line each
-    where = path if path is not None and path.is_file() else "the problem JSON"
-    document = parse_json(text, "problem file", where, "write it with problem.to_json(path)")
-    if not isinstance(document, dict) or document.get("format") != FORMAT:
-        raise ValidationError("problem file", f"{where} lacks \"format\": \"{FORMAT}\"",
-                              "write it with problem.to_json(path)")
-    if not isinstance(document.get("kind"), str) or not document["kind"]:
-        raise ValidationError("problem file", f"{where} has no \"kind\" (the problem family's name)",
-                              "write it with problem.to_json(path); `qvision problems` lists the kinds")
-    cls = get_problem_class(document["kind"])
-    version = document.get("version")
-    if version != VERSION:
-        raise ValidationError("problem file", f"{where} has version {version!r}; this qvision "
-                              f"reads version {VERSION}", "write it again with this qvision's "
-                              "problem.to_json(path), or upgrade qvision")
-    data = document.get("data")
-    if not isinstance(data, dict):
-        raise ValidationError("problem file", f"{where} has no \"data\" object",
-                              "write it with problem.to_json(path)")
-    try:
-        return cls.from_dict(data)
-    except (ValueError, TypeError, KeyError) as error:
-        if isinstance(error, QvisionError):
-            raise
-        raise ValidationError("problem file", f"{where} holds malformed {cls.kind} data "
-                              f"({type(error).__name__}: {error})",
-                              "write it with problem.to_json(path)") from None

@@ -24,6 +24,10 @@ import pluggy
 
 from . import hookspecs
 from .errors import PluginError, UnknownNameError, UnknownSolverError
+from .params import Param, _Reject
+from .problem import Problem
+from .solution import Solution
+from .solver import CONSUMES, PostProcessor, Solver
 
 __all__ = ["Registry", "current_registry", "use_registry", "plugin_manager", "plugin_errors",
            "register_plugin", "unregister_plugin", "solvers", "postprocessors", "problem_kinds",
@@ -73,8 +77,6 @@ def _keyword_names(method) -> tuple[set[str], bool]:
 
 
 def _check_parameters(cls, expected_in_run: set[str], ignored: frozenset[str] = frozenset()) -> None:
-    from .params import Param, _Reject
-
     if not isinstance(cls.parameters, Mapping):
         raise PluginError("its parameters must be a mapping of names to qvision.params declarations")
     for key, param in cls.declared_parameters().items():
@@ -95,8 +97,6 @@ def _check_parameters(cls, expected_in_run: set[str], ignored: frozenset[str] = 
 
 
 def _check_solver(cls) -> str:
-    from .solver import CONSUMES, Solver
-
     _check_class(cls, Solver, "qvision.Solver")
     consumes = getattr(cls, "consumes", None)
     if consumes not in CONSUMES:
@@ -114,9 +114,6 @@ def _check_solver(cls) -> str:
 
 
 def _check_postprocessor(cls) -> str:
-    from .solution import Solution
-    from .solver import PostProcessor
-
     _check_class(cls, PostProcessor, "qvision.PostProcessor")
     _check_parameters(cls, set(cls.declared_parameters()))
     table = cls.accessors()
@@ -130,8 +127,6 @@ def _check_postprocessor(cls) -> str:
 
 
 def _check_problem(cls) -> str:
-    from .problem import Problem
-
     _check_class(cls, Problem, "qvision.Problem", key="kind")
     return cls.kind
 

@@ -110,3 +110,49 @@ def test_no_core_module_names_a_parameter_only_a_plugin_declares():
         for line, text in string_literals(path):
             named = set(re.findall(r"[a-z][a-z_]*", text)) & own
             assert not named, f"{path.name}:{line} names {sorted(named)}: {text!r}"
+
+
+# The layers of DESIGN.md, lowest first; a module imports (at module level) only modules of
+# lower layers or its own. Everything else in the core (solve, dispatch, the composite,
+# samplers, interchange, executors, loading, cli, bench, testing) sits above the registry.
+LAYERS = [
+    {"errors", "lazy", "jsonable", "sparse", "interrupt", "hookspecs", "moves"},
+    {"params", "files", "budget", "validate", "spaces"},
+    {"program"},
+    {"result", "posterior"},
+    {"problem", "solver", "solution"},
+    {"registry"},
+]
+LAYER_OF = {name: depth for depth, names in enumerate(LAYERS) for name in names}
+# Function-level imports of qvision's own modules left below the registry, each with its
+# reason; anything else is a hidden cycle.
+DEFERRED = {("solution", "registry"): "a post-processor's accessors are looked up by name"}
+
+
+def _module_level_imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.ImportFrom) and node.level == 1:
+            names.update([node.module.split(".")[0]] if node.module else [a.name for a in node.names])
+    return names
+
+
+def _function_level_imports(path: Path) -> set[str]:
+    names = set()
+    for function in ast.walk(ast.parse(path.read_text())):
+        if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(function):
+                if isinstance(node, ast.ImportFrom) and node.level == 1:
+                    names.update([node.module.split(".")[0]] if node.module else [a.name for a in node.names])
+    return names
+
+
+def test_the_lower_layers_import_only_downwards_and_hide_no_cycle():
+    core = {p.stem for p in (ROOT / "qvision").glob("*.py")} | {"bench"}
+    assert set(LAYER_OF) <= core, sorted(set(LAYER_OF) - core)
+    for name, depth in LAYER_OF.items():
+        path = ROOT / "qvision" / f"{name}.py"
+        for other in _module_level_imports(path):
+            assert LAYER_OF.get(other, len(LAYERS)) <= depth, f"{name} (layer {depth}) imports {other}"
+        for other in _function_level_imports(path):
+            assert (name, other) in DEFERRED, f"{name} imports {other} inside a function: a hidden cycle"
