@@ -84,6 +84,7 @@ def test_demo_agrees_with_an_independent_exact_solution():
     assert any("126,126" in line for line in lines)
 
 
+@pytest.mark.slow
 def test_solve_with_post_processors_from_the_shell(tmp_path):
     problem = generate_clusters((3, 3, 3), seed=1).problem()
     path = tmp_path / "p.json"

@@ -81,6 +81,7 @@ def test_the_example_plugins_register_and_list(site):
     assert "skipped" not in done.stdout + done.stderr
 
 
+@pytest.mark.slow
 def test_solve_with_the_new_solver_and_post_processor_from_the_shell(site, tmp_path):
     made = run(site, "-c", "from qv_example.family import PickK; "
                f"PickK.generate(seed=4, items=8, k=3).to_json({str(tmp_path / 'p.json')!r})")
@@ -108,6 +109,7 @@ def test_solve_with_the_new_solver_and_post_processor_from_the_shell(site, tmp_p
             assert out["info"]["multipliers"] > 0  # the dispatcher built the BQM
 
 
+@pytest.mark.slow
 def test_the_dispatcher_builds_the_bqm_with_the_requested_multipliers(site):
     script = (
         "import numpy as np, qvision\n"

@@ -170,6 +170,7 @@ def test_track_solves_parts_in_either_encoding_to_the_same_optimum():
     assert all(np.array_equal(neal.labels, r.labels) for r in runs.values())
 
 
+@pytest.mark.slow
 def test_cli_names_a_bad_encoding_or_one_the_solver_cannot_take_in_one_line(tmp_path):
     run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
                                        capture_output=True, text=True)

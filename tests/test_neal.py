@@ -84,6 +84,7 @@ def test_auto_multipliers_rise_until_the_lowest_energy_sample_is_feasible():
     assert history[-1]["lowest_energy_feasible"] or len(history) == 6
 
 
+@pytest.mark.slow
 def test_an_estimate_far_too_small_still_ends_at_the_provable_bound_and_is_feasible():
     from qvision.multipliers import MAX_ROUNDS
     from qvision.problems.mot import synthetic_scenario

@@ -49,6 +49,7 @@ def test_the_shell_commands_on_the_saved_problem(tmp_path, monkeypatch):
                                   "use an integer >= 1")
 
 
+@pytest.mark.slow
 def test_version_help_with_defaults_and_the_demo(tmp_path):
     from qvision import __version__
 

@@ -274,6 +274,7 @@ def test_a_person_missed_for_long_keeps_one_id():
 
 # -- online --------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @needs_scip
 @needs_trackeval
 def test_online_gives_frames_out_with_the_latency_and_keeps_ids():
@@ -462,6 +463,7 @@ def test_smoothing_brings_jittered_boxes_closer_and_leaves_a_steady_walk_alone()
     assert smooth_tracks(MOTData(t, np.ones(100, int), noisy, np.ones(100)), 0).boxes.tolist() == noisy.tolist()
 
 
+@pytest.mark.slow
 def test_smoothing_is_refused_with_a_bad_window(tmp_path):
     from qvision.problems.mot.smoothing import smooth_tracks
 

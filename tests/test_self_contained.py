@@ -70,6 +70,7 @@ def test_every_family_with_a_generator_is_covered():
     assert kinds == set(INSTANCES)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", sorted(INSTANCES))
 def test_a_compiled_program_pickles_and_solves_without_its_family(kind, tmp_path):
     params, solver, solver_params = INSTANCES[kind]

@@ -136,6 +136,7 @@ def test_hungarian_baseline_follows_clean_ground_truth():
     assert adjusted_rand_score(gt.ids, labels) > 0.8
 
 
+@pytest.mark.slow
 @needs_sample
 @needs_trackeval
 def test_cli_track_beats_the_motion_baseline_on_tud_campus(tmp_path):
@@ -362,6 +363,7 @@ def test_plot_snapshots_show_every_box_of_their_frames():
     assert len(tracks_figure(tracks.subset(np.zeros(80, bool))).axes) == 1
 
 
+@pytest.mark.slow
 @needs_sample
 @needs_trackeval
 def test_cli_motion_baseline_beats_iou_on_noisy_ground_truth_and_bad_min_score(tmp_path):
