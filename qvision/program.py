@@ -58,6 +58,16 @@ def _as_vector(values, length: int, field: str) -> np.ndarray:
     return out
 
 
+def _binary_vector(values, length: int, field: str) -> np.ndarray | None:
+    """``values`` as a checked 0/1 vector of ``length``, or ``None`` when none is given."""
+    if values is None:
+        return None
+    vector = _as_vector(values, length, field)
+    if not np.isin(vector, (0.0, 1.0)).all():
+        raise ValidationError(field, "holds a value other than 0 and 1", "give a binary assignment")
+    return vector
+
+
 def _names(names, count: int, prefix: str, field: str) -> list[str]:
     if names is None:
         return [f"{prefix}{i}" for i in range(count)]
@@ -119,8 +129,6 @@ class BinaryProgram:
         provable multipliers (:meth:`provable_multipliers`) take the smaller of it and
         :meth:`default_multiplier`, row by row.
 
-    Every argument is data: a compiled program holds no callback into the problem that
-    made it, so it pickles, and it solves in a process that never imported that family.
     implied_matrix, implied_rhs : (s, n) array and (s,) array, optional
         Valid inequalities ``C z <= f`` that the constraints already imply (for example one
         clique row ``Σ z <= 1`` standing for many exclusions). They change no feasible set:
@@ -135,6 +143,11 @@ class BinaryProgram:
         apart. Annealers end their default schedule where it is accepted 1 % of the time
         (see :func:`qvision.annealing.logical_beta_range`); without it they read a scale off
         the couplings and biases.
+
+    Notes
+    -----
+    Every argument is data: a compiled program holds no callback into the problem that
+    made it, so it pickles, and it solves in a process that never imported that family.
     """
 
     def __init__(
@@ -198,9 +211,7 @@ class BinaryProgram:
         rows = 0 if implied_matrix is None else sp.csr_matrix(implied_matrix).shape[0]
         self.implied_matrix = _as_csr(implied_matrix, (rows, n), "implied_matrix")
         self.implied_rhs = _as_vector(implied_rhs, rows, "implied_rhs")
-        self.warm_start = None if warm_start is None else _as_vector(warm_start, n, "warm_start")
-        if self.warm_start is not None and not np.isin(self.warm_start, (0.0, 1.0)).all():
-            raise ValidationError("warm_start", "holds a value other than 0 and 1", "give a binary assignment")
+        self.warm_start = _binary_vector(warm_start, n, "warm_start")
         if energy_resolution is not None and not (np.isfinite(energy_resolution) and energy_resolution > 0):
             raise ValidationError("energy_resolution", f"is {energy_resolution!r}", "use a positive number")
         self.energy_resolution = None if energy_resolution is None else float(energy_resolution)
@@ -211,9 +222,7 @@ class BinaryProgram:
                                   "give every constraint row a distinct name")
 
         self.feasible_space = feasible_space
-        self.feasible_point = None if feasible_point is None else _as_vector(feasible_point, n, "feasible_point")
-        if self.feasible_point is not None and not np.isin(self.feasible_point, (0.0, 1.0)).all():
-            raise ValidationError("feasible_point", "holds a value other than 0 and 1", "give a binary assignment")
+        self.feasible_point = _binary_vector(feasible_point, n, "feasible_point")
         self.multiplier_bound = None
         if multiplier_bound is not None:
             self.multiplier_bound = float(multiplier_bound)
@@ -223,10 +232,11 @@ class BinaryProgram:
         self.row_multipliers = None
         if row_multipliers is not None:
             rows = np.asarray(row_multipliers, dtype=np.float64).reshape(-1)
-            if rows.shape != (len(names) - len(self.ineq_names),) or not np.all(np.isfinite(rows)) or np.any(rows < 0):
-                raise ValidationError("row_multipliers", f"has {rows.size} values for "
-                                      f"{len(names) - len(self.ineq_names)} penalty rows, or a negative "
-                                      "or non-finite one", "give one non-negative multiplier per penalty row")
+            count = len(self.penalty_rows)
+            if rows.shape != (count,) or not np.all(np.isfinite(rows)) or np.any(rows < 0):
+                raise ValidationError("row_multipliers", f"has {rows.size} values for {count} penalty "
+                                      "rows, or a negative or non-finite one",
+                                      "give one non-negative multiplier per penalty row")
             self.row_multipliers = rows
         self._eq_matrix_t = self.eq_matrix.T.tocsr()
 

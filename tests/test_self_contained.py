@@ -48,7 +48,7 @@ def callables_inside(value, seen=None) -> list[str]:
     if id(value) in seen or isinstance(value, (str, bytes, int, float, np.ndarray, np.generic)):
         return []
     seen.add(id(value))
-    if isinstance(value, (types.FunctionType, types.MethodType, types.LambdaType)):
+    if isinstance(value, (types.FunctionType, types.MethodType)):
         return [getattr(value, "__qualname__", repr(value))]
     children = []
     if isinstance(value, dict):

@@ -13,9 +13,8 @@ from qvision.budget import ProblemSize
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
-from qvision.validate import whole_number
-
 from qvision.spaces import BalancedPartitions
+from qvision.validate import whole_number
 
 __all__ = ["BalancedKMeans", "Clustering", "validate_points", "validate_sizes"]
 

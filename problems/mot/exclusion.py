@@ -119,14 +119,15 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
         implied = sp.vstack([detection_rows, track_rows], format="csr")
         labels = list(zip(self.var_frame.tolist(), self.var_det.tolist(), self.var_track.tolist()))
         pairs = self._exclusion_pairs()
+        release = self._release()  # the scalar bound and the per-row proof both read it
         return BinaryProgram(
             labels, quadratic, np.full(n, -self.beta), offset=self.beta * self.num_detections,
             exclusions=pairs, exclusion_names=self._exclusion_names(pairs),
             implied_matrix=implied, implied_rhs=np.ones(implied.shape[0]),
             feasible_space=self._feasible_space(),
             feasible_point=np.zeros(n), warm_start=self._warm_sample,
-            multiplier_bound=float(self._release().max(initial=0.0)),
-            row_multipliers=self._multipliers_of(pairs))
+            multiplier_bound=float(release.max(initial=0.0)),
+            row_multipliers=self._multipliers_of(pairs, release))
 
     def _feasible_space(self) -> PartialInjections:
         """Per frame, detections on distinct tracks or on none (no variable of its own)."""
@@ -145,10 +146,9 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
         by at least ``λ_ij``, so the energy falls. The ground state is therefore feasible,
         and it is the feasible optimum. Tested by brute force.
         """
-        return self._multipliers_of(self._exclusion_pairs())
+        return self._multipliers_of(self._exclusion_pairs(), self._release())
 
-    def _multipliers_of(self, pairs: np.ndarray) -> np.ndarray:
-        release = self._release()
+    def _multipliers_of(self, pairs: np.ndarray, release: np.ndarray) -> np.ndarray:
         detections = pairs // self.num_tracks
         return np.minimum(release[detections[:, 0]], release[detections[:, 1]]) * (1 + 1e-6) + 1e-9
 

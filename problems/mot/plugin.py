@@ -257,4 +257,3 @@ def _stitching_case(seed: int):
 @hookimpl
 def register_known_answers(register):
     register(_stitching_case(seed=2))
-

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import time
 from contextlib import ExitStack
@@ -155,14 +156,14 @@ def _solve_part(job: WindowJob, members: np.ndarray, frame_of: np.ndarray,
     similarity = sp.coo_matrix((triples[inside, 2], (a[inside], b[inside])),
                                shape=(len(members), len(members)))
     pairs = np.column_stack([a[inside], b[inside], triples[inside, 2]])
-    gap_, beta = settings.max_gap, settings.beta
-    warm = None if job.warm is None else window_slots(job.warm[members], frames, tracks, gap_)
+    max_gap, beta = settings.max_gap, settings.beta
+    warm = None if job.warm is None else window_slots(job.warm[members], frames, tracks, max_gap)
     if warm is not None:  # a start that meets the bound is optimal: no solver needed
-        warm_objective = labelling_objective(warm, frames, pairs, beta, gap_)
-        if warm_objective <= objective_lower_bound(frames, pairs, beta, gap_) + 1e-9:
-            return PartOutcome(cut_unattracted(warm, frames, pairs, gap_), warm_objective, "optimal",
+        warm_objective = labelling_objective(warm, frames, pairs, beta, max_gap)
+        if warm_objective <= objective_lower_bound(frames, pairs, beta, max_gap) + 1e-9:
+            return PartOutcome(cut_unattracted(warm, frames, pairs, max_gap), warm_objective, "optimal",
                                fallback=False, variables=0, couplings=0, gap=0.0, certified=True)
-    problem = ENCODINGS[settings.encoding](np.bincount(frames), similarity, tracks, max_gap=gap_,
+    problem = ENCODINGS[settings.encoding](np.bincount(frames), similarity, tracks, max_gap=max_gap,
                                            beta=beta, allow_any_scores=settings.allow_any_scores,
                                            warm_start=warm)
     solution = solve(problem, solver=settings.solver, **settings.params)
@@ -174,9 +175,9 @@ def _solve_part(job: WindowJob, members: np.ndarray, frame_of: np.ndarray,
             labels, objective, fallback = warm, warm_objective, True
     # Equally good answers differ by where unattracted pieces of a track sit: cut them apart,
     # so the tracks do not depend on the solver (the objective can only fall).
-    labels = cut_unattracted(labels, frames, pairs, gap_)
+    labels = cut_unattracted(labels, frames, pairs, max_gap)
     if objective is not None:
-        objective = labelling_objective(labels, frames, pairs, beta, gap_)
+        objective = labelling_objective(labels, frames, pairs, beta, max_gap)
     return PartOutcome(labels, objective, status, fallback, solution.program.num_variables,
                        int(solution.program.couplings.nnz), solution.info.get("gap"), certified=False)
 
@@ -328,9 +329,8 @@ def _settings(frames, similarity, *, solver, max_gap, tracks, beta, allow_any_sc
         if warm_start.shape != (n,):
             raise ValidationError("warm_start", f"has shape {warm_start.shape}, expected ({n},)",
                                   "give one label per detection (-1 for none)")
-    counts = np.bincount(frames - frames.min(), minlength=1) if n else np.zeros(0, dtype=np.int64)
-    settings = PartSettings(solver, solver_params, encoding, tracks or int(counts.max(initial=0)) + 1,
-                            max_gap, beta, allow_any_scores, components)
+    settings = PartSettings(solver, solver_params, encoding, tracks, max_gap, beta, allow_any_scores,
+                            components)
     return settings, frames, triples, warm_start
 
 
@@ -344,6 +344,8 @@ class _Planner:
         self.num_frames = int(frames.max()) - self.first + 1 if n else 0
         self.local_frame = frames - self.first
         self.counts = np.bincount(self.local_frame, minlength=self.num_frames)
+        if not settings.tracks:  # by default the densest frame's detections plus one
+            settings = dataclasses.replace(settings, tracks=int(self.counts.max(initial=0)) + 1)
         self.triples, self.warm_start, self.settings, self.max_part = triples, warm_start, settings, max_part
         self.a, self.b = triples[:, 0].astype(np.int64), triples[:, 1].astype(np.int64)
         self.count = itertools.count()

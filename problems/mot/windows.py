@@ -24,7 +24,7 @@ class PartSettings:
     solver: str
     params: dict[str, Any]
     encoding: str              # "thesis" or "exclusion" (tracking.ENCODINGS)
-    tracks: int                # real tracks per part, at most
+    tracks: int | None         # real tracks per part, at most (None: the planner's default)
     max_gap: int
     beta: float
     allow_any_scores: bool
