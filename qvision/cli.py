@@ -19,8 +19,21 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from . import __version__
 from .errors import OutputError, PluginError, QvisionError, ValidationError
+from .files import Output, check_outputs, describe_os_error
+from .interchange import LABELS_SUFFIX, is_model_file, read_program, write_program
 from .jsonable import jsonable
+from .lazy import lazy_module
+from .loading import load
+from .params import _Reject, parse_assignments
+from .problem import Problem
+from .registry import (get_postprocessor, get_problem_class, get_solver, hook_implementations,
+                       plugin_errors, problem_kinds, solvers)
+from .solve import solve
+from .solver import MULTIPLIERS
+
+bench = lazy_module("qvision.bench")  # tqdm, matplotlib and the runner: for `qvision bench` only
 
 __all__ = ["main", "build_parser", "CommandLine", "int_at_least", "number_at_least"]
 
@@ -121,8 +134,6 @@ class CommandLine:
 
 
 def _cmd_solvers(args) -> int:
-    from .registry import get_solver, plugin_errors, solvers
-
     rows = []
     for name in solvers():
         cls = get_solver(name)
@@ -143,8 +154,6 @@ def _cmd_solvers(args) -> int:
 
 
 def _cmd_problems(args) -> int:
-    from .registry import get_problem_class, problem_kinds
-
     classes = {kind: get_problem_class(kind) for kind in problem_kinds()}
     width = max((len(k) for k in classes), default=4)
     named = max((len(c.__name__) for c in classes.values()), default=5)
@@ -156,9 +165,6 @@ def _cmd_problems(args) -> int:
 
 
 def _post_params(pairs: Sequence[str], post: list[str]) -> dict[str, dict]:
-    from .params import parse_assignments
-    from .registry import get_postprocessor
-
     grouped: dict[str, list[str]] = {}
     for pair in pairs:
         name, dot, rest = pair.partition(".")
@@ -171,10 +177,6 @@ def _post_params(pairs: Sequence[str], post: list[str]) -> dict[str, dict]:
 
 
 def _cmd_solve(args) -> int:
-    from .params import parse_assignments
-    from .registry import get_solver
-    from .solve import solve
-
     params = parse_assignments(args.param or [], get_solver(args.solver))
     post = [p.strip() for p in (args.post or "").split(",") if p.strip()]
     post_params = _post_params(args.post_param or [], post)
@@ -205,9 +207,6 @@ SHOWN_ANSWER = 300  # characters of the answer the summary shows; --json shows a
 def _load_model(path: str):
     """A problem JSON (:func:`qvision.load`) or a model file (LP, MPS, CQM, BQM, COO, a
     JSON QUBO: :func:`qvision.read_program`), told apart by suffix and content."""
-    from .interchange import is_model_file, read_program
-    from .loading import load
-
     return read_program(path) if is_model_file(path) else load(path)
 
 
@@ -247,13 +246,6 @@ EXPORT_FORMATS = ("lp", "mps", "cqm", "bqm")
 def _cmd_export(args) -> int:
     from pathlib import Path
 
-    from .errors import ValidationError
-    from .files import Output, check_outputs
-    from .interchange import LABELS_SUFFIX, write_program
-    from .params import _Reject
-    from .problem import Problem
-    from .solver import MULTIPLIERS
-
     source = Path(args.file)
     out = Path(args.out) if args.out else source.with_suffix(f".{args.to}")
     labels = out.with_name(out.name + LABELS_SUFFIX)
@@ -275,22 +267,18 @@ def _cmd_export(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import load_spec, run_bench
-    from .bench import report_paths, write_reports
-    from .files import Output, check_outputs
-
     if args.output is not None and not args.output.strip():  # before report paths are derived from it
         raise ValidationError("--output", "is empty", "give --output a rows file path, or leave it out")
-    spec = load_spec(args.spec, output=args.output)
+    spec = bench.load_spec(args.spec, output=args.output)
     flag = "--output" if args.output is not None else "output (of the spec)"
     outputs = [Output(flag, args.output if args.output is not None else spec.output)] + [
-        Output(f"{name} report", path) for name, path in report_paths(spec.output).items()
+        Output(f"{name} report", path) for name, path in bench.report_paths(spec.output).items()
         if name != "plot" or not args.no_plots]
     # The rows file is appended to (that is how a run resumes); the reports are rewritten.
     check_outputs(outputs, inputs=[spec.path], force=True)
-    rows = run_bench(spec, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh)
+    rows = bench.run_bench(spec, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh)
     x = spec.x or (spec.axes[0] if spec.axes else "seed")
-    report = write_reports(rows, spec.output, x, plots=not args.no_plots)
+    report = bench.write_reports(rows, spec.output, x, plots=not args.no_plots)
     print(report["table"])
     print(f"\nrows: {spec.output}  ({len(rows)} recorded)")
     for name, path in report["paths"].items():
@@ -316,9 +304,6 @@ def _cmd_bench(args) -> int:
 
 def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
     """The parser with the core commands and every command the plugins register."""
-    from . import __version__
-    from .registry import hook_implementations
-
     parser = _Parser(prog="qvision", description=__doc__.split("\n\n")[0],
                      formatter_class=_Formatter)
     parser.add_argument("--version", action="version", version=f"qvision {__version__}")
@@ -416,8 +401,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     arguments = sys.argv[1:] if argv is None else list(argv)
     try:
         if arguments in (["--version"], ["-V"]):  # without loading a single plugin
-            from . import __version__
-
             print(f"qvision {__version__}")
             return 0
         parser, cli = build_parser()
@@ -439,8 +422,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say("qvision: error: an input is nested too deeply to read; give a flatter file")
         return EXIT_USAGE
     except OSError as error:  # a write that failed outside qvision's own writers
-        from .files import describe_os_error
-
         _say(f"qvision: error: {describe_os_error(error, verb='read or write')}")
         return EXIT_OUTPUT
 

@@ -30,10 +30,12 @@ import dimod
 import numpy as np
 
 from .annealing import logical_beta_range, warm_start_beta_range
+from .interchange import from_bqm, from_cqm
 from .multipliers import escalate, multiplier_summary
 from .params import Multipliers
 from .program import BinaryProgram
 from .result import Result
+from .slack import with_slack_variables
 from .solver import MULTIPLIERS
 
 __all__ = ["PenaltyComposite"]
@@ -75,8 +77,6 @@ class PenaltyComposite(dimod.ComposedSampler):
         """Sample ``program`` with penalty ``multipliers`` (``None`` or ``"auto"``:
         escalated; ``"provable"``; a scalar, one value per penalty row, or a mapping)."""
         if len(program.ineq_names):  # a BQM holds them as equalities over slack bits
-            from .slack import with_slack_variables
-
             slacked = self.sample_program(with_slack_variables(program), multipliers=multipliers, **parameters)
             n = program.num_variables  # the slack bits come after the program's variables
             return Result.from_samples(program, slacked.samples[:, :n], energies=slacked.energies,
@@ -121,8 +121,6 @@ class PenaltyComposite(dimod.ComposedSampler):
     def sample_cqm(self, cqm: dimod.ConstrainedQuadraticModel, *, multipliers=None,
                    **parameters: Any) -> dimod.SampleSet:
         """Sample a CQM of binary variables (see :func:`~qvision.interchange.from_cqm`)."""
-        from .interchange import from_cqm
-
         result = self.sample_program(from_cqm(cqm), multipliers=multipliers, **parameters)
         return dimod.SampleSet.from_samples(  # a CQM's energy is its objective (dimod's rule)
             (result.samples, result.variables), dimod.BINARY, energy=result.objectives,
@@ -132,8 +130,6 @@ class PenaltyComposite(dimod.ComposedSampler):
     def sample(self, bqm: dimod.BinaryQuadraticModel, **parameters: Any) -> dimod.SampleSet:
         """Sample an unconstrained BQM: no penalty to add, so the child's answer comes back
         with the program's schedule and warm start applied."""
-        from .interchange import from_bqm
-
         parameters.pop("multipliers", None)
         binary = bqm if bqm.vartype is dimod.BINARY else bqm.change_vartype(dimod.BINARY, inplace=False)
         result = self._sample_at(from_bqm(binary), np.zeros(0), parameters)

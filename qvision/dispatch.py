@@ -4,8 +4,8 @@ A ``bqm`` solver gets ``program.to_bqm(multipliers)`` through the
 :class:`~qvision.composite.PenaltyComposite` (multiplier rounds, schedule, warm start) and
 returns a :class:`dimod.SampleSet`;
 a ``program`` solver gets the program; a ``problem`` solver gets the problem and the
-program. Whatever comes back is checked and made a :class:`~qvision.Result` here, so no
-solver converts for itself. :class:`Resolve` is the same call bound to one solver and its
+program (both in :mod:`qvision.solver_call`). Whatever comes back is checked and made a
+:class:`~qvision.Result`, so no solver converts for itself. :class:`Resolve` is the same call bound to one solver and its
 parameters, which post-processors use to re-solve.
 """
 
@@ -15,51 +15,19 @@ import time
 from collections.abc import Mapping
 from typing import Any
 
-from .errors import PluginError
-from .jsonable import jsonable
-from .multipliers import multiplier_summary
+from .lazy import lazy_module
 from .program import BinaryProgram, Multipliers
 from .registry import get_solver
 from .result import Result
+from .solution import Solution
 from .solver import Solver
+from .solver_call import finish, prepare, run_direct
+
+# dimod-based, loaded when a bqm solver runs: a MIQP or exact solve never pays for dimod.
+_composite = lazy_module("qvision.composite")
+_samplers = lazy_module("qvision.samplers")
 
 __all__ = ["run_solver", "Resolve"]
-
-
-def _as_result(cls: type[Solver], returned: Any, program: BinaryProgram) -> Result:
-    if isinstance(returned, Result):  # before importing dimod: 0.3 s a MIQP solve need not pay
-        return returned
-    import dimod
-
-    if isinstance(returned, dimod.SampleSet):
-        return Result.from_sampleset(returned, program)
-    raise PluginError(
-        f"solver {cls.name!r} ({cls.__module__}) returned {type(returned).__name__} from run; "
-        "it must return a qvision.Result (or a dimod.SampleSet of the program's variables)")
-
-
-def _call(cls: type[Solver], program: BinaryProgram, problem, params: dict[str, Any]) -> Result:
-    run_params = {k: v for k, v in params.items() if k in cls.run_parameters()}
-    solver = cls()
-    if cls.consumes == "bqm":  # penalties, schedule and warm start: the composite's job
-        from .composite import PenaltyComposite
-        from .samplers import SolverSampler
-
-        result = PenaltyComposite(SolverSampler(cls)).sample_program(
-            program, multipliers=params.get("multipliers"), **run_params)
-    elif cls.consumes == "program":
-        if isinstance(run_params.get("multipliers"), str):  # 'auto' or 'provable'
-            run_params["multipliers"] = None  # exact search ranks infeasible states by the bound
-        result = _as_result(cls, solver.run(program, **run_params), program)
-        if cls.supports_multipliers and run_params.get("multipliers") is not None:
-            result.info["multipliers"] = multiplier_summary(
-                program.multiplier_vector(run_params["multipliers"]))
-    else:
-        result = _as_result(cls, solver.run(problem, program, **run_params), program)
-    if cls.exact_partition_function and result.partition is None:
-        raise PluginError(f"solver {cls.name!r} ({cls.__module__}) declares "
-                          "exact_partition_function but returned no Result.partition")
-    return result
 
 
 def run_solver(program: BinaryProgram, problem, solver: str | type[Solver],
@@ -71,15 +39,15 @@ def run_solver(program: BinaryProgram, problem, solver: str | type[Solver],
     ``resolved`` is that check's outcome where the caller has it already.
     """
     cls = get_solver(solver) if isinstance(solver, str) else solver
-    resolved = cls.resolve_parameters(params) if resolved is None else dict(resolved)
-    cls.check_problem(problem)
-    cls.require()
+    if cls.consumes != "bqm":
+        return run_direct(program, problem, cls, params, resolved)
+    resolved = prepare(cls, problem, params, resolved)
     start = time.perf_counter()
-    result = _call(cls, program, problem, resolved)
-    result.info.setdefault("status", "sampled")
-    result.info.update(solver=cls.name, parameters=jsonable(dict(params)),
-                       wall_time=time.perf_counter() - start)
-    return result
+    run_params = {k: v for k, v in resolved.items() if k in cls.run_parameters()}
+    # penalties, schedule and warm start: the composite's job
+    result = _composite.PenaltyComposite(_samplers.SolverSampler(cls)).sample_program(
+        program, multipliers=resolved.get("multipliers"), **run_params)
+    return finish(cls, result, params, start)
 
 
 class Resolve:
@@ -130,8 +98,6 @@ class Resolve:
         """The solution again with ``factor`` times the samples, the post-processors that
         ran before the caller applied again; ``None`` when the solver declares no
         ``sample_count_parameter``."""
-        from .solution import Solution
-
         count = self.sample_count
         if count is None:
             return None

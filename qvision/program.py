@@ -10,28 +10,30 @@ DESIGN.md::
 
 Everything that takes samples takes a matrix of them (one sample per row) and is one
 sparse matrix product, never a Python loop over samples or variables.
+
+This module holds the data and its checks; the methods come from one module per job:
+:mod:`qvision.evaluation` (objective, violations, feasibility), :mod:`qvision.penalties`
+(penalty, energy, provable and first-order multipliers) and :mod:`qvision.conversions`
+(BQM, CQM). Families assemble programs with :class:`qvision.builder.ProgramBuilder`; the
+keyword constructor is the plain data form that readers of stored programs use.
 """
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Mapping, Sequence
-from typing import TYPE_CHECKING, Union
+from collections.abc import Hashable, Sequence
 
 import numpy as np
 
+from .conversions import ProgramConversions
 from .errors import ValidationError
+from .evaluation import ProgramEvaluation, columns_of
 from .lazy import lazy_module
+from .penalties import Multipliers, ProgramPenalties
 from .spaces import FeasibleSpace
-from .sparse import row_entries, row_ids
 
 sp = lazy_module("scipy.sparse")
 
-if TYPE_CHECKING:
-    import dimod
-
 __all__ = ["BinaryProgram", "Multipliers", "columns_of"]
-
-Multipliers = Union[float, Sequence[float], np.ndarray, Mapping[str, float], None]
 
 
 def _as_csr(matrix, shape: tuple[int, int], field: str) -> sp.csr_matrix:
@@ -78,18 +80,7 @@ def _names(names, count: int, prefix: str, field: str) -> list[str]:
     return names
 
 
-def columns_of(variables: Sequence[Hashable], labels: Sequence[Hashable], field: str) -> np.ndarray:
-    """Where each of ``variables`` sits among ``labels`` (columns of samples so labelled);
-    a variable missing from ``labels`` is a :class:`ValidationError` naming ``field``."""
-    position = {v: k for k, v in enumerate(labels)}
-    try:
-        return np.fromiter((position[v] for v in variables), dtype=np.int64, count=len(variables))
-    except KeyError as missing:
-        raise ValidationError(field, f"lack variable {missing.args[0]!r}",
-                              "give a value for every variable of the program") from None
-
-
-class BinaryProgram:
+class BinaryProgram(ProgramConversions, ProgramPenalties, ProgramEvaluation):
     """A binary quadratic program with named linear constraints.
 
     Parameters
@@ -242,10 +233,6 @@ class BinaryProgram:
 
     # ------------------------------------------------------------------ sizes and names
     @property
-    def num_variables(self) -> int:
-        return len(self.variables)
-
-    @property
     def penalty_rows(self) -> list[str]:
         """Names of the rows that carry a multiplier: equality rows, then exclusions."""
         return self.eq_names + self.exclusion_names
@@ -254,271 +241,6 @@ class BinaryProgram:
     def constraint_names(self) -> list[str]:
         """Names of every constraint row, in the column order of :meth:`violations`."""
         return self.eq_names + self.ineq_names + self.exclusion_names
-
-    # ------------------------------------------------------------------ evaluation
-    def as_samples(self, samples) -> np.ndarray:
-        """Check and convert samples to a ``(m, n)`` float matrix of zeros and ones."""
-        z = np.asarray(samples, dtype=np.float64)
-        if z.ndim == 1:
-            z = z[None, :]
-        if z.ndim != 2 or z.shape[1] != self.num_variables:
-            raise ValidationError("samples", f"have shape {np.shape(samples)}, expected "
-                                  f"(m, {self.num_variables})", "give one column per variable")
-        if not np.all((z == 0) | (z == 1)):
-            raise ValidationError("samples", "contain values other than 0 and 1",
-                                  "pass binary samples (spin samples: (s + 1) / 2)")
-        return z
-
-    def objective(self, samples, *, validate: bool = True) -> np.ndarray:
-        """``zᵀQz + bᵀz + c`` for every row of ``samples``.
-
-        ``validate=False`` skips the shape and 0/1 checks, for callers (exact enumeration)
-        whose states are binary by construction.
-        """
-        z = self.as_samples(samples) if validate else np.asarray(samples, dtype=np.float64)
-        return np.einsum("ij,ij->i", z @ self.couplings, z) + z @ self.linear + self.offset
-
-    def residuals(self, samples) -> np.ndarray:
-        """``G z − d`` for every sample, shape ``(m, r)``."""
-        z = self.as_samples(samples)
-        return z @ self._eq_matrix_t - self.eq_rhs
-
-    def exclusion_products(self, samples) -> np.ndarray:
-        """``z_i z_j`` of every exclusion pair for every sample, shape ``(m, q)``."""
-        z = self.as_samples(samples)
-        return z[:, self.exclusions[:, 0]] * z[:, self.exclusions[:, 1]]
-
-    def exclusion_matrix(self) -> sp.csr_matrix:
-        """Exclusions as linear rows ``z_i + z_j <= 1`` (equivalent on binaries), ``(q, n)``."""
-        q = len(self.exclusions)
-        return sp.csr_matrix((np.ones(2 * q), (np.repeat(np.arange(q), 2), self.exclusions.ravel())),
-                             shape=(q, self.num_variables))
-
-    def exclusions_outside_implied(self) -> np.ndarray:
-        """Indices of the exclusions that no implied clique row (0/1 coefficients, right-hand
-        side 1) already contains: a MIQP model that has the implied rows needs only these."""
-        c = self.implied_matrix
-        clique = (self.implied_rhs == 1) & (np.diff(c.indptr) == np.asarray((c == 1).sum(axis=1)).ravel())
-        if not len(self.exclusions) or not clique.any():
-            return np.arange(len(self.exclusions))
-        rows = c[clique]
-        together = (rows.T @ rows).tocsr()  # (n, n): how many clique rows hold both variables
-        i, j = self.exclusions[:, 0], self.exclusions[:, 1]
-        return np.flatnonzero(np.asarray(together[i, j]).ravel() == 0)
-
-    def violations(self, samples) -> np.ndarray:
-        """Amount by which each sample violates each row, shape ``(m, rows)``.
-
-        Columns follow :attr:`constraint_names`: ``|G z − d|`` for equality rows,
-        ``max(0, A z − e)`` for inequality rows and ``z_i z_j`` for exclusions.
-        """
-        z = self.as_samples(samples)
-        ineq = np.maximum(0.0, z @ self.ineq_matrix.T - self.ineq_rhs)
-        return np.hstack([np.abs(self.residuals(z)), ineq, self.exclusion_products(z)])
-
-    def is_feasible(self, samples, atol: float = 1e-9) -> np.ndarray:
-        """Boolean mask of the samples that satisfy every constraint row."""
-        return np.all(self.violations(samples) <= atol, axis=1)
-
-    def multiplier_vector(self, multipliers: Multipliers = None) -> np.ndarray:
-        """One multiplier per penalty row (see :attr:`penalty_rows`).
-
-        ``multipliers`` may be a scalar (the same for every row), a sequence with one value
-        per penalty row, or a mapping from row name to value. ``None`` takes
-        :meth:`provable_multipliers`.
-        """
-        count = len(self.penalty_rows)
-        if multipliers is None:
-            return self.provable_multipliers()
-        if isinstance(multipliers, Mapping):
-            unknown = set(multipliers) - set(self.penalty_rows)
-            missing = [n for n in self.penalty_rows if n not in multipliers]
-            if unknown or missing:
-                raise ValidationError(
-                    "multipliers", f"mapping names unknown rows {sorted(unknown)[:5]} or "
-                    f"misses rows {missing[:5]}", "give one value for every penalty row")
-            values = np.array([multipliers[n] for n in self.penalty_rows], dtype=np.float64)
-        else:
-            values = np.asarray(multipliers, dtype=np.float64).reshape(-1)
-            if values.size == 1:
-                values = np.full(count, float(values[0]))
-            elif values.size != count:
-                raise ValidationError("multipliers", f"has {values.size} values for {count} "
-                                      "penalty rows", "give a scalar or one value per row")
-        if not np.all(np.isfinite(values)) or np.any(values < 0):
-            raise ValidationError("multipliers", "must be finite and non-negative",
-                                  "a penalty multiplier below zero rewards violations")
-        return values
-
-    def penalty(self, samples, multipliers: Multipliers = None) -> np.ndarray:
-        """``Σ_i λ_i (G_i z − d_i)² + Σ_e λ_e z_i z_j`` for every sample."""
-        z = self.as_samples(samples)
-        lam = self.multiplier_vector(multipliers)
-        r = len(self.eq_names)
-        return self.residuals(z)**2 @ lam[:r] + self.exclusion_products(z) @ lam[r:]
-
-    def energy(self, samples, multipliers: Multipliers = None) -> np.ndarray:
-        """Penalised energy, exactly what :meth:`to_bqm` assigns to each sample."""
-        return self.objective(samples) + self.penalty(samples, multipliers)
-
-    # ------------------------------------------------------------------ multipliers
-    def objective_bounds(self) -> tuple[float, float]:
-        """Cheap lower and upper bounds of the objective over all ``2**n`` states."""
-        c = self.couplings.data
-        b = self.linear
-        low = self.offset + b[b < 0].sum() + c[c < 0].sum()
-        high = self.offset + b[b > 0].sum() + c[c > 0].sum()
-        return float(low), float(high)
-
-    def default_multiplier(self) -> float:
-        """A multiplier that provably makes the feasible optimum the ground state.
-
-        With integer constraint coefficients and right-hand sides, an infeasible ``z``
-        violates some row by at least 1, so its penalty is at least ``λ`` and its energy at
-        least ``L + λ``, where ``L`` is a lower bound of the objective over all states. Any
-        feasible ``z_f`` has energy ``objective(z_f)``, an upper bound of the feasible
-        optimum. Hence every ``λ > objective(z_f) − L`` puts every infeasible state above
-        the feasible optimum. ``z_f`` is the problem's :attr:`feasible_point` when it gives
-        one; otherwise ``objective(z_f)`` is replaced by the upper bound of
-        :meth:`objective_bounds`, which is looser. A problem may supply its own, tighter
-        proof (``multiplier_bound``); the smaller of the two is used. The returned value adds
-        a relative margin of 1e-6.
-
-        Raises
-        ------
-        ValidationError
-            If a row has non-integer coefficients, where the argument does not hold.
-        """
-        integral = np.concatenate([self.eq_matrix.data, self.eq_rhs])
-        if integral.size and not np.allclose(integral, np.round(integral)):
-            raise ValidationError(
-                "multipliers", "have no provable default because a constraint row has "
-                "non-integer coefficients", "pass multipliers= explicitly")
-        low, high = self.objective_bounds()
-        if self.feasible_point is not None:
-            high = float(self.objective(self.feasible_point)[0])
-        bound = max(high - low, 0.0)
-        if self.multiplier_bound is not None:
-            bound = min(bound, self.multiplier_bound)
-        return bound * (1 + 1e-6) + 1e-9
-
-    @property
-    def has_row_multipliers(self) -> bool:
-        """Whether the problem proves multipliers row by row (``row_multipliers``)."""
-        return self.row_multipliers is not None
-
-    def provable_multipliers(self) -> np.ndarray:
-        """One multiplier per penalty row under which the feasible optimum is the ground
-        state: :meth:`default_multiplier`, lowered row by row where the problem proves a
-        smaller one (``row_multipliers``)."""
-        lam = np.full(len(self.penalty_rows), self.default_multiplier())
-        if self.row_multipliers is not None:
-            lam = np.minimum(lam, self.row_multipliers)
-        return lam
-
-    def marginal_objective(self, z: np.ndarray) -> np.ndarray:
-        """``m_k``: the objective change of switching variable ``k`` on, given the rest of ``z``."""
-        z = np.asarray(z, dtype=np.float64)
-        return self.couplings @ z + self.couplings.T @ z + self.linear
-
-    def first_order_multipliers(self, z: np.ndarray, epsilon: float = 0.01) -> np.ndarray:
-        """Per penalty row, multipliers under which no single flip away from the feasible
-        ``z`` lowers the energy (thesis 7.3.5, eq. 6.14 from a feasible point).
-
-        Flipping ``k`` changes the objective by ``Δ_k = (1 − 2 z_k) m_k`` and violates every
-        row holding ``k`` by one, so each of those ``c_k`` rows takes ``max(0, −Δ_k) / c_k``;
-        ``epsilon`` is added to every row.
-        """
-        z = np.asarray(z, dtype=np.float64)
-        delta = (1 - 2 * z) * self.marginal_objective(z)
-        g = self.eq_matrix
-        rows_of = np.asarray((g != 0).sum(axis=0)).ravel()
-        need = np.maximum(-delta, 0.0) / np.maximum(rows_of, 1)
-        out = np.zeros(len(self.penalty_rows))
-        eq = np.zeros(g.shape[0])
-        np.maximum.at(eq, row_ids(g), need[g.indices])
-        out[: g.shape[0]] = eq + epsilon
-        if len(self.exclusions):
-            i, j = self.exclusions[:, 0], self.exclusions[:, 1]
-            out[g.shape[0]:] = np.maximum(need[i], need[j]) + epsilon
-        return out
-
-    # ------------------------------------------------------------------ conversions
-    def to_bqm(self, multipliers: Multipliers = None) -> "dimod.BinaryQuadraticModel":
-        """The penalised program as a :class:`dimod.BinaryQuadraticModel`.
-
-        Its energy is :meth:`energy`. The objective's couplings and the constraint matrix
-        are compiled once; each call only forms ``Gᵀ diag(λ) G`` and adds it, so a loop
-        over multipliers (Lagrangian tuning) costs a few sparse products per step.
-        """
-        import dimod
-
-        if len(self.ineq_names):
-            raise ValidationError(
-                "ineq_matrix", f"has {len(self.ineq_names)} inequality rows, which a BQM "
-                "cannot hold without slack variables",
-                "solve the program with a solver that consumes 'program' (see `qvision solvers`), "
-                "or use to_cqm()")
-        quad, linear, offset = self.penalised_form(multipliers)
-        quad = quad.tocoo()
-        return dimod.BinaryQuadraticModel.from_numpy_vectors(
-            linear, (quad.row, quad.col, quad.data), offset, dimod.BINARY,
-            variable_order=self.variables)
-
-    def penalised_form(self, multipliers: Multipliers = None
-                       ) -> tuple[sp.csr_matrix, np.ndarray, float]:
-        """``(couplings, linear, offset)`` of :meth:`energy` as one quadratic form.
-
-        ``couplings`` is strictly upper triangular; this is the matrix form of
-        :meth:`to_bqm`, for code that evaluates energies without building a BQM.
-        Inequality rows carry no penalty (as in :meth:`energy`).
-        """
-        lam = self.multiplier_vector(multipliers)
-        r = len(self.eq_names)
-        lam_eq, lam_excl = lam[:r], lam[r:]
-        # Σ λ_i (G_i z − d_i)² = zᵀ Gᵀ Λ G z − 2 (Gᵀ Λ d)ᵀ z + dᵀ Λ d
-        penalty = (self._eq_matrix_t @ sp.diags(lam_eq) @ self.eq_matrix).tocsr()
-        linear = self.linear + penalty.diagonal() - 2.0 * (self._eq_matrix_t @ (lam_eq * self.eq_rhs))
-        offset = self.offset + float(lam_eq @ self.eq_rhs**2)
-        quad = self.couplings + 2.0 * sp.triu(penalty, k=1)
-        if len(lam_excl):
-            n = self.num_variables
-            quad = quad + sp.csr_matrix(
-                (lam_excl, (self.exclusions[:, 0], self.exclusions[:, 1])), shape=(n, n))
-        return quad.tocsr(), linear, offset
-
-    def to_cqm(self) -> "dimod.ConstrainedQuadraticModel":
-        """The program as a :class:`dimod.ConstrainedQuadraticModel` (no penalties)."""
-        import dimod
-
-        cqm = dimod.ConstrainedQuadraticModel()
-        cqm.set_objective(self.objective_bqm())
-        for matrix, rhs, names, sense in ((self.eq_matrix, self.eq_rhs, self.eq_names, "=="),
-                                          (self.ineq_matrix, self.ineq_rhs, self.ineq_names, "<=")):
-            for row, name in enumerate(names):
-                terms = [(self.variables[j], float(a)) for j, a in zip(*row_entries(matrix, row))]
-                cqm.add_constraint_from_iterable(terms, sense, rhs=float(rhs[row]), label=name)
-        for (i, j), name in zip(self.exclusions, self.exclusion_names):
-            cqm.add_constraint_from_iterable(
-                [(self.variables[i], self.variables[j], 1.0)], "==", rhs=0.0, label=name)
-        return cqm
-
-    def objective_bqm(self) -> "dimod.BinaryQuadraticModel":
-        """The objective alone (no penalty) as a :class:`dimod.BinaryQuadraticModel`."""
-        import dimod
-
-        quad = self.couplings.tocoo()
-        return dimod.BinaryQuadraticModel.from_numpy_vectors(
-            self.linear, (quad.row, quad.col, quad.data), self.offset, dimod.BINARY,
-            variable_order=self.variables)
-
-    def reorder(self, samples, labels: Sequence[Hashable]) -> np.ndarray:
-        """Columns of ``samples`` (labelled by ``labels``) rearranged into program order.
-
-        Labels that are not program variables (slack or auxiliary variables a sampler
-        added) are dropped; a program variable missing from ``labels`` is an error.
-        """
-        return np.asarray(samples)[:, columns_of(self.variables, labels, "samples")]
 
     def __repr__(self) -> str:
         return (f"BinaryProgram({self.num_variables} variables, {self.couplings.nnz} couplings, "

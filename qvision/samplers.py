@@ -24,10 +24,13 @@ import numpy as np
 
 import dimod
 
-from .errors import UnsupportedProblemError, ValidationError
+from .budget import ProblemSize
+from .errors import PluginError, UnsupportedProblemError, ValidationError
+from .interchange import from_bqm
 from .program import columns_of
 from .registry import get_solver
 from .solver import Solver
+from .solver_call import run_direct
 
 __all__ = ["sampler", "SolverSampler"]
 
@@ -98,13 +101,10 @@ class SolverSampler(dimod.Sampler):
             warm = None if states is None else _first_state(states, list(binary.variables), bqm.vartype)
             sampleset = self.run_bqm(binary, params, warm, start_range)
         else:
-            from .dispatch import run_solver
-            from .interchange import from_bqm
-
             program = from_bqm(binary)
             if states is not None:
                 program.warm_start = _first_state(states, program.variables, bqm.vartype)
-            result = run_solver(program, None, self.solver, params)
+            result = run_direct(program, None, self.solver, params)
             info = {k: v for k, v in result.info.items() if k != "parameters"}
             sampleset = dimod.SampleSet.from_samples_bqm((result.samples.astype(np.int8), program.variables),
                                                          binary, num_occurrences=result.num_occurrences, info=info)
@@ -112,9 +112,6 @@ class SolverSampler(dimod.Sampler):
 
     def run_bqm(self, bqm, params: dict[str, Any], warm_start=None, start_range=None) -> "dimod.SampleSet":
         """A ``bqm`` solver's own run on a BINARY ``bqm``, its parameters and size checked first."""
-        from .budget import ProblemSize
-        from .errors import PluginError
-
         cls = self.solver
         resolved = cls.resolve_parameters(params)
         resolved.pop("multipliers", None)

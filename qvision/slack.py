@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import ValidationError
 from .lazy import lazy_module
+from .builder import ProgramBuilder
 from .program import BinaryProgram
 
 sp = lazy_module("scipy.sparse")
@@ -72,10 +73,11 @@ def with_slack_variables(program: BinaryProgram) -> BinaryProgram:
                           shape=(len(weights), added))
     labels = [("slack", name, k) for name, w in zip(program.ineq_names, weights) for k in range(len(w))]
     pad = sp.csr_matrix((program.eq_matrix.shape[0], added))
-    eq = sp.vstack([sp.hstack([program.eq_matrix, pad]), sp.hstack([a, slack])]).tocsr()
     couplings = sp.block_diag([program.couplings, sp.csr_matrix((added, added))]).tocsr()
-    return BinaryProgram(program.variables + labels, couplings, np.concatenate([program.linear, np.zeros(added)]),
-                         program.offset, eq_matrix=eq, eq_rhs=np.concatenate([program.eq_rhs, e]),
-                         eq_names=program.eq_names + program.ineq_names,
-                         exclusions=program.exclusions, exclusion_names=program.exclusion_names,
-                         energy_resolution=program.energy_resolution)
+    return (ProgramBuilder(program.variables + labels)
+            .objective(couplings, np.concatenate([program.linear, np.zeros(added)]), program.offset)
+            .equal(sp.hstack([program.eq_matrix, pad]), program.eq_rhs, names=program.eq_names)
+            .equal(sp.hstack([a, slack]), e, names=program.ineq_names)
+            .exclude(program.exclusions, names=program.exclusion_names)
+            .hints(energy_resolution=program.energy_resolution)
+            .build())

@@ -20,7 +20,9 @@ import numpy as np
 
 from .errors import UnsupportedProblemError
 from .program import BinaryProgram
+from .registry import get_solver, hook_implementations
 from .result import Result
+from .solve import solve
 
 __all__ = ["KnownAnswer", "known_answer_problems", "brute_force_minimum", "check_result",
            "check_solver"]
@@ -80,8 +82,6 @@ def _qubo_case(seed: int = 11) -> KnownAnswer:
 def known_answer_problems() -> list[KnownAnswer]:
     """The kit's problems: a constrained program, a plain QUBO, and every case the problem
     families register through the ``register_known_answers`` hook."""
-    from .registry import hook_implementations
-
     cases = [_generic_case(), _qubo_case()]
     for _plugin, function in hook_implementations("register_known_answers"):
         function(register=cases.append)
@@ -115,9 +115,6 @@ def check_solver(name: str, params: Mapping[str, Any] | None = None, *,
     passes its own rule, and a solver that declares ``exact_partition_function`` returns a
     partition function that agrees with a brute-force sum.
     """
-    from .registry import get_solver
-    from .solve import solve
-
     cls = get_solver(name)
     ran = []
     for case in cases or known_answer_problems():

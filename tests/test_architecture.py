@@ -112,47 +112,81 @@ def test_no_core_module_names_a_parameter_only_a_plugin_declares():
             assert not named, f"{path.name}:{line} names {sorted(named)}: {text!r}"
 
 
-# The layers of DESIGN.md, lowest first; a module imports (at module level) only modules of
-# lower layers or its own. Everything else in the core (solve, dispatch, the composite,
-# samplers, interchange, executors, loading, cli, bench, testing) sits above the registry.
+# The layers of DESIGN.md, lowest first, covering every core module; a module imports only
+# modules of lower layers or its own, at module level (an import deferred with
+# ``lazy_module("qvision.x")`` counts as one). A function-level import of qvision's own
+# modules would hide a cycle, so there is none, but for the listed exception.
 LAYERS = [
-    {"errors", "lazy", "jsonable", "sparse", "interrupt", "hookspecs", "moves"},
-    {"params", "files", "budget", "validate", "spaces"},
+    {"errors", "lazy", "jsonable", "sparse", "interrupt", "hookspecs", "moves", "posterior", "spaces"},
+    {"params", "files", "budget", "validate", "executors"},
+    {"evaluation", "penalties"},
+    {"conversions"},
     {"program"},
-    {"result", "posterior"},
-    {"problem", "solver", "solution"},
+    {"builder", "result", "slack", "interchange"},
+    {"problem", "solver", "solution", "multipliers"},
     {"registry"},
+    {"annealing", "miqp", "dimod_adapter", "loading", "solver_call"},
+    {"samplers", "composite"},
+    {"dispatch"},
+    {"solve"},
+    {"__init__", "testing", "bench", "cli"},
 ]
 LAYER_OF = {name: depth for depth, names in enumerate(LAYERS) for name in names}
-# Function-level imports of qvision's own modules left below the registry, each with its
-# reason; anything else is a hidden cycle.
 DEFERRED = {("solution", "registry"): "a post-processor's accessors are looked up by name"}
 
 
-def _module_level_imports(path: Path) -> set[str]:
-    names = set()
-    for node in ast.parse(path.read_text()).body:
-        if isinstance(node, ast.ImportFrom) and node.level == 1:
-            names.update([node.module.split(".")[0]] if node.module else [a.name for a in node.names])
-    return names
+def _own_modules(node: ast.ImportFrom, package_depth: int) -> list[str]:
+    """The core modules a relative import names (``from .x import y``, ``from . import x``);
+    one within a subpackage (level below its depth) names none."""
+    if node.level < package_depth:
+        return []
+    if node.module:
+        return [node.module.split(".")[0]]
+    return [a.name for a in node.names if a.name in LAYER_OF] or ["__init__"]
 
 
-def _function_level_imports(path: Path) -> set[str]:
-    names = set()
-    for function in ast.walk(ast.parse(path.read_text())):
+def _imports(path: Path, package_depth: int) -> tuple[set[str], set[str]]:
+    """(module-level, function-level) core modules that ``path`` imports."""
+    tree = ast.parse(path.read_text())
+    top = set()
+    for node in tree.body:
+        if isinstance(node, ast.ImportFrom):
+            top.update(_own_modules(node, package_depth))
+    for node in ast.walk(tree):  # lazy_module("qvision.x") stands for an import of x
+        if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_module"
+                and isinstance(node.args[0], ast.Constant) and node.args[0].value.startswith("qvision.")):
+            top.add(node.args[0].value.split(".")[1])
+    inner = set()
+    for function in ast.walk(tree):
         if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
             for node in ast.walk(function):
-                if isinstance(node, ast.ImportFrom) and node.level == 1:
-                    names.update([node.module.split(".")[0]] if node.module else [a.name for a in node.names])
-    return names
+                if isinstance(node, ast.ImportFrom):
+                    inner.update(_own_modules(node, package_depth))
+    return top, inner
 
 
-def test_the_lower_layers_import_only_downwards_and_hide_no_cycle():
-    core = {p.stem for p in (ROOT / "qvision").glob("*.py")} | {"bench"}
-    assert set(LAYER_OF) <= core, sorted(set(LAYER_OF) - core)
-    for name, depth in LAYER_OF.items():
-        path = ROOT / "qvision" / f"{name}.py"
-        for other in _module_level_imports(path):
-            assert LAYER_OF.get(other, len(LAYERS)) <= depth, f"{name} (layer {depth}) imports {other}"
-        for other in _function_level_imports(path):
-            assert (name, other) in DEFERRED, f"{name} imports {other} inside a function: a hidden cycle"
+def _core_files():
+    """(layer name, path, package depth) of every core module; a subpackage is one name."""
+    for path in sorted((ROOT / "qvision").rglob("*.py")):
+        inside = path.relative_to(ROOT / "qvision").parts
+        yield (inside[0] if len(inside) > 1 else path.stem), path, len(inside)
+
+
+def test_every_core_module_sits_in_a_layer_and_imports_only_downwards():
+    found = {name for name, _, _ in _core_files()}
+    assert found == set(LAYER_OF), f"unlayered {sorted(found - set(LAYER_OF))}, gone {sorted(set(LAYER_OF) - found)}"
+    for name, path, depth in _core_files():
+        top, inner = _imports(path, depth)
+        for other in top - {name}:
+            assert LAYER_OF[other] <= LAYER_OF[name], f"{path.name} (layer {LAYER_OF[name]}) imports {other}"
+        for other in inner - {name}:
+            assert (name, other) in DEFERRED, f"{path.name} imports {other} inside a function: a hidden cycle"
+
+
+def test_the_layer_check_sees_function_level_deferred_and_upward_imports(tmp_path):
+    planted = tmp_path / "params.py"
+    planted.write_text("from .errors import X\nfrom .registry import Y\nz = lazy_module('qvision.cli')\n"
+                       "def f():\n    from .solve import solve\n    from . import __version__\n")
+    top, inner = _imports(planted, 1)
+    assert top == {"errors", "registry", "cli"} and inner == {"solve", "__init__"}
+    assert LAYER_OF["registry"] > LAYER_OF["params"]

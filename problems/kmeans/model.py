@@ -10,6 +10,7 @@ import scipy.sparse as sp
 from scipy.spatial.distance import pdist, squareform
 
 from qvision.budget import ProblemSize
+from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
@@ -146,16 +147,13 @@ class BalancedKMeans(Problem):
         columns = np.arange(n * k)
         point_rows = sp.csr_matrix((np.ones(n * k), (columns % n, columns)), shape=(n, n * k))
         cluster_rows = sp.csr_matrix((np.ones(n * k), (columns // n, columns)), shape=(k, n * k))
-        return BinaryProgram(
-            [(c, i) for c in range(k) for i in range(n)],
-            quadratic,
-            eq_matrix=sp.vstack([point_rows, cluster_rows], format="csr"),
-            eq_rhs=np.concatenate([np.ones(n), self.sizes]),
-            eq_names=[f"point[{i}]" for i in range(n)] + [f"cluster[{c}]" for c in range(k)],
-            feasible_space=BalancedPartitions(self.sizes),
-            feasible_point=self._baseline_sample(),
-            multiplier_bound=self.multiplier_bound(),
-        )
+        return (ProgramBuilder([(c, i) for c in range(k) for i in range(n)])
+                .objective(quadratic)
+                .equal(point_rows, 1, names="point")
+                .equal(cluster_rows, self.sizes, names="cluster")
+                .enumerable(BalancedPartitions(self.sizes))
+                .hints(feasible_point=self._baseline_sample(), multiplier_bound=self.multiplier_bound())
+                .build())
 
     def size_estimate(self) -> ProblemSize:
         """``n·k`` variables; same-cluster pairs and one-hot pairs as couplings; the balanced

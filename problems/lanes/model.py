@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from qvision.budget import ProblemSize
+from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
@@ -206,11 +207,12 @@ class LaneAssignment(Problem):
         quadratic = sp.csr_matrix((self.pair_cost, (self.pair_a, self.pair_b)), shape=(n, n))
         rows = sp.csr_matrix((np.ones(n), (self.step, np.arange(n))), shape=(self.num_steps, n))
         labels = [(int(t), self.lane_map.ids[s]) for t, s in zip(self.step, self.segment)]
-        return BinaryProgram(labels, quadratic, self.unary, eq_matrix=rows, eq_rhs=np.ones(self.num_steps),
-                             eq_names=[f"step[{t}]" for t in range(self.num_steps)],
-                             feasible_space=OneHotProduct(self.offsets),
-                             feasible_point=self.encode(self._nearest()),
-                             energy_resolution=ENERGY_RESOLUTION)
+        return (ProgramBuilder(labels)
+                .objective(quadratic, self.unary)
+                .equal(rows, 1, names="step")
+                .enumerable(OneHotProduct(self.offsets))
+                .hints(feasible_point=self.encode(self._nearest()), energy_resolution=ENERGY_RESOLUTION)
+                .build())
 
     def _nearest(self) -> np.ndarray:
         """Per step, the candidate (local index) with the lowest unary cost."""

@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from qvision.budget import ProblemSize
+from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
 from qvision.program import BinaryProgram
 from qvision.spaces import PartialInjections
@@ -120,14 +121,15 @@ class ExclusionFrameAssignmentMOT(FrameAssignmentMOT):
         labels = list(zip(self.var_frame.tolist(), self.var_det.tolist(), self.var_track.tolist()))
         pairs = self._exclusion_pairs()
         release = self._release()  # the scalar bound and the per-row proof both read it
-        return BinaryProgram(
-            labels, quadratic, np.full(n, -self.beta), offset=self.beta * self.num_detections,
-            exclusions=pairs, exclusion_names=self._exclusion_names(pairs),
-            implied_matrix=implied, implied_rhs=np.ones(implied.shape[0]),
-            feasible_space=self._feasible_space(),
-            feasible_point=np.zeros(n), warm_start=self._warm_sample,
-            multiplier_bound=float(release.max(initial=0.0)),
-            row_multipliers=self._multipliers_of(pairs, release))
+        return (ProgramBuilder(labels)
+                .objective(quadratic, np.full(n, -self.beta), offset=self.beta * self.num_detections)
+                .exclude(pairs, names=self._exclusion_names(pairs))
+                .implied(implied, 1)
+                .enumerable(self._feasible_space())
+                .hints(feasible_point=np.zeros(n), warm_start=self._warm_sample,
+                       multiplier_bound=float(release.max(initial=0.0)),
+                       row_multipliers=self._multipliers_of(pairs, release))
+                .build())
 
     def _feasible_space(self) -> PartialInjections:
         """Per frame, detections on distinct tracks or on none (no variable of its own)."""

@@ -9,6 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from qvision.budget import ProblemSize
+from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
@@ -253,17 +254,16 @@ class FrameAssignmentMOT(Problem):
                                 shape=(num_track_rows, n))
         g_det = sp.csr_matrix((np.ones(real_det.sum()), (det_row[real_det], columns[real_det])),
                               shape=(self.num_detections, n))
-        names = [f"track[{f},{t}]" for f in range(self.num_frames) for t in range(T)]
-        names += [f"det[{f},{d}]" for f in range(self.num_frames) for d in range(self.counts[f])]
         labels = list(zip(self.var_frame.tolist(), self.var_det.tolist(), self.var_track.tolist()))
-        return BinaryProgram(
-            labels, quadratic, linear,
-            eq_matrix=sp.vstack([g_track, g_det], format="csr"),
-            eq_rhs=np.ones(num_track_rows + self.num_detections), eq_names=names,
-            feasible_space=self._feasible_space(),
-            feasible_point=self.encode(np.full(self.num_detections, -1)),
-            warm_start=self._warm_sample,
-            multiplier_bound=self._multiplier_bound(quadratic))
+        return (ProgramBuilder(labels)
+                .objective(quadratic, linear)
+                .equal(g_track, 1, names=[f"track[{f},{t}]" for f in range(self.num_frames) for t in range(T)])
+                .equal(g_det, 1, names=[f"det[{f},{d}]" for f in range(self.num_frames)
+                                        for d in range(self.counts[f])])
+                .enumerable(self._feasible_space())
+                .hints(feasible_point=self.encode(np.full(self.num_detections, -1)), warm_start=self._warm_sample,
+                       multiplier_bound=self._multiplier_bound(quadratic))
+                .build())
 
     def _feasible_space(self) -> PartialInjections:
         """Per frame, detections on distinct tracks or marked false (their own variable);

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from .assignment import min_cost_assignment
 
+from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
@@ -81,7 +82,7 @@ class TrackStitching(Problem):
         pairs = [np.column_stack([index[:, first].ravel(), index[:, second].ravel()])]
         first, second = np.triu_indices(na, 1)
         pairs.append(np.column_stack([index[first].ravel(), index[second].ravel()]))
-        return BinaryProgram(labels, linear=-self.shared.ravel(), exclusions=np.vstack(pairs))
+        return ProgramBuilder(labels).objective(linear=-self.shared.ravel()).exclude(np.vstack(pairs)).build()
 
     def decode(self, sample) -> Matching:
         z = np.asarray(sample).reshape(self.shared.shape)

@@ -9,6 +9,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from qvision.budget import ProblemSize
+from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
@@ -239,9 +240,12 @@ class TrackletAssignment(Problem):
         names += [f"overlap[{r},{self.overlaps[p, 0]},{self.overlaps[p, 1]}]" for r, p in zip(orobot, opair)]
         labels = list(zip(free_i.tolist(), free_j.tolist()))
         implied = self._clique_rows()
-        return BinaryProgram(labels, quadratic, linear, exclusions=exclusions, exclusion_names=names,
-                             feasible_point=np.zeros(n), implied_matrix=implied,
-                             implied_rhs=np.ones(implied.shape[0]))
+        return (ProgramBuilder(labels)
+                .objective(quadratic, linear)
+                .exclude(exclusions, names=names)
+                .implied(implied, 1)
+                .hints(feasible_point=np.zeros(n))
+                .build())
 
     def _clique_rows(self) -> sp.csr_matrix:
         """The exclusions as clique rows ``Σ x <= 1`` for the MIQP solvers: one per tracklet
