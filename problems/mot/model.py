@@ -16,6 +16,7 @@ from qvision.program import BinaryProgram
 from qvision.spaces import PartialInjections
 from qvision.validate import finite_number, numeric_array, whole_number
 
+from .components import labelling_objective
 from .defaults import DEFAULT_MAX_GAP, MAX_GENERATED_DETECTIONS, MAX_GENERATED_FRAMES
 
 __all__ = ["FrameAssignmentMOT", "Tracking", "validate_similarity", "split_interrupted"]
@@ -355,17 +356,10 @@ class FrameAssignmentMOT(Problem):
         return Tracking(tracks, fps, final)
 
     def objective_of(self, tracking: Tracking) -> float:
-        """Eq. 6.3–6.6 plus ``β`` per false positive, evaluated directly from tracks."""
-        score = {(int(a), int(b)): float(s) for a, b, s in zip(self.pair_a, self.pair_b, self.pair_score)}
-        total = self.beta * len(tracking.false_positives)
-        for track in tracking.tracks:
-            members = [self.first[f] + d for f, d in track]
-            for x, a in enumerate(members):
-                for b in members[x + 1:]:
-                    gap = abs(self.frame_of[b] - self.frame_of[a])
-                    if 0 < gap <= self.max_gap:
-                        total -= 2.0 * score.get((min(a, b), max(a, b)), 0.0)
-        return total
+        """Eq. 6.3–6.6 plus ``β`` per false positive of ``tracking``, from its labels by the
+        family's one formula (:func:`~.components.labelling_objective`), no program built."""
+        pairs = np.column_stack([self.pair_a, self.pair_b, self.pair_score])
+        return labelling_objective(tracking.labels, self.frame_of, pairs, self.beta, self.max_gap)
 
     # ------------------------------------------------------------------ serialisation
     def to_dict(self) -> dict[str, Any]:
