@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import ParameterError, UnknownParameterError, ValidationError
 
-__all__ = ["Param", "Int", "Float", "Bool", "Choice", "Seq", "Typed", "OneOf", "Multipliers",
+__all__ = ["Param", "Int", "Float", "Bool", "Choice", "Seq", "Text", "Typed", "OneOf", "Multipliers",
            "ParameterError", "resolve_parameters", "parse_assignments"]
 
 _NONE_WORDS = ("none", "null")
@@ -177,18 +177,27 @@ class Int(_Range):
 
 
 class Float(_Range):
-    """A finite real number (integers are accepted and converted)."""
+    """A finite real number (integers are accepted and converted); ``infinite=True`` also
+    accepts ``±inf`` (a size cap that may be "never"), never NaN."""
 
     kind = "a number"
     convert = float
 
+    def __init__(self, default=_UNSET, *, infinite: bool = False, **kwargs):
+        super().__init__(default, **kwargs)
+        self.infinite = infinite
+
     def _check(self, value):
-        if not _is_number(value) or not math.isfinite(float(value)):
+        if not _is_number(value) or np.isnan(value) or not (self.infinite or math.isfinite(float(value))):
             raise _Reject
         return self._in_range(float(value))
 
+    def _rule(self) -> str:
+        rule = super()._rule()
+        return rule + " (inf allowed)" if self.infinite else rule.replace("a number", "a finite number", 1)
+
     def _bad_examples(self):
-        return super()._bad_examples() + [float("nan")]
+        return super()._bad_examples() + [float("nan")] + ([] if self.infinite else [float("inf")])
 
 
 class Bool(Param):
@@ -271,6 +280,21 @@ class Seq(Param):
     def _bad_examples(self):
         return ["abc", [object()] * (self.length or 1), [None] * (self.length or 1)] + (
             [[1] * (self.length + 1)] if self.length else [])
+
+
+class Text(Param):
+    """A non-empty string, taken from the command line as written (a name, a path)."""
+
+    def _check(self, value):
+        if not isinstance(value, str) or not value.strip():
+            raise _Reject
+        return value
+
+    def _rule(self):
+        return "a non-empty string"
+
+    def _bad_examples(self):
+        return ["", 3, ["a"]]
 
 
 class Typed(Param):

@@ -118,7 +118,7 @@ def test_no_core_module_names_a_parameter_only_a_plugin_declares():
 # modules would hide a cycle, so there is none, but for the listed exception.
 LAYERS = [
     {"errors", "lazy", "jsonable", "sparse", "interrupt", "hookspecs", "moves", "posterior", "spaces"},
-    {"params", "files", "budget", "validate", "executors"},
+    {"params", "options", "files", "budget", "validate", "executors"},
     {"evaluation", "penalties"},
     {"conversions"},
     {"program"},
@@ -190,3 +190,27 @@ def test_the_layer_check_sees_function_level_deferred_and_upward_imports(tmp_pat
     top, inner = _imports(planted, 1)
     assert top == {"errors", "registry", "cli"} and inner == {"solve", "__init__"}
     assert LAYER_OF["registry"] > LAYER_OF["params"]
+
+
+def test_every_public_callable_documents_its_parameters_and_shows_an_example():
+    """numpydoc on the public API: a Parameters (or, for data classes, Attributes) section
+    wherever there is an argument, and an Examples section, which runs as a doctest."""
+    import inspect
+
+    lacking = []
+    for name in qvision.__all__:
+        obj = getattr(qvision, name)
+        if not (inspect.isclass(obj) or inspect.isfunction(obj)) or (
+                inspect.isclass(obj) and issubclass(obj, BaseException)):
+            continue
+        doc = inspect.getdoc(obj) or ""
+        target = obj.__init__ if inspect.isclass(obj) else obj
+        try:
+            arguments = [p for p in inspect.signature(target).parameters if p not in ("self", "args", "kwargs")]
+        except (TypeError, ValueError):
+            arguments = []
+        if arguments and "Parameters\n---" not in doc and "Attributes\n---" not in doc:
+            lacking.append(f"{name}: Parameters")
+        if "Examples\n---" not in doc and ">>>" not in doc:
+            lacking.append(f"{name}: Examples")
+    assert not lacking, lacking

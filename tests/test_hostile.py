@@ -172,7 +172,7 @@ CASES = [
     (["track", "seq", "--out", "folder"], 2, "is a folder"),
     (["track", "seq", "--model", "model.json"], 2, "not valid JSON"),
     (["track", "seq", "--model", "missing.json"], 2, "does not exist"),
-    (["track", "seq", "--baseline", "nope"], 2, "invalid choice"),
+    (["track", "seq", "--baseline", "nope"], 2, "is not one of 'motion', 'hungarian'"),
     (["track", "seq", "--scheduler", "tcp://127.0.0.1:1", "--workers", "1"], 2,
      "could not be reached within 5 s"),
     # sample, demo, the command itself

@@ -121,7 +121,7 @@ def test_the_reported_neal_cases(call, match, problem):
 
 
 def test_the_reported_scip_case_and_a_choice_suggestion(problem):
-    with pytest.raises(qvision.ParameterError, match="time_limit: is -1; use a number > 0"):
+    with pytest.raises(qvision.ParameterError, match="time_limit: is -1; use a finite number > 0"):
         qvision.solve(problem, "scip", time_limit=-1)
     with pytest.raises(qvision.ParameterError, match="did you mean 'linearised'"):
         qvision.solve(problem, "scip", formulation="linearized")

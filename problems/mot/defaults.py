@@ -6,7 +6,7 @@ from qvision.params import Choice
 __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
            "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
            "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "MAX_HORIZON",
-           "DEFAULT_SMOOTH", "MAX_SMOOTH"]
+           "DEFAULT_SMOOTH", "MAX_SMOOTH", "DEFAULT_BETA", "DEFAULT_SOLVER"]
 
 # Δf_max everywhere in the family (problem, windowed tracking, CLI). On the development
 # matrix (benchmarks/robustness.py) 5 gave the same mean IDF1 margin over the best peer as 3
@@ -14,6 +14,10 @@ __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX
 # took 3.7 times as long (3380 s against 925 s over the matrix): longer gaps are left to
 # re-identification by motion (:mod:`.reconnect`).
 DEFAULT_MAX_GAP = 3
+
+# The thesis' objective per false positive (a small reward), and the solver of every window.
+DEFAULT_BETA = -0.1
+DEFAULT_SOLVER = "scip"
 
 # Frames per window. Windows are solved as their independent parts (:mod:`.components`),
 # which stay small as windows grow, so the length is set by accuracy: on the development

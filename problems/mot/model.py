@@ -17,7 +17,7 @@ from qvision.spaces import PartialInjections
 from qvision.validate import finite_number, numeric_array, whole_number
 
 from .components import labelling_objective
-from .defaults import DEFAULT_MAX_GAP, MAX_GENERATED_DETECTIONS, MAX_GENERATED_FRAMES
+from .defaults import DEFAULT_BETA, DEFAULT_MAX_GAP, MAX_GENERATED_DETECTIONS, MAX_GENERATED_FRAMES
 
 __all__ = ["FrameAssignmentMOT", "Tracking", "validate_similarity", "split_interrupted"]
 
@@ -171,7 +171,7 @@ class FrameAssignmentMOT(Problem):
     kind = "frame-assignment-mot"
 
     def __init__(self, detections_per_frame, similarity, num_tracks: int, *, max_gap: int = DEFAULT_MAX_GAP,
-                 beta: float = -0.1, allow_any_scores: bool = False, warm_start=None):
+                 beta: float = DEFAULT_BETA, allow_any_scores: bool = False, warm_start=None):
         self.counts = _counts(detections_per_frame)
         self.num_tracks = whole_number(num_tracks, "num_tracks", "use at least one real track", low=1)
         self.max_gap = whole_number(max_gap, "max_gap", "use a frame gap of at least 1", low=1)
@@ -377,7 +377,7 @@ class FrameAssignmentMOT(Problem):
                                   "similarity and num_tracks")
         return cls(data["detections_per_frame"], np.asarray(data["similarity"]).reshape(-1, 3),
                    data["num_tracks"], max_gap=data.get("max_gap", DEFAULT_MAX_GAP),
-                   beta=data.get("beta", -0.1),
+                   beta=data.get("beta", DEFAULT_BETA),
                    allow_any_scores=data.get("allow_any_scores", False))
 
     @classmethod

@@ -10,7 +10,6 @@ import numpy as np
 
 from qvision.errors import ValidationError
 from qvision.files import check_output_folder, staged_folder
-from qvision.validate import whole_number
 
 from .baseline import hungarian_tracker
 from .features import SimilarityModel, default_model
@@ -20,14 +19,16 @@ from .windows import WindowRecord
 from .linking import link_tracks
 from .duplicates import drop_shadow_tracks, trim_shadow_ends
 from .reconnect import DECIDED_GAP, reconnect_fragments
-from .defaults import (BASELINE, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE,
-                       DEFAULT_SMOOTH, DEFAULT_WINDOW, DETECTIONS)
+from .defaults import DETECTIONS
 from .crossings import repair_crossings
 from .hops import split_identity_hops
 from .motion import motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
+from .options import TRACKING
 from .tracking import track
+
+_DEFAULT = TRACKING.defaults()
 
 __all__ = ["TrackOutput", "track_detections", "write_sample", "similarity_model", "default_similarity"]
 
@@ -83,19 +84,20 @@ class TrackOutput:
         return self.seconds / max(self.num_frames, 1)
 
 
-def track_detections(detections: MOTData, *, solver: str = "scip", window: int = DEFAULT_WINDOW,
-                     max_gap: int = DEFAULT_MAX_GAP, tracks: int | None = None, beta: float = -0.1,
-                     model: SimilarityModel | NMPSimilarity | str | Path | None = None,
-                     baseline: str | None = None, max_age: int = DEFAULT_MAX_AGE,
-                     min_score: float = DEFAULT_MIN_SCORE,
-                     warm_start: bool = True, split: bool = True, components: bool = True,
-                     max_part: int | float = DEFAULT_MAX_PART, encoding: str = "auto",
-                     link: bool = True, reconnect: bool = True, horizon: int = DEFAULT_HORIZON,
-                     drop_duplicates: bool = True, crossings: bool = True, hops: bool = True,
-                     fill: bool = True, smooth: int = DEFAULT_SMOOTH,
-                     workers: int | None = None,
-                     scheduler: str | None = None, progress: bool = True,
-                     **solver_params) -> TrackOutput:
+def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
+                     window: int = _DEFAULT["window"], max_gap: int = _DEFAULT["max_gap"],
+                     tracks: int | None = _DEFAULT["tracks"], beta: float = _DEFAULT["beta"],
+                     model: SimilarityModel | NMPSimilarity | str | Path | None = _DEFAULT["model"],
+                     baseline: str | None = _DEFAULT["baseline"], max_age: int = _DEFAULT["max_age"],
+                     min_score: float = _DEFAULT["min_score"], warm_start: bool = _DEFAULT["warm_start"],
+                     split: bool = _DEFAULT["split"], components: bool = _DEFAULT["components"],
+                     max_part: int | float = _DEFAULT["max_part"], encoding: str = _DEFAULT["encoding"],
+                     link: bool = _DEFAULT["link"], reconnect: bool = _DEFAULT["reconnect"],
+                     horizon: int = _DEFAULT["horizon"], drop_duplicates: bool = _DEFAULT["drop_duplicates"],
+                     crossings: bool = _DEFAULT["crossings"], hops: bool = _DEFAULT["hops"],
+                     fill: bool = _DEFAULT["fill"], smooth: int = _DEFAULT["smooth"],
+                     workers: int | None = _DEFAULT["workers"], scheduler: str | None = _DEFAULT["scheduler"],
+                     progress: bool = _DEFAULT["progress"], **solver_params) -> TrackOutput:
     """Track detections with the QUBO tracker (or a baseline) and return MOT rows.
 
     The motion tracker (:func:`~.motion.motion_tracker`, Kalman-predicted IoU) runs first:
@@ -123,11 +125,9 @@ def track_detections(detections: MOTData, *, solver: str = "scip", window: int =
     box by the constant-velocity line through its track's boxes within that many frames
     of it (:func:`~.smoothing.smooth_tracks`; 0 keeps the detector's boxes).
     """
-    BASELINE.ensure(baseline, "track_detections", "baseline")
-    if not (np.isfinite(min_score) and -1.0 <= min_score <= 1.0):
-        raise ValidationError("min_score", f"is {min_score!r}", "use a score in [-1, 1], e.g. -0.9")
-    max_age = whole_number(max_age, "max_age", "use at least 1 frame", low=1)
-    smooth = whole_number(smooth, "smooth", "use a whole number of frames, 0 for none", low=0)
+    # Every option checked by its one declaration (options.py) before any work; locals()
+    # holds only the arguments here.
+    TRACKING.check({name: value for name, value in locals().items() if name in TRACKING.options})
     start = time.perf_counter()
     windows: list[WindowRecord] = []
     name = None

@@ -5,13 +5,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from qvision.cli import int_at_least, number_at_least
+from qvision.cli import int_at_least
 from qvision.hookspecs import hookimpl
 
-from .defaults import (BASELINE, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP, DEFAULT_MAX_PART,
-                       DEFAULT_MIN_SCORE, DEFAULT_SMOOTH, DEFAULT_WINDOW, DETECTIONS, FILLED_CONF, MAX_GAP, MAX_HORIZON,
-                       MAX_SMOOTH,
-                       MAX_TRACKS)
+from .defaults import DEFAULT_MAX_PART, DETECTIONS, FILLED_CONF, MAX_HORIZON
+from .options import TRACKING
 
 
 @hookimpl
@@ -81,18 +79,7 @@ def _track(args) -> int:
     check_outputs([Output("--out", args.out), Output("--plot", args.plot, image=True)],
                   inputs=inputs, force=args.force)  # before hours of work, not after
     detections, gt = load_sequence(args.seq, clip=args.clip)
-    options = dict(solver=args.solver, window=args.window,
-                   max_gap=args.max_gap, tracks=args.tracks, beta=args.beta,
-                   model=args.model, baseline=args.baseline, max_age=args.max_age,
-                   min_score=args.min_score, warm_start=not args.no_warm_start,
-                   split=not args.no_split, components=not args.whole_windows,
-                   encoding=args.encoding,
-                   link=not args.no_link, fill=not args.no_fill, smooth=args.smooth,
-                   reconnect=not args.no_reconnect, horizon=args.horizon,
-                   drop_duplicates=not args.keep_duplicates, crossings=not args.no_crossings,
-                   hops=not args.no_hops,
-                   workers=args.workers,
-                   scheduler=args.scheduler, **params)
+    options = {**TRACKING.from_args(args), **params}
     if args.online is not None:
         output = _track_online(detections, args.online, options)
     else:
@@ -162,65 +149,12 @@ def register_commands(cli):
 
     trk = cli.add_command("track", _track, help="track a MOTChallenge sequence")
     trk.add_argument("seq", help="sequence folder (det/det.txt, optional gt/gt.txt) or det file")
-    trk.add_argument("--solver", default="scip", help="solver of every window")
-    trk.add_argument("--baseline", choices=BASELINE.choices, help="run a classical baseline instead")
-    trk.add_argument("--window", type=int_at_least(2), default=DEFAULT_WINDOW, help="frames per window")
-    trk.add_argument("--max-gap", "--gap", dest="max_gap",
-                     type=int_at_least(1, MAX_GAP, why="every pair of detections that far apart is a coupling"),
-                     default=DEFAULT_MAX_GAP, help="maximum frame gap Δf_max")
-    trk.add_argument("--tracks", type=int_at_least(1, MAX_TRACKS, why="variables grow with tracks x detections"),
-                     default=None,
-                     help="real tracks per window (default: densest frame + 1)")
-    trk.add_argument("--max-age", type=int_at_least(1), default=DEFAULT_MAX_AGE,
-                     help="frames the motion and Hungarian trackers (baselines, warm start, linking) "
-                     "keep an unseen track")
-    trk.add_argument("--min-score", type=number_at_least(-1.0, high=1.0), default=DEFAULT_MIN_SCORE,
-                     help="leave pairs scored below this out of the problem (fewer couplings)")
-    trk.add_argument("--no-link", action="store_true",
-                     help="do not join tracks across gaps longer than --max-gap by the motion tracker")
-    trk.add_argument("--no-reconnect", action="store_true",
-                     help="do not re-identify fragments of one person across long gaps by their motion")
-    trk.add_argument("--horizon", type=int_at_least(1, MAX_HORIZON, why="fragments are compared pairwise"),
-                     default=DEFAULT_HORIZON, help="longest gap (frames) a fragment is re-identified across")
+    TRACKING.add_arguments(trk)
     trk.add_argument("--online", type=int_at_least(0, MAX_HORIZON, why="frames are held in memory"),
                      default=None, metavar="LATENCY",
                      help="track as a stream: each frame's tracks are given out LATENCY frames later "
                      "(a sliding window solved every LATENCY/3 frames)")
-    trk.add_argument("--no-hops", action="store_true",
-                     help="do not cut tracks where their velocity jumps (a track running on from one "
-                     "person to another)")
-    trk.add_argument("--no-crossings", action="store_true",
-                     help="leave the ids of two tracks that cross as the problem gave them "
-                     "(by default their motion either side of the crossing decides)")
-    trk.add_argument("--keep-duplicates", action="store_true",
-                     help="keep tracks that sit on another track's boxes most of their life "
-                     "(by default they are dropped as a detector's double boxes)")
-    trk.add_argument("--no-fill", action="store_true",
-                     help="only label the given boxes: no interpolated boxes (confidence -2) in a track's gaps")
-    trk.add_argument("--smooth", type=int_at_least(0, MAX_SMOOTH, why="a window longer than any sequence"),
-                     default=DEFAULT_SMOOTH, metavar="FRAMES",
-                     help="replace each box by the constant-velocity line through its track's boxes "
-                     "within FRAMES frames of it (detector box noise averaged out; 0: the given boxes)")
-    trk.add_argument("--no-split", action="store_true",
-                     help="keep a window that stops at its time limit as it is, instead of solving it again in halves")
-    trk.add_argument("--whole-windows", action="store_true",
-                     help="solve each window as one problem (as the thesis does), not as its "
-                     "independent parts; slower, and the same optimum where tracks suffice")
-    trk.add_argument("--encoding", choices=["auto", "thesis", "exclusion"], default="auto",
-                     help="binary program of a window part: the thesis' one-hot rows with dummy "
-                     "variables, or one variable per detection and track with pairwise exclusions; "
-                     "auto: exclusions for samplers, the thesis' for the rest")
-    trk.add_argument("--no-warm-start", action="store_true",
-                     help="do not start windows from the motion tracker's tracks (nor fall back to them)")
-    trk.add_argument("--beta", type=number_at_least(float("-inf")), default=-0.1,
-                     help="objective per false positive (negative: a small reward, as in the thesis)")
-    trk.add_argument("--model", default=None,
-                     help="similarity: 'nmp' (message passing), "
-                     "'logistic' or a model file (.json logistic, .npz or .pt NMP)")
     trk.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
-    trk.add_argument("--workers", type=int_at_least(0), default=None,
-                     help="worker processes (default: all cores; 0 runs in-process)")
-    trk.add_argument("--scheduler", default=None, help="Dask scheduler address or 'local'")
     trk.add_argument("--out", default=None, help="write tracks in MOTChallenge format")
     trk.add_argument("--plot", default=None,
                      help="save an x-t picture of the tracks (.png, .pdf, .svg or .jpg, by its suffix)")

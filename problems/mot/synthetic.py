@@ -8,7 +8,7 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .defaults import DEFAULT_MAX_GAP
+from .defaults import DEFAULT_BETA, DEFAULT_MAX_GAP
 from .model import FrameAssignmentMOT
 
 __all__ = ["SyntheticScenario", "synthetic_scenario"]
@@ -30,7 +30,7 @@ class SyntheticScenario:
 
 def synthetic_scenario(frames: int = 5, detections: int = 3, *, sigma: float = 0.2,
                        max_gap: int = DEFAULT_MAX_GAP, num_tracks: int | None = None, match: float = 0.8,
-                       mismatch: float = -0.8, beta: float = -0.1,
+                       mismatch: float = -0.8, beta: float = DEFAULT_BETA,
                        seed: int | None = None) -> SyntheticScenario:
     """``detections`` objects seen in every one of ``frames`` frames, in random order.
 

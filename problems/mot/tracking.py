@@ -15,9 +15,10 @@ from qvision.errors import ValidationError, WindowError
 
 from .components import attraction_components, cut_unattracted, labelling_objective, objective_lower_bound
 from .exclusion import ExclusionFrameAssignmentMOT
-from .defaults import DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_WINDOW
+from .defaults import DEFAULT_MAX_PART, DEFAULT_WINDOW
 from .model import FrameAssignmentMOT, split_interrupted
 from .stitching import stitch
+from .options import TRACKING
 from .windows import PartOutcome, PartSettings, WindowJob, WindowOutcome, WindowRecord
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
@@ -46,6 +47,7 @@ SOLVER_PROFILE = "warm-started-parts"
 # thesis encoding and on none in the exclusion encoding, with its per-exclusion provable
 # multipliers in 3.6 s (48.9 s in the thesis encoding).
 ENCODINGS = {"thesis": FrameAssignmentMOT, "exclusion": ExclusionFrameAssignmentMOT}
+_DEFAULT = TRACKING.defaults()
 
 
 def encoding_for(solver: str, encoding: str = "auto") -> str:
@@ -225,13 +227,13 @@ def _solve_window(job: WindowJob) -> WindowOutcome:
         gap=max(gaps) if gaps else None)
 
 
-def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WINDOW,
-          max_gap: int = DEFAULT_MAX_GAP,
-          tracks: int | None = None, beta: float = -0.1, allow_any_scores: bool = False,
-          workers: int | None = None, scheduler: str | None = None, progress: bool = True,
-          warm_start=None, split: bool = True, components: bool = True,
-          max_part: int | float = DEFAULT_MAX_PART, encoding: str = "auto",
-          **solver_params) -> SequenceTracking:
+def track(frames, similarity, *, solver: str = _DEFAULT["solver"], window: int = _DEFAULT["window"],
+          max_gap: int = _DEFAULT["max_gap"], tracks: int | None = _DEFAULT["tracks"],
+          beta: float = _DEFAULT["beta"], allow_any_scores: bool = False,
+          workers: int | None = _DEFAULT["workers"], scheduler: str | None = _DEFAULT["scheduler"],
+          progress: bool = _DEFAULT["progress"], warm_start=None, split: bool = _DEFAULT["split"],
+          components: bool = _DEFAULT["components"], max_part: int | float = _DEFAULT["max_part"],
+          encoding: str = _DEFAULT["encoding"], **solver_params) -> SequenceTracking:
     """Track a sequence in overlapping windows.
 
     Parameters
@@ -288,6 +290,10 @@ def track(frames, similarity, *, solver: str = "scip", window: int = DEFAULT_WIN
     :data:`SOLVER_PROFILE`. Windows without detections are skipped: tracks end before the
     gap and new ones start after it.
     """
+    # The scalar options checked by their one declaration (options.py); warm_start here is
+    # labels, not the pipeline's switch, and is checked in _settings.
+    TRACKING.check({name: value for name, value in locals().items()
+                    if name in TRACKING.options and name != "warm_start"}, function="track")
     settings, frames, triples, warm_start = _settings(
         frames, similarity, solver=solver, max_gap=max_gap, tracks=tracks, beta=beta,
         allow_any_scores=allow_any_scores, components=components, max_part=max_part,
@@ -316,9 +322,6 @@ def _settings(frames, similarity, *, solver, max_gap, tracks, beta, allow_any_sc
     encoding = encoding_for(solver, encoding)
     # A solver that cannot take the encoding's problems says so here, not in every worker.
     solver_cls.check_problem(ENCODINGS[encoding]([1], np.zeros((0, 3)), 1))
-    if not max_part >= 1:
-        raise ValidationError("max_part", f"is {max_part!r}",
-                              "use at least 1 detection (float('inf'): never halve for size)")
     frames = np.asarray(getattr(frames, "frames", frames), dtype=np.int64)
     if len(frames) and np.any(np.diff(frames) < 0):
         raise ValidationError("frames", "are not sorted", "sort detections by frame first")
