@@ -90,6 +90,20 @@ class ProgramBuilder:
     Row blocks of one kind stack in the order they are added. Row names are a list (one
     per row), a prefix (``"point"`` names the rows ``point[0]``, ``point[1]``, ...), or
     left out (``eq0``, ``eq1``, ... numbered across blocks).
+
+    Examples
+    --------
+    Two points, two clusters, each point in one cluster (one-hot rows) and each cluster
+    holding one point:
+
+    >>> import numpy as np
+    >>> variables = [(c, i) for c in range(2) for i in range(2)]
+    >>> points = np.tile(np.eye(2), 2)           # row i: variables (0, i) and (1, i)
+    >>> clusters = np.kron(np.eye(2), [1, 1])    # row c: variables (c, 0) and (c, 1)
+    >>> program = (ProgramBuilder(variables).objective(linear=[0.0, 1.0, 1.0, 0.0])
+    ...            .equal(points, 1, names="point").equal(clusters, 1, names="cluster").build())
+    >>> program.eq_names
+    ['point[0]', 'point[1]', 'cluster[0]', 'cluster[1]']
     """
 
     def __init__(self, variables: Sequence[Hashable]):

@@ -55,6 +55,16 @@ class PenaltyComposite(dimod.ComposedSampler):
     :class:`~qvision.Result` (objective, feasibility, multiplier rounds in ``info``);
     ``sample_cqm(cqm, ...)`` and ``sample(bqm, ...)`` return a :class:`dimod.SampleSet`
     over the model's own variables, with ``is_feasible`` and ``objective`` vectors.
+
+    Examples
+    --------
+    >>> import qvision
+    >>> program = qvision.BinaryProgram(["a", "b", "c"], linear=[1.0, -2.0, 0.5],
+    ...                                 eq_matrix=[[1, 1, 1]], eq_rhs=[1])
+    >>> result = PenaltyComposite(dimod.ExactSolver()).sample_program(program, multipliers="provable")
+    >>> best = result.objectives[result.feasible].argmin()
+    >>> result.samples[result.feasible][best].tolist()
+    [0, 1, 0]
     """
 
     def __init__(self, child: dimod.Sampler):

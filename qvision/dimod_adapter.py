@@ -101,6 +101,25 @@ def dimod_solver(sampler_path: str, *, name: str, summary: str = "", parameters:
     ``initial_states`` the program's warm start. Availability is checked without importing
     the sampler's module.
 
+    Parameters
+    ----------
+    sampler_path : str
+        ``"module:Class"`` of the :class:`dimod.Sampler`.
+    name : str
+        The solver's name in the registry.
+    summary : str, optional
+        One line for ``qvision solvers``.
+    parameters : dict of Param, optional
+        Parameters of the sampler to check by a qvision rule (the rest pass through).
+    required_modules : tuple of str, optional
+        Modules its availability needs (default: the sampler's module).
+    extra : str, optional
+        The pip extra that installs them.
+    sampler_args : dict, optional
+        Keyword arguments of the sampler's constructor.
+
+    Examples
+    --------
     >>> cls = dimod_solver("dimod:ExactSolver", name="dimod-exact", summary="dimod's exact solver")
     >>> sorted(cls.declared_parameters())
     ['multipliers']

@@ -56,6 +56,23 @@ class Resolve:
     ``resolve(multipliers=λ)`` solves again with new penalty multipliers;
     ``resolve(num_reads=5000)`` with a parameter changed. Everything else stays as the
     first solve had it.
+
+    Parameters
+    ----------
+    solver : Solver class
+    params : mapping
+        The solver's parameters of the first solve.
+    program : BinaryProgram
+    problem : Problem, optional
+        The problem the program came from (``None`` for a bare program).
+
+    Examples
+    --------
+    >>> import qvision
+    >>> program = qvision.BinaryProgram(["a", "b"], linear=[1.0, -1.0], eq_matrix=[[1, 1]], eq_rhs=[1])
+    >>> resolve = Resolve(qvision.get_solver("exhaustive"), {}, program)
+    >>> float(resolve().objectives.min()), resolve.calls
+    (-1.0, 1)
     """
 
     def __init__(self, solver: type[Solver], params: Mapping[str, Any], program: BinaryProgram,

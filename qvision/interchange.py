@@ -57,6 +57,13 @@ def from_bqm(bqm) -> BinaryProgram:
     A SPIN model is converted to BINARY (``s = 2x − 1``), so the program's energies equal
     the model's and its samples are the binary ones.
 
+    Parameters
+    ----------
+    bqm : dimod.BinaryQuadraticModel
+        Any labels, BINARY or SPIN, finite biases.
+
+    Examples
+    --------
     >>> import dimod
     >>> bqm = dimod.BinaryQuadraticModel({"a": 1.0, "b": -1.0}, {("a", "b"): 2.0}, 0.5, "BINARY")
     >>> program = from_bqm(bqm)
@@ -118,6 +125,23 @@ def from_cqm(cqm) -> BinaryProgram:
     (``== 0`` or ``<= 0``, ``a > 0``) an exclusion. Constraint labels are kept as row names
     (as ``str``). Integer, real or spin variables, other quadratic constraints and soft
     constraints are refused, naming the variable or constraint.
+
+    Parameters
+    ----------
+    cqm : dimod.ConstrainedQuadraticModel
+        Binary variables only.
+
+    Examples
+    --------
+    >>> import dimod
+    >>> x, y, z = dimod.Binaries("xyz")
+    >>> cqm = dimod.ConstrainedQuadraticModel()
+    >>> cqm.set_objective(x - 2 * y + z)
+    >>> _ = cqm.add_constraint(x + y + z == 1, label="one")
+    >>> _ = cqm.add_constraint(x + z <= 1, label="cap")
+    >>> program = from_cqm(cqm)
+    >>> program.eq_names, program.ineq_names, program.objective([[0, 1, 0]]).tolist()
+    (['one'], ['cap'], [-2.0])
     """
     import dimod
 
@@ -442,6 +466,17 @@ def read_program(path: str | Path, *, format: str | None = None, reader: str = "
     -----
     A ``labels.json`` written beside the file by :func:`write_program` restores the
     original labels.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, qvision
+    >>> program = qvision.BinaryProgram([("a", 1), ("b", 2)], linear=[1.0, -1.0],
+    ...                                 eq_matrix=[[1, 1]], eq_rhs=[1], eq_names=["pick"])
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> model, labels = write_program(program, folder / "model.lp")
+    >>> back = read_program(model)
+    >>> back.variables, back.eq_names, back.objective([[0, 1]]).tolist()
+    ([('a', 1), ('b', 2)], ['pick'], [-1.0])
     """
     import dimod
 
@@ -492,11 +527,36 @@ def write_program(program: BinaryProgram, path: str | Path, *, format: str | Non
                   multipliers=None) -> tuple[Path, Path]:
     """Write ``program`` as a model file and its labels mapping beside it.
 
-    ``format`` (default: from the suffix) is ``lp`` (dimod.lp), ``mps`` (SCIP), ``cqm``
-    (dimod's CQM file) or ``bqm`` (the penalised BQM with ``multipliers``, for tools that
-    take no constraints; inequality rows cannot go there). Labels become names every reader
-    takes (:func:`valid_names`); ``<file>.labels.json`` maps them back. Both files are
-    written atomically. Returns both paths.
+    Labels become names every reader takes (:func:`valid_names`); ``<file>.labels.json``
+    maps them back. Both files are written atomically (:func:`read_program` shows a round
+    trip).
+
+    Parameters
+    ----------
+    program : BinaryProgram
+    path : str or Path
+        The model file to write.
+    format : {"lp", "mps", "cqm", "bqm"}, optional
+        Default: from the suffix. ``lp`` is written by dimod.lp, ``mps`` by SCIP, ``cqm``
+        is dimod's CQM file, and ``bqm`` the penalised BQM with ``multipliers`` (for tools
+        that take no constraints; inequality rows cannot go there).
+    multipliers : optional
+        The penalty multipliers of a ``bqm`` file (see :meth:`BinaryProgram.multiplier_vector`).
+
+    Returns
+    -------
+    (Path, Path)
+        The model file and its labels file.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, dimod, qvision
+    >>> program = qvision.BinaryProgram(["x", "y"], linear=[1.0, -1.0], eq_matrix=[[1, 1]], eq_rhs=[1])
+    >>> model, labels = write_program(program, pathlib.Path(tempfile.mkdtemp()) / "m.bqm", multipliers=4.0)
+    >>> with open(model, "rb") as file:
+    ...     bqm = dimod.BinaryQuadraticModel.from_file(file)
+    >>> float(bqm.energy({"x": 1, "y": 1}))  # objective 0, one violation squared, times 4
+    4.0
     """
     import dimod
 

@@ -19,8 +19,32 @@ __all__ = ["load"]
 def load(source: str | Path) -> Problem:
     """Read a problem saved with :meth:`Problem.to_json`, from a path or a JSON string.
 
-    A string is a path when a file of that name exists (even one whose name starts with
-    ``{``); otherwise a string starting with ``{`` is read as the JSON itself.
+    Parameters
+    ----------
+    source : str or Path
+        A file written by ``problem.to_json(path)``, or that JSON itself. A string is a
+        path when a file of that name exists (even one whose name starts with ``{``);
+        otherwise a string starting with ``{`` is read as the JSON itself.
+
+    Returns
+    -------
+    Problem
+        An instance of the family named by the file's ``kind``, validated as when it was
+        made.
+
+    Raises
+    ------
+    ValidationError
+        For a file that is missing, not JSON, not a problem file, of another version, or
+        whose data the family refuses (each one line naming the fix).
+
+    Examples
+    --------
+    >>> import numpy as np, qvision
+    >>> from qvision.problems import BalancedKMeans
+    >>> problem = BalancedKMeans(np.arange(8.0).reshape(4, 2), sizes=(2, 2))
+    >>> qvision.load(problem.to_json()).sizes
+    (2, 2)
     """
     text = str(source)
     path = Path(text) if len(text) < 4096 and "\n" not in text else None

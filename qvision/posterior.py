@@ -31,6 +31,15 @@ class Posterior:
         partition function) or only over the sampled solutions.
     marginals : array — per-item probability of agreeing with the MAP answer (per point for
         clustering, per variable otherwise).
+
+    Examples
+    --------
+    >>> import numpy as np, qvision
+    >>> from qvision.problems import BalancedKMeans
+    >>> problem = BalancedKMeans(np.array([[0.0, 0], [0, 1], [5, 0], [5, 1]]), sizes=(2, 2))
+    >>> posterior = qvision.solve(problem, solver="exhaustive", post="boltzmann").posterior
+    >>> posterior.exact, bool(np.isclose(posterior.probabilities.sum(), 1.0)), posterior.reliable
+    (True, True, True)
     """
 
     samples: np.ndarray

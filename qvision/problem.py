@@ -35,6 +35,31 @@ class Problem(abc.ABC):
     feasible-anneal (:mod:`qvision.moves`), the posterior hooks ``canonical``,
     ``posterior_temperature`` and ``agreement_marginals`` for boltzmann, ``item_answer``
     and ``intersect_answers`` for maxset (see those plugins' modules).
+
+    Examples
+    --------
+    Pick the cheapest of some items (one binary variable each, exactly one chosen):
+
+    >>> import numpy as np, qvision
+    >>> class Cheapest(qvision.Problem):
+    ...     kind = "cheapest-item"
+    ...     def __init__(self, costs):
+    ...         self.costs = np.asarray(costs, dtype=float)
+    ...         if self.costs.ndim != 1 or not np.all(np.isfinite(self.costs)):
+    ...             raise qvision.ValidationError("costs", "are not finite numbers", "give one cost per item")
+    ...     def compile(self):
+    ...         n = len(self.costs)
+    ...         return (qvision.ProgramBuilder(range(n)).objective(linear=self.costs)
+    ...                 .equal(np.ones((1, n)), 1, names="choose").build())
+    ...     def decode(self, sample):
+    ...         return int(np.flatnonzero(sample)[0])
+    ...     def to_dict(self):
+    ...         return {"costs": self.costs.tolist()}
+    ...     @classmethod
+    ...     def from_dict(cls, data):
+    ...         return cls(data["costs"])
+    >>> qvision.solve(Cheapest([3.0, 1.0, 2.0]), solver="exhaustive").best
+    1
     """
 
     kind: ClassVar[str]

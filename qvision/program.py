@@ -139,6 +139,19 @@ class BinaryProgram(ProgramConversions, ProgramPenalties, ProgramEvaluation):
     -----
     Every argument is data: a compiled program holds no callback into the problem that
     made it, so it pickles, and it solves in a process that never imported that family.
+    Families assemble it with :class:`~qvision.ProgramBuilder`.
+
+    Examples
+    --------
+    >>> program = BinaryProgram(["a", "b", "c"], [[0, 2, 0], [0, 0, 0], [0, 0, 0]], [1.0, -1.0, 0.5],
+    ...                         eq_matrix=[[1, 1, 1]], eq_rhs=[1], exclusions=[[0, 2]])
+    >>> program
+    BinaryProgram(3 variables, 1 couplings, 1 equality rows, 0 inequality rows, 1 exclusions)
+    >>> z = [[0, 1, 0], [1, 1, 0]]
+    >>> program.objective(z).tolist(), program.is_feasible(z).tolist()
+    ([-1.0, 2.0], [True, False])
+    >>> program.energy(z, multipliers=5.0).tolist()  # a violation of 1, squared, times 5
+    [-1.0, 7.0]
     """
 
     def __init__(

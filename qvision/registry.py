@@ -349,13 +349,64 @@ def plugin_errors(hook: str | None = None) -> dict[str, str]:
 
 
 def register_plugin(plugin, name: str | None = None) -> None:
-    """Register a plugin object or module at run time, as an entry point would
-    (:meth:`Registry.register`; a :class:`~qvision.errors.PluginError` says why not)."""
+    """Register a plugin object or module at run time, as an entry point would.
+
+    Parameters
+    ----------
+    plugin : module or object
+        Anything with ``@qvision.hookimpl`` functions (``register_solvers``, ...).
+    name : str, optional
+        Its name in the registry (default: the module's ``__name__``).
+
+    Raises
+    ------
+    PluginError
+        When it implements a hook qvision does not define or registers a class that breaks
+        its contract (see :meth:`Registry.register`); nothing is registered then.
+
+    Examples
+    --------
+    >>> import qvision
+    >>> class Zero(qvision.Solver):
+    ...     name, consumes, summary = "all-zero", "program", "every variable 0"
+    ...     def run(self, program):
+    ...         return qvision.Result.from_samples(program, [[0] * program.num_variables])
+    >>> class Plugin:
+    ...     @qvision.hookimpl
+    ...     def register_solvers(self, register):
+    ...         register(Zero)
+    >>> plugin = Plugin()
+    >>> qvision.register_plugin(plugin, "zero-plugin")
+    >>> "all-zero" in qvision.solvers()
+    True
+    >>> qvision.unregister_plugin(plugin)
+    >>> "all-zero" in qvision.solvers()
+    False
+    """
     _current.register(plugin, name)
 
 
 def unregister_plugin(plugin) -> None:
-    """Remove a plugin registered with :func:`register_plugin`."""
+    """Remove a plugin registered with :func:`register_plugin`.
+
+    Parameters
+    ----------
+    plugin : module or object
+        The object that was registered.
+
+    Examples
+    --------
+    >>> import qvision
+    >>> class Empty:
+    ...     @qvision.hookimpl
+    ...     def register_solvers(self, register):
+    ...         pass
+    >>> plugin = Empty()
+    >>> before = qvision.solvers()
+    >>> qvision.register_plugin(plugin, "empty-plugin"); qvision.unregister_plugin(plugin)
+    >>> qvision.solvers() == before
+    True
+    """
     _current.unregister(plugin)
 
 
@@ -365,27 +416,86 @@ def hook_implementations(hook_name: str) -> Iterator[tuple[str, Callable]]:
 
 
 def solvers() -> list[str]:
-    """Names of every registered solver, sorted."""
+    """Names of every registered solver, sorted (the built-in ones and every plugin's).
+
+    Examples
+    --------
+    >>> import qvision
+    >>> {"exhaustive", "neal", "scip"} <= set(qvision.solvers())
+    True
+    """
     return sorted(_current.table("register_solvers"))
 
 
 def postprocessors() -> list[str]:
-    """Names of every registered post-processor, sorted."""
+    """Names of every registered post-processor, sorted.
+
+    Examples
+    --------
+    >>> import qvision
+    >>> {"boltzmann", "maxset"} <= set(qvision.postprocessors())
+    True
+    """
     return sorted(_current.table("register_postprocessors"))
 
 
 def problem_kinds() -> list[str]:
-    """Kinds of every registered problem family, sorted."""
+    """Kinds of every registered problem family, sorted (the ``kind`` of problem files).
+
+    Examples
+    --------
+    >>> import qvision
+    >>> "balanced-kmeans" in qvision.problem_kinds()
+    True
+    """
     return sorted(_current.table("register_problems"))
 
 
 def get_solver(name: str) -> type:
-    """The solver class registered as ``name``."""
+    """The solver class registered as ``name``.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`solvers`.
+
+    Raises
+    ------
+    UnknownSolverError
+        For any other name, with the closest registered one.
+
+    Examples
+    --------
+    >>> import qvision
+    >>> qvision.get_solver("exhaustive").consumes
+    'program'
+    >>> qvision.get_solver("nael")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    qvision.errors.UnknownSolverError: unknown solver 'nael' (did you mean 'neal'?)...; valid solvers: ...
+    """
     return _current.lookup("register_solvers", "solver", name, UnknownSolverError)
 
 
 def get_postprocessor(name: str) -> type:
-    """The post-processor class registered as ``name``."""
+    """The post-processor class registered as ``name``.
+
+    Parameters
+    ----------
+    name : str
+        One of :func:`postprocessors`.
+
+    Raises
+    ------
+    UnknownNameError
+        For any other name, with the closest registered one.
+
+    Examples
+    --------
+    >>> import qvision
+    >>> qvision.get_postprocessor("boltzmann").name
+    'boltzmann'
+    """
     return _current.lookup("register_postprocessors", "post-processor", name)
 
 

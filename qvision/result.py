@@ -21,6 +21,14 @@ class PartitionFunction(Protocol):
 
     Solvers that declare ``exact_partition_function = True`` attach one to their Result, so
     a post-processor can ask for ``log Z`` at any temperature without knowing the solver.
+
+    Examples
+    --------
+    >>> import math, qvision
+    >>> program = qvision.BinaryProgram(["a", "b"], linear=[0.0, -1.0], eq_matrix=[[1, 1]], eq_rhs=[1])
+    >>> z = qvision.solve(program, solver="exhaustive").result.partition
+    >>> math.isclose(z.log_partition(1.0), math.log(1 + math.e))  # states (1,0) and (0,1)
+    True
     """
 
     def log_partition(self, temperature: float, distinct: bool = False) -> float:
@@ -52,6 +60,14 @@ class Result:
         ``time_limit``, ...) and solver-specific facts.
     partition : PartitionFunction or None
         The exact partition function, from solvers that declare it.
+
+    Examples
+    --------
+    >>> import qvision
+    >>> program = qvision.BinaryProgram(["a", "b"], linear=[1.0, -1.0], eq_matrix=[[1, 1]], eq_rhs=[1])
+    >>> result = Result.from_samples(program, [[0, 1], [1, 1]])
+    >>> result.objectives.tolist(), result.feasible.tolist(), result.best_index
+    ([-1.0, 0.0], [True, False], 0)
     """
 
     variables: list[Hashable]

@@ -38,8 +38,21 @@ __all__ = ["sampler", "SolverSampler"]
 def sampler(solver: str | type[Solver], **defaults: Any) -> "SolverSampler":
     """The qvision solver ``solver`` as a :class:`dimod.Sampler`.
 
-    ``defaults`` are parameters every ``sample`` call gets unless it passes its own. Solvers
-    that consume a ``problem`` (family baselines) are refused: a BQM is not their input.
+    Parameters
+    ----------
+    solver : str or Solver class
+        A solver that consumes a ``bqm`` or a ``program``; one that consumes a ``problem``
+        (a family baseline) is refused: a BQM is not its input.
+    **defaults
+        Parameters every ``sample`` call gets unless it passes its own.
+
+    Examples
+    --------
+    >>> import dimod
+    >>> bqm = dimod.BinaryQuadraticModel({"x": -1.0, "y": 1.0}, {("x", "y"): 2.0}, 0.0, "BINARY")
+    >>> best = dimod.TrackingComposite(sampler("exhaustive")).sample(bqm).first
+    >>> {v: int(s) for v, s in best.sample.items()}, float(best.energy)
+    ({'x': 1, 'y': 0}, -1.0)
     """
     return SolverSampler(solver, **defaults)
 
@@ -51,6 +64,23 @@ class SolverSampler(dimod.Sampler):
     solvers --parameters``) and, for annealers that start from a warm start, dimod's
     ``initial_states``; it returns a :class:`dimod.SampleSet` over the BQM's own labels and
     vartype, with the solver's ``info`` (status, timings).
+
+    Parameters
+    ----------
+    solver : str or Solver class
+        See :func:`sampler`.
+    **defaults
+        Parameters every ``sample`` call gets unless it passes its own.
+
+    Examples
+    --------
+    >>> import dimod
+    >>> neal = SolverSampler("neal", num_reads=20, seed=1)
+    >>> "num_reads" in neal.parameters, neal.properties["consumes"]
+    (True, 'bqm')
+    >>> bqm = dimod.BinaryQuadraticModel({"x": -1.0}, {}, 0.0, "SPIN")
+    >>> int(neal.sample(bqm).first.sample["x"])
+    1
     """
 
     def __init__(self, solver: str | type[Solver], **defaults: Any):

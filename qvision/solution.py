@@ -31,6 +31,19 @@ class Solution:
         What each post-processor added, under its name. Post-processors also register
         accessors, so ``solution.posterior`` reads the ``boltzmann`` extra, for example;
         an accessor of a post-processor that did not run raises :class:`MissingExtraError`.
+
+    Examples
+    --------
+    >>> import numpy as np, qvision
+    >>> from qvision.problems import BalancedKMeans
+    >>> problem = BalancedKMeans(np.array([[0.0, 0], [0, 1], [5, 0], [5, 1]]), sizes=(2, 2))
+    >>> solution = qvision.solve(problem, solver="exhaustive")
+    >>> solution.best.labels.tolist(), solution.objective, solution.best_sample.tolist()[:4]
+    ([0, 0, 1, 1], 2.0, [1, 1, 0, 0])
+    >>> solution.posterior  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    qvision.errors.MissingExtraError: ...boltzmann...
     """
 
     problem: Any

@@ -65,6 +65,23 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
     Returns
     -------
     Solution
+
+    Examples
+    --------
+    >>> import numpy as np, qvision
+    >>> from qvision.problems import BalancedKMeans
+    >>> problem = BalancedKMeans(np.array([[0.0, 0], [0, 1], [5, 0], [5, 1]]), sizes=(2, 2))
+    >>> solution = qvision.solve(problem, solver="exhaustive", post="boltzmann")
+    >>> solution.best.labels.tolist(), solution.objective, solution.feasible
+    ([0, 0, 1, 1], 2.0, True)
+    >>> solution.posterior.exact, bool(solution.posterior.probabilities[0] > 0.999)
+    (True, True)
+
+    A bare program solves too (``solution.best`` is then its sample):
+
+    >>> program = qvision.BinaryProgram(["a", "b"], linear=[1.0, -1.0], eq_matrix=[[1, 1]], eq_rhs=[1])
+    >>> qvision.solve(program, solver="exhaustive").best.tolist()
+    [0, 1]
     """
     if not isinstance(problem, (Problem, BinaryProgram)):
         raise ValidationError("problem", f"is {type(problem).__name__}, not a problem",

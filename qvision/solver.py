@@ -107,6 +107,25 @@ class Solver(_Plugin, abc.ABC):
     ``required_modules``, ``extra`` (the pip extra that installs them),
     ``problem_types`` (for ``consumes = "problem"``) and the capabilities, and implement
     :meth:`run` with the declared parameters as keyword-only arguments.
+
+    Examples
+    --------
+    A solver that tries every one-hot assignment of the first equality row (a toy; see
+    :func:`qvision.register_plugin` to put one in the registry):
+
+    >>> import numpy as np, qvision
+    >>> from qvision.params import Int
+    >>> class OneHot(qvision.Solver):
+    ...     name, consumes, summary = "one-hot", "program", "every single 1"
+    ...     parameters = {"repeat": Int(1, low=1, doc="copies of each state")}
+    ...     def run(self, program, *, repeat):
+    ...         states = np.repeat(np.eye(program.num_variables, dtype=np.uint8), repeat, axis=0)
+    ...         return qvision.Result.from_samples(program, states)
+    >>> program = qvision.BinaryProgram(["a", "b"], linear=[1.0, -1.0], eq_matrix=[[1, 1]], eq_rhs=[1])
+    >>> OneHot.resolve_parameters({})
+    {'repeat': 1}
+    >>> OneHot().run(program, repeat=1).objectives.tolist()
+    [1.0, -1.0]
     """
 
     category = "solver"
@@ -200,6 +219,24 @@ class PostProcessor(_Plugin, abc.ABC):
     a post-processor adds goes into ``solution.extras[name]`` (:meth:`Solution.with_extra`);
     :meth:`accessors` exposes it as attributes of the solution, and :meth:`report` turns it
     into JSON data for the CLI and the bench rows.
+
+    Examples
+    --------
+    >>> import qvision
+    >>> class Distinct(qvision.PostProcessor):
+    ...     name, summary = "distinct", "how many distinct samples came back"
+    ...     def run(self, solution, resolve):
+    ...         return solution.with_extra(self.name, len({s.tobytes() for s in solution.result.samples}))
+    >>> class Plugin:
+    ...     @qvision.hookimpl
+    ...     def register_postprocessors(self, register):
+    ...         register(Distinct)
+    >>> plugin = Plugin()
+    >>> qvision.register_plugin(plugin, "distinct-plugin")
+    >>> program = qvision.BinaryProgram(["a", "b"], linear=[1.0, -1.0], eq_matrix=[[1, 1]], eq_rhs=[1])
+    >>> qvision.solve(program, solver="exhaustive", post="distinct").distinct  # all 4 states
+    4
+    >>> qvision.unregister_plugin(plugin)
     """
 
     category = "post-processor"
