@@ -150,8 +150,11 @@ class Registry:
     """A pluggy manager with the ``qvision`` entry points, and the checked tables of what
     its plugins register (solvers, post-processors, problem kinds, solution accessors).
 
-    Nothing is loaded until something is asked for: the entry points on the first use of
-    :attr:`manager`, each table on its first lookup.
+    Nothing is loaded until something is asked for: a lookup by name before anything else
+    loads only the entry point of that name (built-in solver and post-processor plugins are
+    named as what they register), every entry point is loaded on the first use of
+    :attr:`manager` (a listing, a hook, a name no entry point carries), and each table on
+    its first lookup.
     """
 
     def __init__(self, group: str = ENTRY_POINT_GROUP):
@@ -161,6 +164,7 @@ class Registry:
         self.rejections: dict[str, dict[str, str]] = {}  # hook -> class -> why
         self._tables: dict[str, dict[str, type]] = {}
         self._accessors: dict[str, tuple[str, Callable]] | None = None
+        self._alone: dict[tuple[str, str], type | None] = {}  # lookups served by one entry point
 
     # ------------------------------------------------------------ plugins
     @property
@@ -237,6 +241,7 @@ class Registry:
         self._tables.clear()
         self._accessors = None
         self.rejections.clear()
+        self._alone.clear()
 
     def implementations(self, hook_name: str) -> Iterator[tuple[str, Callable]]:
         """``(plugin name, function)`` for every implementation of a hook, in registration
@@ -290,8 +295,45 @@ class Registry:
         broken = sorted(self.load_errors)
         return f"Skipped plugins (see qvision.registry.plugin_errors()): {', '.join(broken)}." if broken else ""
 
+    def _from_its_entry_point(self, hook_name: str, name: str) -> type | None:
+        """Before the entry points are loaded: the class ``name`` from the entry point of
+        that name alone, checked by the same contract as the tables; ``None`` where there
+        is no such entry point, it fails, or it does not register ``name`` (the full load
+        then finds it, or says why not)."""
+        key = (hook_name, name)
+        if key not in self._alone:
+            self._alone[key] = None
+            points = [p for p in importlib.metadata.entry_points(group=self.group) if p.name == name]
+            try:
+                plugin = points[0].load() if len(points) == 1 else None
+            except Exception:  # noqa: BLE001 - the full load records why
+                plugin = None
+            manager = pluggy.PluginManager("qvision")
+            manager.add_hookspecs(hookspecs)
+            if plugin is not None and _register_checked(manager, plugin, name) is None:
+                found: list[type] = []
+
+                def register(cls) -> None:
+                    try:
+                        if _CHECKS[hook_name](cls) == name:
+                            found.append(cls)
+                    except PluginError:
+                        pass  # the full load reports the rejection
+
+                try:
+                    for implementation in getattr(manager.hook, hook_name).get_hookimpls():
+                        implementation.function(register=register)
+                except Exception:  # noqa: BLE001 - the full load records why
+                    found.clear()
+                self._alone[key] = found[0] if len(found) == 1 else None
+        return self._alone[key]
+
     def lookup(self, hook_name: str, what: str, name: str, error=None) -> type:
         """The class registered as ``name``, or the error that says why there is none."""
+        if self._manager is None:
+            alone = self._from_its_entry_point(hook_name, name)
+            if alone is not None:
+                return alone
         table = self.table(hook_name)
         if name in table:
             return table[name]

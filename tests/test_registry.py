@@ -247,3 +247,27 @@ def test_listing_solvers_loads_neither_dimod_nor_scipy():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[]"
+
+
+def test_a_lookup_by_name_loads_only_the_entry_point_of_that_name():
+    """Before anything lists or hooks, ``get_solver("exhaustive")`` imports the exhaustive
+    plugin alone and gives the class the full registry holds; a name no entry point carries
+    loads them all, and a misspelt one still gets its suggestion."""
+    code = ("import sys, qvision\n"
+            "alone = qvision.get_solver('exhaustive'), qvision.get_postprocessor('boltzmann')\n"
+            "loaded = sorted(m for m in sys.modules if m.startswith(('qvision.plugins.', 'qvision.problems.')))\n"
+            "full = qvision.solvers() and (qvision.registry.current_registry().table('register_solvers')['exhaustive'],\n"
+            "       qvision.registry.current_registry().table('register_postprocessors')['boltzmann'])\n"
+            "print(loaded, alone == full)\n"
+            "from qvision.registry import Registry, use_registry\n"
+            "with use_registry(Registry()) as fresh:\n"
+            "    cls = qvision.get_solver('balanced-kmeans')\n"
+            "    print(cls.name, fresh._manager is not None)\n"
+            "    try:\n"
+            "        qvision.get_solver('exhaustiv')\n"
+            "    except qvision.UnknownSolverError as error:\n"
+            "        print('exhaustive' in str(error))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split("\n")[:3] == [
+        "['qvision.plugins.boltzmann', 'qvision.plugins.exhaustive'] True", "balanced-kmeans True", "True"]
