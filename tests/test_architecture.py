@@ -122,7 +122,7 @@ LAYERS = [
     {"evaluation", "penalties"},
     {"conversions"},
     {"program"},
-    {"builder", "result", "slack", "interchange"},
+    {"builder", "chain", "result", "slack", "interchange"},
     {"problem", "solver", "solution", "multipliers"},
     {"registry"},
     {"annealing", "miqp", "dimod_adapter", "loading", "solver_call"},

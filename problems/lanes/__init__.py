@@ -17,14 +17,14 @@ _HOMES = {
     "LaneMap": "lanemap", "read_map": "lanemap", "write_map": "lanemap",
     "LaneAssignment": "model", "LanePath": "model", "transition_matrix": "model",
     "plot_annotations": "plot",
-    "ViterbiSolver": "decoding", "best_paths": "decoding", "forward_backward": "decoding",
+    "best_paths": "decoding", "forward_backward": "decoding",
     "log_partition": "decoding", "viterbi": "decoding",
 }
 
 
 __all__ = ["LaneMap", "read_map", "write_map", "UrbanMap", "urban_map", "Trajectory", "drive",
            "drive_many", "ACTIONS", "LaneAssignment", "LanePath", "transition_matrix", "viterbi",
-           "best_paths", "forward_backward", "log_partition", "ViterbiSolver", "Annotation",
+           "best_paths", "forward_backward", "log_partition", "Annotation",
            "extract_actions", "ordered_sequence", "likely_sequences", "block_sequences",
            "action_probabilities", "path_posterior", "Annotated", "annotate_one", "annotate_all",
            "action_metrics", "read_trajectories", "write_trajectories", "plot_annotations"]

@@ -27,11 +27,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from qvision.budget import ProblemSize
-from qvision.builder import ProgramBuilder
+from qvision.chain import Chain, consecutive_pairs
 from qvision.errors import ValidationError
 from qvision.problem import Problem
 from qvision.program import BinaryProgram
-from qvision.spaces import OneHotProduct
 from qvision.validate import whole_number
 
 from .defaults import MAX_STEPS
@@ -173,19 +172,18 @@ class LaneAssignment(Problem):
         self.lateral = lateral[self.step, self.segment]  # signed offset from each candidate's centre line
         self.emission_constant = math.log(self.sigma * math.sqrt(2 * math.pi))
         self.unary = d ** 2 / (2 * self.sigma ** 2) + self.emission_constant
-        self.pair_a, self.pair_b = self._chain_pairs()
+        self.pair_a, self.pair_b = consecutive_pairs(self.counts)
         weight = (np.asarray(self.transitions[self.segment[self.pair_a], self.segment[self.pair_b]]).ravel()
                   if len(self.pair_a) else np.zeros(0))  # one sample: no transitions
         self.pair_cost = -np.log(np.where(weight > 0, weight, self.alpha))
+        self._chain: Chain | None = None
 
-    def _chain_pairs(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every (candidate at t, candidate at t+1), vectorised."""
-        k_now, k_next = self.counts[:-1], self.counts[1:]
-        sizes = k_now * k_next
-        step = np.repeat(np.arange(len(sizes)), sizes)
-        within = np.arange(sizes.sum()) - np.repeat(np.cumsum(sizes) - sizes, sizes)
-        return (self.offsets[step] + within // k_next[step],
-                self.offsets[step + 1] + within % k_next[step])
+    def chain(self) -> Chain:
+        """The HMM as a :class:`qvision.chain.Chain` over the program's variables (what the
+        ``viterbi`` solver and :mod:`.decoding` read)."""
+        if self._chain is None:
+            self._chain = Chain(self.offsets, self.unary, self.pair_cost)
+        return self._chain
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -203,16 +201,9 @@ class LaneAssignment(Problem):
 
     # ------------------------------------------------------------------ program
     def compile(self) -> BinaryProgram:
-        n = self.num_variables
-        quadratic = sp.csr_matrix((self.pair_cost, (self.pair_a, self.pair_b)), shape=(n, n))
-        rows = sp.csr_matrix((np.ones(n), (self.step, np.arange(n))), shape=(self.num_steps, n))
         labels = [(int(t), self.lane_map.ids[s]) for t, s in zip(self.step, self.segment)]
-        return (ProgramBuilder(labels)
-                .objective(quadratic, self.unary)
-                .equal(rows, 1, names="step")
-                .enumerable(OneHotProduct(self.offsets))
-                .hints(feasible_point=self.encode(self._nearest()), energy_resolution=ENERGY_RESOLUTION)
-                .build())
+        return self.chain().program(labels, feasible_choice=self._nearest(),
+                                    energy_resolution=ENERGY_RESOLUTION)
 
     def _nearest(self) -> np.ndarray:
         """Per step, the candidate (local index) with the lowest unary cost."""

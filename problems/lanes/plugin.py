@@ -13,7 +13,6 @@ from qvision.cli import int_at_least, number_at_least
 from qvision.files import Output, check_outputs, staged_folder
 from qvision.hookspecs import hookimpl
 
-from .decoding import ViterbiSolver
 from .defaults import MAX_BLOCKS, MAX_PATHS, MAX_SAMPLES, MAX_STEPS, MAX_TRAJECTORIES
 
 PLOTTED_TRAJECTORIES = 50  # trajectories drawn by annotate --plot
@@ -24,11 +23,6 @@ def register_problems(register):
     from .model import LaneAssignment  # here, not above: `qvision --help` stays light
 
     register(LaneAssignment)
-
-
-@hookimpl
-def register_solvers(register):
-    register(ViterbiSolver)
 
 
 def _generate(args) -> int:

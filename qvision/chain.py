@@ -1,0 +1,257 @@
+"""Chain-structured choices: one candidate per step, a cost per candidate and per pair of
+candidates at consecutive steps (an HMM's negative log-likelihood, a decoder's lattice).
+
+A :class:`Chain` is data. It compiles to a :class:`~qvision.BinaryProgram` (one-hot rows
+per step, the transition costs as couplings between consecutive steps) that every
+qvision solver takes, and it is decoded exactly by dynamic programming here: the best
+path (Viterbi), the N best paths (list Viterbi), and forward–backward marginals with the
+partition function. Each step is one numpy operation over the ``K_t × K_{t+1}`` block, so
+a chain costs ``O(Σ K_t K_{t+1})``; the loop is over steps, not over states.
+
+>>> chain = Chain.from_blocks([[0.0, 1.0], [1.0, 0.0], [0.0, 2.0]],
+...                           [[[0.0, 3.0], [3.0, 0.0]], [[0.0, 3.0], [3.0, 0.0]]])
+>>> choice, cost = chain.viterbi()
+>>> choice.tolist(), cost
+([0, 0, 0], 1.0)
+>>> program = chain.program()
+>>> float(program.objective(chain.encode(choice))[0])
+1.0
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .builder import ProgramBuilder
+from .errors import ValidationError
+from .lazy import lazy_module
+from .program import BinaryProgram
+from .spaces import OneHotProduct
+
+sp = lazy_module("scipy.sparse")
+special = lazy_module("scipy.special")
+
+__all__ = ["Chain", "consecutive_pairs"]
+
+
+def consecutive_pairs(counts) -> tuple[np.ndarray, np.ndarray]:
+    """Every (candidate at ``t``, candidate at ``t + 1``) as global indices, each step's
+    ``K_t × K_{t+1}`` block row-major: the order of :attr:`Chain.pair_cost`."""
+    k = np.asarray(counts, dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(k)])
+    k_now, k_next = k[:-1], k[1:]
+    sizes = k_now * k_next
+    step = np.repeat(np.arange(len(sizes)), sizes)
+    within = np.arange(sizes.sum()) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    return offsets[step] + within // k_next[step], offsets[step + 1] + within % k_next[step]
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """Candidates per step and their costs.
+
+    Attributes
+    ----------
+    offsets : (T + 1,) int array
+        Step ``t`` holds the candidates ``offsets[t]:offsets[t + 1]`` (at least one each).
+    unary : (N,) array
+        The cost of each candidate.
+    pair_cost : (Σ K_t K_{t+1},) array
+        The transition costs, step after step, each ``K_t × K_{t+1}`` block row-major
+        (``+inf`` forbids a transition).
+
+    Examples
+    --------
+    Two steps of two candidates; switching costs 2:
+
+    >>> chain = Chain.from_blocks([[0.0, 0.5], [1.0, 0.0]], [[[0.0, 2.0], [2.0, 0.0]]])
+    >>> chain.best_paths(2)[1].tolist()  # stay on 0 (1.0), stay on 1 (0.5), ...
+    [0.5, 1.0]
+    >>> [m.round(3).tolist() for m in chain.marginals()[0]]
+    [[0.441, 0.559], [0.349, 0.651]]
+    """
+
+    offsets: np.ndarray
+    unary: np.ndarray
+    pair_cost: np.ndarray
+
+    def __post_init__(self):
+        offsets = np.asarray(self.offsets, dtype=np.int64)
+        counts = np.diff(offsets)
+        if offsets.ndim != 1 or len(offsets) < 2 or offsets[0] != 0 or (counts < 1).any():
+            raise ValidationError("offsets", "do not give every step at least one candidate",
+                                  "give offsets 0 = o_0 < o_1 < ... < o_T")
+        unary = np.asarray(self.unary, dtype=np.float64)
+        pair_cost = np.asarray(self.pair_cost, dtype=np.float64)
+        if unary.shape != (offsets[-1],) or not np.all(np.isfinite(unary)):
+            raise ValidationError("unary", f"has shape {unary.shape} for {offsets[-1]} candidates, "
+                                  "or a NaN or infinite cost", "give one finite cost per candidate")
+        if pair_cost.shape != (int((counts[:-1] * counts[1:]).sum()),) or np.isnan(pair_cost).any() \
+                or (pair_cost == -np.inf).any():
+            raise ValidationError("pair_cost", f"has shape {pair_cost.shape}, or a NaN or -inf cost",
+                                  "give every K_t x K_t+1 block of transition costs (inf forbids one)")
+        object.__setattr__(self, "offsets", offsets)
+        object.__setattr__(self, "unary", unary)
+        object.__setattr__(self, "pair_cost", pair_cost)
+
+    @classmethod
+    def from_blocks(cls, unary: Sequence, transitions: Sequence) -> "Chain":
+        """A chain from per-step unary vectors and the ``T − 1`` transition matrices."""
+        unary = [np.asarray(u, dtype=np.float64).reshape(-1) for u in unary]
+        transitions = [np.asarray(m, dtype=np.float64) for m in transitions]
+        if len(transitions) != max(len(unary) - 1, 0) or any(
+                m.shape != (len(a), len(b)) for m, a, b in zip(transitions, unary, unary[1:])):
+            raise ValidationError("transitions", "do not give one K_t x K_t+1 matrix between "
+                                  "consecutive steps", "give T - 1 matrices shaped by the steps' candidates")
+        offsets = np.concatenate([[0], np.cumsum([len(u) for u in unary])])
+        pairs = np.concatenate([m.ravel() for m in transitions]) if transitions else np.zeros(0)
+        return cls(offsets, np.concatenate(unary) if unary else np.zeros(0), pairs)
+
+    # ------------------------------------------------------------------ shape
+    @property
+    def counts(self) -> np.ndarray:
+        """Candidates per step, ``(T,)``."""
+        return np.diff(self.offsets)
+
+    @property
+    def num_steps(self) -> int:
+        return len(self.offsets) - 1
+
+    def pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(a, b)``: the global candidate indices of every transition, in ``pair_cost`` order."""
+        return consecutive_pairs(self.counts)
+
+    def blocks(self, scale: float = 1.0) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Per step the unary costs and the transition block to the next step, over ``scale``."""
+        o, k = self.offsets, self.counts
+        start = np.concatenate([[0], np.cumsum(k[:-1] * k[1:])])
+        unary = [self.unary[o[t]:o[t + 1]] / scale for t in range(self.num_steps)]
+        block = [self.pair_cost[start[t]:start[t + 1]].reshape(k[t], k[t + 1]) / scale
+                 for t in range(self.num_steps - 1)]
+        return unary, block
+
+    # ------------------------------------------------------------------ samples
+    def encode(self, choice) -> np.ndarray:
+        """0/1 samples from per-step candidate choices (local indices, ``(T,)`` or ``(m, T)``)."""
+        single = np.ndim(choice) == 1
+        choice = np.atleast_2d(np.asarray(choice, dtype=np.int64))
+        if choice.shape[1] != self.num_steps or (choice < 0).any() or (choice >= self.counts).any():
+            raise ValidationError("choice", f"has shape {choice.shape} or a choice outside a step's candidates",
+                                  "give one candidate index in 0..counts[t]-1 per step")
+        z = np.zeros((len(choice), self.offsets[-1]), dtype=np.uint8)
+        z[np.arange(len(choice))[:, None], self.offsets[:-1] + choice] = 1
+        return z[0] if single else z
+
+    def decode(self, sample) -> np.ndarray:
+        """Per-step local choices of a one-hot sample (``-1`` where a step is not one-hot)."""
+        z = np.asarray(sample).reshape(-1)
+        on = np.add.reduceat(z, self.offsets[:-1])
+        first = np.maximum.reduceat(z * (np.arange(len(z)) + 1), self.offsets[:-1]) - 1 - self.offsets[:-1]
+        return np.where(on == 1, first, -1)
+
+    def cost(self, choice) -> np.ndarray:
+        """The cost of each path (``(m,)`` for ``(m, T)`` choices), evaluated on the chain."""
+        choice = np.atleast_2d(np.asarray(choice, dtype=np.int64))
+        k = self.counts
+        total = self.unary[self.offsets[:-1] + choice].sum(axis=1)
+        if self.num_steps > 1:
+            start = np.concatenate([[0], np.cumsum(k[:-1] * k[1:])])[:-1]
+            total = total + self.pair_cost[start + choice[:, :-1] * k[1:] + choice[:, 1:]].sum(axis=1)
+        return total
+
+    def program(self, labels: Sequence[Hashable] | None = None, *, feasible_choice=None,
+                energy_resolution: float | None = None) -> BinaryProgram:
+        """One-hot rows per step, unary costs as the linear term and transition costs as
+        couplings between consecutive steps; a forbidden (``inf``) transition becomes an
+        exclusion. ``feasible_choice`` is the program's feasible point (default: the
+        cheapest candidate of every step, or the best path where that one takes a
+        forbidden transition)."""
+        n = int(self.offsets[-1])
+        a, b = self.pairs()
+        allowed = np.isfinite(self.pair_cost)
+        quadratic = sp.csr_matrix((self.pair_cost[allowed], (a[allowed], b[allowed])), shape=(n, n))
+        step = np.repeat(np.arange(self.num_steps), self.counts)
+        rows = sp.csr_matrix((np.ones(n), (step, np.arange(n))), shape=(self.num_steps, n))
+        builder = (ProgramBuilder(range(n) if labels is None else labels)
+                   .objective(quadratic, self.unary).equal(rows, 1, names="step")
+                   .exclude(np.column_stack([a[~allowed], b[~allowed]])).enumerable(OneHotProduct(self.offsets)))
+        if feasible_choice is None:
+            feasible_choice = np.array([int(np.argmin(u)) for u in self.blocks()[0]], dtype=np.int64)
+            if not np.isfinite(self.cost(feasible_choice)[0]):
+                feasible_choice = self.viterbi()[0]
+        return builder.hints(feasible_point=self.encode(feasible_choice),
+                             energy_resolution=energy_resolution).build()
+
+    # ------------------------------------------------------------------ exact inference
+    def best_paths(self, count: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """The ``count`` lowest-cost paths (list Viterbi): choices ``(m, T)`` and costs
+        ``(m,)``, best first; ``m < count`` when fewer allowed paths exist."""
+        unary, block = self.blocks()
+        n = int(count)
+        cost = np.full((len(unary[0]), n), np.inf)
+        cost[:, 0] = unary[0]
+        back_state, back_rank = [], []
+        for t, trans in enumerate(block):
+            k_now, k_next = trans.shape
+            total = (cost[:, :, None] + trans[:, None, :]).reshape(k_now * n, k_next)
+            keep = min(n, k_now * n)
+            order = np.argsort(total, axis=0, kind="stable")[:keep]
+            best = np.take_along_axis(total, order, axis=0)
+            cost = np.full((k_next, n), np.inf)
+            cost[:, :keep] = best.T + unary[t + 1][:, None]
+            state = np.zeros((k_next, n), dtype=np.int64)
+            rank = np.zeros((k_next, n), dtype=np.int64)
+            state[:, :keep], rank[:, :keep] = (order // n).T, (order % n).T
+            back_state.append(state)
+            back_rank.append(rank)
+        flat = cost.ravel()
+        finite = np.flatnonzero(np.isfinite(flat))
+        ends = finite[np.argsort(flat[finite], kind="stable")][:n]
+        choice = np.zeros((len(ends), self.num_steps), dtype=np.int64)
+        state, rank = ends // n, ends % n
+        for t in range(self.num_steps - 1, -1, -1):
+            choice[:, t] = state
+            if t:
+                state, rank = back_state[t - 1][state, rank], back_rank[t - 1][state, rank]
+        return choice, flat[ends]
+
+    def viterbi(self) -> tuple[np.ndarray, float]:
+        """The lowest-cost path (local choices ``(T,)``) and its cost."""
+        unary, block = self.blocks()
+        cost, back = unary[0], []
+        for t, trans in enumerate(block):
+            total = cost[:, None] + trans
+            best = total.argmin(axis=0)
+            back.append(best)
+            cost = total[best, np.arange(len(best))] + unary[t + 1]
+        if not np.isfinite(cost.min()):
+            raise ValidationError("pair_cost", "forbids every path", "allow at least one transition chain")
+        choice = np.zeros(self.num_steps, dtype=np.int64)
+        choice[-1] = int(np.argmin(cost))
+        for t in range(self.num_steps - 2, -1, -1):
+            choice[t] = back[t][choice[t + 1]]
+        return choice, float(cost.min())
+
+    def _forward(self, unary, block) -> list[np.ndarray]:
+        alpha = [-unary[0]]
+        for t, trans in enumerate(block):
+            alpha.append(special.logsumexp(alpha[-1][:, None] - trans, axis=0) - unary[t + 1])
+        return alpha
+
+    def log_partition(self, temperature: float = 1.0) -> float:
+        """``log Σ_paths exp(−cost / T)`` by the forward algorithm."""
+        return float(special.logsumexp(self._forward(*self.blocks(temperature))[-1]))
+
+    def marginals(self, temperature: float = 1.0) -> tuple[list[np.ndarray], float]:
+        """Forward–backward: per step the posterior of every candidate (``(K_t,)`` arrays)
+        and ``log Z``, at temperature ``T`` (1: an HMM's posterior)."""
+        unary, block = self.blocks(temperature)
+        alpha = self._forward(unary, block)
+        beta = [np.zeros(len(unary[-1]))]
+        for t in range(len(block) - 1, -1, -1):
+            beta.insert(0, special.logsumexp(-block[t] + (beta[0] - unary[t + 1])[None, :], axis=1))
+        log_z = float(special.logsumexp(alpha[-1]))
+        return [np.exp(a + b - log_z) for a, b in zip(alpha, beta)], log_z

@@ -1,0 +1,113 @@
+"""qvision.chain: dynamic programming checked against enumerating every path, and the
+compiled program against the chain's own costs; the viterbi solver on any chain problem."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+import qvision
+from qvision.chain import Chain
+
+
+def _random_chain(rng, steps=5, forbid=0.2):
+    counts = rng.integers(1, 4, size=steps)
+    unary = [rng.normal(size=k) for k in counts]
+    blocks = []
+    for a, b in zip(counts, counts[1:]):
+        m = rng.exponential(size=(a, b))
+        m[rng.random((a, b)) < forbid] = np.inf
+        m[0, 0] = rng.exponential()  # one allowed path through the first candidates
+        blocks.append(m)
+    return Chain.from_blocks(unary, blocks)
+
+
+def _all_paths(chain):
+    paths = np.array(list(itertools.product(*[range(k) for k in chain.counts])))
+    return paths, chain.cost(paths)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_dynamic_programming_agrees_with_every_path(seed):
+    chain = _random_chain(np.random.default_rng(seed))
+    paths, costs = _all_paths(chain)
+    finite = np.isfinite(costs)
+    choice, cost = chain.viterbi()
+    assert cost == pytest.approx(costs.min()) and chain.cost(choice)[0] == pytest.approx(cost)
+    ranked, ranked_costs = chain.best_paths(6)
+    np.testing.assert_allclose(ranked_costs, np.sort(costs[finite])[:6])
+    np.testing.assert_allclose(chain.cost(ranked), ranked_costs)
+    for temperature in (1.0, 0.3):
+        weights = np.exp(-costs[finite] / temperature)
+        assert chain.log_partition(temperature) == pytest.approx(np.log(weights.sum()))
+        marginals, log_z = chain.marginals(temperature)
+        for t, gamma in enumerate(marginals):
+            by_candidate = np.bincount(paths[finite, t], weights=weights, minlength=chain.counts[t])
+            np.testing.assert_allclose(gamma, by_candidate / weights.sum(), atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_program_scores_paths_as_the_chain_and_forbids_what_it_forbids(seed):
+    chain = _random_chain(np.random.default_rng(10 + seed))
+    program = chain.program()
+    paths, costs = _all_paths(chain)
+    z = chain.encode(paths)
+    feasible = program.is_feasible(z)
+    np.testing.assert_array_equal(feasible, np.isfinite(costs))
+    np.testing.assert_allclose(program.objective(z[feasible]), costs[feasible])
+    np.testing.assert_array_equal(chain.decode(z[0]), paths[0])
+    assert program.is_feasible(program.feasible_point)[0]
+    solution = qvision.solve(program, solver="exhaustive")
+    assert solution.objective == pytest.approx(chain.viterbi()[1])
+
+
+class _ToyChainProblem(qvision.Problem):
+    kind = "toy-chain"
+
+    def __init__(self, chain):
+        self._chain = chain
+
+    def chain(self):
+        return self._chain
+
+    def compile(self):
+        return self._chain.program()
+
+    def decode(self, sample):
+        return self._chain.decode(sample)
+
+    def to_dict(self):
+        return {}
+
+    @classmethod
+    def from_dict(cls, data):
+        raise NotImplementedError
+
+
+def test_the_viterbi_solver_takes_any_chain_problem_and_gives_its_exact_posterior():
+    chain = _random_chain(np.random.default_rng(3), steps=4, forbid=0.0)
+    problem = _ToyChainProblem(chain)
+    fast = qvision.solve(problem, solver="viterbi", paths=3)
+    assert fast.best.tolist() == chain.viterbi()[0].tolist()
+    np.testing.assert_allclose(fast.result.info["path_costs"], chain.best_paths(3)[1])
+    z = fast.result.partition.log_partition(1.0)
+    assert z == pytest.approx(chain.log_partition(1.0))
+    with pytest.raises(qvision.UnsupportedProblemError, match="chain-structured"):
+        qvision.solve(qvision.BinaryProgram(["a"], linear=[1.0]), solver="viterbi")
+
+
+@pytest.mark.parametrize("blocks, field", [
+    (([[0.0], [np.nan]], [[[1.0]]]), "unary"),
+    (([[0.0], [1.0]], [[[1.0, 2.0]]]), "transitions"),
+    (([[0.0], [1.0]], [[[-np.inf]]]), "pair_cost"),
+    (([[0.0], []], [np.zeros((1, 0))]), "offsets"),
+])
+def test_bad_chains_name_their_field(blocks, field):
+    with pytest.raises(qvision.ValidationError, match=field):
+        Chain.from_blocks(*blocks)
+
+
+def test_a_chain_that_forbids_every_path_says_so():
+    chain = Chain.from_blocks([[0.0], [0.0]], [[[np.inf]]])
+    with pytest.raises(qvision.ValidationError, match="forbids every path"):
+        chain.viterbi()
