@@ -2,8 +2,8 @@
 candidates at consecutive steps (an HMM's negative log-likelihood, a decoder's lattice).
 
 A :class:`Chain` is data. It compiles to a :class:`~qvision.BinaryProgram` (one-hot rows
-per step, the transition costs as couplings between consecutive steps) that every
-qvision solver takes, and it is decoded exactly by dynamic programming here: the best
+per step, the transition costs as couplings between consecutive steps, a forbidden
+transition as a cost no optimum pays) that every qvision solver takes, and it is decoded exactly by dynamic programming here: the best
 path (Viterbi), the N best paths (list Viterbi), and forward–backward marginals with the
 partition function. Each step is one numpy operation over the ``K_t × K_{t+1}`` block, so
 a chain costs ``O(Σ K_t K_{t+1})``; the loop is over steps, not over states.
@@ -32,9 +32,17 @@ from .program import BinaryProgram
 from .spaces import OneHotProduct
 
 sp = lazy_module("scipy.sparse")
-special = lazy_module("scipy.special")
 
 __all__ = ["Chain", "consecutive_pairs"]
+
+
+def _logsumexp(x: np.ndarray, axis: int) -> np.ndarray:
+    """``log Σ exp(x)`` along ``axis`` (−inf where every term is): scipy's, without the
+    per-call overhead that dominates on a chain's small blocks."""
+    top = np.max(x, axis=axis, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        return np.log(np.exp(x - top).sum(axis=axis)) + np.squeeze(top, axis=axis)
 
 
 def consecutive_pairs(counts) -> tuple[np.ndarray, np.ndarray]:
@@ -162,28 +170,53 @@ class Chain:
             total = total + self.pair_cost[start + choice[:, :-1] * k[1:] + choice[:, 1:]].sum(axis=1)
         return total
 
+    def forbidden_cost(self) -> float:
+        """A cost ``M`` above what any allowed path can cost over the cheapest path of all:
+        the spread of every step's unary costs and allowed transition costs, plus 20. A
+        path that takes a forbidden transition at cost ``M`` is then worse than every
+        allowed one, and weighs less than ``e^-20`` of the best in a posterior."""
+        unary, block = self.blocks()
+        spread = sum(float(u.max() - u.min()) for u in unary)
+        for b in block:
+            finite = b[np.isfinite(b)]
+            spread += float(finite.max() - finite.min()) if len(finite) else 0.0
+        return spread + 20.0
+
     def program(self, labels: Sequence[Hashable] | None = None, *, feasible_choice=None,
                 energy_resolution: float | None = None) -> BinaryProgram:
         """One-hot rows per step, unary costs as the linear term and transition costs as
-        couplings between consecutive steps; a forbidden (``inf``) transition becomes an
-        exclusion. ``feasible_choice`` is the program's feasible point (default: the
-        cheapest candidate of every step, or the best path where that one takes a
-        forbidden transition)."""
+        couplings between consecutive steps.
+
+        A forbidden transition costs :meth:`forbidden_cost` ``M``, so the optimum never
+        takes one, written sparsely: under the one-hot rows, ``M z_b (1 − Σ_{a allowed}
+        z_a)`` is ``M`` exactly when ``b`` follows a forbidden predecessor, so each
+        candidate that has one gets ``+M`` on itself and ``−M`` on each allowed pair into
+        it (rows of exclusions or slack bits would be dense, and hard for samplers).
+        ``feasible_choice`` is the program's feasible point (default: the cheapest
+        candidate of every step, or the best path where that one takes a forbidden
+        transition)."""
         n = int(self.offsets[-1])
         a, b = self.pairs()
         allowed = np.isfinite(self.pair_cost)
-        quadratic = sp.csr_matrix((self.pair_cost[allowed], (a[allowed], b[allowed])), shape=(n, n))
+        pair_cost, linear = self.pair_cost.copy(), self.unary.copy()
+        blocked = np.zeros(n, dtype=bool)
+        blocked[b[~allowed]] = True
+        if blocked.any():
+            big = self.forbidden_cost()
+            linear[blocked] += big
+            pair_cost[allowed & blocked[b]] -= big
+        quadratic = sp.csr_matrix((pair_cost[allowed], (a[allowed], b[allowed])), shape=(n, n))
         step = np.repeat(np.arange(self.num_steps), self.counts)
         rows = sp.csr_matrix((np.ones(n), (step, np.arange(n))), shape=(self.num_steps, n))
-        builder = (ProgramBuilder(range(n) if labels is None else labels)
-                   .objective(quadratic, self.unary).equal(rows, 1, names="step")
-                   .exclude(np.column_stack([a[~allowed], b[~allowed]])).enumerable(OneHotProduct(self.offsets)))
         if feasible_choice is None:
             feasible_choice = np.array([int(np.argmin(u)) for u in self.blocks()[0]], dtype=np.int64)
             if not np.isfinite(self.cost(feasible_choice)[0]):
                 feasible_choice = self.viterbi()[0]
-        return builder.hints(feasible_point=self.encode(feasible_choice),
-                             energy_resolution=energy_resolution).build()
+        return (ProgramBuilder(range(n) if labels is None else labels)
+                .objective(quadratic, linear).equal(rows, 1, names="step")
+                .enumerable(OneHotProduct(self.offsets))
+                .hints(feasible_point=self.encode(feasible_choice), energy_resolution=energy_resolution)
+                .build())
 
     # ------------------------------------------------------------------ exact inference
     def best_paths(self, count: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -238,12 +271,12 @@ class Chain:
     def _forward(self, unary, block) -> list[np.ndarray]:
         alpha = [-unary[0]]
         for t, trans in enumerate(block):
-            alpha.append(special.logsumexp(alpha[-1][:, None] - trans, axis=0) - unary[t + 1])
+            alpha.append(_logsumexp(alpha[-1][:, None] - trans, axis=0) - unary[t + 1])
         return alpha
 
     def log_partition(self, temperature: float = 1.0) -> float:
         """``log Σ_paths exp(−cost / T)`` by the forward algorithm."""
-        return float(special.logsumexp(self._forward(*self.blocks(temperature))[-1]))
+        return float(_logsumexp(self._forward(*self.blocks(temperature))[-1], axis=0))
 
     def marginals(self, temperature: float = 1.0) -> tuple[list[np.ndarray], float]:
         """Forward–backward: per step the posterior of every candidate (``(K_t,)`` arrays)
@@ -252,6 +285,6 @@ class Chain:
         alpha = self._forward(unary, block)
         beta = [np.zeros(len(unary[-1]))]
         for t in range(len(block) - 1, -1, -1):
-            beta.insert(0, special.logsumexp(-block[t] + (beta[0] - unary[t + 1])[None, :], axis=1))
-        log_z = float(special.logsumexp(alpha[-1]))
+            beta.insert(0, _logsumexp(-block[t] + (beta[0] - unary[t + 1])[None, :], axis=1))
+        log_z = float(_logsumexp(alpha[-1], axis=0))
         return [np.exp(a + b - log_z) for a, b in zip(alpha, beta)], log_z
