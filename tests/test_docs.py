@@ -30,7 +30,7 @@ def test_the_docs_build_without_a_warning(builder, tmp_path):
 def test_every_family_has_a_tutorial_in_the_docs():
     families = {p.name for p in (DOCS.parent / "problems").iterdir() if (p / "__init__.py").exists()}
     pages = {p.stem for p in (DOCS / "tutorials").glob("*.rst")}
-    named = {"kmeans": "kmeans", "mot": "tracking", "robots": "robots", "lanes": "lanes"}
+    named = {"kmeans": "kmeans", "mot": "tracking", "robots": "robots", "lanes": "lanes", "referee": "referee"}
     assert set(named) == families and set(named.values()) <= pages
     index = (DOCS / "index.rst").read_text()
     assert all(f"tutorials/{page}" in index for page in pages)

@@ -1,0 +1,175 @@
+"""The referee-signal family's plugin: the fusion problem, a known answer, and
+``qvision referee generate | recognise | fuse``."""
+
+from __future__ import annotations
+
+
+import numpy as np
+
+from qvision.cli import int_at_least, number_at_least
+from qvision.hookspecs import hookimpl
+
+DOMAIN_NAMES = ("synthetic", "studio", "game", "real")  # generator.DOMAINS, without importing it
+MAX_REPEATS = 1000
+MAX_ROBOTS = 50
+MAX_SECONDS = 3600.0
+
+
+@hookimpl
+def register_problems(register):
+    from .fusion import RefereeFusion  # here, not above: `qvision --help` stays light
+
+    register(RefereeFusion)
+
+
+def _generate(args) -> int:
+    from qvision.errors import ValidationError
+
+    from .folders import save_samples, save_stream
+
+    if args.stream:
+        if args.domain != "real":
+            raise ValidationError("--domain", "applies to datasets", "leave it out with --stream "
+                                  "(a stream is seen with the real domain's people and detector)")
+        from .streams import generate_stream
+
+        stream = generate_stream(args.seed, robots=args.robots, seconds=args.seconds)
+        save_stream(stream, args.out, force=args.force, seed=args.seed)
+        signals = int((np.diff(np.r_[0, stream.labels]) != 0).sum() // 2)
+        print(f"wrote {args.out}: {stream.labels.size} frames, {stream.num_robots} robots, about {signals} signals")
+        return 0
+    from .generator import generate_domain
+
+    samples = generate_domain(args.domain, seed=args.seed, repeats=args.repeats)
+    save_samples(samples, args.out, force=args.force)
+    print(f"wrote {args.out}: {len(samples)} {args.domain} samples of "
+          f"{len(set(samples.label.tolist()))} classes, {int(samples.hard.sum())} hard views")
+    return 0
+
+
+def _recogniser(path):
+    from .recogniser import load_recogniser, shipped_recogniser
+
+    return shipped_recogniser() if path is None else load_recogniser(path)
+
+
+def _recognise(args) -> int:
+    from .folders import load_samples
+    from .recogniser import accuracy_report
+
+    samples = load_samples(args.folder)
+    probabilities = _recogniser(args.model).predict_samples(samples.keypoints)
+    for name, mask in (("full", np.ones(len(samples), bool)), ("easy", ~samples.hard), ("hard", samples.hard)):
+        if mask.any():
+            report = accuracy_report(probabilities[mask], samples.label[mask])
+            print(f"{name}: {mask.sum()} samples, accuracy {report['accuracy']:.3f}, "
+                  f"gesture {report['gesture']:.3f}, direction {report['direction']:.3f}")
+    return 0
+
+
+def _fuse(args) -> int:
+    import qvision
+    from qvision.errors import ValidationError
+    from qvision.params import parse_assignments
+    from qvision.registry import get_solver
+
+    from .folders import load_stream
+    from .fusion import RefereeFusion, shipped_fusion, signal_accuracy, voted_accuracy
+    from .streams import observe, step_truth
+
+    params = parse_assignments(args.param or [], get_solver(args.solver))
+    stream = load_stream(args.folder)
+    if stream.num_robots < 2:
+        raise ValidationError("stream", f"{args.folder} is seen by {stream.num_robots} robot",
+                              "fusion needs at least 2 robots; `qvision referee recognise` scores one view")
+    evidence = observe(stream, _recogniser(args.model))
+    reliability, settings, _ = shipped_fusion()
+    problem = RefereeFusion(evidence.probabilities, reliability.weights(evidence.viewpoints), settings)
+    solution = qvision.solve(problem, solver=args.solver, **params)
+    truth = step_truth(stream.labels)
+    fused = signal_accuracy(solution.best.labels, truth)
+    single = [signal_accuracy(p.argmax(axis=1), truth) for p in evidence.probabilities]
+    vote = voted_accuracy(evidence.probabilities, truth)
+    print(f"{args.solver}: signals right {fused:.3f} fused, {max(single):.3f} best single robot "
+          f"(robot {int(np.argmax(single))}), {vote:.3f} majority vote; steps right "
+          f"{float((solution.best.labels == truth).mean()):.3f}")
+    return 0
+
+
+_ACTIONS = {"generate": _generate, "recognise": _recognise, "fuse": _fuse}
+
+
+def _referee(args) -> int:
+    return _ACTIONS[args.referee_command](args)
+
+
+@hookimpl
+def register_commands(cli):
+    ref = cli.add_command("referee", _referee, help="referee signals (thesis ch. 3): generate keypoint "
+                          "data, recognise signals, fuse several robots' views")
+    sub = cli.subcommands(ref, "referee_command", tuple(_ACTIONS))
+    gen = sub.add_parser("generate", help="write a dataset of one domain, or a multi-robot stream")
+    gen.add_argument("--out", required=True, help="folder to create")
+    gen.add_argument("--domain", choices=DOMAIN_NAMES, default="real", help="which domain's samples")
+    gen.add_argument("--seed", type=int_at_least(0), default=0)
+    gen.add_argument("--repeats", type=int_at_least(1, MAX_REPEATS, why="each repeat is 14 classes per performer"),
+                     default=2, help="performances of every class per performer")
+    gen.add_argument("--stream", action="store_true", help="a referee stream seen by several robots instead")
+    gen.add_argument("--robots", type=int_at_least(1, MAX_ROBOTS, why="each robot is a full video"), default=5)
+    gen.add_argument("--seconds", type=number_at_least(2.0, high=MAX_SECONDS), default=60.0)
+    gen.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    rec = sub.add_parser("recognise", help="score the recogniser on a dataset folder (full, easy, hard)")
+    rec.add_argument("folder")
+    rec.add_argument("--model", default=None, help="a recogniser file (default: the shipped one)")
+    fuse = sub.add_parser("fuse", help="fuse a stream's robots and score it against its truth")
+    fuse.add_argument("folder")
+    fuse.add_argument("--solver", default="viterbi", help="viterbi (exact, fast) or any qvision solver")
+    fuse.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
+    fuse.add_argument("--model", default=None, help="a recogniser file (default: the shipped one)")
+
+
+def _known_case():
+    """Two robots, three steps, the shortest durations: the optimum by enumerating every
+    label path with the grammar and costs written out here, not by the problem."""
+    import itertools
+
+    from qvision.testing import KnownAnswer
+
+    from .fusion import FusionSettings, RefereeFusion
+    from .signals import DYNAMIC_CLASSES, NUM_CLASSES, POSE_GROUP
+
+    rng = np.random.default_rng(5)
+    p = rng.dirichlet(np.full(NUM_CLASSES, 0.3), size=(2, 3))
+    lam = np.array([0.9, 0.6])
+    s = FusionSettings(min_duration=1, push_duration=1, start=0.3, end=0.4, dynamic_share=0.2)
+    problem = RefereeFusion(p, lam, s)
+
+    def evidence(t, classes):
+        return -sum(np.log(lam[r] * p[r, t, list(classes)].sum() + (1 - lam[r]) * len(classes) / NUM_CLASSES)
+                    for r in range(2))
+
+    states = [("idle", 0)] + [("hold", c) for c in range(1, NUM_CLASSES)] + [("push", c) for c in DYNAMIC_CLASSES]
+
+    def step(a, b):
+        (ka, ca), (kb, cb) = a, b
+        static = (1 - s.dynamic_share) / 11
+        if ka == "idle":
+            return {("idle", 0): -np.log(1 - s.start)}.get(b, -np.log(s.start * static) if kb == "hold"
+                                                        and cb not in DYNAMIC_CLASSES else
+                                                        -np.log(s.start * s.dynamic_share / 2) if kb == "push"
+                                                        else np.inf)
+        if ka == "push":
+            return -np.log(1 - s.end) if b == a else -np.log(s.end) if b == ("hold", ca) else np.inf
+        return -np.log(1 - s.end) if b == a else -np.log(s.end) if b == ("idle", 0) else np.inf
+
+    best = np.inf
+    for path in itertools.product(states, repeat=3):
+        cost = sum(evidence(t, DYNAMIC_CLASSES if k == "push" else POSE_GROUP[c]) for t, (k, c) in enumerate(path))
+        cost += sum(step(a, b) for a, b in zip(path, path[1:]))
+        best = min(best, cost)
+    return KnownAnswer("referee-fusion-2-robots-3-steps", problem, float(best))
+
+
+@hookimpl
+def register_known_answers(register):
+    register(_known_case())
