@@ -2,8 +2,8 @@
 candidates at consecutive steps (an HMM's negative log-likelihood, a decoder's lattice).
 
 A :class:`Chain` is data. It compiles to a :class:`~qvision.BinaryProgram` (one-hot rows
-per step, the transition costs as couplings between consecutive steps, a forbidden
-transition as a cost no optimum pays) that every qvision solver takes, and it is decoded exactly by dynamic programming here: the best
+per step, the transition costs as couplings between consecutive steps, a row per
+candidate that some predecessors may not precede) that every qvision solver takes, and it is decoded exactly by dynamic programming here: the best
 path (Viterbi), the N best paths (list Viterbi), and forward–backward marginals with the
 partition function. Each step is one numpy operation over the ``K_t × K_{t+1}`` block, so
 a chain costs ``O(Σ K_t K_{t+1})``; the loop is over steps, not over states.
@@ -29,7 +29,7 @@ from .builder import ProgramBuilder
 from .errors import ValidationError
 from .lazy import lazy_module
 from .program import BinaryProgram
-from .spaces import OneHotProduct
+from .spaces import ChainPaths, OneHotProduct
 
 sp = lazy_module("scipy.sparse")
 
@@ -170,53 +170,41 @@ class Chain:
             total = total + self.pair_cost[start + choice[:, :-1] * k[1:] + choice[:, 1:]].sum(axis=1)
         return total
 
-    def forbidden_cost(self) -> float:
-        """A cost ``M`` above what any allowed path can cost over the cheapest path of all:
-        the spread of every step's unary costs and allowed transition costs, plus 20. A
-        path that takes a forbidden transition at cost ``M`` is then worse than every
-        allowed one, and weighs less than ``e^-20`` of the best in a posterior."""
-        unary, block = self.blocks()
-        spread = sum(float(u.max() - u.min()) for u in unary)
-        for b in block:
-            finite = b[np.isfinite(b)]
-            spread += float(finite.max() - finite.min()) if len(finite) else 0.0
-        return spread + 20.0
-
     def program(self, labels: Sequence[Hashable] | None = None, *, feasible_choice=None,
                 energy_resolution: float | None = None) -> BinaryProgram:
         """One-hot rows per step, unary costs as the linear term and transition costs as
-        couplings between consecutive steps.
-
-        A forbidden transition costs :meth:`forbidden_cost` ``M``, so the optimum never
-        takes one, written sparsely: under the one-hot rows, ``M z_b (1 − Σ_{a allowed}
-        z_a)`` is ``M`` exactly when ``b`` follows a forbidden predecessor, so each
-        candidate that has one gets ``+M`` on itself and ``−M`` on each allowed pair into
-        it (rows of exclusions or slack bits would be dense, and hard for samplers).
-        ``feasible_choice`` is the program's feasible point (default: the cheapest
-        candidate of every step, or the best path where that one takes a forbidden
-        transition)."""
+        couplings between consecutive steps. A candidate that some predecessors may not
+        precede gets one row ``z_b <= Σ_{a allowed} z_a``: exact under the one-hot rows,
+        one row where pairwise exclusions would need one per forbidden pair, and a row
+        MIQP solvers relax well; samplers get it as exclusions of ``b`` with the step's
+        other candidates (:func:`qvision.slack.with_slack_variables` reads such rows so),
+        not as slack bits. ``feasible_choice`` is the program's feasible point (default:
+        the cheapest candidate of every step, or the best path where that one takes a
+        forbidden transition)."""
         n = int(self.offsets[-1])
         a, b = self.pairs()
         allowed = np.isfinite(self.pair_cost)
-        pair_cost, linear = self.pair_cost.copy(), self.unary.copy()
-        blocked = np.zeros(n, dtype=bool)
-        blocked[b[~allowed]] = True
-        if blocked.any():
-            big = self.forbidden_cost()
-            linear[blocked] += big
-            pair_cost[allowed & blocked[b]] -= big
-        quadratic = sp.csr_matrix((pair_cost[allowed], (a[allowed], b[allowed])), shape=(n, n))
+        quadratic = sp.csr_matrix((self.pair_cost[allowed], (a[allowed], b[allowed])), shape=(n, n))
         step = np.repeat(np.arange(self.num_steps), self.counts)
         rows = sp.csr_matrix((np.ones(n), (step, np.arange(n))), shape=(self.num_steps, n))
+        space = OneHotProduct(self.offsets) if allowed.all() else ChainPaths(self.offsets, allowed)
+        builder = (ProgramBuilder(range(n) if labels is None else labels)
+                   .objective(quadratic, self.unary).equal(rows, 1, names="step").enumerable(space))
+        blocked = np.unique(b[~allowed])  # candidates with a forbidden predecessor
+        if len(blocked):
+            row_of = np.full(n, -1)
+            row_of[blocked] = np.arange(len(blocked))
+            keep = allowed & (row_of[b] >= 0)
+            matrix = sp.csr_matrix((np.concatenate([np.ones(len(blocked)), -np.ones(keep.sum())]),
+                                    (np.concatenate([np.arange(len(blocked)), row_of[b[keep]]]),
+                                     np.concatenate([blocked, a[keep]]))), shape=(len(blocked), n))
+            builder.at_most(matrix, 0, names=[f"enter[{step[c]},{c - self.offsets[step[c]]}]" for c in blocked])
         if feasible_choice is None:
             feasible_choice = np.array([int(np.argmin(u)) for u in self.blocks()[0]], dtype=np.int64)
             if not np.isfinite(self.cost(feasible_choice)[0]):
                 feasible_choice = self.viterbi()[0]
-        return (ProgramBuilder(range(n) if labels is None else labels)
-                .objective(quadratic, linear).equal(rows, 1, names="step")
-                .enumerable(OneHotProduct(self.offsets))
-                .hints(feasible_point=self.encode(feasible_choice), energy_resolution=energy_resolution)
-                .build())
+        return builder.hints(feasible_point=self.encode(feasible_choice),
+                             energy_resolution=energy_resolution).build()
 
     # ------------------------------------------------------------------ exact inference
     def best_paths(self, count: int = 1) -> tuple[np.ndarray, np.ndarray]:

@@ -15,7 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["FeasibleSpace", "product_chunks", "OneHotProduct", "PartialInjections",
+__all__ = ["FeasibleSpace", "product_chunks", "OneHotProduct", "ChainPaths", "PartialInjections",
            "injection_options", "injection_count", "BalancedPartitions"]
 
 
@@ -80,6 +80,57 @@ class OneHotProduct:
             z = np.zeros((len(picks[0]), n), dtype=np.uint8)
             z[np.arange(len(z))[:, None], self.offsets[:-1] + np.column_stack(picks)] = 1
             yield z
+
+
+class ChainPaths:
+    """One variable on in each group of consecutive columns, where the choices of
+    consecutive groups must form an allowed pair (the paths of a chain that forbids some
+    transitions).
+
+    Parameters
+    ----------
+    offsets : (g + 1,) int array
+        As :class:`OneHotProduct`'s.
+    allowed : (Σ K_t K_{t+1},) bool array
+        Whether each transition may be taken, each ``K_t × K_{t+1}`` block row-major.
+
+    Examples
+    --------
+    >>> space = ChainPaths([0, 2, 4], [True, False, True, True])  # 0 -> 1 is forbidden
+    >>> space.count(), next(space.chunks(8)).tolist()
+    (3, [[1, 0, 1, 0], [0, 1, 1, 0], [0, 1, 0, 1]])
+    """
+
+    symmetry = 1
+
+    def __init__(self, offsets, allowed):
+        self.offsets = np.asarray(offsets, dtype=np.int64).reshape(-1)
+        self.sizes = np.diff(self.offsets)
+        allowed = np.asarray(allowed, dtype=bool).reshape(-1)
+        starts = np.concatenate([[0], np.cumsum(self.sizes[:-1] * self.sizes[1:])])
+        self.blocks = [allowed[starts[t]:starts[t + 1]].reshape(self.sizes[t], self.sizes[t + 1])
+                       for t in range(len(self.sizes) - 1)]
+
+    def count(self) -> int:
+        ways = [1] * int(self.sizes[0])  # Python ints: path counts outgrow any float
+        for block in self.blocks:
+            ways = [sum(ways[a] for a in np.flatnonzero(block[:, b])) for b in range(block.shape[1])]
+        return int(sum(ways))
+
+    def chunks(self, chunk_size: int = 1 << 16) -> Iterator[np.ndarray]:
+        n, steps = int(self.offsets[-1]), len(self.sizes)
+        pending = [np.arange(self.sizes[0], dtype=np.int64)[:, None]]  # prefixes, depth first
+        while pending:
+            prefix = pending.pop()
+            t = prefix.shape[1]
+            if t == steps:
+                z = np.zeros((len(prefix), n), dtype=np.uint8)
+                z[np.arange(len(prefix))[:, None], self.offsets[:-1] + prefix] = 1
+                yield z
+                continue
+            rows, following = np.nonzero(self.blocks[t - 1][prefix[:, -1]])
+            grown = np.column_stack([prefix[rows], following])
+            pending += [grown[i:i + chunk_size] for i in range(0, len(grown), chunk_size)][::-1]
 
 
 def injection_options(num_items: int, num_labels: int) -> np.ndarray:

@@ -52,11 +52,10 @@ def test_the_program_scores_paths_as_the_chain_and_forbids_what_it_forbids(seed)
     program = chain.program()
     paths, costs = _all_paths(chain)
     z = chain.encode(paths)
-    assert program.is_feasible(z).all()  # one-hot rows only: a forbidden step is a cost
-    allowed = np.isfinite(costs)
-    np.testing.assert_allclose(program.objective(z[allowed]), costs[allowed])
-    if not allowed.all():
-        assert program.objective(z[~allowed]).min() > costs[allowed].max()
+    feasible = program.is_feasible(z)
+    np.testing.assert_array_equal(feasible, np.isfinite(costs))
+    np.testing.assert_allclose(program.objective(z[feasible]), costs[feasible])
+    assert program.feasible_space.count() == feasible.sum()
     np.testing.assert_array_equal(chain.decode(z[0]), paths[0])
     assert program.is_feasible(program.feasible_point)[0]
     solution = qvision.solve(program, solver="exhaustive")

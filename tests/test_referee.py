@@ -151,6 +151,53 @@ def test_the_qubo_optimum_is_the_viterbi_path_by_scip_on_longer_streams(seed):
     assert miqp.objective == pytest.approx(problem.chain().viterbi()[1], abs=1e-6)
 
 
+def _known_case():
+    """Two robots, three steps, the shortest durations: the optimum by enumerating every
+    label path with the grammar and costs written out here, not by the problem."""
+    import itertools
+
+    from qvision.problems.referee.signals import DYNAMIC_CLASSES, POSE_GROUP
+
+    rng = np.random.default_rng(5)
+    p = rng.dirichlet(np.full(NUM_CLASSES, 0.3), size=(2, 3))
+    lam = np.array([0.9, 0.6])
+    s = FusionSettings(min_duration=1, push_duration=1, start=0.3, end=0.4, dynamic_share=0.2)
+    problem = RefereeFusion(p, lam, s)
+
+    def evidence(t, classes):
+        return -sum(np.log(lam[r] * p[r, t, list(classes)].sum() + (1 - lam[r]) * len(classes) / NUM_CLASSES)
+                    for r in range(2))
+
+    states = [("idle", 0)] + [("hold", c) for c in range(1, NUM_CLASSES)] + [("push", c) for c in DYNAMIC_CLASSES]
+
+    def step(a, b):
+        (ka, ca), (kb, cb) = a, b
+        static = (1 - s.dynamic_share) / 11
+        if ka == "idle":
+            return {("idle", 0): -np.log(1 - s.start)}.get(b, -np.log(s.start * static) if kb == "hold"
+                                                        and cb not in DYNAMIC_CLASSES else
+                                                        -np.log(s.start * s.dynamic_share / 2) if kb == "push"
+                                                        else np.inf)
+        if ka == "push":
+            return -np.log(1 - s.end) if b == a else -np.log(s.end) if b == ("hold", ca) else np.inf
+        return -np.log(1 - s.end) if b == a else -np.log(s.end) if b == ("idle", 0) else np.inf
+
+    best = np.inf
+    for path in itertools.product(states, repeat=3):
+        cost = sum(evidence(t, DYNAMIC_CLASSES if k == "push" else POSE_GROUP[c]) for t, (k, c) in enumerate(path))
+        cost += sum(step(a, b) for a, b in zip(path, path[1:]))
+        best = min(best, cost)
+    return problem, float(best)
+
+
+@pytest.mark.parametrize("solver, params", [("exhaustive", {}), ("viterbi", {}), ("neal", {"seed": 1}),
+                                            ("tabu", {"seed": 1}),
+                                            pytest.param("scip", {}, marks=pytest.mark.needs("pyscipopt"))])
+def test_solvers_find_the_optimum_worked_out_by_enumerating_label_paths(solver, params):
+    problem, best = _known_case()
+    assert qvision.solve(problem, solver=solver, **params).objective == pytest.approx(best, abs=1e-9)
+
+
 def test_boltzmann_after_exhaustive_reproduces_forward_backward():
     rng = np.random.default_rng(7)
     problem = RefereeFusion(_evidence(rng, 2, 3), np.array([0.9, 0.7]), SHORT)
