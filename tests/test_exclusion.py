@@ -175,7 +175,7 @@ def test_cli_names_a_bad_encoding_or_one_the_solver_cannot_take_in_one_line(tmp_
     run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
                                        capture_output=True, text=True)
     assert run("sample", "TUD-Campus", "--out", str(tmp_path / "seq")).returncode == 0
-    for args, message in [(["--encoding", "onehot"], "invalid choice: 'onehot'"),
+    for args, message in [(["--encoding", "onehot"], "'onehot' is not one of 'auto', 'thesis', 'exclusion'"),
                           (["--solver", "feasible-anneal", "--encoding", "exclusion"], "feasible move set")]:
         proc = run("track", str(tmp_path / "seq"), *args)
         assert proc.returncode == 2, proc.stderr
