@@ -198,6 +198,42 @@ def test_solvers_find_the_optimum_worked_out_by_enumerating_label_paths(solver, 
     assert qvision.solve(problem, solver=solver, **params).objective == pytest.approx(best, abs=1e-9)
 
 
+def _stream_evidence(seeds, seconds):
+    """The shipped recogniser's evidence on generated streams (5 robots), with the shipped
+    fusion model: what ``qvision referee fuse`` decodes."""
+    from qvision.problems.referee.fusion import shipped_fusion
+    from qvision.problems.referee.recogniser import shipped_recogniser
+    from qvision.problems.referee.streams import generate_stream, observe
+
+    recogniser = shipped_recogniser()
+    reliability, settings, _ = shipped_fusion()
+    for seed in seeds:
+        evidence = observe(generate_stream(seed, robots=5, seconds=seconds), recogniser)
+        yield RefereeFusion(evidence.probabilities, reliability.weights(evidence.viewpoints), settings)
+
+
+@pytest.mark.needs("torch")
+def test_the_qubo_optimum_is_the_viterbi_path_on_generated_streams_by_enumeration():
+    """60 generated streams, 3 steps each from a random place: every allowed path enumerated."""
+    rng = np.random.default_rng(0)
+    for whole in _stream_evidence(range(700, 760), seconds=6):
+        t = int(rng.integers(0, whole.num_steps - 3))
+        problem = RefereeFusion(whole.probabilities[:, t:t + 3], whole.weights, whole.settings)
+        exact = qvision.solve(problem, solver="exhaustive")
+        assert exact.objective == pytest.approx(problem.chain().viterbi()[1], abs=1e-9)
+        assert exact.result.info["num_feasible"] == problem.compile().feasible_space.count()
+
+
+@pytest.mark.slow
+@pytest.mark.needs("torch", "pyscipopt")
+def test_the_qubo_optimum_is_the_viterbi_path_on_generated_streams_by_scip():
+    """40 more generated streams of 8.5 s (23 steps of 61 states), solved by SCIP."""
+    for problem in _stream_evidence(range(760, 800), seconds=8.5):
+        miqp = qvision.solve(problem, solver="scip")
+        assert miqp.result.info["status"] == "optimal"
+        assert miqp.objective == pytest.approx(problem.chain().viterbi()[1], abs=1e-6)
+
+
 def test_boltzmann_after_exhaustive_reproduces_forward_backward():
     rng = np.random.default_rng(7)
     problem = RefereeFusion(_evidence(rng, 2, 3), np.array([0.9, 0.7]), SHORT)
