@@ -356,8 +356,20 @@ def build_parser() -> tuple[argparse.ArgumentParser, CommandLine]:
             function(cli=cli)
         except PluginError as error:
             warnings.warn(f"qvision: {error}; the command is skipped", stacklevel=2)
+        except Exception as error:  # noqa: BLE001 - a broken plugin must not take --help down
+            reason = f"plugin {plugin!r} failed to add its commands ({type(error).__name__}: {error})"
+            warnings.warn(f"qvision: {reason}; they are skipped", stacklevel=2)
+            for name, owner in cli.owners.items():
+                if owner == plugin:  # what it added before failing says so when run
+                    cli.handlers[name] = _broken_command(reason)
     cli.plugin = "qvision"
     return parser, cli
+
+
+def _broken_command(reason: str) -> Callable[[argparse.Namespace], int]:
+    def handler(args: argparse.Namespace) -> int:
+        raise PluginError(f"{reason}; reinstall or remove that plugin")
+    return handler
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -291,3 +291,37 @@ def test_reliability_is_a_probability_falling_with_what_the_fit_says():
     model = Reliability((2.0, -0.5, 0.0, -3.0))
     w = model.weights(np.array([[1.0, 0.1, 0.0], [6.0, 0.1, 0.0], [1.0, 0.1, 0.5]]))
     assert np.all((w > 0) & (w < 1)) and w[0] > w[1] and w[0] > w[2]
+
+
+def _spoil(folder, how):
+    if how == "short joints":
+        with np.load(folder / "stream.npz") as data:
+            arrays = dict(data)
+        arrays["keypoints"] = arrays["keypoints"][:, :, :5]
+        np.savez(folder / "stream.npz", **arrays)
+    elif how == "not npz":
+        (folder / "stream.npz").write_text("garbage")
+    elif how == "bad meta":
+        (folder / "meta.json").write_text("{")
+    elif how == "no meta":
+        (folder / "meta.json").unlink()
+
+
+@pytest.mark.parametrize("how, extra, message", [
+    ("short joints", [], "(robots, frames, 17, 3)"),
+    ("not npz", [], "cannot be read"),
+    ("bad meta", [], "is not JSON"),
+    ("no meta", [], "has no meta.json"),
+    (None, ["--model", "missing.npz"], "does not exist"),
+    (None, ["--solver", "nael"], "did you mean 'neal'"),
+    (None, ["--solver", "neal", "--param", "num_reads=0"], "num_reads"),
+])
+def test_a_bad_stream_or_option_for_fuse_is_one_line(how, extra, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["referee", "generate", "--stream", "--robots", "2", "--seconds", "4", "--out", "s"]) == 0
+    if how:
+        _spoil(tmp_path / "s", how)
+    capsys.readouterr()
+    assert main(["referee", "fuse", "s", *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and message in err and "Traceback" not in err

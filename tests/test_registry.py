@@ -271,3 +271,26 @@ def test_a_lookup_by_name_loads_only_the_entry_point_of_that_name():
     assert done.returncode == 0, done.stderr
     assert done.stdout.split("\n")[:3] == [
         "['qvision.plugins.boltzmann', 'qvision.plugins.exhaustive'] True", "balanced-kmeans True", "True"]
+
+
+def test_a_plugin_whose_commands_fail_leaves_help_working_and_says_so_when_run(fresh_registry, capsys):
+    """A plugin that clashes with another's flag (argparse raises) or breaks halfway: --help
+    still works, a warning names it, and its half-added command is one line when run."""
+    from qvision.cli import main
+
+    class Broken:
+        @qvision.hookimpl
+        def register_commands(self, cli):
+            half = cli.add_command("half-broken", lambda args: 0, help="added, then the plugin fails")
+            half.add_argument("--x")
+            half.add_argument("--x")  # argparse: conflicting option string
+
+    fresh_registry.register(Broken(), "broken-commands")
+    with pytest.raises(SystemExit) as done:
+        main(["--help"])
+    assert done.value.code == 0
+    out, err = capsys.readouterr()
+    assert "half-broken" in out and "broken-commands" in err and "failed to add its commands" in err
+    assert main(["half-broken"]) == 2
+    errors = [line for line in capsys.readouterr().err.splitlines() if line.startswith("qvision: error:")]
+    assert len(errors) == 1 and "broken-commands" in errors[0] and "reinstall or remove" in errors[0]
