@@ -153,12 +153,23 @@ class Chain:
         z[np.arange(len(choice))[:, None], self.offsets[:-1] + choice] = 1
         return z[0] if single else z
 
-    def decode(self, sample) -> np.ndarray:
-        """Per-step local choices of a one-hot sample (``-1`` where a step is not one-hot)."""
-        z = np.asarray(sample).reshape(-1)
-        on = np.add.reduceat(z, self.offsets[:-1])
-        first = np.maximum.reduceat(z * (np.arange(len(z)) + 1), self.offsets[:-1]) - 1 - self.offsets[:-1]
+    def decode(self, samples) -> np.ndarray:
+        """Per-step local choices of samples ``(..., n)``: ``(..., T)``, ``-1`` where a step
+        is not one-hot."""
+        z = np.asarray(samples).astype(np.int64)
+        on = np.add.reduceat(z, self.offsets[:-1], axis=-1)
+        index = np.arange(z.shape[-1]) + 1
+        first = np.maximum.reduceat(z * index, self.offsets[:-1], axis=-1) - 1 - self.offsets[:-1]
         return np.where(on == 1, first, -1)
+
+    def cheapest(self) -> np.ndarray:
+        """Per step, the candidate (local index) with the lowest unary cost (the first on a tie)."""
+        starts = self.offsets[:-1]
+        step = np.repeat(np.arange(self.num_steps), self.counts)
+        best = np.minimum.reduceat(self.unary, starts)
+        n = int(self.offsets[-1])
+        first = np.where(self.unary == best[step], np.arange(n), n)
+        return np.minimum.reduceat(first, starts) - starts
 
     def cost(self, choice) -> np.ndarray:
         """The cost of each path (``(m,)`` for ``(m, T)`` choices), evaluated on the chain."""
@@ -200,7 +211,7 @@ class Chain:
                                      np.concatenate([blocked, a[keep]]))), shape=(len(blocked), n))
             builder.at_most(matrix, 0, names=[f"enter[{step[c]},{c - self.offsets[step[c]]}]" for c in blocked])
         if feasible_choice is None:
-            feasible_choice = np.array([int(np.argmin(u)) for u in self.blocks()[0]], dtype=np.int64)
+            feasible_choice = self.cheapest()
             if not np.isfinite(self.cost(feasible_choice)[0]):
                 feasible_choice = self.viterbi()[0]
         return builder.hints(feasible_point=self.encode(feasible_choice),

@@ -112,10 +112,10 @@ class ChainPaths:
                        for t in range(len(self.sizes) - 1)]
 
     def count(self) -> int:
-        ways = [1] * int(self.sizes[0])  # Python ints: path counts outgrow any float
+        ways = np.ones(int(self.sizes[0]), dtype=object)  # Python ints: path counts outgrow any float
         for block in self.blocks:
-            ways = [sum(ways[a] for a in np.flatnonzero(block[:, b])) for b in range(block.shape[1])]
-        return int(sum(ways))
+            ways = ways @ block.astype(object)
+        return int(ways.sum())
 
     def chunks(self, chunk_size: int = 1 << 16) -> Iterator[np.ndarray]:
         n, steps = int(self.offsets[-1]), len(self.sizes)

@@ -202,25 +202,12 @@ class LaneAssignment(Problem):
     # ------------------------------------------------------------------ program
     def compile(self) -> BinaryProgram:
         labels = [(int(t), self.lane_map.ids[s]) for t, s in zip(self.step, self.segment)]
-        return self.chain().program(labels, feasible_choice=self._nearest(),
+        return self.chain().program(labels, feasible_choice=self.chain().cheapest(),
                                     energy_resolution=ENERGY_RESOLUTION)
-
-    def _nearest(self) -> np.ndarray:
-        """Per step, the candidate (local index) with the lowest unary cost."""
-        best = np.minimum.reduceat(self.unary, self.offsets[:-1])
-        first = np.where(self.unary == best[self.step], np.arange(self.num_variables), self.num_variables)
-        return np.minimum.reduceat(first, self.offsets[:-1]) - self.offsets[:-1]
 
     def encode(self, choice) -> np.ndarray:
         """Samples from per-step candidate choices (local indices, ``(T,)`` or ``(m, T)``)."""
-        single = np.ndim(choice) == 1
-        choice = np.atleast_2d(np.asarray(choice, dtype=np.int64))
-        if choice.shape[1] != self.num_steps or (choice < 0).any() or (choice >= self.counts).any():
-            raise ValidationError("choice", f"has shape {choice.shape} or a choice outside a step's candidates",
-                                  "give one candidate index in 0..counts[t]-1 per step")
-        z = np.zeros((len(choice), self.num_variables), dtype=np.uint8)
-        z[np.arange(len(choice))[:, None], self.offsets[:-1] + choice] = 1
-        return z[0] if single else z
+        return self.chain().encode(choice)
 
     def encode_states(self, states) -> np.ndarray:
         """A sample from per-step segment indices of the map (each must be a candidate)."""
@@ -235,11 +222,7 @@ class LaneAssignment(Problem):
 
     def choices(self, samples) -> np.ndarray:
         """Per sample and step the chosen candidate's local index (``-1`` unless one-hot)."""
-        z = np.atleast_2d(np.asarray(samples)).astype(np.int64)
-        ones = np.add.reduceat(z, self.offsets[:-1], axis=1)
-        local = np.arange(self.num_variables) - self.offsets[self.step]
-        picked = np.add.reduceat(z * local, self.offsets[:-1], axis=1)
-        return np.where(ones == 1, picked, -1)
+        return self.chain().decode(np.atleast_2d(np.asarray(samples)))
 
     def decode(self, sample) -> LanePath:
         choice = self.choices(sample)[0]
