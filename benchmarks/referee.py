@@ -6,11 +6,12 @@ finished training or evaluation is one line of ``benchmarks/results/referee.json
 rerun resumes (``--fresh`` starts over).
 
 Held out, used for nothing else: ``real`` samples of generator seeds 5000-5002 (people
-and a detector never seen in training) and streams 9000-9199 (5 robots) and 9200-9339
-(1-7 robots, 20 each). Training data: generator seed 2 (the shipped recogniser used seed
-1; Table 3.1's recognisers here are trained afresh per domain mix), validation on other
-performers. The fusion model is the shipped one (``data/fusion.json``: fitted on streams
-200-215 with the shipped recogniser).
+and a detector never seen in training), streams 9000-9199 (5 robots), 9200-9479 (1-7
+robots, 40 each) and 9500-9539 (5 robots under two conditions the models were not fitted
+on). Training data: generator seed 2, 6 repeats (the shipped recogniser used seed 1 and
+24 repeats; Table 3.1's recognisers here are trained afresh per domain mix), validation
+on other performers. The fusion model is the shipped one (``data/fusion.json``: fitted on
+development streams 200-259 with the shipped recogniser).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ RESULTS = Path(__file__).with_name("results") / "referee.jsonl"
 FIGURES = Path(__file__).with_name("figures")
 REAL_SEEDS = (5000, 5001, 5002)
 FUSION_STREAMS = range(9000, 9200)
-ROBOT_STREAMS = {r: range(9200 + 20 * (r - 1), 9200 + 20 * r) for r in range(1, 8)}
+ROBOT_STREAMS = {r: range(9200 + 40 * (r - 1), 9200 + 40 * r) for r in range(1, 8)}
+CONDITION_STREAMS = range(9500, 9540)
 TRAIN_SEED = 2
 # Table 3.1's rows: which domains the recogniser is trained on ("synthetic easy" keeps the
 # synthetic domain's easy views only).
@@ -88,20 +90,33 @@ def table_row(mix, cache, real) -> dict:
     return row
 
 
-def fusion_row(seed: int, robots: int, recogniser, reliability, settings, temperature) -> dict:
+def _conditions():
+    from qvision.problems.referee.views import DetectorSettings
+
+    # Off-development checks: each changes one thing the fusion model was not fitted on.
+    return {"detector 2.5x": {"detector": DetectorSettings().harsher(2.5)}, "style spread 2.0": {"spread": 2.0}}
+
+
+def fusion_row(seed: int, robots: int, recogniser, reliability, settings, temperature, condition=None) -> dict:
     import qvision
-    from qvision.problems.referee.fusion import (RefereeFusion, announce, signal_accuracy, signal_segments,
-                                                 voted_accuracy)
+    from qvision.problems.referee.fusion import (RefereeFusion, announce, signal_accuracy, signal_decisions,
+                                                 signal_segments, voted_accuracy)
+    from qvision.problems.referee.signals import NUM_CLASSES
     from qvision.problems.referee.streams import generate_stream, observe, step_truth
 
-    stream = generate_stream(seed, robots=robots, seconds=60)
+    stream = generate_stream(seed, robots=robots, seconds=60, **(_conditions()[condition] if condition else {}))
     evidence = observe(stream, recogniser)
     truth = step_truth(stream.labels)
     problem = RefereeFusion(evidence.probabilities, reliability.weights(evidence.viewpoints), settings)
     start = time.perf_counter()
     fused = qvision.solve(problem, solver="viterbi").best.labels
     decode_ms = (time.perf_counter() - start) * 1000
+    classes = np.array([c for *_, c in signal_segments(truth)])
     single = [signal_accuracy(p.argmax(axis=1), truth) for p in evidence.probabilities]
+    # Each robot alone through the same chain (its own reliability, the same stream model)
+    alone = [qvision.solve(problem.alone(r), solver="viterbi").best.labels for r in range(robots)]
+    decided = np.stack([signal_decisions(labels, truth) for labels in alone])
+    votes = np.array([np.bincount(column, minlength=NUM_CLASSES).argmax() for column in decided.T])
     marginals = problem.class_marginals(temperature)
     decisions = announce(marginals, 0.9)
     latencies, right = [], 0
@@ -111,10 +126,14 @@ def fusion_row(seed: int, robots: int, recogniser, reliability, settings, temper
             latencies.append(said[0][0] - a)
             right += int(said[0][1] == c)
     confidence, predicted = marginals.max(axis=1), marginals.argmax(axis=1)
-    return {"part": "fusion", "seed": seed, "robots": robots, "fused": signal_accuracy(fused, truth),
-            "fused_steps": float((fused == truth).mean()), "best_single": max(single),
-            "mean_single": float(np.mean(single)), "voted": voted_accuracy(evidence.probabilities, truth),
-            "decode_ms": decode_ms, "signals": len(signal_segments(truth)),
+    return {"part": "fusion", "condition": condition, "seed": seed, "robots": robots,
+            "fused": signal_accuracy(fused, truth), "fused_steps": float((fused == truth).mean()),
+            "best_single": max(single), "mean_single": float(np.mean(single)),
+            "voted": voted_accuracy(evidence.probabilities, truth),
+            "best_chain": float((decided == classes).mean(axis=1).max()),
+            "mean_chain": float((decided == classes).mean()), "voted_chain": float((votes == classes).mean()),
+            "any_chain": float((decided == classes).any(axis=0).mean()),
+            "decode_ms": decode_ms, "signals": len(classes),
             "announced": len(latencies), "announced_right": right, "latency_steps": latencies,
             "confidence": confidence.round(4).tolist(), "correct": (predicted == truth).astype(int).tolist(),
             "viewpoints": evidence.viewpoints.round(3).tolist(), "weights": problem.weights.round(3).tolist()}
@@ -147,7 +166,7 @@ def speed_row(recogniser, reliability, settings) -> dict:
 
 
 def _key(row):
-    return (row["part"], tuple(row.get("mix", ())), row.get("seed"), row.get("robots"))
+    return (row["part"], tuple(row.get("mix", ())), row.get("seed"), row.get("robots"), row.get("condition"))
 
 
 def run(args) -> list[dict]:
@@ -164,18 +183,20 @@ def run(args) -> list[dict]:
     done = {_key(r) for r in rows}
     real = RefereeSamples.concatenate([generate_domain("real", seed=s, repeats=1) for s in REAL_SEEDS])
     cache: dict = {}
-    for mix in tqdm([m for m in MIXES if ("table", m, None, None) not in done], desc="Table 3.1", unit="mix"):
+    for mix in tqdm([m for m in MIXES if ("table", m, None, None, None) not in done], desc="Table 3.1", unit="mix"):
         row = table_row(mix, cache, real)
         rows.append(row)
         append_row(RESULTS, row)
     recogniser = shipped_recogniser()
     reliability, settings, temperature = shipped_fusion()
-    jobs = [(s, 5) for s in FUSION_STREAMS] + [(s, r) for r, seeds in ROBOT_STREAMS.items() for s in seeds]
-    for seed, robots in tqdm([j for j in jobs if ("fusion", (), *j) not in done], desc="fusion", unit="stream"):
-        row = fusion_row(seed, robots, recogniser, reliability, settings, temperature)
+    jobs = [(s, 5, None) for s in FUSION_STREAMS] + [(s, r, None) for r, seeds in ROBOT_STREAMS.items() for s in seeds]
+    jobs += [(s, 5, c) for c in _conditions() for s in CONDITION_STREAMS]
+    for seed, robots, condition in tqdm([j for j in jobs if ("fusion", (), *j) not in done], desc="fusion",
+                                        unit="stream"):
+        row = fusion_row(seed, robots, recogniser, reliability, settings, temperature, condition)
         rows.append(row)
         append_row(RESULTS, row)
-    if ("speed", (), None, None) not in done:
+    if ("speed", (), None, None, None) not in done:
         row = speed_row(recogniser, reliability, settings)
         rows.append(row)
         append_row(RESULTS, row)
@@ -222,38 +243,61 @@ def report(rows: list[dict]) -> str:
             per = table[full_mix]["per_class_easy"]
             lines += ["", "Per class on easy real views (SYN easy + CK front + CK game): " +
                       ", ".join(f"{SIGNALS[c].name} {100 * per[c]:.0f}" for c in range(NUM_CLASSES)) + "."]
-    fusion = [r for r in rows if r["part"] == "fusion" and r["seed"] in FUSION_STREAMS]
-    if fusion:
-        f = {k: np.mean([r[k] for r in fusion]) for k in ("fused", "best_single", "mean_single", "voted", "fused_steps")}
-        worst = min(r["fused"] - r["best_single"] for r in fusion)
+    fusion = [r for r in rows if r["part"] == "fusion" and r["seed"] in FUSION_STREAMS and not r.get("condition")]
+    keys = ("fused", "best_chain", "mean_chain", "voted_chain", "best_single", "mean_single", "voted", "any_chain")
+    if fusion and all("best_chain" in r for r in fusion):
+        f = {k: np.mean([r[k] for r in fusion]) for k in keys + ("fused_steps",)}
+        worst = {k: min(r["fused"] - r[k] for r in fusion) for k in ("best_chain", "best_single")}
         conf = np.concatenate([r["confidence"] for r in fusion])
         correct = np.concatenate([r["correct"] for r in fusion])
         lat = np.concatenate([r["latency_steps"] for r in fusion if r["latency_steps"]]) if any(
             r["latency_steps"] for r in fusion) else np.zeros(0)
         lines += ["", f"**Fusion** on {len(fusion)} held-out streams (seeds {FUSION_STREAMS.start}-"
                   f"{FUSION_STREAMS.stop - 1}, 5 robots at random places, 60 s, the `real` domain's people and "
-                  "detector), shipped recogniser and fusion model: share of signals right.", "",
-                  "| decision | signals right | steps right |", "|---|---:|---:|",
-                  f"| fused (chain, viterbi) | {100 * f['fused']:.1f} % | {100 * f['fused_steps']:.1f} % |",
-                  f"| best single robot, chosen in hindsight | {100 * f['best_single']:.1f} % | |",
-                  f"| a robot on average | {100 * f['mean_single']:.1f} % | |",
-                  f"| vote of the robots | {100 * f['voted']:.1f} % | |", "",
-                  f"Fused minus best single: mean {100 * (f['fused'] - f['best_single']):+.1f} points, worst stream "
-                  f"{100 * worst:+.1f}. Posteriors at the fitted temperature: expected calibration error "
-                  f"{_ece(conf, correct):.3f} per step. Announced at posterior 0.9: "
-                  f"{sum(r['announced'] for r in fusion)} of {sum(r['signals'] for r in fusion)} signals, "
-                  f"{sum(r['announced_right'] for r in fusion)} right, median latency "
-                  f"{np.median(lat) / 3 if len(lat) else float('nan'):.2f} s after the signal starts."]
+                  "detector), shipped recogniser and fusion model: share of signals right. A robot alone "
+                  "is decided two ways: by the same chain on its evidence only, and by its recogniser's "
+                  "argmax per window (the most frequent class over the signal's steps).", "",
+                  "| decision | signals right | fused minus it: mean / worst stream |", "|---|---:|---:|",
+                  f"| fused (chain, viterbi) | {100 * f['fused']:.1f} % ({100 * f['fused_steps']:.1f} % of steps) | |"]
+        for key, name in (("best_chain", "best single robot in hindsight, its own chain"),
+                          ("mean_chain", "a robot on average, its own chain"),
+                          ("voted_chain", "vote of the robots' chains"),
+                          ("best_single", "best single robot in hindsight, argmax"),
+                          ("mean_single", "a robot on average, argmax"), ("voted", "vote of the robots, argmax")):
+            tail = f"{100 * (f['fused'] - f[key]):+.1f} / {100 * worst[key]:+.1f}" if key in worst else \
+                f"{100 * (f['fused'] - f[key]):+.1f}"
+            lines.append(f"| {name} | {100 * f[key]:.1f} % | {tail} |")
+        lines += ["", f"Signals that at least one robot's own chain gets right: {100 * f['any_chain']:.1f} %. "
+                  f"Posteriors at the fitted temperature: expected calibration error {_ece(conf, correct):.3f} "
+                  f"per step. Announced at posterior 0.9: {sum(r['announced'] for r in fusion)} of "
+                  f"{sum(r['signals'] for r in fusion)} signals, {sum(r['announced_right'] for r in fusion)} right, "
+                  f"median latency {np.median(lat) / 3 if len(lat) else float('nan'):.2f} s after the signal starts."]
+    conditions = {}
+    for r in rows:
+        if r["part"] == "fusion" and r.get("condition"):
+            conditions.setdefault(r["condition"], []).append(r)
+    if conditions:
+        lines += ["", f"**Off the development conditions** (streams {CONDITION_STREAMS.start}-"
+                  f"{CONDITION_STREAMS.stop - 1}, 5 robots; the models unchanged): each row changes one thing.", "",
+                  "| condition | fused | best single (chain) | best single (argmax) | vote (chain) | "
+                  "fused minus best chain: mean / worst |", "|---|---:|---:|---:|---:|---:|"]
+        for name, rs in conditions.items():
+            m = {k: 100 * np.mean([r[k] for r in rs]) for k in keys}
+            worst = 100 * min(r["fused"] - r["best_chain"] for r in rs)
+            lines.append(f"| {name} | {m['fused']:.1f} | {m['best_chain']:.1f} | {m['best_single']:.1f} | "
+                         f"{m['voted_chain']:.1f} | {m['fused'] - m['best_chain']:+.1f} / {worst:+.1f} |")
     by_robots = {}
     for r in rows:
-        if r["part"] == "fusion" and r["seed"] not in FUSION_STREAMS:
+        if r["part"] == "fusion" and r["seed"] not in FUSION_STREAMS and not r.get("condition") and "best_chain" in r:
             by_robots.setdefault(r["robots"], []).append(r)
     if by_robots:
-        lines += ["", "| robots | fused | best single | vote |", "|---:|---:|---:|---:|"]
+        lines += ["", "| robots | streams | fused | best single (chain) | a robot (chain) | vote (chain) | best single (argmax) |",
+                  "|---:|---:|---:|---:|---:|---:|---:|"]
         for robots in sorted(by_robots):
             rs = by_robots[robots]
-            lines.append(f"| {robots} | {100 * np.mean([r['fused'] for r in rs]):.1f} | "
-                         f"{100 * np.mean([r['best_single'] for r in rs]):.1f} | {100 * np.mean([r['voted'] for r in rs]):.1f} |")
+            m = {k: 100 * np.mean([r[k] for r in rs]) for k in keys}
+            lines.append(f"| {robots} | {len(rs)} | {m['fused']:.1f} | {m['best_chain']:.1f} | {m['mean_chain']:.1f} | "
+                         f"{m['voted_chain']:.1f} | {m['best_single']:.1f} |")
     speed = [r for r in rows if r["part"] == "speed"]
     if speed:
         lines += ["", f"**Speed** (one core): the recogniser {speed[-1]['window_ms']:.2f} ms per 15-frame window "
@@ -296,9 +340,9 @@ def _plots(table, fusion) -> None:
             top.annotate(f"λ {w:.2f}", (camera.x, camera.y), textcoords="offset points", xytext=(5, 5), fontsize=8)
         top.set_aspect("equal")
         top.set_title(f"stream {r['seed']}: robots and their reliability")
-        keys = ("fused", "best_single", "mean_single", "voted")
-        bars.bar(range(4), [100 * np.mean([x[k] for x in fusion]) for k in keys], color="tab:blue")
-        bars.set_xticks(range(4), ["fused", "best single\n(hindsight)", "a robot", "vote"])
+        keys = ("fused", "best_chain", "mean_chain", "voted_chain", "best_single")
+        bars.bar(range(5), [100 * np.mean([x[k] for x in fusion]) for k in keys], color="tab:blue")
+        bars.set_xticks(range(5), ["fused", "best single\n(hindsight)", "a robot", "vote", "best single\nargmax"])
         bars.set_ylabel("signals right (%)")
         bars.set_title(f"{len(fusion)} held-out streams, 5 robots")
         save_plot(fig, FIGURES / "referee_fusion.png")

@@ -1,16 +1,17 @@
 """Train the shipped referee recogniser and fit the shipped fusion model.
 
-    python benchmarks/train_referee.py        (about 2 minutes on 2 cores)
+    python benchmarks/train_referee.py        (about 12 minutes on 2 cores)
 
 Writes ``problems/referee/data/recogniser.npz``, ``recogniser.md`` (its model card) and
 ``fusion.json``. What each was fitted on, so nothing reported as held out was seen:
 
 * recogniser: the thesis' best mix (SYN easy + CK front + CK game, Table 3.1): the
-  ``synthetic`` domain's easy views, ``studio`` and ``game``, generator seed 1, 6 repeats;
+  ``synthetic`` domain's easy views, ``studio`` and ``game``, generator seed 1, 24 repeats
+  (6, Table 3.1's setting, gave 71 % on development `real` samples against 78 %);
   validation on the last two performers of each domain (other people), early stopping on
   its loss. ``real`` is never used.
 * fusion: the stream model (switching probabilities) counted on, and the reliability and
-  posterior temperature fitted on, development streams 200–215 (5 robots, 60 s).
+  posterior temperature fitted on, development streams 200–259 (5 robots, 60 s).
 
 Held-out figures (benchmarks/referee.py) use real-domain seeds from 5000 and streams from
 9000 on, used for nothing else.
@@ -31,8 +32,9 @@ from qvision.problems.referee.recogniser import TrainingSettings, train
 from qvision.problems.referee.streams import generate_stream, observe, step_truth
 
 DATA = Path(__file__).resolve().parents[1] / "problems" / "referee" / "data"
-TRAIN_SEED, REPEATS, VALIDATION_PEOPLE = 1, 6, 2
-FUSION_STREAMS = range(200, 216)
+TRAIN_SEED, REPEATS, VALIDATION_PEOPLE = 1, 24, 2
+EPOCHS = 100
+FUSION_STREAMS = range(200, 260)
 
 
 def training_data() -> tuple[RefereeSamples, RefereeSamples]:
@@ -49,7 +51,7 @@ MODEL_CARD = """# The shipped referee recogniser
 A per-frame encoder of normalised COCO keypoints (two dense layers of 64), a GRU of 64
 units and two dense layers with dropout 0.3 (thesis 3.3, keypoints in MobileNet's place);
 {parameters:,} parameters. Trained by `benchmarks/train_referee.py`: Adam 5e-4, plateau
-schedule, at most 40 epochs, early stopping after 15 without a better validation loss,
+schedule, at most {epochs} epochs, early stopping after 15 without a better validation loss,
 15-frame windows from a random start, every sample also mirrored.
 
 - Training data: generator seed {seed}, {repeats} repeats of every class per performer:
@@ -67,12 +69,12 @@ schedule, at most 40 epochs, early stopping after 15 without a better validation
 
 def main() -> int:
     training, validation = training_data()
-    recogniser = train(training, validation, TrainingSettings(), progress="--progress" in sys.argv)
+    recogniser = train(training, validation, TrainingSettings(epochs=EPOCHS), progress="--progress" in sys.argv)
     recogniser.save(DATA / "recogniser.npz")
     history = recogniser.info["history"]
     best = min(history, key=lambda h: h["validation_loss"])
     write_text_atomic(DATA / "recogniser.md", MODEL_CARD.format(
-        parameters=sum(int(np.prod(v.shape)) for v in recogniser.state.values()), seed=TRAIN_SEED,
+        parameters=sum(int(np.prod(v.shape)) for v in recogniser.state.values()), epochs=EPOCHS, seed=TRAIN_SEED,
         repeats=REPEATS, train=len(training), people=VALIDATION_PEOPLE, validation=len(validation),
         best_epoch=best["epoch"], loss=best["validation_loss"], accuracy=best["validation_accuracy"]))
     streams = []

@@ -50,6 +50,12 @@ def consecutive_pairs(counts) -> tuple[np.ndarray, np.ndarray]:
     ``K_t × K_{t+1}`` block row-major: the order of :attr:`Chain.pair_cost`."""
     k = np.asarray(counts, dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum(k)])
+    if len(k) > 1 and (k == k[0]).all():  # every step alike: one broadcast, no division
+        grid = np.arange(k[0])
+        first = offsets[:-2, None, None]
+        shape = (len(k) - 1, k[0], k[0])
+        return (np.broadcast_to(first + grid[None, :, None], shape).ravel(),
+                np.broadcast_to(first + k[0] + grid[None, None, :], shape).ravel())
     k_now, k_next = k[:-1], k[1:]
     sizes = k_now * k_next
     step = np.repeat(np.arange(len(sizes)), sizes)
@@ -201,7 +207,9 @@ class Chain:
         space = OneHotProduct(self.offsets) if allowed.all() else ChainPaths(self.offsets, allowed)
         builder = (ProgramBuilder(range(n) if labels is None else labels)
                    .objective(quadratic, self.unary).equal(rows, 1, names="step").enumerable(space))
-        blocked = np.unique(b[~allowed])  # candidates with a forbidden predecessor
+        has_forbidden = np.zeros(n, dtype=bool)  # candidates with a forbidden predecessor
+        has_forbidden[b[~allowed]] = True
+        blocked = np.flatnonzero(has_forbidden)
         if len(blocked):
             row_of = np.full(n, -1)
             row_of[blocked] = np.arange(len(blocked))
@@ -209,7 +217,9 @@ class Chain:
             matrix = sp.csr_matrix((np.concatenate([np.ones(len(blocked)), -np.ones(keep.sum())]),
                                     (np.concatenate([np.arange(len(blocked)), row_of[b[keep]]]),
                                      np.concatenate([blocked, a[keep]]))), shape=(len(blocked), n))
-            builder.at_most(matrix, 0, names=[f"enter[{step[c]},{c - self.offsets[step[c]]}]" for c in blocked])
+            steps = step[blocked]
+            local = (blocked - self.offsets[steps]).tolist()
+            builder.at_most(matrix, 0, names=[f"enter[{t},{c}]" for t, c in zip(steps.tolist(), local)])
         if feasible_choice is None:
             feasible_choice = self.cheapest()
             if not np.isfinite(self.cost(feasible_choice)[0]):

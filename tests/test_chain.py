@@ -112,3 +112,14 @@ def test_a_chain_that_forbids_every_path_says_so():
     chain = Chain.from_blocks([[0.0], [0.0]], [[[np.inf]]])
     with pytest.raises(qvision.ValidationError, match="forbids every path"):
         chain.viterbi()
+
+
+@pytest.mark.parametrize("counts", [[3, 3, 3, 3], [2, 5, 1, 4], [6], [1, 1], [4] * 7])
+def test_consecutive_pairs_list_every_transition_block_by_block(counts):
+    from qvision.chain import consecutive_pairs
+
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    expected = [(offsets[t] + i, offsets[t + 1] + j) for t in range(len(counts) - 1)
+                for i in range(counts[t]) for j in range(counts[t + 1])]
+    a, b = consecutive_pairs(counts)
+    assert list(zip(a.tolist(), b.tolist())) == expected

@@ -156,7 +156,7 @@ def _known_case():
     label path with the grammar and costs written out here, not by the problem."""
     import itertools
 
-    from qvision.problems.referee.signals import DYNAMIC_CLASSES, POSE_GROUP
+    from qvision.problems.referee.signals import DYNAMIC_CLASSES
 
     rng = np.random.default_rng(5)
     p = rng.dirichlet(np.full(NUM_CLASSES, 0.3), size=(2, 3))
@@ -184,7 +184,7 @@ def _known_case():
 
     best = np.inf
     for path in itertools.product(states, repeat=3):
-        cost = sum(evidence(t, DYNAMIC_CLASSES if k == "push" else POSE_GROUP[c]) for t, (k, c) in enumerate(path))
+        cost = sum(evidence(t, DYNAMIC_CLASSES if k == "push" else (c,)) for t, (k, c) in enumerate(path))
         cost += sum(step(a, b) for a, b in zip(path, path[1:]))
         best = min(best, cost)
     return problem, float(best)
@@ -325,3 +325,59 @@ def test_a_bad_stream_or_option_for_fuse_is_one_line(how, extra, message, tmp_pa
     assert main(["referee", "fuse", "s", *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and message in err and "Traceback" not in err
+
+
+# -- interrupted generation --------------------------------------------------------------------
+
+def _start_generate(out, cwd, *extra):
+    import subprocess
+    import sys
+
+    from tests.test_hostile import answer_ctrl_c
+    return subprocess.Popen([sys.executable, "-m", "qvision.cli", "referee", "generate", "--domain", "game",
+                             "--repeats", "400", "--out", str(out), *extra], cwd=cwd, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=answer_ctrl_c)
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_generate_is_one_line_and_leaves_no_folder(tmp_path):
+    import signal
+    import time
+
+    process = _start_generate(tmp_path / "big", tmp_path)
+    time.sleep(4.0)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert err.strip().splitlines()[-1] == "qvision: interrupted" and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # no folder, no half-written stage
+
+
+@pytest.mark.slow
+def test_kill_9_during_generate_force_keeps_the_old_folder_and_a_rerun_works(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "s"
+    assert main(["referee", "generate", "--domain", "studio", "--repeats", "1", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    process = _start_generate(out, tmp_path, "--force")
+    time.sleep(4.0)
+    process.send_signal(signal.SIGKILL)
+    process.communicate(timeout=60)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert load_samples(out).domain[0] == "studio"
+    # the killed run's leftovers neither block nor confuse the next one
+    assert main(["referee", "generate", "--domain", "game", "--repeats", "1", "--out", str(out), "--force"]) == 0
+    assert load_samples(out).domain[0] == "game"
+
+
+def test_a_robot_alone_is_its_own_slice_of_the_stream():
+    rng = np.random.default_rng(3)
+    problem = RefereeFusion(_evidence(rng, 3, 6), np.array([0.9, 0.5, 0.7]), SHORT)
+    one = problem.alone(1)
+    direct = RefereeFusion(problem.probabilities[1:2], [0.5], SHORT)
+    assert np.array_equal(one.chain().viterbi()[0], direct.chain().viterbi()[0])
+    assert one.chain().viterbi()[1] == pytest.approx(direct.chain().viterbi()[1], abs=1e-12)
+    with pytest.raises(qvision.ValidationError, match="robot"):
+        problem.alone(3)

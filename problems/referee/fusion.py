@@ -10,10 +10,12 @@ decision is one label per window step, as a chain over states:
   to it, from ``c@d``;
 * the dynamic pair as its grammar says: the pushing motion ``push→c@1 … push→c@e`` (``e``:
   the push's own minimum, shorter), then its team pose ``c@1 … c@d`` (c = 12 or 13). Both
-  pushes read the same evidence, ``p(12) + p(13)`` (the motion is the pair's); a held
-  pose reads its pose group, ``p(12) + p(1)`` for both 12's pose and kick-in left (a
-  window of the pose alone cannot tell them apart), so the push decides the signal and
-  the pose its side.
+  pushes read the same evidence, ``p(12) + p(13)`` (the motion is the pair's); every held
+  state reads its own class. A window of 12's pose alone looks like kick-in left, so the
+  recogniser splits it between 1 and 12 and the pose steps hardly decide; the push does.
+  (Pose groups, a held 12 or 1 reading ``p(1) + p(12)``, were tried: on development
+  streams they let a push window count as kick-in too, and one robot's chain fell 4
+  points below its own argmax.)
 
 A state's unary cost is the fused evidence ``−Σ_r log(λ_r p_r(class) + (1 − λ_r) / C)``
 (the push states read ``p(12) + p(13)``): each robot is trusted with probability ``λ_r``,
@@ -38,7 +40,7 @@ from qvision.problem import Problem
 from qvision.program import BinaryProgram
 from qvision.validate import whole_number
 
-from .signals import DYNAMIC_CLASSES, NUM_CLASSES, POSE_GROUP, STATIC_CLASSES
+from .signals import DYNAMIC_CLASSES, NUM_CLASSES, STATIC_CLASSES
 
 __all__ = ["FusionSettings", "Reliability", "RefereeFusion", "Fused", "announce", "majority_vote",
            "fused_log_evidence", "fit_fusion", "fit_temperature", "boundary_steps", "signal_segments", "signal_decisions", "signal_accuracy",
@@ -176,6 +178,13 @@ class RefereeFusion(Problem):
         self.settings = (settings or FusionSettings()).check()
         self._chain: Chain | None = None
 
+    def alone(self, robot: int) -> "RefereeFusion":
+        """The same stream decided from one robot's evidence only (its reliability, the
+        same stream model): what that robot would say by itself."""
+        robot = whole_number(robot, "robot", f"use a robot index in 0..{len(self.weights) - 1}", low=0,
+                     high=len(self.weights) - 1)
+        return RefereeFusion(self.probabilities[robot:robot + 1], self.weights[robot:robot + 1], self.settings)
+
     # ------------------------------------------------------------------ states
     @property
     def num_steps(self) -> int:
@@ -226,7 +235,7 @@ class RefereeFusion(Problem):
         for kind, c, _ in self.states():
             key = (kind, c)
             if key not in columns:
-                columns[key] = evidence(DYNAMIC_CLASSES if kind == "push" else POSE_GROUP[c])
+                columns[key] = evidence(DYNAMIC_CLASSES if kind == "push" else (c,))
         return -self.settings.evidence_scale * np.stack([columns[kind, c] for kind, c, _ in self.states()], axis=1)
 
     def chain(self) -> Chain:

@@ -89,10 +89,12 @@ def _fuse(args) -> int:
     truth = step_truth(stream.labels)
     fused = signal_accuracy(solution.best.labels, truth)
     single = [signal_accuracy(p.argmax(axis=1), truth) for p in evidence.probabilities]
+    alone = [signal_accuracy(qvision.solve(problem.alone(r), solver="viterbi").best.labels, truth)
+             for r in range(stream.num_robots)]
     vote = voted_accuracy(evidence.probabilities, truth)
-    print(f"{args.solver}: signals right {fused:.3f} fused, {max(single):.3f} best single robot "
-          f"(robot {int(np.argmax(single))}), {vote:.3f} majority vote; steps right "
-          f"{float((solution.best.labels == truth).mean()):.3f}")
+    print(f"{args.solver}: signals right {fused:.3f} fused; best single robot {max(alone):.3f} by its own chain "
+          f"(robot {int(np.argmax(alone))}), {max(single):.3f} by its argmax (robot {int(np.argmax(single))}); "
+          f"{vote:.3f} majority vote; steps right {float((solution.best.labels == truth).mean()):.3f}")
     return 0
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Signal", "SIGNALS", "NUM_CLASSES", "GESTURES", "DIRECTIONS", "REST", "Pose",
-           "gesture_of", "direction_of", "mirror_class", "STATIC_CLASSES", "DYNAMIC_CLASSES", "POSE_TWIN", "POSE_GROUP"]
+           "gesture_of", "direction_of", "mirror_class", "STATIC_CLASSES", "DYNAMIC_CLASSES"]
 
 # (upper elevation, upper azimuth, fore elevation, fore azimuth) per arm
 Arm = tuple[float, float, float, float]
@@ -77,14 +77,6 @@ DYNAMIC_CLASSES = tuple(s.id for s in SIGNALS if s.dynamic)
 # The pushing motion of the dynamic pair: both forearms pushed forward and drawn back.
 PUSH_OUT = Pose(team=(80, 90, 85, 90), other=(80, 90, 85, 90))
 PUSH_IN = Pose(team=(45, 80, 110, 90), other=(45, 80, 110, 90))
-
-# The static signal whose pose each dynamic one ends in (the kick-in of the same side).
-POSE_TWIN = {s.id: next(o.id for o in SIGNALS if not o.dynamic and o.pose == s.pose and o.direction == s.direction)
-             for s in SIGNALS if s.dynamic}
-# Classes a window of a held pose cannot tell apart: each class with its pose twins.
-POSE_GROUP = {s.id: tuple(sorted({s.id} | {d for d, t in POSE_TWIN.items() if t == s.id}
-                                 | ({POSE_TWIN[s.id]} if s.id in POSE_TWIN else set())))
-              for s in SIGNALS}
 
 _GESTURE_INDEX = np.array([GESTURES.index(s.gesture) for s in SIGNALS])
 _DIRECTION_INDEX = np.array([DIRECTIONS.index(s.direction or "none") for s in SIGNALS])
