@@ -90,6 +90,14 @@ def table_row(mix, cache, real) -> dict:
     return row
 
 
+def shipped_row(recogniser, real) -> dict:
+    from qvision.problems.referee.recogniser import accuracy_report
+
+    probabilities = recogniser.predict_samples(real.keypoints)
+    return {"part": "shipped", **{name: accuracy_report(probabilities[mask], real.label[mask])["accuracy"]
+                                  for name, mask in (("full", slice(None)), ("easy", ~real.hard), ("hard", real.hard))}}
+
+
 def _conditions():
     from qvision.problems.referee.views import DetectorSettings
 
@@ -189,6 +197,10 @@ def run(args) -> list[dict]:
         append_row(RESULTS, row)
     recogniser = shipped_recogniser()
     reliability, settings, temperature = shipped_fusion()
+    if ("shipped", (), None, None, None) not in done:
+        row = shipped_row(recogniser, real)
+        rows.append(row)
+        append_row(RESULTS, row)
     jobs = [(s, 5, None) for s in FUSION_STREAMS] + [(s, r, None) for r, seeds in ROBOT_STREAMS.items() for s in seeds]
     jobs += [(s, 5, c) for c in _conditions() for s in CONDITION_STREAMS]
     for seed, robots, condition in tqdm([j for j in jobs if ("fusion", (), *j) not in done], desc="fusion",
@@ -243,6 +255,11 @@ def report(rows: list[dict]) -> str:
             per = table[full_mix]["per_class_easy"]
             lines += ["", "Per class on easy real views (SYN easy + CK front + CK game): " +
                       ", ".join(f"{SIGNALS[c].name} {100 * per[c]:.0f}" for c in range(NUM_CLASSES)) + "."]
+    shipped = [r for r in rows if r["part"] == "shipped"]
+    if shipped:
+        r = shipped[-1]
+        lines += ["", f"The shipped recogniser (the same mix, generator seed 1, 24 repeats) on the same `real` "
+                  f"samples: full {100 * r['full']:.1f} %, easy {100 * r['easy']:.1f} %, hard {100 * r['hard']:.1f} %."]
     fusion = [r for r in rows if r["part"] == "fusion" and r["seed"] in FUSION_STREAMS and not r.get("condition")]
     keys = ("fused", "best_chain", "mean_chain", "voted_chain", "best_single", "mean_single", "voted", "any_chain")
     if fusion and all("best_chain" in r for r in fusion):
