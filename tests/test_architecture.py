@@ -118,6 +118,7 @@ def test_no_core_module_names_a_parameter_only_a_plugin_declares():
 # modules would hide a cycle, so there is none, but for the listed exception.
 LAYERS = [
     {"errors", "lazy", "jsonable", "sparse", "interrupt", "hookspecs", "moves", "posterior", "spaces"},
+    {"boxes"},
     {"params", "options", "files", "budget", "validate", "executors"},
     {"evaluation", "penalties"},
     {"conversions"},

@@ -7,8 +7,8 @@ from sklearn.metrics import adjusted_rand_score
 
 from qvision.problems.mot import MOTData, hungarian_tracker, pair_features
 from qvision.problems.mot.linking import link_tracks
-from qvision.problems.mot.motion import (POSITION_NOISE, VELOCITY_NOISE, BoxKalman, motion_tracker,
-                                         to_cxcywh, track_velocities)
+from qvision.boxes import POSITION_NOISE, VELOCITY_NOISE, BoxKalman, to_cxcywh
+from qvision.problems.mot.motion import motion_tracker, track_velocities
 
 
 def _walkers(seed=0, frames=40, people=4, speed=12.0, missed=(10, 16)):

@@ -431,3 +431,75 @@ def test_tuning_without_nevergrad(monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_nevergrad)
     with pytest.raises(MissingDependencyError, match="tune"):
         tune_weights([])
+
+
+# -- tracklets as a tracker makes them (issue 29) ------------------------------------------------
+
+def _relabelled(game, tracklet):
+    """The same game with new tracklet ids (one per box)."""
+    from dataclasses import replace
+
+    t = game.tracklets
+    return replace(game, tracklets=Tracklets(t.frame, tracklet, t.box, t.team_prob))
+
+
+def test_tracklet_quality_counts_a_planted_swap_by_hand():
+    from qvision.problems.robots.metrics import SWITCH_RUN, match_boxes, tracklet_quality
+
+    game = generate_game(41, GameSettings(frames=600))
+    pure = tracklet_quality(game)
+    assert pure.purity > 0.99 and pure.switches_per_minute == 0.0
+    # Join the longest tracklet of robot 0 to the longest of robot 1 that starts after it
+    # ends: one tracklet, one switch, and the joined boxes of the minority robot impure.
+    robot, t = match_boxes(game), game.tracklets
+    owner = tracklet_truth(game)
+    length = np.diff(t.bounds())
+    frames = t.frames_of()
+    first = max(np.flatnonzero(owner == 0), key=lambda j: length[j])
+    later = [j for j in np.flatnonzero(owner == 1) if frames[j][0] > frames[first][-1]]
+    second = max(later, key=lambda j: length[j])
+    ids = t.tracklet.copy()
+    ids[ids == second] = first
+    joined = tracklet_quality(_relabelled(game, ids))
+    on = lambda j: (t.tracklet == j) & (robot >= 0)  # noqa: E731
+    a, b = on(first).sum(), on(second).sum()
+    assert min(a, b) >= SWITCH_RUN
+    matched = (robot >= 0).sum()
+    minority = min((robot[on(first)] == 0).sum() + (robot[on(second)] == 0).sum(),
+                   (robot[on(first)] == 1).sum() + (robot[on(second)] == 1).sum())
+    assert joined.switches_per_minute == pytest.approx(60.0 / game.duration)
+    assert joined.purity == pytest.approx(pure.purity - minority / matched, abs=2 / matched)
+    assert joined.tracklets == pure.tracklets - 1
+
+
+def test_a_motion_tracker_swaps_robots_the_pure_tracklets_never_do():
+    from qvision.problems.robots.metrics import tracklet_quality
+
+    pure = tracklet_quality(generate_game(42, GameSettings(frames=900)))
+    motion = tracklet_quality(generate_game(42, GameSettings(frames=900, tracker="motion")))
+    assert pure.switches_per_minute == 0 and pure.purity > 0.99
+    assert motion.switches_per_minute > 0 and motion.purity < pure.purity
+    assert motion.length[0] > pure.length[0]  # it follows robots through the occlusions that break pure ones
+
+
+def test_the_motion_tracklets_are_the_box_tracker_on_the_frame_boxes():
+    from qvision.boxes import track_boxes
+
+    game = generate_game(5, GameSettings(frames=200, tracker="motion"))
+    t = game.tracklets
+    order = np.lexsort((np.arange(len(t.frame)), t.frame))  # frame order, as the tracker saw them
+    again = track_boxes(t.frame[order], t.box[order])
+    # the same partition of boxes into tracklets (ids may be numbered differently)
+    pairs = set(zip(t.tracklet[order].tolist(), again.tolist()))
+    assert len(pairs) == t.num_tracklets == len(set(again.tolist()))
+
+
+def test_an_unknown_tracker_is_one_line(tmp_path, capsys):
+    with pytest.raises(ValidationError, match="tracker"):
+        generate_game(0, GameSettings(frames=60, tracker="sort"))
+    with pytest.raises(SystemExit) as stop:
+        main(["robots", "generate", "--out", str(tmp_path / "g"), "--frames", "60", "--tracker", "sort"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "'pure', 'motion'" in err and not (tmp_path / "g").exists()
+    assert main(["robots", "generate", "--out", str(tmp_path / "g"), "--frames", "90", "--tracker", "motion"]) == 0

@@ -10,7 +10,7 @@ from scipy.optimize import linear_sum_assignment
 
 from qvision.errors import ValidationError
 from qvision.problems.mot import MOTData, evaluate, track_detections
-from qvision.problems.mot.assignment import min_cost_assignment
+from qvision.boxes import min_cost_assignment
 from qvision.problems.mot.conditions import (DEVELOPMENT_MATRIX, DetectorConditions, clean_walkers,
                                              degrade, random_conditions)
 from qvision.problems.mot.duplicates import drop_shadow_tracks

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from .assignment import min_cost_assignment
+
+from qvision.boxes import min_cost_assignment
 
 from .features import box_iou
 from .motchallenge import MOTData

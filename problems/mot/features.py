@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from qvision.boxes import box_iou  # noqa: F401  (re-exported: the family's box geometry)
 from qvision.errors import ValidationError
 from qvision.files import write_text_atomic
 
@@ -58,16 +59,6 @@ def pairs_in_ranges(start: np.ndarray, stop: np.ndarray) -> tuple[np.ndarray, np
     a = np.repeat(np.arange(len(start)), counts)
     offsets = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
     return a, np.repeat(start, counts) + offsets
-
-
-def box_iou(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """IoU of corresponding (left, top, width, height) boxes, or of all pairs for 2-D inputs
-    of different lengths via broadcasting (``first[:, None]`` against ``second[None]``)."""
-    lo = np.maximum(first[..., :2], second[..., :2])
-    hi = np.minimum(first[..., :2] + first[..., 2:], second[..., :2] + second[..., 2:])
-    inter = np.prod(np.clip(hi - lo, 0, None), axis=-1)
-    union = np.prod(first[..., 2:], axis=-1) + np.prod(second[..., 2:], axis=-1) - inter
-    return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
 
 
 def occluded(frames: np.ndarray, boxes: np.ndarray, share: float) -> np.ndarray:

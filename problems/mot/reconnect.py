@@ -12,7 +12,8 @@ fragments join and no track gets two successors.
 from __future__ import annotations
 
 import numpy as np
-from .assignment import min_cost_assignment
+
+from qvision.boxes import min_cost_assignment
 
 from .defaults import DEFAULT_HORIZON
 from .linking import renumber_by_first_detection

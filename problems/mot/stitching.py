@@ -6,7 +6,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from .assignment import min_cost_assignment
+
+from qvision.boxes import min_cost_assignment
 
 from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError

@@ -28,12 +28,14 @@ from qvision.errors import ValidationError
 from qvision.files import check_output_folder, read_json, read_text, staged_folder, write_text_atomic
 
 __all__ = ["Camera", "GameLog", "Tracklets", "GroundTruth", "Game", "load_game", "save_game",
-           "boxes_csv", "TEAMS"]
+           "boxes_csv", "TEAMS", "TRACKERS"]
 
 TEAMS = ("home", "away")
 
 # Frames a game may have: almost two hours at 30 fps (a real SPL game is 36,000).
 MAX_GAME_FRAMES = 200_000
+# How a synthetic game's boxes become tracklets (see GameSettings.tracker).
+TRACKERS = ("pure", "motion")
 
 
 def _finite(array, name: str, shape_tail=None) -> np.ndarray:

@@ -10,6 +10,8 @@ over the frames with at least one annotated box.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
@@ -17,9 +19,10 @@ from qvision.errors import ValidationError
 
 from .game import Game
 
-__all__ = ["MPIRScorer", "mpir", "match_boxes", "box_iou_pairs"]
+__all__ = ["MPIRScorer", "mpir", "match_boxes", "box_iou_pairs", "TrackletQuality", "tracklet_quality"]
 
 IOU_THRESHOLD = 0.5
+SWITCH_RUN = 5  # matched boxes a robot must hold on a tracklet to count in a switch
 
 
 def box_iou_pairs(frame_a, box_a, frame_b, box_b, threshold: float = IOU_THRESHOLD):
@@ -117,3 +120,60 @@ def match_boxes(game: Game) -> np.ndarray:
     out = np.full(len(everything), -1)
     out[scorer.box[m]] = scorer.gt_robot[m]
     return out
+
+
+@dataclass(frozen=True)
+class TrackletQuality:
+    """How a game's tracklets relate to its ground truth.
+
+    Attributes
+    ----------
+    purity : float
+        Share of the matched boxes that lie on their tracklet's majority robot.
+    impure : float
+        Share of the tracklets (with a matched box) with at least one identity switch.
+    switches_per_minute : float
+        Identity switches: changes of robot between runs of at least ``SWITCH_RUN``
+        matched boxes of one tracklet.
+    length : (3,) array
+        Tracklet length in frames: median, 10th and 90th percentile.
+    tracklets : int
+    """
+
+    purity: float
+    impure: float
+    switches_per_minute: float
+    length: np.ndarray
+    tracklets: int
+
+    def to_dict(self) -> dict:
+        return {"purity": self.purity, "impure": self.impure, "switches_per_minute": self.switches_per_minute,
+                "length_median": float(self.length[0]), "length_p10": float(self.length[1]),
+                "length_p90": float(self.length[2]), "tracklets": self.tracklets}
+
+
+def tracklet_quality(game: Game) -> TrackletQuality:
+    """Purity, switch rate and lengths of ``game``'s tracklets against its ground truth
+    (boxes matched to annotations as :func:`match_boxes` does)."""
+    t = game.tracklets
+    robot = match_boxes(game)
+    known = robot >= 0
+    votes = np.zeros((t.num_tracklets, game.log.num_robots))
+    np.add.at(votes, (t.tracklet[known], robot[known]), 1)
+    seen = votes.sum(axis=1) > 0
+    # Rows are sorted by tracklet, then frame. A switch is a change of robot between runs of
+    # at least SWITCH_RUN matched boxes of one tracklet: in a crowd a box can match the
+    # neighbour's annotation for a frame or two without the tracker having swapped anyone.
+    tracklet, matched = t.tracklet[known], robot[known]
+    start = np.r_[True, (tracklet[1:] != tracklet[:-1]) | (matched[1:] != matched[:-1])]
+    run_of = np.flatnonzero(start)
+    run_length = np.diff(np.r_[run_of, len(matched)])
+    long_runs = run_of[run_length >= SWITCH_RUN]
+    switched = (tracklet[long_runs][1:] == tracklet[long_runs][:-1]) & (matched[long_runs][1:] != matched[long_runs][:-1])
+    switches = int(switched.sum())
+    impure = np.unique(tracklet[long_runs][1:][switched])
+    lengths = np.diff(t.bounds()) if t.num_tracklets else np.zeros(1)
+    return TrackletQuality(purity=float(votes.max(axis=1).sum() / max(votes.sum(), 1)),
+                           impure=len(impure) / max(int(seen.sum()), 1),
+                           switches_per_minute=switches / max(game.duration / 60.0, 1e-9),
+                           length=np.percentile(lengths, [50, 10, 90]), tracklets=t.num_tracklets)

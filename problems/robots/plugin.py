@@ -12,7 +12,7 @@ from qvision.errors import ValidationError
 from qvision.files import Output, check_outputs, read_json
 from qvision.hookspecs import hookimpl
 
-from .game import MAX_GAME_FRAMES
+from .game import MAX_GAME_FRAMES, TRACKERS
 
 # A game folder's files: a command's outputs may not replace them.
 GAME_FILES = ("game.json", "log.json", "tracklets.csv", "gt.csv")
@@ -46,7 +46,7 @@ def _generate(args) -> int:
 
     check_outputs([Output("--out", args.out, folder=True)], force=args.force)
     settings = GameSettings(frames=args.frames, centre_team=args.centre_team,
-                            jersey_accuracy=args.jersey_accuracy)
+                            jersey_accuracy=args.jersey_accuracy, tracker=args.tracker)
     game = generate_game(args.seed, settings)
     save_game(game, args.out, force=args.force)
     print(f"wrote {args.out}: {game.num_frames} frames, {game.tracklets.num_tracklets} tracklets, "
@@ -150,6 +150,9 @@ def register_commands(cli):
                      help="a team whose robots mostly report the field centre")
     gen.add_argument("--jersey-accuracy", type=number_at_least(0.5, high=1.0), default=0.8,
                      help="jersey classifier accuracy, in [0.5, 1]")
+    gen.add_argument("--tracker", choices=TRACKERS, default="pure",
+                     help="pure: tracklets from the truth (never two robots); motion: a SORT-style tracker "
+                          "over the boxes, which swaps robots where they cross")
     gen.add_argument("--force", action="store_true", help="write into a non-empty folder")
 
     sol = sub.add_parser("solve", help="assign a game's tracklets to robots; MPIR with ground truth")

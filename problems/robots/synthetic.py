@@ -12,15 +12,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qvision.boxes import track_boxes
 from qvision.errors import ValidationError
 
-from .game import MAX_GAME_FRAMES, Camera, Game, GameLog, GroundTruth, Tracklets
+from .game import MAX_GAME_FRAMES, TRACKERS, Camera, Game, GameLog, GroundTruth, Tracklets
 
 __all__ = ["GameSettings", "generate_game", "tracklet_truth"]
 
 ROBOT_HEIGHT, ROBOT_WIDTH = 0.58, 0.30  # NAO, metres
 FALLEN_HEIGHT, FALLEN_WIDTH = 0.22, 0.58
 REFEREE_HEIGHT, REFEREE_WIDTH = 1.80, 0.50
+# The motion tracker's settings: SORT's IoU gate, and a track kept for a third of a second
+# unseen (one robot hidden behind another for longer comes back on a new track).
+TRACKER_IOU, TRACKER_MAX_AGE = 0.3, 10
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,11 @@ class GameSettings:
     penalty_rate : penalties per robot and minute (each 30–45 s, robot off the field).
     false_tracklet_rate : false-positive tracklets per second.
     referees : referees walking on the field (they occlude robots).
+    tracker : how boxes become tracklets. ``"pure"``: from the truth, a tracklet breaks
+        at occlusions and at ``break_rate`` but never carries two robots (the thesis'
+        tracklets in spirit, kinder than a field); ``"motion"``: the frame's boxes, with
+        no identity, linked by a SORT-style tracker (:func:`qvision.boxes.track_boxes`),
+        which swaps identical robots where they cross, as trackers on a field do.
     """
 
     frames: int = 5000
@@ -62,6 +71,7 @@ class GameSettings:
     penalty_rate: float = 0.12
     false_tracklet_rate: float = 0.25
     referees: int = 2
+    tracker: str = "pure"
 
     def check(self) -> None:
         if not isinstance(self.frames, (int, np.integer)) or isinstance(self.frames, bool) or \
@@ -74,6 +84,8 @@ class GameSettings:
             raise ValidationError("centre_team", f"is {self.centre_team!r}", "use 0, 1 or None")
         if not 0.5 <= self.jersey_accuracy <= 1:
             raise ValidationError("jersey_accuracy", f"is {self.jersey_accuracy}", "use a value in [0.5, 1]")
+        if self.tracker not in TRACKERS:
+            raise ValidationError("tracker", f"is {self.tracker!r}", f"use one of {', '.join(TRACKERS)}")
         for name in ("miss_rate", "fallen_flag_recall"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValidationError(name, f"is {getattr(self, name)}", "use a probability in [0, 1]")
@@ -236,6 +248,9 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
         owner.append(-1)
 
     det = np.array(det_rows, dtype=np.float64).reshape(-1, 8)
+    if s.tracker == "motion":  # forget the ids: the tracker links the frame's boxes itself
+        det = det[np.argsort(det[:, 0], kind="stable")]
+        det[:, 1] = track_boxes(det[:, 0], det[:, 2:6], iou_threshold=TRACKER_IOU, max_age=TRACKER_MAX_AGE)
     gt = np.array(gt_rows, dtype=np.float64).reshape(-1, 6)
     log = _log(rng, s, xy, teams, times, falls, penalties, penalised, fps)
     game = Game(Tracklets(det[:, 0], det[:, 1], det[:, 2:6], det[:, 6:8]), log, camera, fps, frames,
