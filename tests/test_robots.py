@@ -503,3 +503,34 @@ def test_an_unknown_tracker_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "'pure', 'motion'" in err and not (tmp_path / "g").exists()
     assert main(["robots", "generate", "--out", str(tmp_path / "g"), "--frames", "90", "--tracker", "motion"]) == 0
+
+
+def test_candidate_cuts_follow_each_overlap_stretch_by_a_direct_loop():
+    from qvision.boxes import box_iou
+    from qvision.problems.robots.splitting import CUT_IOU, candidate_cuts, split_game
+
+    game = generate_game(44, GameSettings(frames=300, tracker="motion"))
+    t = game.tracklets
+    close = np.zeros(len(t.frame), dtype=bool)
+    for row in range(len(t.frame)):
+        others = np.flatnonzero((t.frame == t.frame[row]) & (t.tracklet != t.tracklet[row]))
+        close[row] = any(box_iou(t.box[row], t.box[o]) >= CUT_IOU for o in others)
+    expected = [row for row in range(1, len(t.frame))
+                if t.tracklet[row] == t.tracklet[row - 1] and close[row - 1] and not close[row]]
+    cuts = candidate_cuts(game)
+    assert cuts.tolist() == expected and len(expected) > 0
+    split = split_game(game)
+    pieces = split.game.tracklets
+    assert pieces.num_tracklets == t.num_tracklets + len(cuts) and split.cuts == len(cuts)
+    assert np.array_equal(pieces.frame, t.frame) and np.array_equal(pieces.box, t.box)
+    assert np.array_equal(split.parent[pieces.tracklet], t.tracklet)  # no piece spans two tracklets
+    starts = pieces.bounds()[:-1]
+    assert set(starts.tolist()) == set(t.bounds()[:-1].tolist()) | set(cuts.tolist())
+
+
+def test_cutting_at_the_candidate_points_does_not_lower_the_ceiling_here():
+    from qvision.problems.robots.splitting import ceilings
+
+    for tracker in ("pure", "motion"):
+        whole, split = ceilings(generate_game(41, GameSettings(frames=600, tracker=tracker)))
+        assert split >= whole - 1e-9
