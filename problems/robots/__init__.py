@@ -11,7 +11,7 @@ _HOMES = {
     "field_trajectories": "features",
     "Camera": "game", "Game": "game", "GameLog": "game", "GroundTruth": "game", "Tracklets": "game",
     "load_game": "game", "save_game": "game",
-    "MPIRScorer": "metrics", "mpir": "metrics",
+    "MPIRScorer": "metrics", "mpir": "metrics", "tracklet_quality": "metrics", "TrackletQuality": "metrics",
     "Identification": "model", "TrackletAssignment": "model",
     "IdentifyOutput": "pipeline", "identify": "pipeline", "solve_windowed": "pipeline",
     "GameSettings": "synthetic", "generate_game": "synthetic", "tracklet_truth": "synthetic",
@@ -21,6 +21,7 @@ _HOMES = {
 __all__ = ["TrackletAssignment", "Identification", "Camera", "Game", "GameLog", "GroundTruth",
            "Tracklets", "load_game", "save_game", "CostSettings", "CostTerms", "build_costs",
            "field_trajectories", "MPIRScorer", "mpir", "greedy_oracle", "identify", "IdentifyOutput",
-           "solve_windowed", "GameSettings", "generate_game", "tracklet_truth"]
+           "solve_windowed", "GameSettings", "generate_game", "tracklet_truth", "tracklet_quality",
+           "TrackletQuality"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _HOMES)
