@@ -534,3 +534,17 @@ def test_cutting_at_the_candidate_points_does_not_lower_the_ceiling_here():
     for tracker in ("pure", "motion"):
         whole, split = ceilings(generate_game(41, GameSettings(frames=600, tracker=tracker)))
         assert split >= whole - 1e-9
+
+
+def test_the_oracle_tracker_is_the_ceiling_when_it_is_the_games_own_tracker():
+    """On tracker-made tracklets, the oracle tracker with the generator's own settings
+    relinks the same tracks, so it scores exactly the ceiling."""
+    from qvision.problems.robots.baseline import tracker_oracle
+    from qvision.problems.robots.synthetic import TRACKER_MAX_AGE
+
+    game = generate_game(43, GameSettings(frames=600, tracker="motion"))
+    scorer = MPIRScorer(game)
+    ceiling = scorer.score_tracklets(tracklet_truth(game))
+    assert scorer.score(tracker_oracle(game, max_age=TRACKER_MAX_AGE)) == pytest.approx(ceiling, abs=1e-12)
+    with pytest.raises(ValidationError, match="max_age"):
+        tracker_oracle(game, max_age=-1)

@@ -5,6 +5,10 @@ in order of its first frame, joins the spatially closest *inactive* robot track 
 last tracklet ended before this one starts, at most ``window`` frames earlier — or stays
 unassigned. The thesis runs it on DeepSORT's tracklets; here it runs on the same tracklets
 as the optimiser, so the comparison isolates the matching.
+
+Beside it, the thesis' oracle tracker (5.3, "DeepSORT"): a full tracker over the game's
+boxes, its identities ignored, each of its tracks given the robot it overlaps most in the
+ground truth (:func:`tracker_oracle`).
 """
 
 from __future__ import annotations
@@ -13,10 +17,12 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
+from qvision.boxes import track_boxes
+
 from .features import field_trajectories
 from .game import Game
 
-__all__ = ["greedy_oracle", "WINDOWS"]
+__all__ = ["greedy_oracle", "tracker_oracle", "WINDOWS"]
 
 WINDOWS = (30, 150, 300, 900, 1800, 3600, 5400)  # re-identification windows of Table 5.3, frames
 
@@ -70,3 +76,24 @@ def greedy_oracle(game: Game, truth: np.ndarray, window: int = 900, *, trajector
         started[robot] = True
         track_end[robot], track_pos[robot] = end[j], last_pos[j]
     return out
+
+
+def tracker_oracle(game: Game, *, max_age: int = 30, iou_threshold: float = 0.3) -> np.ndarray:
+    """Robot of every box (``-1``: none) by the oracle tracker baseline: the boxes linked
+    afresh by :func:`qvision.boxes.track_boxes` (a track kept ``max_age`` frames unseen:
+    DeepSORT's motion part at its usual 30), each track given the robot most of its boxes
+    match in the ground truth. Score it with :meth:`~.metrics.MPIRScorer.score`."""
+    from .metrics import match_boxes
+
+    if not isinstance(max_age, (int, np.integer)) or isinstance(max_age, bool) or max_age < 0:
+        raise ValidationError("max_age", f"is {max_age!r}", "use a whole number of frames >= 0")
+    t = game.tracklets
+    order = np.lexsort((np.arange(len(t.frame)), t.frame))  # the tracker reads frame by frame
+    track = np.empty(len(t.frame), dtype=np.int64)
+    track[order] = track_boxes(t.frame[order], t.box[order], iou_threshold=iou_threshold, max_age=max_age)
+    robot = match_boxes(game)
+    known = robot >= 0
+    votes = np.zeros((track.max(initial=-1) + 1, game.log.num_robots))
+    np.add.at(votes, (track[known], robot[known]), 1)
+    majority = np.where(votes.sum(axis=1) > 0, votes.argmax(axis=1), -1)
+    return majority[track]
