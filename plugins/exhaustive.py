@@ -28,6 +28,12 @@ class _Lowest:
         self.energies = np.empty(0)
 
     def offer(self, keys: np.ndarray, energies: np.ndarray) -> None:
+        if self.keys is not None and len(self.energies) == self.k:
+            # Only states at or below the k-th best so far can enter: most chunks offer few.
+            keep = energies <= self.energies.max()
+            if not keep.any():
+                return
+            keys, energies = keys[keep], energies[keep]
         if self.keys is not None:
             keys = np.concatenate([self.keys, keys])
             energies = np.concatenate([self.energies, energies])
@@ -39,6 +45,16 @@ class _Lowest:
     def sorted(self):
         order = np.argsort(self.energies, kind="stable")
         return self.keys[order], self.energies[order]
+
+
+def _log_sum_exp(values: np.ndarray, scale: float) -> float:
+    """``log Σ exp(scale · values)`` of a finite, non-empty array: scipy's ``logsumexp``
+    without its checks and copies, which were half of an enumeration's time."""
+    x = values * scale
+    top = float(x.max())
+    np.subtract(x, top, out=x)
+    np.exp(x, out=x)
+    return top + math.log(float(x.sum()))
 
 
 def _bits(indices: np.ndarray, width: int) -> np.ndarray:
@@ -207,7 +223,7 @@ class Enumeration:
         """``log Σ_{z feasible} exp(−objective(z)/T)`` (one more pass at a new ``T``)."""
         temperature = float(temperature)
         if temperature not in self._log_partition:
-            terms = [special.logsumexp(-(objective if mask is None else objective[mask]) / temperature)
+            terms = [_log_sum_exp(objective if mask is None else objective[mask], -1.0 / temperature)
                      for _, objective, _, mask in self.chunks() if mask is None or mask.any()]
             self.remember(temperature, terms)
         log_z = self._log_partition[temperature]
@@ -265,11 +281,11 @@ class ExhaustiveSolver(Solver):
                 lowest.offer(keys, energy)
             if feasible is None:
                 num_feasible += len(keys) * enumeration.symmetry
-                log_terms.append(special.logsumexp(-objective / temperature))
+                log_terms.append(_log_sum_exp(objective, -1.0 / temperature))
             else:
                 num_feasible += int(feasible.sum())
                 if feasible.any():
-                    log_terms.append(special.logsumexp(-objective[feasible] / temperature))
+                    log_terms.append(_log_sum_exp(objective[feasible], -1.0 / temperature))
         log_z = enumeration.remember(temperature, log_terms)
         keys, energies = lowest.sorted()
         if split and len(keys) < num_samples and lowest_infeasible.keys is not None:

@@ -1,0 +1,29 @@
+"""The exhaustive solver's streaming pass: the k lowest states kept across many chunks and
+log Z accumulated chunk by chunk, against every state evaluated directly."""
+
+import itertools
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.special import logsumexp
+
+import qvision
+from qvision.program import BinaryProgram
+
+
+@pytest.mark.parametrize("seed, degenerate", [(0, False), (1, False), (2, True)])
+def test_lowest_states_and_log_z_over_many_chunks_equal_a_direct_enumeration(seed, degenerate):
+    rng = np.random.default_rng(seed)
+    n = 12
+    q = np.triu(rng.integers(-2, 3, size=(n, n)) if degenerate else rng.normal(size=(n, n)), 1).astype(float)
+    h = rng.integers(-2, 3, size=n).astype(float) if degenerate else rng.normal(size=n)
+    program = BinaryProgram(list(range(n)), sp.csr_matrix(q), h, 0.5)
+    states = np.array(list(itertools.product((0, 1), repeat=n)), dtype=float)
+    energies = np.einsum("ij,jk,ik->i", states, q, states) + states @ h + 0.5
+    solution = qvision.solve(program, solver="exhaustive", num_samples=25, chunk_size=64, temperature=0.7)
+    got = solution.result.energies
+    assert np.allclose(got, np.sort(energies)[:25], atol=1e-9)  # ties: the same energies
+    assert np.allclose(np.einsum("ij,jk,ik->i", solution.result.samples, q, solution.result.samples)
+                       + solution.result.samples @ h + 0.5, got, atol=1e-9)
+    assert solution.result.info["log_partition"] == pytest.approx(logsumexp(-energies / 0.7), abs=1e-9)
