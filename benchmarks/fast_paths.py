@@ -6,6 +6,11 @@ Run ``python benchmarks/fast_paths.py --write-readme``.
   evaluation) against building every state's bit row and multiplying it (what the solver
   did before, and what a plain numpy version does) and against dimod's ``ExactSolver``; all
   three must agree on the ground-state energy first.
+- **Exhaustive, 24 dense variables** against the fastest numpy reference there is: every
+  state's energy by doubling (bit ``k`` added to all states of bits ``< k`` at once, the
+  one-flip update of a Gray-code enumeration done a block at a time), energies only; the
+  solver also keeps its lowest states and log Z, which must equal ``logsumexp`` over the
+  reference's energies to 1e-9.
 - **MOT compile, 20 frames x 5 detections**: ``FrameAssignmentMOT.compile`` against the
   same compile plus the per-frame feasible-space enumeration it used to build eagerly
   (the lazy one is built only for ``exhaustive``, once per distinct detection count).
@@ -67,6 +72,34 @@ def exhaustive_rates(n: int, repeats: int) -> dict[str, float]:
             "dimod ExactSolver": states / t_dimod}
 
 
+def doubling_energies(program: BinaryProgram) -> np.ndarray:
+    """Reference: the energy of every state (bit k of the index is z_k), bit by bit:
+    the states with bit k set are those without it plus h_k and its couplings to them."""
+    q = program.couplings.toarray()
+    h = program.linear
+    energies = np.array([program.offset])
+    for k in range(program.num_variables):
+        to_k = np.zeros(1)  # Σ_{j<k} q_jk z_j over the states of bits < k, built the same way
+        for j in range(k):
+            to_k = np.concatenate([to_k, to_k + q[j, k]])
+        energies = np.concatenate([energies, energies + h[k] + to_k])
+    return energies
+
+
+def exhaustive_against_doubling(n: int, repeats: int) -> dict[str, float]:
+    from scipy.special import logsumexp
+
+    rng = np.random.default_rng(1)
+    program = BinaryProgram(range(n), np.triu(rng.normal(size=(n, n)), 1), rng.normal(size=n))
+    t_ours, ours = timed(lambda: qvision.solve(program, "exhaustive", num_samples=10, max_states=1 << n), repeats)
+    t_ref, energies = timed(lambda: doubling_energies(program), repeats)
+    np.testing.assert_allclose(ours.objective, energies.min(), rtol=1e-9)
+    log_z = float(logsumexp(-energies))
+    assert abs(ours.result.info["log_partition"] - log_z) <= 1e-9, (ours.result.info["log_partition"], log_z)
+    return {"qvision": (1 << n) / t_ours, "doubling": (1 << n) / t_ref, "log_z_error":
+            abs(ours.result.info["log_partition"] - log_z)}
+
+
 def mot_compile(frames: int, detections: int, repeats: int) -> tuple[float, float]:
     problem = synthetic_scenario(frames, detections, seed=0).problem
 
@@ -101,6 +134,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
 
     rates = exhaustive_rates(20, args.repeats)
+    doubling = exhaustive_against_doubling(24, args.repeats)
     t_lazy, t_eager = mot_compile(20, 5, args.repeats)
     calls = lagrange_calls((30, 45, 60), (0, 1, 2))
 
@@ -109,6 +143,10 @@ def main(argv=None) -> None:
              "|---|---:|---:|"]
     for name, rate in rates.items():
         lines.append(f"| {name} | {rate:.3g} | {rates['qvision'] / rate:.1f}× |")
+    lines += ["", f"Exhaustive at 24 dense variables: {doubling['qvision']:.3g} states/s against "
+              f"{doubling['doubling']:.3g} for every state's energy by doubling in numpy (energies only; "
+              f"**{doubling['doubling'] / doubling['qvision']:.2f}×** its time per state, target ≤ 2×); "
+              f"log Z equal to logsumexp over those energies within {doubling['log_z_error']:.1e}."]
     lines += ["", f"MOT compile, 20 frames × 5 detections: {t_lazy * 1e3:.2f} ms; with the "
               f"former eager per-frame enumeration {t_eager * 1e3:.1f} ms "
               f"(**{t_eager / t_lazy:.0f}×**).", "",
