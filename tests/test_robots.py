@@ -374,7 +374,13 @@ def test_cli_generate_solve_baseline(tmp_path, capsys):
     assert main(["robots", "solve", str(folder), "--weights", str(tmp_path / "w.json")]) == 2
     assert "sum to" in capsys.readouterr().err
     assert main(["robots", "baseline", str(folder), "--window", "300"]) == 0
-    assert "oracle greedy" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "oracle greedy" in printed and "oracle tracker (memory 30 frames)" in printed
+    from qvision.problems.robots import load_game
+    from qvision.problems.robots.baseline import tracker_oracle
+    game = load_game(folder)
+    expected = 100 * MPIRScorer(game).score(tracker_oracle(game, max_age=30))
+    assert f"oracle tracker (memory 30 frames): MPIR {expected:.2f}" in printed
     assert main(["robots", "solve", str(folder), "--solver", "neal", "--window", "150",
                  "--param", "num_reads=20"]) == 0
     assert "MPIR" in capsys.readouterr().out

@@ -117,7 +117,7 @@ def _solve(args) -> int:
 
 
 def _baseline(args) -> int:
-    from .baseline import greedy_oracle
+    from .baseline import greedy_oracle, tracker_oracle
     from .game import load_game
     from .metrics import MPIRScorer
     from .synthetic import tracklet_truth
@@ -128,7 +128,9 @@ def _baseline(args) -> int:
     truth = tracklet_truth(game)
     scorer = MPIRScorer(game)
     score = scorer.score_tracklets(greedy_oracle(game, truth, args.window))
-    print(f"oracle greedy (window {args.window} frames): MPIR {100 * score:.2f}")
+    tracked = scorer.score(tracker_oracle(game, max_age=args.tracker_memory))
+    print(f"oracle greedy (window {args.window} frames): MPIR {100 * score:.2f}; oracle tracker "
+          f"(memory {args.tracker_memory} frames): MPIR {100 * tracked:.2f}")
     return 0
 
 
@@ -167,9 +169,12 @@ def register_commands(cli):
     sol.add_argument("--plot", default=None, help="save a top view of the first 15 s (.png, .pdf, .svg, .jpg)")
     sol.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")
 
-    base = sub.add_parser("baseline", help="MPIR of the oracle greedy tracklet matcher (5.2.9)")
+    base = sub.add_parser("baseline", help="MPIR of the oracle greedy tracklet matcher (5.2.9) and of the "
+                          "oracle tracker (a tracker over the boxes, each track on its true robot)")
     base.add_argument("game", help="game folder with gt.csv")
     base.add_argument("--window", type=int_at_least(1), default=900, help="re-identification window, frames")
+    base.add_argument("--tracker-memory", type=int_at_least(0), default=30,
+                      help="frames the oracle tracker keeps an unseen track (DeepSORT's 30)")
 
 
 def _case(seed: int):
