@@ -108,8 +108,7 @@ def _conditions():
 def fusion_row(seed: int, robots: int, recogniser, reliability, settings, temperature, condition=None) -> dict:
     import qvision
     from qvision.problems.referee.fusion import (RefereeFusion, announce, signal_accuracy, signal_decisions,
-                                                 signal_segments, voted_accuracy)
-    from qvision.problems.referee.signals import NUM_CLASSES
+                                                 signal_segments, vote_accuracy, voted_accuracy)
     from qvision.problems.referee.streams import generate_stream, observe, step_truth
 
     stream = generate_stream(seed, robots=robots, seconds=60, **(_conditions()[condition] if condition else {}))
@@ -124,7 +123,6 @@ def fusion_row(seed: int, robots: int, recogniser, reliability, settings, temper
     # Each robot alone through the same chain (its own reliability, the same stream model)
     alone = [qvision.solve(problem.alone(r), solver="viterbi").best.labels for r in range(robots)]
     decided = np.stack([signal_decisions(labels, truth) for labels in alone])
-    votes = np.array([np.bincount(column, minlength=NUM_CLASSES).argmax() for column in decided.T])
     marginals = problem.class_marginals(temperature)
     decisions = announce(marginals, 0.9)
     latencies, right = [], 0
@@ -139,7 +137,7 @@ def fusion_row(seed: int, robots: int, recogniser, reliability, settings, temper
             "best_single": max(single), "mean_single": float(np.mean(single)),
             "voted": voted_accuracy(evidence.probabilities, truth),
             "best_chain": float((decided == classes).mean(axis=1).max()),
-            "mean_chain": float((decided == classes).mean()), "voted_chain": float((votes == classes).mean()),
+            "mean_chain": float((decided == classes).mean()), "voted_chain": vote_accuracy(alone, truth),
             "any_chain": float((decided == classes).any(axis=0).mean()),
             "decode_ms": decode_ms, "signals": len(classes),
             "announced": len(latencies), "announced_right": right, "latency_steps": latencies,

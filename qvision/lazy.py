@@ -4,7 +4,7 @@ not pay for dimod and scipy (together about 0.7 s) before any work asks for them
 ``sp = lazy_module("scipy.sparse")`` at the top of a module stands where ``import
 scipy.sparse as sp`` would: the name is bound at import, the library is executed the first
 time an attribute of it is read. Only for required dependencies: an optional one is checked
-with :meth:`qvision.Solver.require` and imported where it is used.
+with :meth:`qvision.Solver.require`, or imported where it is used by :func:`optional_module`.
 
 >>> special = lazy_module("scipy.special")
 >>> float(special.logsumexp([0.0, 0.0]))  # the first attribute read loads it
@@ -17,7 +17,23 @@ import importlib
 import importlib.util
 import sys
 
-__all__ = ["lazy_module", "lazy_exports"]
+from .errors import MissingDependencyError
+
+__all__ = ["lazy_module", "lazy_exports", "optional_module"]
+
+
+def optional_module(name: str, needed_for: str, extra: str = ""):
+    """The optional module ``name``, imported now; if it is not installed, a
+    :class:`~qvision.errors.MissingDependencyError` saying what ``needed_for`` needs and the
+    ``pip install 'qvision[extra]'`` that brings it.
+
+    >>> optional_module("json", "reading settings").dumps([1])
+    '[1]'
+    """
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        raise MissingDependencyError(needed_for, name, extra) from None
 
 
 class _Deferred:

@@ -32,6 +32,7 @@ import numpy as np
 
 from qvision.errors import MissingDependencyError, ValidationError
 from qvision.files import write_atomic
+from qvision.lazy import optional_module
 
 from .features import FEATURES, candidate_pairs, pair_features
 from .motchallenge import MOTData
@@ -45,11 +46,7 @@ DEFAULT_NMP_PATH = Path(__file__).with_name("data") / "nmp_similarity.npz"
 
 
 def _torch():
-    try:
-        import torch
-    except ImportError:
-        raise MissingDependencyError("the NMP similarity", "torch", "torch") from None
-    return torch
+    return optional_module("torch", "the NMP similarity", "torch")
 
 
 def graph_features(data: MOTData, max_gap: int, velocity: np.ndarray | None = None

@@ -42,9 +42,9 @@ from qvision.validate import whole_number
 
 from .signals import DYNAMIC_CLASSES, NUM_CLASSES, STATIC_CLASSES
 
-__all__ = ["FusionSettings", "Reliability", "RefereeFusion", "Fused", "announce", "majority_vote",
-           "fused_log_evidence", "fit_fusion", "fit_temperature", "boundary_steps", "signal_segments", "signal_decisions", "signal_accuracy",
-           "voted_accuracy", "shipped_fusion"]
+__all__ = ["FusionSettings", "Reliability", "RefereeFusion", "Fused", "announce", "fused_log_evidence",
+           "fit_fusion", "fit_temperature", "signal_segments", "signal_decisions", "signal_accuracy",
+           "voted_accuracy", "vote_accuracy", "shipped_fusion"]
 
 
 @dataclass(frozen=True)
@@ -93,10 +93,15 @@ class FusionSettings:
                    dynamic_share=min(max(dynamic / max(signals, 1), 1e-3), 0.9)).check()
 
 
-def fused_log_evidence(probabilities: np.ndarray, reliability: np.ndarray) -> np.ndarray:
-    """``(T, C)``: ``Σ_r log(λ_r p_r(c) + (1 − λ_r) / C)`` for probabilities ``(R, T, C)``."""
+def fused_log_evidence(probabilities: np.ndarray, reliability: np.ndarray, classes=None) -> np.ndarray:
+    """``Σ_r log(λ_r p_r(c) + (1 − λ_r) / C)`` for probabilities ``(R, T, C)``: ``(T, C)``,
+    or ``(T,)`` for the group ``classes`` read as one (``p_r`` their sum, ``k / C`` the
+    floor of ``k`` classes)."""
+    p = np.asarray(probabilities)
     lam = np.asarray(reliability, dtype=float)[:, None, None]
-    return np.log(lam * np.asarray(probabilities) + (1 - lam) / NUM_CLASSES).sum(axis=0)
+    share, k = (p, 1) if classes is None else (p[:, :, list(classes)].sum(axis=2, keepdims=True), len(classes))
+    out = np.log(lam * share + (1 - lam) * k / NUM_CLASSES).sum(axis=0)
+    return out if classes is None else out[:, 0]
 
 
 @dataclass(frozen=True)
@@ -112,30 +117,6 @@ class Reliability:
         v = np.asarray(viewpoints, dtype=float).reshape(-1, 3)
         z = self.theta[0] + v @ np.asarray(self.theta[1:])
         return 1.0 / (1.0 + np.exp(-z))
-
-    @classmethod
-    def fit(cls, evidence: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> "Reliability":
-        """θ that maximises the per-step likelihood of the true class under the normalised
-        fused evidence (:func:`fused_log_evidence`), over ``(probabilities (R, T, C),
-        viewpoints (R, 3), step labels (T,))`` of training streams."""
-        from scipy.optimize import minimize
-
-        data = [(np.asarray(p, float), np.asarray(v, float), np.asarray(y)) for p, v, y in evidence]
-
-        def loss(theta):
-            total, count = 0.0, 0
-            model = cls(tuple(theta))
-            for p, view, labels in data:
-                fused = fused_log_evidence(p, model.weights(view))
-                fused -= fused.max(axis=1, keepdims=True)
-                log_norm = np.log(np.exp(fused).sum(axis=1))
-                total -= (fused[np.arange(len(labels)), labels] - log_norm).sum()
-                count += len(labels)
-            return total / max(count, 1)
-
-        best = minimize(loss, np.array(cls().theta), method="Nelder-Mead",
-                        options={"maxiter": 800, "xatol": 1e-4, "fatol": 1e-6})
-        return cls(tuple(float(t) for t in best.x))
 
 
 @dataclass(frozen=True)
@@ -224,19 +205,12 @@ class RefereeFusion(Problem):
         return cost
 
     def _unary(self) -> np.ndarray:
-        """``(T, K)`` fused evidence costs of every state."""
-        p, lam = self.probabilities, self.weights[:, None]
-
-        def evidence(classes) -> np.ndarray:  # (T,): Σ_r log(λ p_r(any of classes) + (1 − λ) k / C)
-            share = p[:, :, list(classes)].sum(axis=2)
-            return np.log(lam * share + (1 - lam) * len(classes) / NUM_CLASSES).sum(axis=0)
-
-        columns = {}
-        for kind, c, _ in self.states():
-            key = (kind, c)
-            if key not in columns:
-                columns[key] = evidence(DYNAMIC_CLASSES if kind == "push" else (c,))
-        return -self.settings.evidence_scale * np.stack([columns[kind, c] for kind, c, _ in self.states()], axis=1)
+        """``(T, K)`` fused evidence costs of every state: a held or idle state reads its
+        class, a push the dynamic pair's (:func:`fused_log_evidence`)."""
+        single = fused_log_evidence(self.probabilities, self.weights)
+        push = fused_log_evidence(self.probabilities, self.weights, DYNAMIC_CLASSES)
+        columns = [push if kind == "push" else single[:, c] for kind, c, _ in self.states()]
+        return -self.settings.evidence_scale * np.stack(columns, axis=1)
 
     def chain(self) -> Chain:
         """The decision chain over the program's variables (see the module docstring)."""
@@ -315,15 +289,6 @@ class RefereeFusion(Problem):
         except TypeError as error:
             raise ValidationError("settings", f"are not fusion settings ({error})",
                                   "give min_duration, start, end and dynamic_share") from None
-
-
-def boundary_steps(labels, margin: int = 2) -> np.ndarray:
-    """Whether each step is within ``margin`` steps of a change of class."""
-    labels = np.asarray(labels)
-    near = np.zeros(len(labels), dtype=bool)
-    for change in np.flatnonzero(np.diff(labels) != 0):
-        near[max(change + 1 - margin, 0):change + 1 + margin] = True
-    return near
 
 
 RIDGE = 0.01
@@ -413,9 +378,15 @@ def signal_accuracy(labels, truth) -> float:
 
 
 def voted_accuracy(probabilities, truth) -> float:
-    """Each robot decides every signal alone (:func:`signal_decisions` of its own argmax),
-    and the robots vote (ties: the lower class): the share of signals the vote gets right."""
-    decisions = np.stack([signal_decisions(np.asarray(p).argmax(axis=1), truth) for p in probabilities])
+    """Each robot decides every signal alone from its own argmax per window, and the
+    robots vote (:func:`vote_accuracy`)."""
+    return vote_accuracy([np.asarray(p).argmax(axis=1) for p in probabilities], truth)
+
+
+def vote_accuracy(labellings, truth) -> float:
+    """Each robot's step labelling decides every signal (:func:`signal_decisions`) and the
+    robots vote (ties: the lower class): the share of signals the vote gets right."""
+    decisions = np.stack([signal_decisions(labels, truth) for labels in labellings])
     classes = np.array([c for _, _, c in signal_segments(truth)])
     if not len(classes):
         return float("nan")
@@ -431,13 +402,6 @@ def shipped_fusion() -> tuple[Reliability, FusionSettings, float]:
 
     data = json.loads((Path(__file__).with_name("data") / "fusion.json").read_text(encoding="utf-8"))
     return Reliability(tuple(data["theta"])), FusionSettings(**data["settings"]).check(), float(data["temperature"])
-
-
-def majority_vote(probabilities: np.ndarray) -> np.ndarray:
-    """Per step, the class most robots pick (ties: the lower class id)."""
-    votes = np.asarray(probabilities).argmax(axis=2)  # (R, T)
-    counts = np.apply_along_axis(np.bincount, 0, votes, minlength=NUM_CLASSES)  # (C, T)
-    return counts.argmax(axis=0)
 
 
 def announce(marginals: np.ndarray, threshold: float = 0.9) -> list[tuple[int, int]]:

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from qvision.errors import MissingDependencyError, ValidationError
+from qvision.errors import ValidationError
+from qvision.lazy import optional_module
 
 from .body import MIRRORED_JOINTS
 from .signals import NUM_CLASSES, direction_of, gesture_of, mirror_class
@@ -33,11 +34,7 @@ _SHIPPED = Path(__file__).with_name("data") / "recogniser.npz"
 
 
 def _torch():
-    try:
-        import torch
-    except ImportError:
-        raise MissingDependencyError("the referee recogniser", "torch", "torch") from None
-    return torch
+    return optional_module("torch", "the referee recogniser", "torch")
 
 
 def normalise(keypoints: np.ndarray) -> np.ndarray:

@@ -83,7 +83,7 @@ def tracker_oracle(game: Game, *, max_age: int = 30, iou_threshold: float = 0.3)
     afresh by :func:`qvision.boxes.track_boxes` (a track kept ``max_age`` frames unseen:
     DeepSORT's motion part at its usual 30), each track given the robot most of its boxes
     match in the ground truth. Score it with :meth:`~.metrics.MPIRScorer.score`."""
-    from .metrics import match_boxes
+    from .metrics import majority_robots, match_boxes
 
     if not isinstance(max_age, (int, np.integer)) or isinstance(max_age, bool) or max_age < 0:
         raise ValidationError("max_age", f"is {max_age!r}", "use a whole number of frames >= 0")
@@ -91,9 +91,5 @@ def tracker_oracle(game: Game, *, max_age: int = 30, iou_threshold: float = 0.3)
     order = np.lexsort((np.arange(len(t.frame)), t.frame))  # the tracker reads frame by frame
     track = np.empty(len(t.frame), dtype=np.int64)
     track[order] = track_boxes(t.frame[order], t.box[order], iou_threshold=iou_threshold, max_age=max_age)
-    robot = match_boxes(game)
-    known = robot >= 0
-    votes = np.zeros((track.max(initial=-1) + 1, game.log.num_robots))
-    np.add.at(votes, (track[known], robot[known]), 1)
-    majority = np.where(votes.sum(axis=1) > 0, votes.argmax(axis=1), -1)
+    majority, _ = majority_robots(track, match_boxes(game), int(track.max(initial=-1)) + 1, game.log.num_robots)
     return majority[track]

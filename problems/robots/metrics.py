@@ -19,7 +19,7 @@ from qvision.errors import ValidationError
 
 from .game import Game
 
-__all__ = ["MPIRScorer", "mpir", "match_boxes", "box_iou_pairs", "TrackletQuality", "tracklet_quality"]
+__all__ = ["MPIRScorer", "mpir", "match_boxes", "box_iou_pairs", "TrackletQuality", "tracklet_quality", "majority_robots"]
 
 IOU_THRESHOLD = 0.5
 SWITCH_RUN = 5  # matched boxes a robot must hold on a tracklet to count in a switch
@@ -122,6 +122,16 @@ def match_boxes(game: Game) -> np.ndarray:
     return out
 
 
+def majority_robots(ids: np.ndarray, box_robot: np.ndarray, count: int, num_robots: int):
+    """Per id ``0..count-1``, the robot most of its boxes match (``-1`` where none does),
+    and the vote counts ``(count, num_robots)``: boxes with ``box_robot`` (``-1``: none)
+    grouped by ``ids``."""
+    known = box_robot >= 0
+    votes = np.zeros((count, num_robots))
+    np.add.at(votes, (ids[known], box_robot[known]), 1)
+    return np.where(votes.sum(axis=1) > 0, votes.argmax(axis=1), -1), votes
+
+
 @dataclass(frozen=True)
 class TrackletQuality:
     """How a game's tracklets relate to its ground truth.
@@ -158,8 +168,7 @@ def tracklet_quality(game: Game) -> TrackletQuality:
     t = game.tracklets
     robot = match_boxes(game)
     known = robot >= 0
-    votes = np.zeros((t.num_tracklets, game.log.num_robots))
-    np.add.at(votes, (t.tracklet[known], robot[known]), 1)
+    _, votes = majority_robots(t.tracklet, robot, t.num_tracklets, game.log.num_robots)
     seen = votes.sum(axis=1) > 0
     # Rows are sorted by tracklet, then frame. A switch is a change of robot between runs of
     # at least SWITCH_RUN matched boxes of one tracklet: in a crowd a box can match the

@@ -23,7 +23,8 @@ import numpy as np
 from qvision.errors import ValidationError
 
 from .game import Game, Tracklets
-from .metrics import box_iou_pairs
+from .metrics import MPIRScorer, box_iou_pairs
+from .synthetic import tracklet_truth
 
 __all__ = ["CUT_IOU", "SplitGame", "candidate_cuts", "split_game", "ceilings"]
 
@@ -83,9 +84,6 @@ def split_game(game: Game, cuts=None) -> SplitGame:
 def ceilings(game: Game) -> tuple[float, float]:
     """MPIR with every tracklet on its true robot, and with every piece of
     :func:`split_game` on its own (what cutting at the candidate points could reach)."""
-    from .metrics import MPIRScorer
-    from .synthetic import tracklet_truth
-
     pieces = split_game(game).game
     return (MPIRScorer(game).score_tracklets(tracklet_truth(game)),
             MPIRScorer(pieces).score_tracklets(tracklet_truth(pieces)))

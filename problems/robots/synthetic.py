@@ -298,15 +298,7 @@ def _log(rng, s: GameSettings, xy, teams, times, falls, penalties, penalised, fp
 def tracklet_truth(game: Game) -> np.ndarray:
     """The robot behind each tracklet by majority of its boxes matched to ground truth
     (IoU >= 0.5 in the box's frame); ``-1`` where no box matches (a false positive)."""
-    from .metrics import match_boxes
+    from .metrics import majority_robots, match_boxes
 
-    box_robot = match_boxes(game)
     t = game.tracklets
-    out = np.full(t.num_tracklets, -1)
-    known = box_robot >= 0
-    if known.any():
-        votes = np.zeros((t.num_tracklets, game.log.num_robots))
-        np.add.at(votes, (t.tracklet[known], box_robot[known]), 1)
-        has = votes.sum(axis=1) > 0
-        out[has] = votes[has].argmax(axis=1)
-    return out
+    return majority_robots(t.tracklet, match_boxes(game), t.num_tracklets, game.log.num_robots)[0]
