@@ -2,7 +2,9 @@
 
 A family opts in by giving its problems a ``chain()`` method that returns a
 :class:`qvision.chain.Chain` whose candidates are the compiled program's variables, in
-order (the lane HMM, the referee-signal fusion). The solver is linear in the chain's
+order (the lane HMM, the referee-signal fusion). The solver reads only the chain
+(``reads_program = False``): with a ``variable_labels()`` method too, ``qvision.solve``
+compiles no program unless something after the solver reads it. The solver is linear in the chain's
 length; ``paths > 1`` returns the N best paths (list Viterbi), best first, and the
 result carries the chain's exact partition function, so ``boltzmann`` after it gives the
 forward–backward posterior.
@@ -51,6 +53,7 @@ class ViterbiSolver(Solver):
     summary = "exact Viterbi decoding of a chain-structured problem (an HMM; N best paths by list Viterbi)"
     exact_partition_function = True
     sample_count_parameter = "paths"
+    reads_program = False
     parameters = {"paths": Int(1, low=1, doc="how many of the best paths to return, best first")}
 
     @classmethod
@@ -64,8 +67,12 @@ class ViterbiSolver(Solver):
             choice, cost = best[None], np.array([best_cost])
         else:
             choice, cost = chain.best_paths(paths)
-        result = Result.from_samples(program, chain.encode(choice),
-                                     info={"status": "optimal", "path_costs": cost.tolist()})
+        # A path's cost is its objective (unary plus transition costs) and every path is
+        # feasible (one candidate per step, allowed transitions only), so the program is not
+        # read: qvision.solve need not compile it (reads_program).
+        samples = chain.encode(choice)
+        result = Result(list(program.variables), samples, cost, cost.copy(), np.ones(len(cost), dtype=bool),
+                        np.ones(len(cost), dtype=np.int64), {"status": "optimal", "path_costs": cost.tolist()})
         result.partition = ChainPartition(chain)
         return result
 

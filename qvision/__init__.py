@@ -21,7 +21,7 @@ except _metadata.PackageNotFoundError:  # run from a source tree that was never 
 _HOMES = {
     "Resolve": "dispatch", "Posterior": "posterior",
     "Problem": "problem", "load": "loading", "BinaryProgram": "program",
-    "ProgramBuilder": "builder", "Chain": "chain",
+    "ProgramBuilder": "builder", "Chain": "chain", "viterbi_many": "chain",
     "PartitionFunction": "result", "Result": "result", "Solution": "solution",
     "PostProcessor": "solver", "Solver": "solver", "hookimpl": "hookspecs",
     "sampler": "samplers", "SolverSampler": "samplers", "dimod_solver": "dimod_adapter",
@@ -44,7 +44,7 @@ _HOMES = {
 from .solve import solve  # noqa: E402
 
 __all__ = [
-    "BinaryProgram", "ProgramBuilder", "Chain", "Result", "Solution", "Problem", "Solver", "PostProcessor", "Resolve",
+    "BinaryProgram", "ProgramBuilder", "Chain", "viterbi_many", "Result", "Solution", "Problem", "Solver", "PostProcessor", "Resolve",
     "Posterior", "PartitionFunction",
     "sampler", "SolverSampler", "dimod_solver", "PenaltyComposite",
     "from_bqm", "from_cqm", "read_program", "write_program",

@@ -33,7 +33,7 @@ from .spaces import ChainPaths, OneHotProduct
 
 sp = lazy_module("scipy.sparse")
 
-__all__ = ["Chain", "consecutive_pairs"]
+__all__ = ["Chain", "consecutive_pairs", "viterbi_many"]
 
 
 def _logsumexp(x: np.ndarray, axis: int) -> np.ndarray:
@@ -262,20 +262,27 @@ class Chain:
 
     def viterbi(self) -> tuple[np.ndarray, float]:
         """The lowest-cost path (local choices ``(T,)``) and its cost."""
-        unary, block = self.blocks()
-        cost, back = unary[0], []
-        for t, trans in enumerate(block):
-            total = cost[:, None] + trans
-            best = total.argmin(axis=0)
-            back.append(best)
-            cost = total[best, np.arange(len(best))] + unary[t + 1]
-        if not np.isfinite(cost.min()):
+        choice, cost = _viterbi_batch([self], int(self.counts.max()))
+        if not np.isfinite(cost[0]):
             raise ValidationError("pair_cost", "forbids every path", "allow at least one transition chain")
-        choice = np.zeros(self.num_steps, dtype=np.int64)
-        choice[-1] = int(np.argmin(cost))
-        for t in range(self.num_steps - 2, -1, -1):
-            choice[t] = back[t][choice[t + 1]]
-        return choice, float(cost.min())
+        return choice[0], float(cost[0])
+
+    def padded(self, width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The chain as dense arrays: unary ``(T, K)`` and transitions ``(T − 1, K, K)``,
+        ``K = width`` (default: the most candidates of a step); a candidate a step does not
+        have costs ``+inf``, so it is never chosen."""
+        k = self.counts
+        width = int(k.max()) if width is None else int(width)
+        steps = self.num_steps
+        step = np.repeat(np.arange(steps), k)
+        unary = np.full((steps, width), np.inf)
+        unary[step, np.arange(self.offsets[-1]) - self.offsets[step]] = self.unary
+        transitions = np.full((max(steps - 1, 0), width, width), np.inf)
+        if steps > 1:
+            a, b = self.pairs()
+            at = step[a]
+            transitions[at, a - self.offsets[at], b - self.offsets[at + 1]] = self.pair_cost
+        return unary, transitions
 
     def _forward(self, unary, block) -> list[np.ndarray]:
         alpha = [-unary[0]]
@@ -297,3 +304,103 @@ class Chain:
             beta.insert(0, _logsumexp(-block[t] + (beta[0] - unary[t + 1])[None, :], axis=1))
         log_z = float(_logsumexp(alpha[-1], axis=0))
         return [np.exp(a + b - log_z) for a, b in zip(alpha, beta)], log_z
+
+
+VITERBI_BATCH_CELLS = 1 << 18  # transition entries per batch of viterbi_many: 2 MiB stays in cache
+
+
+def viterbi_many(chains: Sequence[Chain]) -> tuple[np.ndarray, np.ndarray]:
+    """The lowest-cost path of every chain, in one max-product pass per step over all of them.
+
+    Chains of different lengths and widths are padded (candidates a step lacks cost
+    ``+inf``; steps after a chain's end hold one free candidate), so each step is one numpy
+    operation over the batch: a few thousand short chains decode at a cost per chain
+    far below a Python loop over each one's steps. Ties go to the lowest candidate index,
+    as :meth:`Chain.viterbi` does; paths and costs are the same.
+
+    Parameters
+    ----------
+    chains : sequence of Chain
+
+    Returns
+    -------
+    choices : (B, T_max) int array
+        Local candidate indices per step, ``-1`` past a chain's end.
+    costs : (B,) array
+        Each path's cost.
+
+    Raises
+    ------
+    ValidationError
+        When some chain forbids every path (named by its position).
+
+    Examples
+    --------
+    >>> first = Chain.from_blocks([[0.0, 1.0], [1.0, 0.0]], [[[0.0, 3.0], [3.0, 0.0]]])
+    >>> second = Chain.from_blocks([[2.0, 0.0]], [])
+    >>> choices, costs = viterbi_many([first, second])
+    >>> choices.tolist(), costs.tolist()
+    [[0, 0], [1, -1]], [1.0, 0.0]
+    """
+    chains = list(chains)
+    if not chains:
+        return np.zeros((0, 0), dtype=np.int64), np.zeros(0)
+    lengths = np.array([chain.num_steps for chain in chains])
+    width = max(int(chain.counts.max()) for chain in chains)
+    per_chain = max(int(lengths.max()) * width * width, 1)
+    batch = max(1, VITERBI_BATCH_CELLS // per_chain)
+    parts = [_viterbi_batch(chains[i:i + batch], width) for i in range(0, len(chains), batch)]
+    choices = np.vstack([np.pad(c, ((0, 0), (0, int(lengths.max()) - c.shape[1])), constant_values=-1)
+                         for c, _ in parts])
+    costs = np.concatenate([cost for _, cost in parts])
+    blocked = np.flatnonzero(~np.isfinite(costs))
+    if len(blocked):
+        raise ValidationError("pair_cost", f"of chain {blocked[0]} forbids every path",
+                              "allow at least one transition chain")
+    return choices, costs
+
+
+def _viterbi_batch(chains: list[Chain], width: int) -> tuple[np.ndarray, np.ndarray]:
+    lengths = np.array([chain.num_steps for chain in chains])
+    steps, count = int(lengths.max()), len(chains)
+    # every chain's candidates and transitions scattered into padded arrays at once
+    counts = np.concatenate([chain.counts for chain in chains])
+    chain_of = np.repeat(np.arange(count), lengths)
+    step_of = np.arange(len(counts)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+    first = np.concatenate([[0], np.cumsum(counts)])[:-1]
+    owner = np.repeat(np.arange(len(counts)), counts)  # the (chain, step) row of each candidate
+    unary = np.full((steps, count, width), np.inf)
+    unary[step_of[owner], chain_of[owner], np.arange(len(owner)) - first[owner]] = \
+        np.concatenate([chain.unary for chain in chains])
+    transitions = np.full((max(steps - 1, 0), count, width, width), np.inf)
+    if steps > 1:
+        following = np.where(step_of < lengths[chain_of] - 1, np.r_[counts[1:], 0], 0)
+        sizes = counts * following
+        row = np.repeat(np.arange(len(counts)), sizes)
+        within = np.arange(sizes.sum()) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+        transitions[step_of[row], chain_of[row], within // following[row], within % following[row]] = \
+            np.concatenate([chain.pair_cost for chain in chains])
+        for i in np.flatnonzero(lengths < steps).tolist():  # past its end: one free candidate
+            unary[lengths[i]:, i, 0] = 0.0
+            transitions[lengths[i] - 1:, i, :, 0] = 0.0
+    reach = np.empty((steps, count, width))  # the best cost of reaching every candidate
+    reach[0] = unary[0]
+    minimum, add = np.minimum.reduce, np.add
+    # the costs added in list Viterbi's order, so ties break alike; the views made up front
+    for before, block, cost, after in zip(reach[:-1, :, :, None], transitions, unary[1:], reach[1:]):
+        add(minimum(before + block, axis=1), cost, out=after)
+    # every step's best predecessors in one operation, then the path read back through them
+    back = (reach[:-1, :, :, None] + transitions).argmin(axis=2)
+    rows = np.arange(count)
+    choice = np.zeros((count, steps), dtype=np.int64)
+    choice[:, -1] = reach[-1].argmin(axis=1)
+    final = reach[-1, rows, choice[:, -1]]
+    if count == 1:  # one chain: read back through Python lists, not an operation per step
+        pointers, path = back[:, 0].tolist(), [int(choice[0, -1])]
+        for t in range(steps - 2, -1, -1):
+            path.append(pointers[t][path[-1]])
+        choice[0] = path[::-1]
+    else:
+        for t in range(steps - 2, -1, -1):
+            choice[:, t] = back[t, rows, choice[:, t + 1]]
+    return np.where(np.arange(steps)[None, :] < lengths[:, None], choice, -1), final

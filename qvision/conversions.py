@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from .errors import ValidationError
 from .penalties import Multipliers
 from .sparse import row_entries
@@ -17,6 +19,8 @@ if TYPE_CHECKING:
     import dimod
 
 __all__ = ["ProgramConversions"]
+
+BQM_COLUMN_TILE = 256  # variables per column tile when couplings are handed to dimod
 
 
 class ProgramConversions:
@@ -37,11 +41,26 @@ class ProgramConversions:
                 "cannot hold without slack variables",
                 "solve the program with a solver that consumes 'program' (see `qvision solvers`), "
                 "or use to_cqm()")
-        quad, linear, offset = self.penalised_form(multipliers)
-        quad = quad.tocoo()
-        return dimod.BinaryQuadraticModel.from_numpy_vectors(
-            linear, (quad.row, quad.col, quad.data), offset, dimod.BINARY,
-            variable_order=self.variables)
+        blocks, linear, offset = self.penalised_blocks(multipliers)
+        none = np.zeros(0, dtype=np.int32)
+        bqm = dimod.BinaryQuadraticModel.from_numpy_vectors(
+            np.zeros(self.num_variables), (none, none, np.zeros(0)), offset, dimod.BINARY)
+        # The couplings go in a block of rows at a time, in the arrays dimod stores (int32
+        # indices, float64 biases), so the BQM's own memory is most of what this costs at any
+        # size. Within a block they go a tile of columns at a time: each variable's neighbours
+        # still arrive in increasing order (dimod appends, never inserts), and the adjacency
+        # lists being appended to stay few enough to sit in cache (2-3x faster at 32M
+        # couplings than row by row). dimod adds arrays by index only on index-labelled
+        # models: the labels come last.
+        for first, block in blocks:
+            rows = np.repeat(np.arange(first, first + block.shape[0], dtype=np.int32), np.diff(block.indptr))
+            columns = block.indices.astype(np.int32, copy=False)
+            tiled = np.argsort(columns // BQM_COLUMN_TILE, kind="stable")
+            bqm.data.add_quadratic_from_arrays(rows[tiled], columns[tiled], block.data[tiled])
+        bqm.data.add_linear_from_array(linear())
+        if self.variables != list(range(self.num_variables)):
+            bqm.relabel_variables(dict(enumerate(self.variables)), inplace=True)
+        return bqm
 
     def objective_bqm(self) -> "dimod.BinaryQuadraticModel":
         """The objective alone (no penalty) as a :class:`dimod.BinaryQuadraticModel`."""

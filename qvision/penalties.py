@@ -32,6 +32,24 @@ __all__ = ["Multipliers", "ProgramPenalties"]
 Multipliers = Union[float, Sequence[float], np.ndarray, Mapping[str, float], None]
 
 
+PENALISED_BLOCK_ENTRIES = 1 << 18  # couplings per block of penalised_blocks (a few MiB)
+
+
+def _blocks_of(row_entries: np.ndarray, entries: int) -> list[tuple[int, int]]:
+    """Consecutive row ranges whose entries sum to about ``entries`` (at least one row each)."""
+    n = len(row_entries)
+    if not n:
+        return []
+    total = np.cumsum(row_entries)
+    bounds, first = [], 0
+    while first < n:
+        base = total[first - 1] if first else 0
+        last = max(int(np.searchsorted(total, base + entries, side="right")), first + 1)
+        bounds.append((first, min(last, n)))
+        first = min(last, n)
+    return bounds
+
+
 class ProgramPenalties:
     """Penalty terms and multipliers of a program (mixed into :class:`~qvision.BinaryProgram`)."""
 
@@ -158,16 +176,42 @@ class ProgramPenalties:
         :meth:`to_bqm`, for code that evaluates energies without building a BQM.
         Inequality rows carry no penalty (as in :meth:`energy`).
         """
+        blocks, linear, offset = self.penalised_blocks(multipliers)
+        parts = list(blocks)
+        quad = sp.vstack([block for _, block in parts], format="csr") if parts else \
+            sp.csr_matrix((self.num_variables,) * 2)
+        return quad, linear(), offset
+
+    def penalised_blocks(self, multipliers: Multipliers = None, entries: int | None = None):
+        """:meth:`penalised_form` a block of rows at a time: ``(blocks, linear, offset)``,
+        ``blocks`` yielding ``(first_row, couplings of the rows from there)`` and ``linear()``
+        complete once they are all read. Each block holds about ``entries`` couplings, so a
+        consumer that streams them (:meth:`to_bqm`) never holds ``Gᵀ Λ G`` whole: at 2000
+        k-means points its full product would be 16M entries beside an 8M-coupling BQM."""
         lam = self.multiplier_vector(multipliers)
         r = len(self.eq_names)
         lam_eq, lam_excl = lam[:r], lam[r:]
+        n = self.num_variables
         # Σ λ_i (G_i z − d_i)² = zᵀ Gᵀ Λ G z − 2 (Gᵀ Λ d)ᵀ z + dᵀ Λ d
-        penalty = (self._eq_matrix_t @ sp.diags(lam_eq) @ self.eq_matrix).tocsr()
-        linear = self.linear + penalty.diagonal() - 2.0 * (self._eq_matrix_t @ (lam_eq * self.eq_rhs))
+        left = (self._eq_matrix_t @ sp.diags(lam_eq)).tocsr()
         offset = self.offset + float(lam_eq @ self.eq_rhs**2)
-        quad = self.couplings + 2.0 * sp.triu(penalty, k=1)
-        if len(lam_excl):
-            n = self.num_variables
-            quad = quad + sp.csr_matrix(
-                (lam_excl, (self.exclusions[:, 0], self.exclusions[:, 1])), shape=(n, n))
-        return quad.tocsr(), linear, offset
+        excluded = sp.csr_matrix((lam_excl, (self.exclusions[:, 0], self.exclusions[:, 1])), shape=(n, n)) \
+            if len(lam_excl) else None
+        # rows per block from each row's entries: its couplings and at most Σ |G_r| over its rows
+        row_entries = np.diff(self.couplings.indptr) + (left != 0).astype(np.int64) @ np.diff(self.eq_matrix.indptr)
+        bounds = _blocks_of(row_entries, PENALISED_BLOCK_ENTRIES if entries is None else entries)
+        diagonal = np.zeros(n)
+
+        def blocks():
+            for first, last in bounds:
+                penalty = (left[first:last] @ self.eq_matrix).tocsr()  # rows first:last of Gᵀ Λ G
+                diagonal[first:last] = penalty.diagonal(k=first)
+                quad = self.couplings[first:last] + 2.0 * sp.triu(penalty, k=first + 1)
+                if excluded is not None:
+                    quad = quad + excluded[first:last]
+                yield first, quad.tocsr()
+
+        def linear() -> np.ndarray:
+            return self.linear + diagonal - 2.0 * (self._eq_matrix_t @ (lam_eq * self.eq_rhs))
+
+        return blocks(), linear, offset

@@ -48,6 +48,16 @@ def _as_csr(matrix, shape: tuple[int, int], field: str) -> sp.csr_matrix:
     return out
 
 
+def _strictly_upper(matrix: sp.csr_matrix) -> bool:
+    """Whether every stored entry of a CSR matrix lies above its diagonal (each non-empty
+    row's smallest column against the row: no temporary the size of the entries)."""
+    rows = np.flatnonzero(np.diff(matrix.indptr))
+    if not len(rows):
+        return True
+    smallest = np.minimum.reduceat(matrix.indices, matrix.indptr[rows])  # rows between are empty
+    return bool((smallest > rows).all())
+
+
 def _as_vector(values, length: int, field: str) -> np.ndarray:
     if values is None:
         return np.zeros(length)
@@ -187,7 +197,14 @@ class BinaryProgram(ProgramConversions, ProgramPenalties, ProgramEvaluation):
         q = _as_csr(quadratic, (n, n), "quadratic")
         diagonal = q.diagonal()
         # Fold Q into strictly upper-triangular couplings: z_i z_j (i<j) gets Q_ij + Q_ji.
-        self.couplings = sp.triu(q + q.T, k=1, format="csr")
+        # A Q that is strictly upper triangular already (what families build) is kept as
+        # it is: Q + Qᵀ and its triangle would copy a large program twice over.
+        if _strictly_upper(q):  # shares the caller's arrays unless they need tidying
+            tidy = q.has_canonical_format and not (q.data == 0).any()
+            self.couplings = q if tidy else q.copy()
+            self.couplings.sum_duplicates()
+        else:
+            self.couplings = sp.triu(q + q.T, k=1, format="csr")
         self.couplings.eliminate_zeros()
         self.linear = _as_vector(linear, n, "linear") + diagonal
         self.offset = float(offset)

@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from .budget import ProblemSize
+from .deferred import DeferredProgram
 from .dispatch import Resolve, run_solver
 from .errors import PluginError, UnknownNameError, ValidationError
 from .problem import Problem
@@ -98,10 +99,15 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
         estimate = problem.size_estimate()
         if estimate is not None:  # refuse hopeless work before building anything
             cls.check_size(estimate, resolved)
-        start = time.perf_counter()
-        program = problem.compile()
-        compile_time = time.perf_counter() - start
-    if declared is None or estimate is None:  # the family gave no estimate: measure
+        if cls.reads_program:
+            start = time.perf_counter()
+            program = problem.compile()
+            compile_time = time.perf_counter() - start
+        else:  # built only if a post-processor or the caller reads it; a family that can
+            # name its variables without compiling says so by an optional variable_labels()
+            labels = getattr(problem, "variable_labels", None)
+            program, compile_time = DeferredProgram(problem.compile, labels() if callable(labels) else None), None
+    if (declared is None or estimate is None) and cls.reads_program:  # no estimate given: measure
         cls.check_size(ProblemSize.of(program), resolved)
     first, taken = dict(params), {}
     if chain:  # the first post-processor may make this solve its own first step
@@ -120,6 +126,8 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
         if not isinstance(solution, Solution):
             raise PluginError(f"post-processor {post_cls.name!r} ({post_cls.__module__}) returned "
                               f"{type(solution).__name__} from run; it must return a qvision.Solution")
+    if isinstance(program, DeferredProgram):
+        compile_time = program.compile_time or 0.0
     if compile_time is not None:  # on the final result, which a post-processor may have replaced
         solution.result.info["compile_time"] = compile_time
     return solution

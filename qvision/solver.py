@@ -136,6 +136,9 @@ class Solver(_Plugin, abc.ABC):
     # The declared parameter that sets how many samples come back (num_reads, num_samples),
     # so that a post-processor can ask for more without knowing the solver.
     sample_count_parameter: ClassVar[str | None] = None
+    # False: ``run`` reads only the problem (a ``problem`` solver that decodes it directly),
+    # so :func:`qvision.solve` compiles the program only if something else reads it.
+    reads_program: ClassVar[bool] = True
     # Takes ``beta_range=[hot, cold]`` inverse temperatures (annealers), so a post-processor
     # can ask for samples that stop at a temperature of its choosing.
     temperature_schedule: ClassVar[bool] = False

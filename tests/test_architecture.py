@@ -123,7 +123,7 @@ LAYERS = [
     {"evaluation", "penalties"},
     {"conversions"},
     {"program"},
-    {"builder", "chain", "result", "slack", "interchange"},
+    {"builder", "chain", "result", "slack", "interchange", "deferred"},
     {"problem", "solver", "solution", "multipliers"},
     {"registry"},
     {"annealing", "miqp", "dimod_adapter", "loading", "solver_call"},

@@ -123,3 +123,77 @@ def test_consecutive_pairs_list_every_transition_block_by_block(counts):
                 for i in range(counts[t]) for j in range(counts[t + 1])]
     a, b = consecutive_pairs(counts)
     assert list(zip(a.tolist(), b.tolist())) == expected
+
+
+def test_many_chains_decode_in_one_batch_as_each_alone():
+    from qvision.chain import viterbi_many
+
+    rng = np.random.default_rng(21)
+    chains = [_random_chain(rng, steps=int(rng.integers(1, 9)), forbid=0.3) for _ in range(60)]
+    choices, costs = viterbi_many(chains)
+    assert choices.shape == (60, max(c.num_steps for c in chains))
+    for chain, row, cost in zip(chains, choices, costs):
+        paths, every = _all_paths(chain)
+        assert cost == pytest.approx(every.min())  # against every path, not the solver's own Viterbi
+        assert row[:chain.num_steps].tolist() == chain.best_paths(1)[0][0].tolist()
+        assert (row[chain.num_steps:] == -1).all()
+        assert chain.cost(row[:chain.num_steps])[0] == pytest.approx(cost, rel=1e-12)
+
+
+def test_a_batch_names_the_chain_that_forbids_every_path():
+    from qvision.chain import viterbi_many
+
+    good = Chain.from_blocks([[0.0], [0.0]], [[[1.0]]])
+    bad = Chain.from_blocks([[0.0], [0.0]], [[[np.inf]]])
+    with pytest.raises(qvision.ValidationError, match="chain 1 forbids every path"):
+        viterbi_many([good, bad, good])
+    assert viterbi_many([])[0].shape == (0, 0)
+
+
+class _LabelledToyChainProblem(_ToyChainProblem):
+    def variable_labels(self):
+        return list(range(self._chain.offsets[-1]))
+
+
+def test_a_viterbi_solve_builds_no_program_until_something_reads_it():
+    from qvision.deferred import DeferredProgram
+
+    chain = _random_chain(np.random.default_rng(5), steps=6, forbid=0.3)
+    unlabelled = qvision.solve(_ToyChainProblem(chain), solver="viterbi")
+    assert unlabelled.program.compiled  # the Result's labels needed it: nothing else to read them from
+    problem = _LabelledToyChainProblem(chain)
+    solution = qvision.solve(problem, solver="viterbi", paths=4)
+    program = solution.program
+    assert isinstance(program, DeferredProgram) and not program.compiled
+    assert solution.result.info["compile_time"] == 0.0
+    # what the solver reported without the program, checked against the compiled program
+    z = solution.result.samples
+    np.testing.assert_allclose(solution.result.objectives, program.objective(z), rtol=1e-12)
+    assert program.compiled and program.is_feasible(z).all()
+    assert solution.result.variables == program.variables == list(range(chain.offsets[-1]))
+    posterior = qvision.solve(problem, solver="viterbi", paths=4, post="boltzmann").posterior
+    assert posterior.exact and posterior.probabilities.sum() <= 1.0
+
+
+def test_a_deferred_program_compiles_once_and_travels_compiled():
+    import pickle
+
+    from qvision.deferred import DeferredProgram
+
+    calls = []
+
+    def build():
+        calls.append(1)
+        return qvision.BinaryProgram(["a", "b"], linear=[1.0, -1.0], eq_matrix=[[1, 1]], eq_rhs=[1])
+
+    program = DeferredProgram(build, ["a", "b"])
+    assert "compiled when first read" in repr(program) and not calls
+    copy = pickle.loads(pickle.dumps(program))
+    assert len(calls) == 1 and copy.compiled and copy.is_feasible([[0, 1]]).tolist() == [True]
+    assert program.num_variables == 2 and len(calls) == 1 and program.compile_time >= 0
+    with pytest.raises(AttributeError, match="no_such"):
+        program.no_such
+    with pytest.raises(qvision.PluginError, match="variable_labels"):
+        DeferredProgram(build, ["x", "y"]).linear
+    with pytest.raises(qvision.PluginError, match="not a BinaryProgram"):
+        DeferredProgram(lambda: {"linear": [1.0]}).linear

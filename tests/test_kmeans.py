@@ -157,3 +157,36 @@ def test_kmeans_bound_is_far_tighter_than_the_generic_one_on_larger_tasks():
     generic = program.objective(problem._baseline_sample())[0]
     assert problem.multiplier_bound() < generic / 3
     assert program.default_multiplier() == pytest.approx(problem.multiplier_bound(), rel=1e-5)
+
+
+def test_the_compiled_couplings_and_bound_are_the_formulas_at_any_block_size(monkeypatch):
+    import qvision.problems.kmeans.model as model
+
+    rng = np.random.default_rng(4)
+    points, sizes = rng.normal(size=(23, 2)), (5, 8, 10)
+    d = ((points[:, None] - points[None]) ** 2).sum(-1)
+    program = BalancedKMeans(points, sizes).compile()
+    dense = program.couplings.toarray()
+    for c, size in enumerate(sizes):  # block (c, c) holds 2 d_ij / s_c above the diagonal
+        block = dense[c * 23:(c + 1) * 23, c * 23:(c + 1) * 23]
+        np.testing.assert_allclose(block, np.triu(2 * d / size, 1), rtol=1e-12)
+    assert np.count_nonzero(dense) == sum(23 * 22 // 2 for _ in sizes)
+    whole = max(np.sort(d, axis=1)[:, ::-1][:, :s - 1].sum(axis=1).max() / s for s in sizes)
+    monkeypatch.setattr(model, "BOUND_BLOCK_ENTRIES", 23 * 3)  # eight blocks of rows
+    assert BalancedKMeans(points, sizes).multiplier_bound() == pytest.approx(whole, rel=1e-12)
+
+
+def test_large_tasks_get_a_greedy_balanced_feasible_point(monkeypatch):
+    import qvision.problems.kmeans.model as model
+    from qvision.problems.kmeans.baseline import greedy_balanced_labels
+
+    data = generate_clusters((40, 25, 35), seed=5)
+    labels = greedy_balanced_labels(data.points, data.sizes, seed=0)
+    assert np.bincount(labels, minlength=3).tolist() == [40, 25, 35]
+    problem = BalancedKMeans(data.points, data.sizes)
+    exact = problem.encode(balanced_kmeans(data.points, data.sizes, seed=0).labels)
+    assert np.array_equal(problem.compile().feasible_point, exact)  # 100 points: the exact baseline
+    monkeypatch.setattr(model, "EXACT_BASELINE_POINTS", 50)
+    program = problem.compile()
+    assert np.array_equal(program.feasible_point, problem.encode(labels))
+    assert program.is_feasible(program.feasible_point)[0]

@@ -274,3 +274,53 @@ def test_block_sequences_follow_eq_2_5_to_2_7_against_a_loop():
     sure = np.zeros((10, 5))
     sure[:6, 0], sure[6:, 3] = 1, 1                      # cruise, then a left lane change
     assert block_sequences(sure, 1)[0] == (("c", "ll"), 1.0)
+
+
+def test_the_annotation_fast_paths_compute_what_they_replace():
+    from scipy.signal import savgol_filter
+
+    from qvision.problems.lanes import actions
+    from qvision.problems.lanes.model import DEFAULT_WEIGHTS, cached_transitions, transition_weights
+
+    rng = np.random.default_rng(8)
+    for n in (9, 10, 31, 200):  # the fixed Savitzky–Golay operators against scipy's per-call fit
+        x = rng.normal(size=n) * 3
+        np.testing.assert_allclose(actions._smoothed(x), savgol_filter(x, 9, 2), atol=1e-12)
+    for _ in range(20):  # the ramp table against the cosine at every cell, bit for bit
+        n = int(rng.integers(9, 90))
+        lateral, shift = rng.normal(size=n), float(rng.normal() * 3)
+        starts, ends = np.arange(-int(rng.integers(0, 40)), n // 2), np.arange(n // 2, n + 30)
+        s0, s1 = np.repeat(starts, len(ends)), np.tile(ends, len(starts))
+        keep = s1 > s0
+        s0, s1 = s0[keep], s1[keep]
+        u = np.clip((np.arange(n)[None] - s0[:, None] + 0.5) / (s1 - s0 + 1)[:, None], 0, 1)
+        residual = lateral[None] - shift * (0.5 - 0.5 * np.cos(np.pi * u))
+        residual -= residual.mean(axis=1, keepdims=True)
+        sse = (residual ** 2).sum(axis=1)
+        best = int(np.argmin(sse))
+        assert actions._ramp_grid(lateral, starts, ends, shift) == (int(s0[best]), int(s1[best]), float(sse[best]))
+    trajectory = drive(WORLD, np.random.default_rng(3), steps=60)
+    problem = LaneAssignment(WORLD.lane_map, trajectory.positions)
+    steps = np.arange(0, 60, 7)
+    segments = np.unique(problem.segment)[:6]
+    np.testing.assert_array_equal(problem.lateral_offsets(steps, segments),  # candidates or projection
+                                  WORLD.lane_map.project(problem.positions[steps])[1][:, segments])
+    matrix = cached_transitions(WORLD.lane_map, DEFAULT_WEIGHTS)
+    u, v = rng.integers(0, WORLD.lane_map.num_segments, (2, 3000))
+    u[:500], v[:500] = matrix.nonzero()[0][:500], matrix.nonzero()[1][:500]
+    np.testing.assert_array_equal(transition_weights(WORLD.lane_map, DEFAULT_WEIGHTS, u, v),
+                                  np.asarray(matrix[u, v]).ravel())
+
+
+def test_batched_annotation_equals_one_trajectory_at_a_time(monkeypatch):
+    from qvision.problems.lanes import annotate
+
+    monkeypatch.setattr(annotate, "ANNOTATE_BATCH", 7)  # batches that cut the rows unevenly
+    rng = np.random.default_rng(2)
+    rows = [{"id": str(k), "positions": t.positions[:int(rng.integers(2, 80))]}
+            for k, t in enumerate(drive_many(WORLD, 24, seed=9, steps=80))]
+    rows.insert(5, {"id": "lost", "positions": [[1e4, 1e4], [1e4 + 1, 1e4]]})
+    batched = annotate.annotate_all(WORLD.lane_map, rows, paths=2, progress=False)
+    single = [annotate.annotate_one(WORLD.lane_map, row, paths=2) for row in rows]
+    assert [a.to_dict() for a in batched] == [a.to_dict() for a in single]
+    assert "off the map" in batched[5].error and sum(a.error is None for a in batched) == 24

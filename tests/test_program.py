@@ -216,3 +216,40 @@ def test_warm_start_is_checked_and_kept():
         BinaryProgram(["a", "b"], warm_start=[0, 0.5])
     with pytest.raises(qvision.ValidationError, match="warm_start"):
         BinaryProgram(["a", "b"], warm_start=[0, 1, 1])
+
+
+@pytest.mark.parametrize("upper", [True, False])
+def test_a_bqm_streamed_in_small_blocks_and_tiles_has_the_direct_energies(rng, monkeypatch, upper):
+    import qvision.conversions
+    import qvision.penalties
+
+    monkeypatch.setattr(qvision.penalties, "PENALISED_BLOCK_ENTRIES", 5)  # many row blocks
+    monkeypatch.setattr(qvision.conversions, "BQM_COLUMN_TILE", 2)       # many column tiles
+    program, q, b, g, d, pairs = random_program(rng)
+    if upper:  # the families' form, kept without folding Q + Qᵀ
+        folded = np.triu(q + q.T, 1)
+        program = BinaryProgram(program.variables, folded, b + np.diag(q), 1.25, eq_matrix=g, eq_rhs=d,
+                                exclusions=pairs)
+    lam = rng.uniform(0.5, 5, size=len(program.penalty_rows))
+    z = rng.integers(0, 2, size=(200, program.num_variables)).astype(float)
+    _, energy = direct_energy(z, q, b, 1.25, g, d, pairs, lam[:3], lam[3:])
+    bqm = program.to_bqm(lam)
+    assert list(bqm.variables) == program.variables
+    np.testing.assert_allclose(bqm.energies((z, program.variables)), energy, rtol=1e-10)
+    quad, linear, offset = program.penalised_form(lam)
+    np.testing.assert_allclose(np.einsum("mi,ij,mj->m", z, quad.toarray(), z) + z @ linear + offset,
+                               energy, rtol=1e-10)
+
+
+def test_couplings_fold_any_q_and_leave_the_callers_matrix_alone():
+    import scipy.sparse as sp
+
+    q = sp.csr_matrix(np.array([[1.0, 2.0, 0.0], [3.0, 0.0, 4.0], [0.0, 0.0, 5.0]]))
+    program = BinaryProgram(["a", "b", "c"], q, [0.0, 0.0, 0.0])
+    assert program.couplings.toarray().tolist() == [[0, 5, 0], [0, 0, 4], [0, 0, 0]]
+    assert program.linear.tolist() == [1.0, 0.0, 5.0]
+    upper = sp.csr_matrix((np.array([2.0, 0.0]), np.array([1, 2]), np.array([0, 2, 2, 2])), shape=(3, 3))
+    before = upper.data.copy(), upper.indices.copy()
+    program = BinaryProgram(["a", "b", "c"], upper, [0.0, 0.0, 0.0])
+    assert program.couplings.nnz == 1 and program.couplings[0, 1] == 2.0  # the stored zero is dropped
+    assert (upper.data == before[0]).all() and (upper.indices == before[1]).all()  # but not from the input

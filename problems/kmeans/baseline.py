@@ -66,3 +66,30 @@ def balanced_kmeans(points: np.ndarray, sizes, *, max_iter: int = 1000, seed=Non
         if tick is not None:
             tick()
     return BalancedKMeansFit(labels, centres, max_iter, False)
+
+
+def greedy_balanced_labels(points: np.ndarray, sizes, *, seed=None) -> np.ndarray:
+    """A balanced labelling in ``O(n k)`` per round and at most ``k`` rounds: k-means++
+    centres, then every unassigned point proposes to its nearest centre that still has
+    room and each centre keeps its nearest proposers up to its room (deferred acceptance).
+    A feasible point where :func:`balanced_kmeans` (an ``O(n³)`` assignment per
+    iteration) would cost more than the whole compile."""
+    from sklearn.cluster import kmeans_plusplus
+
+    points = np.asarray(points, dtype=np.float64)
+    sizes = np.asarray(sizes, dtype=np.int64)
+    rng = np.random.default_rng(seed)
+    centres, _ = kmeans_plusplus(points, len(sizes), random_state=int(rng.integers(2**31 - 1)))
+    cost = cdist(points, centres, "sqeuclidean")
+    labels = np.full(len(points), -1)
+    room = sizes.copy()
+    while (labels < 0).any():
+        waiting = np.flatnonzero(labels < 0)
+        offer = np.where(room[None, :] > 0, cost[waiting], np.inf).argmin(axis=1)
+        order = np.lexsort((cost[waiting, offer], offer))  # by centre, nearest first
+        by_centre = offer[order]
+        rank = np.arange(len(order)) - np.searchsorted(by_centre, by_centre)
+        kept = order[rank < room[by_centre]]
+        labels[waiting[kept]] = offer[kept]
+        room -= np.bincount(offer[kept], minlength=len(sizes))
+    return labels

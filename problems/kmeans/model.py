@@ -101,6 +101,36 @@ class Clustering:
         return {"labels": self.labels.tolist(), "sizes": list(self.sizes)}
 
 
+EXACT_BASELINE_POINTS = 500  # up to here the feasible point is balanced k-means' (< 0.1 s)
+BOUND_BLOCK_ENTRIES = 1 << 19  # distances held at once by the multiplier bound (4 MiB)
+
+
+def _same_cluster_couplings(pair_cost: np.ndarray, weights: np.ndarray, n: int) -> sp.csr_matrix:
+    """The objective's couplings ``w_k d_ij`` between ``(k, i)`` and ``(k, j)``, ``i < j``, as
+    a CSR matrix built in place: the condensed distances are already its rows in order, so
+    nothing is sorted and no coordinate copy is made."""
+    k = len(weights)
+    lengths = np.arange(n - 1, -1, -1)  # row i holds the n - 1 - i points after it
+    starts = np.concatenate([[0], np.cumsum(lengths)])
+    pairs = int(starts[-1])
+    index = np.int32 if n * k < 2**31 - 1 and k * pairs < 2**31 - 1 else np.int64
+    after = (np.arange(pairs, dtype=index)
+             - np.repeat((starts[:-1] - np.arange(1, n + 1)).astype(index), lengths))  # j of each pair
+    indices = np.concatenate([after + index(c * n) for c in range(k)])
+    indptr = np.concatenate([starts[:-1] + c * pairs for c in range(k)] + [[k * pairs]]).astype(index)
+    data = (weights[:, None] * pair_cost[None, :]).ravel()
+    return sp.csr_matrix((data, indices, indptr), shape=(n * k, n * k))
+
+
+def _distance_rows(pair_cost: np.ndarray, n: int, first: int, last: int) -> np.ndarray:
+    """Rows ``first:last`` of the squared-distance matrix, read from the condensed vector."""
+    i = np.arange(first, last)[:, None]
+    j = np.arange(n)[None, :]
+    low, high = np.minimum(i, j), np.maximum(i, j)
+    where = low * n - low * (low + 1) // 2 + (high - low - 1)  # condensed index of (low, high)
+    return np.where(i == j, 0.0, pair_cost[np.where(i == j, 0, where)])
+
+
 class BalancedKMeans(Problem):
     """Balanced k-means clustering: every cluster ``k`` holds exactly ``sizes[k]`` points.
 
@@ -137,22 +167,17 @@ class BalancedKMeans(Problem):
 
     def compile(self) -> BinaryProgram:
         n, k = self.num_points, self.num_clusters
-        iu, ju = np.triu_indices(n, 1)
-        pair_cost = pdist(self.points, "sqeuclidean")  # condensed order == triu_indices order
+        pair_cost = pdist(self.points, "sqeuclidean")  # condensed: row i's pairs j > i, in order
         weights = 2.0 / np.asarray(self.sizes, dtype=np.float64)  # i<j and j>i both counted
-        offsets = (np.arange(k) * n)[:, None]
-        quadratic = sp.csr_matrix(
-            ((weights[:, None] * pair_cost[None, :]).ravel(),
-             ((offsets + iu).ravel(), (offsets + ju).ravel())), shape=(n * k, n * k))
         columns = np.arange(n * k)
         point_rows = sp.csr_matrix((np.ones(n * k), (columns % n, columns)), shape=(n, n * k))
         cluster_rows = sp.csr_matrix((np.ones(n * k), (columns // n, columns)), shape=(k, n * k))
         return (ProgramBuilder([(c, i) for c in range(k) for i in range(n)])
-                .objective(quadratic)
+                .objective(_same_cluster_couplings(pair_cost, weights, n))
                 .equal(point_rows, 1, names="point")
                 .equal(cluster_rows, self.sizes, names="cluster")
                 .enumerable(BalancedPartitions(self.sizes))
-                .hints(feasible_point=self._baseline_sample(), multiplier_bound=self.multiplier_bound())
+                .hints(feasible_point=self._baseline_sample(), multiplier_bound=self._bound(pair_cost))
                 .build())
 
     def size_estimate(self) -> ProblemSize:
@@ -176,18 +201,31 @@ class BalancedKMeans(Problem):
         infeasible state has a neighbour of strictly lower energy, and the lowest-energy
         state is feasible. Tested against brute force in ``tests/test_kmeans.py``.
         """
-        d = self.distances()
-        bound = 0.0
-        for size in set(self.sizes):
-            if size > 1:
-                top = -np.sort(-d, axis=1)[:, : size - 1]  # the diagonal zero sorts last
-                bound = max(bound, float(top.sum(axis=1).max()) / size)
-        return bound
+        return self._bound(pdist(self.points, "sqeuclidean"))
+
+    def _bound(self, pair_cost: np.ndarray) -> float:
+        """:meth:`multiplier_bound` from the condensed distances, a block of rows at a time
+        (no ``n × n`` matrix: at 4000 points it would outweigh the program)."""
+        n = self.num_points
+        tops = sorted({size - 1 for size in self.sizes if size > 1})
+        best = {top: 0.0 for top in tops}
+        rows_per_block = max(1, BOUND_BLOCK_ENTRIES // max(n, 1))
+        for first in range(0, n, rows_per_block):
+            block = _distance_rows(pair_cost, n, first, min(first + rows_per_block, n))
+            for top in tops:  # the `top` largest per row, summed largest first (as a full sort would)
+                largest = np.sort(np.partition(block, n - top, axis=1)[:, n - top:], axis=1)[:, ::-1]
+                best[top] = max(best[top], float(largest.sum(axis=1).max()))
+        return max([best[size - 1] / size for size in set(self.sizes) if size > 1], default=0.0)
 
     def _baseline_sample(self) -> np.ndarray:
-        from .baseline import balanced_kmeans
+        """The feasible point: balanced k-means' labels up to :data:`EXACT_BASELINE_POINTS`
+        points; past it a greedy balanced labelling (its assignment step is cubic in the
+        points, seconds at 2000, while the program's couplings grow as their square)."""
+        from .baseline import balanced_kmeans, greedy_balanced_labels
 
-        return self.encode(balanced_kmeans(self.points, self.sizes, seed=0).labels)
+        if self.num_points <= EXACT_BASELINE_POINTS:
+            return self.encode(balanced_kmeans(self.points, self.sizes, seed=0).labels)
+        return self.encode(greedy_balanced_labels(self.points, self.sizes, seed=0))
 
     def encode(self, labels) -> np.ndarray:
         """The one-hot sample of a label vector (inverse of :meth:`decode`)."""

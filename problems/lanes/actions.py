@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from .generator import ACTIONS, CHANGE_LEFT, CHANGE_RIGHT, CRUISE, TURN_LEFT, TURN_RIGHT
 from .model import LaneAssignment
@@ -97,22 +96,71 @@ def _ramp_fit(lateral: np.ndarray, starts: np.ndarray, ends: np.ndarray, shift: 
     return _ramp_grid(lateral, near_starts, near_ends, shift)
 
 
+RAMP_TABLE_CACHED = 512  # ramp lengths whose table is kept between calls (2 MiB)
+_ramp_tables: dict[str, np.ndarray] = {}
+
+
+def _ramp_table(longest: int) -> np.ndarray:
+    """Row ``L``: the cosine ramp of length ``L`` read at ``k = t − s0``, column ``k + 1``
+    (column 0, before the ramp: 0; from column ``L + 1``, after it: 1). Exactly the values
+    ``0.5 − 0.5 cos(π clip((k + 0.5) / L, 0, 1))`` the fit would compute cell by cell."""
+    cached = _ramp_tables.get("table")
+    if cached is not None and len(cached) > longest:
+        return cached
+    size = max(longest, RAMP_TABLE_CACHED) if longest <= RAMP_TABLE_CACHED else longest
+    lengths = np.arange(size + 1)[:, None]
+    k = np.arange(size)[None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ramp = 0.5 - 0.5 * np.cos(np.pi * ((k + 0.5) / lengths))
+    table = np.hstack([np.zeros((size + 1, 1)), np.where(k < lengths, ramp, 1.0), np.ones((size + 1, 1))])
+    if size <= RAMP_TABLE_CACHED:
+        _ramp_tables["table"] = table
+    return table
+
+
 def _ramp_grid(lateral, starts, ends, shift):
     t = np.arange(len(lateral))
-    s0, s1 = np.meshgrid(starts, ends, indexing="ij")
-    s0, s1 = s0.ravel(), s1.ravel()
+    s0, s1 = np.repeat(starts, len(ends)), np.tile(ends, len(starts))
     keep = s1 > s0
     s0, s1 = s0[keep], s1[keep]
-    u = np.clip((t[None] - s0[:, None] + 0.5) / (s1 - s0 + 1)[:, None], 0, 1)
-    residual = lateral[None] - shift * (0.5 - 0.5 * np.cos(np.pi * u))
+    length = s1 - s0 + 1
+    table = _ramp_table(int(length.max()))
+    width = table.shape[1]
+    column = np.minimum(np.maximum(t[None] - s0[:, None], -1), length[:, None]) + 1  # clip, cheaper
+    ramp = table.ravel().take(length[:, None] * width + column)
+    residual = lateral[None] - shift * ramp
     residual -= residual.mean(axis=1, keepdims=True)
     sse = (residual ** 2).sum(axis=1)
     best = int(np.argmin(sse))
     return int(s0[best]), int(s1[best]), float(sse[best])
 
 
+def _savgol_operators(window: int = 9, order: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """Savitzky–Golay smoothing as fixed linear maps: the centre weights, and the map from
+    the first ``window`` samples to the first ``window // 2`` outputs (a polynomial fitted to
+    them and evaluated there: scipy's ``mode="interp"``); the last ones mirror it."""
+    half = window // 2
+    vander = np.vander(np.arange(window, dtype=float), order + 1, increasing=True)
+    fit = np.linalg.pinv(vander)  # samples -> polynomial coefficients
+    return vander[half] @ fit, vander[:half] @ fit
+
+
+SAVGOL_CENTRE, SAVGOL_EDGE = _savgol_operators()
+
+
 def _smoothed(values: np.ndarray) -> np.ndarray:
-    return savgol_filter(values, 9, 2) if len(values) >= 9 else values
+    """``scipy.signal.savgol_filter(values, 9, 2)`` (tested against it), without its
+    per-call fitting of the edges (annotating calls it a few times per trajectory)."""
+    values = np.asarray(values, dtype=float)
+    n, window = len(values), len(SAVGOL_CENTRE)
+    if n < window:
+        return values
+    half = window // 2
+    out = np.empty(n)
+    out[half:n - half] = np.correlate(values, SAVGOL_CENTRE, mode="valid")
+    out[:half] = SAVGOL_EDGE @ values[:window]
+    out[n - half:] = (SAVGOL_EDGE @ values[::-1][:window])[::-1]
+    return out
 
 
 def _label(actions: np.ndarray, span: np.ndarray, side: str) -> None:
@@ -132,13 +180,14 @@ def _partial_change(problem: LaneAssignment, lateral, states, lo: int, hi: int, 
     if np.ptp(position) < 0.5:   # no half-metre of lateral motion: no maneuver
         return None
     flat = float(((position - position.mean()) ** 2).sum())
-    offsets = problem.lane_map.project(problem.positions[[edge]])[1][0]
+    sides = {index[n]: r["relation"] for n, r in graph[ids[state]].items() if r["relation"] in ("left", "right")}
+    if not sides:
+        return None
+    segments = [state, *sides]
+    offsets = dict(zip(segments, problem.lateral_offsets([edge], segments)[0].tolist()))
     best = None
-    for neighbour, relation in graph[ids[state]].items():
-        side = relation["relation"]
-        if side not in ("left", "right"):
-            continue
-        gap = float(offsets[state] - offsets[index[neighbour]])  # the neighbour's centre in this lane's frame
+    for neighbour, side in sides.items():
+        gap = float(offsets[state] - offsets[neighbour])  # the neighbour's centre in this lane's frame
         if at_end:   # drifting from this lane towards the neighbour
             start, end, sse = _ramp_fit(position, np.arange(0, n), np.arange(n, n + SEARCH), -gap)
             moved = _ramp_height(n - 1, start, end) * gap
@@ -182,8 +231,8 @@ def extract_actions(problem: LaneAssignment, choice) -> Annotation:
         hi = min(T, k + SEARCH, changes[n + 1][0] if n + 1 < len(changes) else T)
         # the lateral position in the old lane's frame: offsets from the old lane's
         # segments before the switch, from the new lane's plus their distance after it
-        near = problem.lane_map.project(problem.positions[k - 1:k + 1])[1]
-        shift = float(np.mean(near[:, states[k - 1]] - near[:, states[k]]))
+        near = problem.lateral_offsets([k - 1, k], states[k - 1:k + 1])
+        shift = float(np.mean(near[:, 0] - near[:, 1]))
         position = _smoothed(np.where(np.arange(lo, hi) < k, lateral[lo:hi], lateral[lo:hi] + shift))
         starts = np.arange(-SEARCH if lo == 0 else 0, k - lo + 1)
         ends = np.arange(k - lo, hi - lo + (SEARCH if hi == T else 0))

@@ -84,26 +84,16 @@ class Annotated:
                 "blocks": [{"sequence": list(seq), "score": p} for seq, p in self.blocks]}
 
 
-def annotate_one(lane_map: LaneMap, row: dict, *, solver: str = "viterbi", top: int = 3,
-                 paths: int = 10, problem_params=None, **solver_params) -> Annotated:
-    """Decode one trajectory with ``solver`` and read its actions; a trajectory the
-    problem refuses (off the map, NaN) comes back with ``error`` set, not raised."""
-    import qvision
-
+def _problem(lane_map: LaneMap, row: dict, problem_params) -> LaneAssignment | Annotated:
+    """The row's problem, or its annotation saying why there is none (off the map, NaN)."""
     try:
-        problem = LaneAssignment(lane_map, row["positions"], **(problem_params or {}))
+        return LaneAssignment(lane_map, row["positions"], **(problem_params or {}))
     except ValidationError as error:
         return Annotated(row["id"], error=str(error))
-    if solver == "viterbi":  # the same answer as qvision.solve(..., "viterbi"), without compiling
-        from .decoding import viterbi
 
-        choice = viterbi(problem)[0]
-    else:
-        solution = qvision.solve(problem, solver=solver, **solver_params)
-        sample = solution.best_sample
-        choice = None if sample is None else problem.choices(sample)[0]
-        if choice is None:
-            return Annotated(row["id"], error=f"{solver} returned no path with one segment per sample")
+
+def _annotation(problem: LaneAssignment, row: dict, choice, top: int, paths: int) -> Annotated:
+    """The actions of the decoded path ``choice``, with the posterior over the best ``paths``."""
     annotation = extract_actions(problem, choice)
     path = problem.decode(problem.encode(choice))
     posterior = path_posterior(problem, paths) if paths else []
@@ -114,19 +104,63 @@ def annotate_one(lane_map: LaneMap, row: dict, *, solver: str = "viterbi", top: 
                      blocks=blocks)
 
 
-def annotate_all(lane_map: LaneMap, rows: list[dict], *, progress: bool = True, **kwargs) -> list[Annotated]:
+def annotate_one(lane_map: LaneMap, row: dict, *, solver: str = "viterbi", top: int = 3,
+                 paths: int = 10, problem_params=None, **solver_params) -> Annotated:
+    """Decode one trajectory with ``solver`` and read its actions; a trajectory the
+    problem refuses (off the map, NaN) comes back with ``error`` set, not raised."""
+    import qvision
+
+    problem = _problem(lane_map, row, problem_params)
+    if isinstance(problem, Annotated):
+        return problem
+    if solver == "viterbi":  # the same answer as qvision.solve(..., "viterbi"), without compiling
+        choice = problem.chain().viterbi()[0]
+    else:
+        solution = qvision.solve(problem, solver=solver, **solver_params)
+        sample = solution.best_sample
+        choice = None if sample is None else problem.choices(sample)[0]
+        if choice is None:
+            return Annotated(row["id"], error=f"{solver} returned no path with one segment per sample")
+    return _annotation(problem, row, choice, top, paths)
+
+
+ANNOTATE_BATCH = 500  # trajectories decoded together by the batched Viterbi
+
+
+def annotate_all(lane_map: LaneMap, rows: list[dict], *, progress: bool = True, solver: str = "viterbi",
+                 top: int = 3, paths: int = 10, problem_params=None, **solver_params) -> list[Annotated]:
+    """:func:`annotate_one` over ``rows``; with ``viterbi`` the paths of a batch of
+    trajectories are decoded at once (:func:`qvision.chain.viterbi_many`), the same paths."""
     from tqdm import tqdm
 
-    return [annotate_one(lane_map, row, **kwargs)
-            for row in tqdm(rows, desc="annotating", unit="trajectory", disable=not progress)]
+    from qvision.chain import viterbi_many
+
+    out: list[Annotated] = []
+    with tqdm(total=len(rows), desc="annotating", unit="trajectory", disable=not progress) as bar:
+        if solver != "viterbi":
+            for row in rows:
+                out.append(annotate_one(lane_map, row, solver=solver, top=top, paths=paths,
+                                        problem_params=problem_params, **solver_params))
+                bar.update()
+            return out
+        for first in range(0, len(rows), ANNOTATE_BATCH):
+            batch = rows[first:first + ANNOTATE_BATCH]
+            problems = [_problem(lane_map, row, problem_params) for row in batch]
+            decodable = [p for p in problems if not isinstance(p, Annotated)]
+            choices = iter(viterbi_many([p.chain() for p in decodable])[0])
+            for row, problem in zip(batch, problems):
+                if not isinstance(problem, Annotated):
+                    choice = next(choices)[:problem.num_steps]
+                    problem = _annotation(problem, row, choice, top, paths)
+                out.append(problem)
+                bar.update()
+    return out
 
 
 def action_metrics(truth: list[np.ndarray], annotated: list[Annotated]) -> dict[str, Any]:
     """Per-step accuracy, per-class AP (scores: the action posteriors over the best paths)
     and the share of trajectories with a valid path, over trajectories that have truth and
     an annotation."""
-    from sklearn.metrics import average_precision_score
-
     pairs = [(t, a) for t, a in zip(truth, annotated) if t is not None and a.error is None]
     if not pairs:
         return {"trajectories": 0}
@@ -136,6 +170,8 @@ def action_metrics(truth: list[np.ndarray], annotated: list[Annotated]) -> dict[
                            "step_accuracy": float(np.mean(y == predicted)),
                            "valid_share": float(np.mean([a.valid for _, a in pairs]))}
     if all(a.probabilities is not None for _, a in pairs):
+        from sklearn.metrics import average_precision_score  # here: 1.4 s of import a run without scores skips
+
         scores = np.vstack([a.probabilities for _, a in pairs])
         out["average_precision"] = {name: float(average_precision_score(y == c, scores[:, c]))
                                     if (y == c).any() else None for c, name in enumerate(ACTIONS)}

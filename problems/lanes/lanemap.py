@@ -119,17 +119,20 @@ class LaneMap:
     def num_segments(self) -> int:
         return len(self.ids)
 
-    def project(self, points: np.ndarray, within: float | None = None
+    def project(self, points: np.ndarray, within: float | None = None, segments=None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Distance ``(m, S)`` of every point to every segment, the signed lateral offset
         (positive: left of the driving direction) and the arc length along the segment of
         the nearest point. With ``within``, only pieces whose bounding box comes that close
-        to the points' bounding box are measured; other segments read ``inf``."""
+        to the points' bounding box are measured; with ``segments`` (indices), only those
+        segments; other segments read ``inf``."""
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         pieces = np.arange(len(self.piece_owner))
+        if segments is not None:
+            pieces = np.flatnonzero(np.isin(self.piece_owner, segments))
         if within is not None and len(points):
             lo, hi = points.min(0) - within, points.max(0) + within
-            pieces = np.flatnonzero(np.all(self.piece_high >= lo, axis=1) & np.all(self.piece_low <= hi, axis=1))
+            pieces = pieces[np.all(self.piece_high[pieces] >= lo, axis=1) & np.all(self.piece_low[pieces] <= hi, axis=1)]
         m, S = len(points), self.num_segments
         distance, lateral, arc = np.full((m, S), np.inf), np.zeros((m, S)), np.zeros((m, S))
         if not len(pieces) or not m:

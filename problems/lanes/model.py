@@ -88,6 +88,24 @@ def cached_transitions(lane_map: LaneMap, weights: dict[str, float]) -> sp.csr_m
     return cache[key]
 
 
+def transition_weights(lane_map: LaneMap, weights: dict[str, float], u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``A[u, v]`` of :func:`cached_transitions` for index arrays ``u, v`` (zero where
+    unconnected), by a lookup in its sorted row-major keys: scipy's fancy indexing cost
+    more than the rest of a short trajectory's setup."""
+    cache = lane_map.__dict__.setdefault("_transition_keys", {})
+    name = tuple(sorted(weights.items()))
+    if name not in cache:
+        matrix = cached_transitions(lane_map, weights).sorted_indices()
+        rows = np.repeat(np.arange(matrix.shape[0]), np.diff(matrix.indptr))
+        cache[name] = (rows * matrix.shape[1] + matrix.indices, matrix.data)
+    key, data = cache[name]
+    if not len(key):
+        return np.zeros(len(u))
+    want = np.asarray(u, dtype=np.int64) * lane_map.num_segments + np.asarray(v, dtype=np.int64)
+    where = np.minimum(np.searchsorted(key, want), len(key) - 1)
+    return np.where(key[where] == want, data[where], 0.0)
+
+
 @dataclass
 class LanePath:
     """A decoded path: per step the segment's index in the map and its id (``""`` where a
@@ -173,8 +191,7 @@ class LaneAssignment(Problem):
         self.emission_constant = math.log(self.sigma * math.sqrt(2 * math.pi))
         self.unary = d ** 2 / (2 * self.sigma ** 2) + self.emission_constant
         self.pair_a, self.pair_b = consecutive_pairs(self.counts)
-        weight = (np.asarray(self.transitions[self.segment[self.pair_a], self.segment[self.pair_b]]).ravel()
-                  if len(self.pair_a) else np.zeros(0))  # one sample: no transitions
+        weight = transition_weights(lane_map, self.weights, self.segment[self.pair_a], self.segment[self.pair_b])
         self.pair_cost = -np.log(np.where(weight > 0, weight, self.alpha))
         self._chain: Chain | None = None
 
@@ -200,25 +217,46 @@ class LaneAssignment(Problem):
                            math.prod(int(k) for k in self.counts), items=self.num_steps)
 
     # ------------------------------------------------------------------ program
+    def variable_labels(self) -> list[tuple[int, str]]:
+        """``(step, segment id)`` of every candidate, in program order."""
+        ids = self.lane_map.ids
+        return [(t, ids[s]) for t, s in zip(self.step.tolist(), self.segment.tolist())]
+
     def compile(self) -> BinaryProgram:
-        labels = [(int(t), self.lane_map.ids[s]) for t, s in zip(self.step, self.segment)]
-        return self.chain().program(labels, feasible_choice=self.chain().cheapest(),
+        return self.chain().program(self.variable_labels(), feasible_choice=self.chain().cheapest(),
                                     energy_resolution=ENERGY_RESOLUTION)
 
     def encode(self, choice) -> np.ndarray:
         """Samples from per-step candidate choices (local indices, ``(T,)`` or ``(m, T)``)."""
         return self.chain().encode(choice)
 
+    def _candidates(self, steps, segments) -> tuple[np.ndarray, np.ndarray]:
+        """The candidate index of each (step, segment) pair, and whether it is one."""
+        key = self.step * self.lane_map.num_segments + self.segment  # sorted: step-major, then segment
+        want = np.asarray(steps) * self.lane_map.num_segments + np.asarray(segments)
+        where = np.minimum(np.searchsorted(key, want), len(key) - 1)
+        return where, key[where] == want
+
     def encode_states(self, states) -> np.ndarray:
         """A sample from per-step segment indices of the map (each must be a candidate)."""
         states = np.asarray(states, dtype=np.int64)
-        key = self.step * self.lane_map.num_segments + self.segment
-        want = np.arange(self.num_steps) * self.lane_map.num_segments + states
-        where = np.searchsorted(key, want)
-        if states.shape != (self.num_steps,) or (where >= len(key)).any() or (key[np.minimum(where, len(key) - 1)] != want).any():
+        if states.shape != (self.num_steps,):
+            raise ValidationError("states", f"has shape {states.shape}", f"give one segment per step ({self.num_steps})")
+        where, found = self._candidates(np.arange(self.num_steps), states)
+        if not found.all():
             raise ValidationError("states", "holds a segment that is no candidate of its step",
                                   "give segments within the gate of each sample")
         return self.encode(where - self.offsets[:-1])
+
+    def lateral_offsets(self, steps, segments) -> np.ndarray:
+        """Signed lateral offsets ``(len(steps), len(segments))`` of the samples ``steps``
+        from the map's ``segments`` (positive: left of the driving direction): read off the
+        candidates where each pair is one (the same numbers), projected where not."""
+        steps, segments = np.atleast_1d(steps), np.atleast_1d(segments)
+        where, found = self._candidates(steps[:, None], segments[None, :])
+        if found.all():
+            return self.lateral[where]
+        return self.lane_map.project(self.positions[steps], segments=segments)[1][:, segments]
 
     def choices(self, samples) -> np.ndarray:
         """Per sample and step the chosen candidate's local index (``-1`` unless one-hot)."""

@@ -228,9 +228,12 @@ class RefereeFusion(Problem):
                            int(k) ** self.num_steps, items=self.num_steps)
 
     # ------------------------------------------------------------------ program
+    def variable_labels(self) -> list[tuple]:
+        """``(step, kind, class, age)`` of every state at every step, in program order."""
+        return [(t, kind, c, a) for t in range(self.num_steps) for kind, c, a in self.states()]
+
     def compile(self) -> BinaryProgram:
-        labels = [(t, kind, c, a) for t in range(self.num_steps) for kind, c, a in self.states()]
-        return self.chain().program(labels)
+        return self.chain().program(self.variable_labels())
 
     def labels_of_states(self, choice) -> np.ndarray:
         """Per-step classes of a path of chain states ``(T,)`` (a push step is its pose's)."""
