@@ -554,3 +554,42 @@ def test_the_oracle_tracker_is_the_ceiling_when_it_is_the_games_own_tracker():
     assert scorer.score(tracker_oracle(game, max_age=TRACKER_MAX_AGE)) == pytest.approx(ceiling, abs=1e-12)
     with pytest.raises(ValidationError, match="max_age"):
         tracker_oracle(game, max_age=-1)
+
+
+@pytest.mark.parametrize("seed, settings, digest", [
+    (3, dict(frames=600), "38c999b61ed8303b"),
+    (8, dict(frames=600, tracker="motion", centre_team=0), "236a22ac3ba28928"),
+])
+def test_a_seed_names_the_game_it_always_named(seed, settings, digest):
+    """The generator draws its random numbers in the order the frame-by-frame version drew
+    them (the digests are of games that version made), so every seed used by the shipped
+    weights, benchmarks and notes still names the same game."""
+    import hashlib
+
+    game = qvision.problems.robots.generate_game(seed, GameSettings(**settings))
+    h = hashlib.sha256()
+    t, g, log = game.tracklets, game.truth, game.log
+    for a in (t.frame, t.tracklet, t.box, t.team_prob, g.frame, g.robot, g.box, log.times, log.robots,
+              log.positions, log.fallen, log.penalties):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    assert h.hexdigest()[:16] == digest
+
+
+def test_covers_of_every_frame_at_once_equal_a_loop_over_box_pairs():
+    from qvision.problems.robots.synthetic import _covered_frames
+
+    rng = np.random.default_rng(1)
+    boxes = np.concatenate([rng.uniform(0, 100, (7, 5, 2)), rng.uniform(5, 40, (7, 5, 2))], axis=2)
+    depth = rng.uniform(1, 10, (7, 5))
+    present = rng.random((7, 5)) < 0.7
+    got = _covered_frames(boxes, depth, boxes, depth, present)
+    for f, i in itertools.product(range(7), range(5)):
+        x, y, w, h = boxes[f, i]
+        best = 0.0
+        for j in range(5):
+            if present[f, j] and depth[f, j] < depth[f, i] - 1e-9:
+                ox, oy, ow, oh = boxes[f, j]
+                inter = max(min(x + w, ox + ow) - max(x, ox), 0) * max(min(y + h, oy + oh) - max(y, oy), 0)
+                best = max(best, inter / (w * h))
+        assert got[f, i] == pytest.approx(best, abs=1e-12)
+    assert not _covered_frames(boxes, depth, boxes[:, :0], depth[:, :0]).any()

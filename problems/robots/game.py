@@ -349,11 +349,19 @@ class Game:
         return np.asarray(frames, dtype=np.float64) / self.fps
 
 
+def _csv_rows(row_format: str, columns) -> str:
+    """Rows of ``columns`` formatted by one ``%`` line format, in one operation (a game's
+    70,000 rows formatted one by one took longer than generating them)."""
+    table = np.column_stack([np.asarray(c, dtype=np.float64) for c in columns])
+    return (row_format * len(table)) % tuple(table.ravel().tolist()) if len(table) else ""
+
+
 def boxes_csv(frame, robot, box) -> str:
     """``frame,robot,x,y,w,h`` CSV text of labelled boxes (frames written from 1): the
     format of ``gt.csv`` and of ``qvision robots solve --out``."""
-    return "frame,robot,x,y,w,h\n" + "".join(
-        f"{f + 1},{r},{b[0]:.2f},{b[1]:.2f},{b[2]:.2f},{b[3]:.2f}\n" for f, r, b in zip(frame, robot, box))
+    box = np.asarray(box, dtype=np.float64).reshape(-1, 4)
+    return "frame,robot,x,y,w,h\n" + _csv_rows("%d,%d,%.2f,%.2f,%.2f,%.2f\n",
+                                                 [np.asarray(frame) + 1, robot, *box.T])
 
 
 def save_game(game: Game, folder, *, force: bool = False) -> Path:
@@ -368,9 +376,8 @@ def save_game(game: Game, folder, *, force: bool = False) -> Path:
     with staged_folder(folder, force=force) as stage:  # a failure halfway leaves no half-written game
         write_text_atomic(stage / "game.json", json.dumps(meta, indent=1))
         write_text_atomic(stage / "log.json", json.dumps(game.log.to_dict()))
-        write_text_atomic(stage / "tracklets.csv", "frame,id,x,y,w,h,conf,p_home,p_away\n" + "".join(
-            f"{int(r[0])},{int(r[1])},{r[2]:.2f},{r[3]:.2f},{r[4]:.2f},{r[5]:.2f},{r[6]:.3f},{r[7]:.4f},{r[8]:.4f}\n"
-            for r in rows))
+        write_text_atomic(stage / "tracklets.csv", "frame,id,x,y,w,h,conf,p_home,p_away\n" + _csv_rows(
+            "%d,%d,%.2f,%.2f,%.2f,%.2f,%.3f,%.4f,%.4f\n", rows.T))
         if game.truth is not None:
             write_text_atomic(stage / "gt.csv", boxes_csv(game.truth.frame, game.truth.robot, game.truth.box))
     return folder

@@ -101,18 +101,41 @@ def _boxes(camera: Camera, xy: np.ndarray, height, width) -> np.ndarray:
     return np.column_stack([foot[:, 0] - w / 2, foot[:, 1] - h, w, h])
 
 
-def _covered(boxes: np.ndarray, depth: np.ndarray, occluders: np.ndarray, occluder_depth: np.ndarray) -> np.ndarray:
-    """Share of each box covered by the nearer of ``occluders`` (the largest single cover)."""
-    if not len(boxes) or not len(occluders):
-        return np.zeros(len(boxes))
-    x0 = np.maximum(boxes[:, None, 0], occluders[None, :, 0])
-    x1 = np.minimum(boxes[:, None, 0] + boxes[:, None, 2], occluders[None, :, 0] + occluders[None, :, 2])
-    y0 = np.maximum(boxes[:, None, 1], occluders[None, :, 1])
-    y1 = np.minimum(boxes[:, None, 1] + boxes[:, None, 3], occluders[None, :, 1] + occluders[None, :, 3])
-    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
-    share = inter / (boxes[:, 2] * boxes[:, 3])[:, None]
-    share[~(occluder_depth[None, :] < depth[:, None] - 1e-9)] = 0.0  # only nearer things cover
-    return share.max(axis=1)
+def _rows_of(mask: np.ndarray) -> list[np.ndarray]:
+    """The column indices of each row's ``True`` entries (``np.flatnonzero`` of every row)."""
+    rows, columns = np.nonzero(mask)
+    return np.split(columns, np.cumsum(np.bincount(rows, minlength=len(mask)))[:-1])
+
+
+COVER_CHUNK_FRAMES = 4096  # frames whose pairwise covers are computed at once (a few MiB)
+
+
+def _covered_frames(boxes: np.ndarray, depth: np.ndarray, occluders: np.ndarray, occluder_depth: np.ndarray,
+                    present: np.ndarray | None = None) -> np.ndarray:
+    """Share of each box covered by the nearer of the occluders (the largest single cover),
+    for every frame at once: boxes ``(F, n, 4)`` against occluders ``(F, m, 4)``, of which
+    only the ``present`` ones ``(F, m)`` cover. Every step is elementwise, so each number
+    is the one a frame-by-frame loop computes."""
+    frames, count = boxes.shape[:2]
+    out = np.zeros((frames, count))
+    if not count or not occluders.shape[1]:
+        return out
+    for first in range(0, frames, COVER_CHUNK_FRAMES):
+        b = boxes[first:first + COVER_CHUNK_FRAMES]
+        o = occluders[first:first + COVER_CHUNK_FRAMES]
+        x0 = np.maximum(b[:, :, None, 0], o[:, None, :, 0])
+        x1 = np.minimum(b[:, :, None, 0] + b[:, :, None, 2], o[:, None, :, 0] + o[:, None, :, 2])
+        y0 = np.maximum(b[:, :, None, 1], o[:, None, :, 1])
+        y1 = np.minimum(b[:, :, None, 1] + b[:, :, None, 3], o[:, None, :, 1] + o[:, None, :, 3])
+        inter = np.maximum(x1 - x0, 0) * np.maximum(y1 - y0, 0)
+        share = inter / (b[:, :, 2] * b[:, :, 3])[:, :, None]
+        nearer = occluder_depth[first:first + COVER_CHUNK_FRAMES, None, :] < \
+            depth[first:first + COVER_CHUNK_FRAMES, :, None] - 1e-9
+        if present is not None:
+            nearer &= present[first:first + COVER_CHUNK_FRAMES, None, :]
+        share[~nearer] = 0.0  # only nearer things cover
+        out[first:first + COVER_CHUNK_FRAMES] = share.max(axis=2)
+    return out
 
 
 def _intervals(rng, rate_per_min: float, duration: float, length: tuple[float, float], count: int):
@@ -159,27 +182,37 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
     ball, ball_v = np.zeros(2), np.zeros(2)
     step = s.speed / fps
     xy = np.zeros((frames, n, 2))
+    # What each frame's loop reads of the schedule, once for all frames; np.linalg.norm's
+    # own formula and clip as minimum/maximum, so every number is what it was when the loop
+    # called them (a seed names the same game as before).
+    free = ~penalised & ~fallen
+    team_free = [_rows_of(free & (teams == team)[None, :]) for team in (0, 1)]
+    entering = penalised & ~np.vstack([np.zeros((1, n), dtype=bool), penalised[:-1]])
+    low, high, towards_ball = np.array([-half_x, -half_y]), np.array([half_x, half_y]), np.array([0.4, 0.4])
+    minimum, maximum, add = np.minimum, np.maximum, np.add.reduce
     for f in range(frames):
-        ball = np.clip(ball + ball_v / fps, [-half_x, -half_y], [half_x, half_y])
+        ball = minimum(maximum(ball + ball_v / fps, low), high)
         ball_v *= 0.97
-        target = roles * 0.6 + ball * np.array([0.4, 0.4])
-        dist_ball = np.linalg.norm(pos - ball, axis=1)
-        for team in (0, 1):
-            mine = np.flatnonzero((teams == team) & ~penalised[f] & ~fallen[f])
-            if len(mine):
-                chasers = mine[np.argsort(dist_ball[mine])[:2]]
-                target[chasers] = ball + rng.normal(0, 0.15, (len(chasers), 2))
+        target = roles * 0.6 + ball * towards_ball
+        offset = pos - ball
+        dist_ball = np.sqrt(add(offset * offset, axis=1))
+        # the two nearest free robots of each team; both teams' draws in one call (the
+        # same numbers as one call per team: the generator's stream runs on)
+        chasers = [mine[np.argsort(dist_ball[mine])[:2]] for mine in (team_free[0][f], team_free[1][f])]
+        chasers = np.concatenate(chasers)
+        if len(chasers):
+            target[chasers] = ball + rng.normal(0, 0.15, (len(chasers), 2))
         heading = target - pos
-        norm = np.linalg.norm(heading, axis=1, keepdims=True)
-        move = heading / np.maximum(norm, 1e-9) * np.minimum(norm, step)
-        move *= (~fallen[f] & ~penalised[f])[:, None]
-        pos = np.clip(pos + move + rng.normal(0, step * 0.2, (n, 2)), [-half_x, -half_y], [half_x, half_y])
-        kicker = np.flatnonzero((dist_ball < 0.25) & ~fallen[f] & ~penalised[f])
+        norm = np.sqrt(add(heading * heading, axis=1, keepdims=True))
+        move = heading / maximum(norm, 1e-9) * minimum(norm, step)
+        move *= free[f][:, None]
+        pos = minimum(maximum(pos + move + rng.normal(0, step * 0.2, (n, 2)), low), high)
+        kicker = np.flatnonzero((dist_ball < 0.25) & free[f])
         if len(kicker) and np.linalg.norm(ball_v) < 0.3 and rng.random() < 0.05:
             goal = np.array([-side[kicker[0]] * half_x, 0.0])  # kick roughly at the other goal
             direction = goal - ball + rng.normal(0, 2.0, 2)
             ball_v = direction / np.linalg.norm(direction) * rng.uniform(0.8, 2.0)
-        for i in np.flatnonzero(penalised[f] & ~penalised[f - 1] if f else penalised[f]):
+        for i in np.flatnonzero(entering[f]):
             pos[i] = [side[i] * rng.uniform(0.5, 2.0), -half_y * rng.choice([-1, 1])]  # re-enters at a sideline
         xy[f] = pos
 
@@ -191,46 +224,61 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
         for f in range(frames):
             if np.linalg.norm(goal - p) < 0.1:
                 goal = np.array([rng.uniform(-half_x - 0.5, half_x + 0.5), rng.uniform(-half_y - 0.5, half_y)])
-            p = p + (goal - p) / max(np.linalg.norm(goal - p), 1e-9) * min(0.5 / fps, np.linalg.norm(goal - p))
+            heading = goal - p
+            distance = np.linalg.norm(heading)
+            p = p + heading / max(distance, 1e-9) * min(0.5 / fps, distance)
             ref[f, r] = p
 
-    # Images: boxes, occlusion, detection, annotation.
-    gt_rows, det_rows = [], []
-    active = np.full(n, -1)      # tracklet each robot is on now
-    last_seen = np.full(n, -10)
+    # Images: boxes, occlusion, detection, annotation. The geometry of every frame at once;
+    # the loop over frames draws only the random numbers, in the order it always drew them.
+    height = np.where(fallen, FALLEN_HEIGHT, ROBOT_HEIGHT)
+    width = np.where(fallen, FALLEN_WIDTH, ROBOT_WIDTH)
+    boxes = _boxes(camera, xy.reshape(-1, 2), height.ravel(), width.ravel()).reshape(frames, n, 4)
+    depth = camera.depth(np.column_stack([xy.reshape(-1, 2), np.zeros(frames * n)])).reshape(frames, n)
+    ref_flat = ref.reshape(-1, 2)
+    ref_boxes = _boxes(camera, ref_flat, REFEREE_HEIGHT, REFEREE_WIDTH).reshape(frames, s.referees, 4)
+    ref_depth = camera.depth(np.column_stack([ref_flat, np.zeros(len(ref_flat))])).reshape(frames, s.referees)
+    on = ~penalised
+    covered = np.maximum(_covered_frames(boxes, depth, boxes, depth, on),
+                         _covered_frames(boxes, depth, ref_boxes, ref_depth))
+    gt_frame, gt_robot = np.nonzero(on & (covered < 0.8))  # annotated: frame by frame, robot by robot
+    seen = on & (covered < 0.4)
+    # the tracker's conservative thresholds split tracks where robots crowd
+    fragment_rate = s.break_rate / fps + np.where(covered > 0.25, 0.04, 0.0)
+    on_robots = _rows_of(on)
+    rate_lists = fragment_rate.tolist()
+    det_frame, det_track, det_robot, det_noise = [], [], [], []
+    active = [-1] * n            # tracklet each robot is on now
+    last_seen = [-10] * n
     next_id = 0
     owner = []                   # true robot of each tracklet (-1: false positive)
+    random, standard_normal, miss_rate = rng.random, rng.standard_normal, s.miss_rate
     for f in range(frames):
-        on = ~penalised[f]
-        robots = np.flatnonzero(on)
-        height = np.where(fallen[f, robots], FALLEN_HEIGHT, ROBOT_HEIGHT)
-        width = np.where(fallen[f, robots], FALLEN_WIDTH, ROBOT_WIDTH)
-        boxes = _boxes(camera, xy[f, robots], height, width)
-        depth = camera.depth(np.column_stack([xy[f, robots], np.zeros(len(robots))]))
-        ref_boxes = _boxes(camera, ref[f], REFEREE_HEIGHT, REFEREE_WIDTH)
-        ref_depth = camera.depth(np.column_stack([ref[f], np.zeros(s.referees)]))
-        covered = np.maximum(_covered(boxes, depth, boxes, depth), _covered(boxes, depth, ref_boxes, ref_depth))
-        annotated = covered < 0.8
-        detected = (covered < 0.4) & (rng.random(len(robots)) >= s.miss_rate)
-        for k in np.flatnonzero(annotated):
-            gt_rows.append((f, robots[k], *boxes[k]))
-        crowded = covered > 0.25  # the tracker's conservative thresholds split tracks here
-        for k in np.flatnonzero(detected):
-            i = robots[k]
-            fragment = rng.random() < (s.break_rate / fps + (0.04 if crowded[k] else 0.0))
+        robots = on_robots[f]
+        detected = robots[(random(len(robots)) >= miss_rate) & seen[f, robots]]
+        for i in detected.tolist():
+            fragment = random() < rate_lists[f][i]
             if active[i] < 0 or f - last_seen[i] > 2 or fragment:  # patience 1: one missed frame
                 active[i], next_id = next_id, next_id + 1
                 owner.append(i)
             last_seen[i] = f
-            jitter = rng.normal(0, 0.03 * boxes[k, 3], 4) * np.array([1, 1, 0.5, 0.5])
-            box = boxes[k] + jitter
-            box[2:] = np.maximum(box[2:], 2.0)
-            p_right = np.clip(rng.normal(s.jersey_accuracy, 0.15), 0.0, 1.0)
-            prob = (p_right, 1 - p_right) if teams[i] == 0 else (1 - p_right, p_right)
-            det_rows.append((f, active[i], *box, *prob))
+            det_frame.append(f)
+            det_track.append(active[i])
+            det_robot.append(i)
+            det_noise.append(standard_normal(5))  # the box's jitter (4), then the jersey's
         for i in range(n):
             if f - last_seen[i] > 2:
                 active[i] = -1
+    gt_rows = np.column_stack([gt_frame, gt_robot, boxes[gt_frame, gt_robot]])
+    det_frame, det_robot = np.array(det_frame, dtype=np.int64), np.array(det_robot, dtype=np.int64)
+    noise = np.array(det_noise).reshape(-1, 5)
+    box = boxes[det_frame, det_robot] + (0.03 * boxes[det_frame, det_robot, 3])[:, None] * noise[:, :4] \
+        * np.array([1, 1, 0.5, 0.5])
+    box[:, 2:] = np.maximum(box[:, 2:], 2.0)
+    p_right = np.minimum(np.maximum(s.jersey_accuracy + 0.15 * noise[:, 4], 0.0), 1.0)
+    first_team = teams[det_robot] == 0
+    det_rows = [np.column_stack([det_frame, det_track, box, np.where(first_team, p_right, 1 - p_right),
+                                 np.where(first_team, 1 - p_right, p_right)])]
 
     # False-positive tracklets: short, anywhere on the field (often at a referee's legs).
     count = rng.poisson(s.false_tracklet_rate * duration)
@@ -247,11 +295,11 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
         next_id += 1
         owner.append(-1)
 
-    det = np.array(det_rows, dtype=np.float64).reshape(-1, 8)
+    det = np.vstack([np.asarray(rows, dtype=np.float64).reshape(-1, 8) for rows in det_rows])
     if s.tracker == "motion":  # forget the ids: the tracker links the frame's boxes itself
         det = det[np.argsort(det[:, 0], kind="stable")]
         det[:, 1] = track_boxes(det[:, 0], det[:, 2:6], iou_threshold=TRACKER_IOU, max_age=TRACKER_MAX_AGE)
-    gt = np.array(gt_rows, dtype=np.float64).reshape(-1, 6)
+    gt = np.asarray(gt_rows, dtype=np.float64).reshape(-1, 6)
     log = _log(rng, s, xy, teams, times, falls, penalties, penalised, fps)
     game = Game(Tracklets(det[:, 0], det[:, 1], det[:, 2:6], det[:, 6:8]), log, camera, fps, frames,
                 (2 * half_x, 2 * half_y), GroundTruth(gt[:, 0], gt[:, 1], gt[:, 2:6]),
