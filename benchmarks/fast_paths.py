@@ -17,6 +17,25 @@ Run ``python benchmarks/fast_paths.py --write-readme``.
 - **Lagrange solver calls**: sampler runs of ``neal`` + ``lagrange`` at its defaults
   against the former flow (the first solve discarded, only the ``near`` share merged), on
   the same balanced k-means tasks and seeds; the objectives must be equal.
+- **Lane decoding, 2000 trajectories of 50 steps** (issue 30): ``qvision.solve(problem,
+  "viterbi")`` one trajectory at a time and ``qvision.viterbi_many`` on all of them,
+  against a plain numpy Viterbi (max-product over each step's candidate block, the blocks
+  built beforehand and not timed) and hmmlearn's compiled Viterbi (when installed; each
+  trajectory as a dense HMM over the segments among its candidates, built beforehand).
+  Every path must equal the list Viterbi's best (300 trajectories) and the numpy one's.
+- **qvision lanes annotate --paths 0** on 2000 generated trajectories of 50 steps: wall
+  time of the command, interpreter start included.
+- **Exhaustive at 24 variables against a Gray-code enumeration**: the low 16 bits as one
+  table, the high bits in Gray order, each chunk its predecessor plus one high bit's
+  column (one axpy); energies and their minimum only, and again with log Z streamed the
+  way the solver does (what exhaustive also returns).
+- **Compile memory and time per coupling**: balanced k-means to a BQM at λ = 4 in a fresh
+  process: peak resident memory over the process's own before compiling, against the BQM's
+  ``nbytes()``; time per coupling at 1000/4 and 4000/4 points/clusters, with dimod's own
+  constructor on the same couplings (``from_numpy_vectors``) as the reference.
+- **Robots generator, 5000 frames**: ``generate_game`` against the frame-by-frame
+  version it replaced (read from git, commit ``FORMER_GENERATOR``), same seed: the games
+  must be identical array for array.
 """
 
 from __future__ import annotations
@@ -100,6 +119,202 @@ def exhaustive_against_doubling(n: int, repeats: int) -> dict[str, float]:
             abs(ours.result.info["log_partition"] - log_z)}
 
 
+def gray_code_lowest(program: BinaryProgram, log_partition: bool = False, low: int = 16):
+    """Reference: every state's energy, the low bits as one table and the high bits in
+    Gray-code order (a chunk is its predecessor with one high bit flipped: one axpy over
+    the low states); the minimum, and log Z streamed per chunk when asked."""
+    import math
+
+    n = program.num_variables
+    q, h = program.couplings.toarray(), program.linear
+    low = min(low, n)
+    bits = ((np.arange(1 << low)[:, None] >> np.arange(low)) & 1).astype(float)
+    energy = np.einsum("ij,ij->i", bits @ q[:low, :low], bits) + bits @ h[:low] + program.offset
+    towards = bits @ q[:low, low:]
+    on = np.zeros(n - low, dtype=bool)
+    best, terms = float(energy.min()), []
+    if log_partition:
+        terms.append(-best + math.log(float(np.exp(best - energy).sum())))
+    for g in range(1, 1 << (n - low)):
+        j = (g & -g).bit_length() - 1
+        sign = -1.0 if on[j] else 1.0
+        scalar = h[low + j] + q[low:, low + j][on].sum() + q[low + j, low:][on].sum()
+        on[j] = not on[j]
+        energy += sign * towards[:, j]
+        energy += sign * scalar
+        lowest = float(energy.min())
+        best = min(best, lowest)
+        if log_partition:
+            terms.append(-lowest + math.log(float(np.exp(lowest - energy).sum())))
+    if not log_partition:
+        return best, None
+    top = max(terms)
+    return best, top + math.log(sum(math.exp(t - top) for t in terms))
+
+
+def exhaustive_against_gray(n: int, repeats: int) -> dict[str, float]:
+    rng = np.random.default_rng(1)
+    program = BinaryProgram(range(n), np.triu(rng.normal(size=(n, n)), 1), rng.normal(size=n))
+    qvision.solve(program, "exhaustive", num_samples=10, max_states=1 << n)  # imports paid before timing
+    t_ours, ours = timed(lambda: qvision.solve(program, "exhaustive", num_samples=10, max_states=1 << n),
+                         repeats)
+    t_gray, (best, _) = timed(lambda: gray_code_lowest(program), repeats)
+    t_gray_z, (_, log_z) = timed(lambda: gray_code_lowest(program, log_partition=True), repeats)
+    np.testing.assert_allclose(ours.objective, best, rtol=1e-9)
+    assert abs(ours.result.info["log_partition"] - log_z) <= 1e-9 * max(1.0, abs(log_z))
+    states = 1 << n
+    return {"qvision": states / t_ours, "gray": states / t_gray, "gray_z": states / t_gray_z}
+
+
+def lane_decoding(count: int, steps: int, repeats: int) -> dict[str, float]:
+    from qvision.chain import viterbi_many
+    from qvision.problems.lanes.generator import drive_many, urban_map
+    from qvision.problems.lanes.model import LaneAssignment
+
+    world = urban_map()
+    problems = [LaneAssignment(world.lane_map, t.positions)
+                for t in drive_many(world, count, seed=30, steps=steps)]
+    chains = [p.chain() for p in problems]
+    blocks = [chain.blocks() for chain in chains]
+
+    def numpy_viterbi():
+        paths = []
+        for unary, transitions in blocks:
+            cost, back = unary[0], []
+            for t, block in enumerate(transitions):
+                total = cost[:, None] + block
+                back.append(total.argmin(axis=0))
+                cost = total.min(axis=0) + unary[t + 1]
+            path = [int(cost.argmin())]
+            for pointers in reversed(back):
+                path.append(int(pointers[path[-1]]))
+            paths.append(path[::-1])
+        return paths
+
+    qvision.solve(problems[0], solver="viterbi")  # the plugin loaded before timing
+    t_numpy, reference = timed(numpy_viterbi, repeats)
+    t_solve, solved = timed(lambda: [p.choices(qvision.solve(p, solver="viterbi").best_sample)[0]
+                                     for p in problems], repeats)
+    t_batch, (batch, _) = timed(lambda: viterbi_many(chains), repeats)
+    for k, (chain, path) in enumerate(zip(chains, reference)):
+        assert solved[k].tolist() == path == batch[k, :chain.num_steps].tolist(), k
+        if k < 300:
+            assert chain.best_paths(1)[0][0].tolist() == path, k
+    out = {"numpy": count / t_numpy, "solve": count / t_solve, "batch": count / t_batch}
+    try:
+        from hmmlearn import _hmmc
+    except ImportError:
+        return out
+    dense = []
+    for problem, chain in zip(problems, chains):  # each trajectory's HMM over its candidate segments
+        states, where = np.unique(problem.segment, return_inverse=True)
+        emission = np.full((problem.num_steps, len(states)), -np.inf)
+        emission[problem.step, where] = -chain.unary
+        weights = np.full((len(states), len(states)), problem.alpha)
+        connected = problem.transitions[states][:, states].toarray()
+        weights[connected > 0] = connected[connected > 0]
+        dense.append((np.ones(len(states)), weights, emission, states))
+    t_hmm, decoded = timed(lambda: [_hmmc.viterbi(start, weights, emission)
+                                    for start, weights, emission, _ in dense], repeats)
+    differ = 0
+    for (_, _, _, states), (log_p, path_states), chain, path, problem in zip(dense, decoded, chains, reference,
+                                                                             problems):
+        assert abs(log_p + chain.cost(path)[0]) <= 1e-9 * max(1.0, abs(log_p))  # the same optimum
+        differ += not (states[path_states] == problem.segment[problem.offsets[:-1] + np.asarray(path)]).all()
+    out["hmmlearn"], out["hmmlearn_ties"] = count / t_hmm, differ  # an equal-cost path, tie broken otherwise
+    return out
+
+
+def annotate_command(count: int, steps: int) -> float:
+    """Trajectories per minute of ``qvision lanes annotate --paths 0``, wall time."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as folder:
+        data = Path(folder) / "city"
+        run = [sys.executable, "-m", "qvision.cli", "lanes"]
+        subprocess.run([*run, "generate", "--out", str(data), "--trajectories", str(count), "--steps",
+                        str(steps), "--seed", "31"], check=True, capture_output=True)
+        start = time.perf_counter()
+        subprocess.run([*run, "annotate", str(data), "--paths", "0", "--out", str(data / "out.json")],
+                       check=True, capture_output=True)
+        return count / (time.perf_counter() - start) * 60
+
+
+COMPILE_PROBE = """
+import ctypes, gc, json, sys, time
+import numpy as np, dimod
+from qvision.problems.kmeans import BalancedKMeans, generate_clusters
+
+def rss(field):
+    for line in open("/proc/self/status"):
+        if line.startswith(field):
+            return int(line.split()[1]) * 1024
+
+n, k = int(sys.argv[1]), int(sys.argv[2])
+data = generate_clusters((n // k,) * k, seed=0)
+BalancedKMeans(data.points[:40], [10] * 4).compile().to_bqm(multipliers=4.0)  # imports first
+gc.collect(); ctypes.CDLL("libc.so.6").malloc_trim(0)
+open("/proc/self/clear_refs", "w").write("5")  # the peak from here on
+base = rss("VmRSS:")
+start = time.perf_counter()
+program = BalancedKMeans(data.points, data.sizes).compile()
+bqm = program.to_bqm(multipliers=4.0)
+elapsed = time.perf_counter() - start
+peak = rss("VmHWM:") - base
+couplings = bqm.num_interactions
+rows, columns, values = (np.asarray(a) for a in bqm.to_numpy_vectors()[1])
+linear = np.zeros(bqm.num_variables)
+del program, bqm
+gc.collect()
+start = time.perf_counter()
+reference = dimod.BinaryQuadraticModel.from_numpy_vectors(linear, (rows, columns, values), 0.0, "BINARY")
+dimod_time = time.perf_counter() - start
+print(json.dumps({"peak": peak, "bqm": reference.nbytes(), "time": elapsed, "dimod": dimod_time,
+                  "couplings": couplings}))
+"""
+
+
+def compile_memory(n: int, k: int) -> dict[str, float]:
+    import json
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", COMPILE_PROBE, str(n), str(k)], check=True,
+                          capture_output=True, text=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+FORMER_GENERATOR = "8cae847"  # the last commit with the frame-by-frame robots generator
+
+
+def robots_generator(frames: int, seed: int) -> dict[str, float] | None:
+    import subprocess
+    import sys
+    import types
+
+    from qvision.problems.robots.synthetic import GameSettings, generate_game
+
+    source = subprocess.run(["git", "show", f"{FORMER_GENERATOR}:problems/robots/synthetic.py"],
+                            capture_output=True, text=True)
+    if source.returncode:  # a copy without that history: nothing to compare with
+        return None
+    former = types.ModuleType("former_synthetic")
+    former.__package__ = "qvision.problems.robots"
+    sys.modules[former.__name__] = former
+    exec(compile(source.stdout.replace("from .game import", "from qvision.problems.robots.game import"),
+                 "former_synthetic", "exec"), former.__dict__)
+    settings = GameSettings(frames=frames)
+    t_old, old = timed(lambda: former.generate_game(seed, settings), 1)
+    t_new, new = timed(lambda: generate_game(seed, settings), 3)
+    for part in ("tracklets", "truth", "log"):
+        a, b = vars(getattr(old, part)), vars(getattr(new, part))
+        assert all(np.array_equal(a[key], b[key]) for key in a if isinstance(a[key], np.ndarray)), part
+    return {"former": t_old, "now": t_new}
+
+
 def mot_compile(frames: int, detections: int, repeats: int) -> tuple[float, float]:
     problem = synthetic_scenario(frames, detections, seed=0).problem
 
@@ -133,14 +348,56 @@ def main(argv=None) -> None:
     parser.add_argument("--write-readme", action="store_true")
     args = parser.parse_args(argv)
 
+    lanes = lane_decoding(2000, 50, args.repeats)
+    annotate_rate = annotate_command(2000, 50)
+    gray = exhaustive_against_gray(24, args.repeats)
+    memory = {size: compile_memory(*size) for size in tqdm(((1000, 4), (2000, 4), (4000, 4)),
+                                                           desc="compile probes", unit="size")}
+    generator = robots_generator(5000, 41)
     rates = exhaustive_rates(20, args.repeats)
     doubling = exhaustive_against_doubling(24, args.repeats)
     t_lazy, t_eager = mot_compile(20, 5, args.repeats)
     calls = lagrange_calls((30, 45, 60), (0, 1, 2))
 
+    per_minute = {name: rate * 60 for name, rate in lanes.items()}
     lines = [f"Machine: {machine()}.", "",
-             "| exhaustive, 20 dense variables | states / s | qvision / it |",
+             "| lane decoding, 2000 trajectories × 50 steps | trajectories / min | against plain numpy Viterbi |",
              "|---|---:|---:|"]
+    names = {"solve": '`qvision.solve(problem, "viterbi")`, one at a time', "batch": "`qvision.viterbi_many`, all at once",
+             "numpy": "plain numpy Viterbi (blocks built beforehand)",
+             "hmmlearn": "hmmlearn's compiled Viterbi (dense HMM over the candidate segments, built beforehand)"}
+    for name in ("solve", "batch", "numpy", "hmmlearn"):
+        if name in lanes:
+            lines.append(f"| {names[name]} | {per_minute[name]:,.0f} | {lanes[name] / lanes['numpy']:.2f}× |")
+    ties = (f" hmmlearn finds the same optimum on every trajectory (its path differs on {lanes['hmmlearn_ties']}, "
+            "where equal-cost paths tie)." if "hmmlearn" in lanes else "")
+    lines += ["", f"Every path equals the numpy Viterbi's, and on 300 trajectories the list Viterbi's best.{ties} "
+              f"Target: `qvision.solve` ≥ 0.5× numpy (**{lanes['solve'] / lanes['numpy']:.2f}×**). "
+              f"`qvision lanes annotate --paths 0` on 2000 trajectories of 50 steps, wall time with the "
+              f"interpreter's start: **{annotate_rate:,.0f} trajectories / min** (target ≥ 20,000).", ""]
+    lines += [f"Exhaustive at 24 dense variables (10 lowest states and log Z): {gray['qvision']:.3g} states/s; "
+              f"a numpy Gray-code enumeration of the energies and their minimum {gray['gray']:.3g} "
+              f"(**{gray['gray'] / gray['qvision']:.2f}×** qvision's rate, target ≤ 2×), and with log Z "
+              f"streamed as the solver does {gray['gray_z']:.3g} (**{gray['gray_z'] / gray['qvision']:.2f}×**): "
+              "the exponential of every state's energy is the part an energies-only count skips.", ""]
+    lines += ["| compile k-means to a BQM (λ = 4) | couplings | peak memory / BQM | ns per coupling | "
+              "dimod's constructor alone, ns per coupling |", "|---|---:|---:|---:|---:|"]
+    for (n, k), m in memory.items():
+        lines.append(f"| {n} points, {k} clusters | {m['couplings']:,} | {m['peak'] / m['bqm']:.2f}× "
+                     f"(+{m['peak'] / 2**20:.0f} MiB for {m['bqm'] / 2**20:.0f} MiB) | "
+                     f"{m['time'] / m['couplings'] * 1e9:.0f} | {m['dimod'] / m['couplings'] * 1e9:.0f} |")
+    small, large = memory[(1000, 4)], memory[(4000, 4)]
+    growth = (large["time"] / large["couplings"]) / (small["time"] / small["couplings"])
+    dimod_growth = (large["dimod"] / large["couplings"]) / (small["dimod"] / small["couplings"])
+    lines += ["", f"Peak memory target ≤ 1.5× the BQM at 2000/4 (**{memory[(2000, 4)]['peak'] / memory[(2000, 4)]['bqm']:.2f}×**); "
+              f"time per coupling at 4000 points against 1000: **{growth:.2f}×** (target ≤ 1.2×), dimod's "
+              f"own constructor on the same couplings {dimod_growth:.2f}×.", ""]
+    if generator is not None:
+        lines += [f"Robots generator, 5000 frames (seed 41): {generator['now']:.2f} s against "
+                  f"{generator['former']:.2f} s for the frame-by-frame version of commit {FORMER_GENERATOR} "
+                  f"(**{generator['former'] / generator['now']:.1f}×**, target ≥ 3×), the games identical.", ""]
+    lines += ["| exhaustive, 20 dense variables | states / s | qvision / it |",
+              "|---|---:|---:|"]
     for name, rate in rates.items():
         lines.append(f"| {name} | {rate:.3g} | {rates['qvision'] / rate:.1f}× |")
     lines += ["", f"Exhaustive at 24 dense variables: {doubling['qvision']:.3g} states/s against "

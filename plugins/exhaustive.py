@@ -50,11 +50,11 @@ class _Lowest:
 def _log_sum_exp(values: np.ndarray, scale: float) -> float:
     """``log Σ exp(scale · values)`` of a finite, non-empty array: scipy's ``logsumexp``
     without its checks and copies, which were half of an enumeration's time."""
-    x = values * scale
-    top = float(x.max())
-    np.subtract(x, top, out=x)
+    top = float(values.min() if scale < 0 else values.max())  # where scale · values peaks
+    x = values - top
+    x *= scale
     np.exp(x, out=x)
-    return top + math.log(float(x.sum()))
+    return scale * top + math.log(float(x.sum()))
 
 
 def _bits(indices: np.ndarray, width: int) -> np.ndarray:
@@ -84,7 +84,9 @@ class _SplitForm:
         width = low_bits.shape[1]
         c = couplings.toarray()          # strictly upper triangular: no high-low block
         self.low_bits = low_bits
-        self.cross = c[:width, width:]
+        # each high bit's couplings to every low state, once: a block's cross terms are then
+        # one (2**L, H) @ (H, B) product, H = n − L high bits (fewer than the L low ones)
+        self.towards = low_bits @ c[:width, width:]
         self.high_couplings, self.high_linear = c[width:, width:], linear[width:]
         low = low_bits @ c[:width, :width]
         self.low_values = (np.einsum("ij,ij->i", low, low_bits) + low_bits @ linear[:width]
@@ -94,7 +96,7 @@ class _SplitForm:
         """Values of every (low, high) pair as a ``(2**L, B)`` matrix."""
         high = (np.einsum("ij,ij->i", high_bits @ self.high_couplings, high_bits)
                 + high_bits @ self.high_linear)
-        return self.low_values[:, None] + self.low_bits @ (self.cross @ high_bits.T) + high
+        return self.low_values[:, None] + self.towards @ high_bits.T + high
 
 
 class _SplitRows:
