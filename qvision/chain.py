@@ -262,10 +262,21 @@ class Chain:
 
     def viterbi(self) -> tuple[np.ndarray, float]:
         """The lowest-cost path (local choices ``(T,)``) and its cost."""
-        choice, cost = _viterbi_batch([self], int(self.counts.max()))
-        if not np.isfinite(cost[0]):
+        unary, transitions = self.padded()
+        steps = self.num_steps
+        reach = np.empty_like(unary)  # the best cost of reaching every candidate
+        reach[0] = unary[0]
+        minimum, add = np.minimum.reduce, np.add
+        # the costs added in list Viterbi's order, so ties break alike; the views made up front
+        for before, block, cost, after in zip(reach[:-1, :, None], transitions, unary[1:], reach[1:]):
+            add(minimum(before + block, axis=0), cost, out=after)
+        if not np.isfinite(reach[-1]).any():
             raise ValidationError("pair_cost", "forbids every path", "allow at least one transition chain")
-        return choice[0], float(cost[0])
+        pointers = (reach[:-1, :, None] + transitions).argmin(axis=1).tolist()
+        path = [int(reach[-1].argmin())]
+        for t in range(steps - 2, -1, -1):
+            path.append(pointers[t][path[-1]])
+        return np.array(path[::-1], dtype=np.int64), float(reach[-1, path[0]])
 
     def padded(self, width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The chain as dense arrays: unary ``(T, K)`` and transitions ``(T − 1, K, K)``,
@@ -340,7 +351,7 @@ def viterbi_many(chains: Sequence[Chain]) -> tuple[np.ndarray, np.ndarray]:
     >>> second = Chain.from_blocks([[2.0, 0.0]], [])
     >>> choices, costs = viterbi_many([first, second])
     >>> choices.tolist(), costs.tolist()
-    [[0, 0], [1, -1]], [1.0, 0.0]
+    ([[0, 0], [1, -1]], [1.0, 0.0])
     """
     chains = list(chains)
     if not chains:

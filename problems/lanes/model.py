@@ -214,13 +214,13 @@ class LaneAssignment(Problem):
     def size_estimate(self) -> ProblemSize:
         rows = int((self.counts * (self.counts - 1) // 2).sum())
         return ProblemSize(self.num_variables, len(self.pair_a) + rows,
-                           math.prod(int(k) for k in self.counts), items=self.num_steps)
+                           math.prod(self.counts.tolist()), items=self.num_steps)
 
     # ------------------------------------------------------------------ program
     def variable_labels(self) -> list[tuple[int, str]]:
         """``(step, segment id)`` of every candidate, in program order."""
-        ids = self.lane_map.ids
-        return [(t, ids[s]) for t, s in zip(self.step.tolist(), self.segment.tolist())]
+        ids = self.lane_map.__dict__.setdefault("_id_array", np.array(self.lane_map.ids, dtype=object))
+        return list(zip(self.step.tolist(), ids[self.segment].tolist()))
 
     def compile(self) -> BinaryProgram:
         return self.chain().program(self.variable_labels(), feasible_choice=self.chain().cheapest(),
