@@ -158,12 +158,15 @@ def exhaustive_against_gray(n: int, repeats: int) -> dict[str, float]:
     qvision.solve(program, "exhaustive", num_samples=10, max_states=1 << n)  # imports paid before timing
     t_ours, ours = timed(lambda: qvision.solve(program, "exhaustive", num_samples=10, max_states=1 << n),
                          repeats)
+    t_lowest, lowest = timed(lambda: qvision.solve(program, "exhaustive", num_samples=10, max_states=1 << n,
+                                                   log_partition=False), repeats)
     t_gray, (best, _) = timed(lambda: gray_code_lowest(program), repeats)
     t_gray_z, (_, log_z) = timed(lambda: gray_code_lowest(program, log_partition=True), repeats)
-    np.testing.assert_allclose(ours.objective, best, rtol=1e-9)
+    np.testing.assert_allclose([ours.objective, lowest.objective], best, rtol=1e-9)
     assert abs(ours.result.info["log_partition"] - log_z) <= 1e-9 * max(1.0, abs(log_z))
     states = 1 << n
-    return {"qvision": states / t_ours, "gray": states / t_gray, "gray_z": states / t_gray_z}
+    return {"qvision": states / t_ours, "lowest": states / t_lowest, "gray": states / t_gray,
+            "gray_z": states / t_gray_z}
 
 
 def lane_decoding(count: int, steps: int, repeats: int) -> dict[str, float]:
@@ -272,7 +275,23 @@ gc.collect()
 start = time.perf_counter()
 reference = dimod.BinaryQuadraticModel.from_numpy_vectors(linear, (rows, columns, values), 0.0, "BINARY")
 dimod_time = time.perf_counter() - start
-print(json.dumps({"peak": peak, "bqm": reference.nbytes(), "time": elapsed, "dimod": dimod_time,
+size = reference.nbytes()
+del reference, rows, columns, values
+gc.collect()
+# qvision's own part: the same compile and blocks, each block's arrays made as to_bqm makes
+# them, but not handed to dimod
+from qvision.conversions import BQM_COLUMN_TILE
+start = time.perf_counter()
+program = BalancedKMeans(data.points, data.sizes).compile()
+blocks, linear_of, _ = program.penalised_blocks(4.0)
+for first, block in blocks:
+    block_rows = np.repeat(np.arange(first, first + block.shape[0], dtype=np.int32), np.diff(block.indptr))
+    block_columns = block.indices.astype(np.int32, copy=False)
+    tiled = np.argsort(block_columns // BQM_COLUMN_TILE, kind="stable")
+    block_rows[tiled], block_columns[tiled], block.data[tiled]
+linear_of()
+own = time.perf_counter() - start
+print(json.dumps({"peak": peak, "bqm": size, "time": elapsed, "dimod": dimod_time, "own": own,
                   "couplings": couplings}))
 """
 
@@ -375,23 +394,31 @@ def main(argv=None) -> None:
               f"Target: `qvision.solve` ≥ 0.5× numpy (**{lanes['solve'] / lanes['numpy']:.2f}×**). "
               f"`qvision lanes annotate --paths 0` on 2000 trajectories of 50 steps, wall time with the "
               f"interpreter's start: **{annotate_rate:,.0f} trajectories / min** (target ≥ 20,000).", ""]
-    lines += [f"Exhaustive at 24 dense variables (10 lowest states and log Z): {gray['qvision']:.3g} states/s; "
-              f"a numpy Gray-code enumeration of the energies and their minimum {gray['gray']:.3g} "
-              f"(**{gray['gray'] / gray['qvision']:.2f}×** qvision's rate, target ≤ 2×), and with log Z "
-              f"streamed as the solver does {gray['gray_z']:.3g} (**{gray['gray_z'] / gray['qvision']:.2f}×**): "
-              "the exponential of every state's energy is the part an energies-only count skips.", ""]
+    lines += ["| exhaustive, 24 dense variables | states / s | reference / qvision |", "|---|---:|---:|",
+              f"| qvision, 10 lowest states (`log_partition=False`) | {gray['lowest']:.3g} | "
+              f"**{gray['gray'] / gray['lowest']:.2f}×** against Gray code, energies and minimum "
+              f"({gray['gray']:.3g}; target ≤ 2×) |",
+              f"| qvision at its default, 10 lowest states and log Z | {gray['qvision']:.3g} | "
+              f"**{gray['gray_z'] / gray['qvision']:.2f}×** against Gray code with log Z streamed as the solver "
+              f"does ({gray['gray_z']:.3g}) |", "",
+              "The exponential of every state's energy (log Z) is most of a pass: an energies-only count skips it. "
+              "Without it in the pass, a posterior still gets log Z from the enumeration, by one more pass.", ""]
     lines += ["| compile k-means to a BQM (λ = 4) | couplings | peak memory / BQM | ns per coupling | "
-              "dimod's constructor alone, ns per coupling |", "|---|---:|---:|---:|---:|"]
+              "of which qvision's own work | dimod's constructor alone |", "|---|---:|---:|---:|---:|---:|"]
     for (n, k), m in memory.items():
         lines.append(f"| {n} points, {k} clusters | {m['couplings']:,} | {m['peak'] / m['bqm']:.2f}× "
                      f"(+{m['peak'] / 2**20:.0f} MiB for {m['bqm'] / 2**20:.0f} MiB) | "
-                     f"{m['time'] / m['couplings'] * 1e9:.0f} | {m['dimod'] / m['couplings'] * 1e9:.0f} |")
+                     f"{m['time'] / m['couplings'] * 1e9:.0f} | {m['own'] / m['couplings'] * 1e9:.0f} | "
+                     f"{m['dimod'] / m['couplings'] * 1e9:.0f} |")
     small, large = memory[(1000, 4)], memory[(4000, 4)]
-    growth = (large["time"] / large["couplings"]) / (small["time"] / small["couplings"])
-    dimod_growth = (large["dimod"] / large["couplings"]) / (small["dimod"] / small["couplings"])
+
+    def growth(key):
+        return (large[key] / large["couplings"]) / (small[key] / small["couplings"])
+
     lines += ["", f"Peak memory target ≤ 1.5× the BQM at 2000/4 (**{memory[(2000, 4)]['peak'] / memory[(2000, 4)]['bqm']:.2f}×**); "
-              f"time per coupling at 4000 points against 1000: **{growth:.2f}×** (target ≤ 1.2×), dimod's "
-              f"own constructor on the same couplings {dimod_growth:.2f}×.", ""]
+              f"time per coupling at 4000 points against 1000: **{growth('time'):.2f}×** (target ≤ 1.2×); "
+              f"qvision's own work per coupling (compile and the blocks, without dimod) {growth('own'):.2f}×, dimod's "
+              f"own constructor on the same couplings {growth('dimod'):.2f}×.", ""]
     if generator is not None:
         lines += [f"Robots generator, 5000 frames (seed 41): {generator['now']:.2f} s against "
                   f"{generator['former']:.2f} s for the frame-by-frame version of commit {FORMER_GENERATOR} "

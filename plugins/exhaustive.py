@@ -252,6 +252,8 @@ class ExhaustiveSolver(Solver):
         "max_states": Int(1 << 24, low=1, doc="refuse when more states would be visited"),
         "chunk_size": Int(1 << 16, low=1, doc="states evaluated per matrix product"),
         "use_structure": Bool(True, doc="False forces the 2**n search over a feasible space"),
+        "log_partition": Bool(True, doc="accumulate log Z at `temperature` during the pass (False: "
+                                        "only the lowest states; a posterior still gets log Z, by one more pass)"),
     }
 
     @classmethod
@@ -262,7 +264,8 @@ class ExhaustiveSolver(Solver):
             _check_states(1 << size.variables, params["max_states"], "states (2**n)")
 
     def run(self, program: BinaryProgram, *, num_samples: int, temperature: float,
-            max_states: int, chunk_size: int, use_structure: bool, multipliers) -> Result:
+            max_states: int, chunk_size: int, use_structure: bool, multipliers,
+            log_partition: bool = True) -> Result:
         enumeration = Enumeration(program, use_structure=use_structure, max_states=max_states,
                                   chunk_size=chunk_size)
         penalised = enumeration.space is None and bool(program.penalty_rows)
@@ -281,14 +284,16 @@ class ExhaustiveSolver(Solver):
                 lowest_infeasible.offer(keys[~feasible], energy[~feasible])
             else:
                 lowest.offer(keys, energy)
+            # log Z: the exponential of every state's objective, most of a pass's time
             if feasible is None:
                 num_feasible += len(keys) * enumeration.symmetry
-                log_terms.append(_log_sum_exp(objective, -1.0 / temperature))
+                if log_partition:
+                    log_terms.append(_log_sum_exp(objective, -1.0 / temperature))
             else:
                 num_feasible += int(feasible.sum())
-                if feasible.any():
+                if log_partition and feasible.any():
                     log_terms.append(_log_sum_exp(objective[feasible], -1.0 / temperature))
-        log_z = enumeration.remember(temperature, log_terms)
+        log_z = enumeration.remember(temperature, log_terms) if log_partition else None
         keys, energies = lowest.sorted()
         if split and len(keys) < num_samples and lowest_infeasible.keys is not None:
             more, more_energies = lowest_infeasible.sorted()
@@ -302,9 +307,9 @@ class ExhaustiveSolver(Solver):
             "num_feasible": num_feasible,
             "symmetry": enumeration.symmetry,
             "temperature": temperature,
-            "log_partition": log_z,
-            "log_partition_distinct": log_z - math.log(enumeration.symmetry),
         }
+        if log_z is not None:
+            info.update(log_partition=log_z, log_partition_distinct=log_z - math.log(enumeration.symmetry))
         result = Result.from_samples(program, samples, energies=energies, info=info)
         result.partition = enumeration
         return result

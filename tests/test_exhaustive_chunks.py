@@ -27,3 +27,20 @@ def test_lowest_states_and_log_z_over_many_chunks_equal_a_direct_enumeration(see
     assert np.allclose(np.einsum("ij,jk,ik->i", solution.result.samples, q, solution.result.samples)
                        + solution.result.samples @ h + 0.5, got, atol=1e-9)
     assert solution.result.info["log_partition"] == pytest.approx(logsumexp(-energies / 0.7), abs=1e-9)
+
+
+def test_without_log_z_in_the_pass_the_same_states_come_back_and_log_z_on_demand():
+    rng = np.random.default_rng(12)
+    n = 14
+    program = qvision.BinaryProgram(range(n), np.triu(rng.normal(size=(n, n)), 1), rng.normal(size=n),
+                                    eq_matrix=[[1] * 7 + [0] * 7], eq_rhs=[3])
+    with_z = qvision.solve(program, "exhaustive", num_samples=8)
+    without = qvision.solve(program, "exhaustive", num_samples=8, log_partition=False)
+    np.testing.assert_array_equal(without.result.samples, with_z.result.samples)
+    np.testing.assert_array_equal(without.result.energies, with_z.result.energies)
+    assert "log_partition" not in without.result.info
+    # what a posterior asks the enumeration for: one more pass, against every feasible state
+    z = np.array(list(itertools.product([0, 1], repeat=n)))
+    objective = program.objective(z)[program.is_feasible(z)]
+    assert without.result.partition.log_partition(1.0) == pytest.approx(logsumexp(-objective), abs=1e-9)
+    assert with_z.result.info["log_partition"] == pytest.approx(logsumexp(-objective), abs=1e-9)

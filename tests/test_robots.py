@@ -593,3 +593,48 @@ def test_covers_of_every_frame_at_once_equal_a_loop_over_box_pairs():
                 best = max(best, inter / (w * h))
         assert got[f, i] == pytest.approx(best, abs=1e-12)
     assert not _covered_frames(boxes, depth, boxes[:, :0], depth[:, :0]).any()
+
+
+def test_the_default_solve_certifies_its_answer_against_the_whole_optimum(problem):
+    from qvision.problems.robots.pipeline import solve_certified
+
+    windowed, _ = solve_windowed(problem, "scip", window=150, overlap=50, time_limit=30)
+    robot, record = solve_certified(problem, "scip", budget=60, window=150, overlap=50)
+    whole = qvision.solve(problem, solver="scip", time_limit=60)
+    assert whole.result.info["status"] == "optimal"
+    energy = problem.energy_of(robot)
+    assert energy <= problem.energy_of(windowed) + 1e-9  # never worse than the windows' answer
+    assert problem.is_valid(robot) and energy == pytest.approx(direct_energy(problem, robot), abs=1e-9)
+    # the certificate: the bound is below the true optimum, and the gap measures the answer against it
+    assert record["bound"] <= whole.objective + 1e-6
+    assert record["gap"] == pytest.approx(0.0) if record["status"] == "optimal" else record["gap"] >= 0
+    assert energy <= whole.objective + max(record["gap"], 1e-9) * abs(whole.objective) + 1e-6
+
+
+def test_a_budget_too_short_to_prove_still_gives_a_valid_answer_and_its_gap():
+    from qvision.miqp import relative_gap
+    from qvision.problems.robots.pipeline import solve_certified
+
+    game = generate_game(3, GameSettings(frames=1500, centre_team=1))
+    problem = TrackletAssignment.from_costs(build_costs(game), *EQUAL_WEIGHTS)
+    robot, record = solve_certified(problem, "scip", budget=4, window=300, overlap=100)
+    assert problem.is_valid(robot)
+    if record["status"] != "optimal":
+        assert record["gap"] == pytest.approx(relative_gap(problem.energy_of(robot), record["bound"]))
+        assert record["gap"] >= 0
+
+
+def test_cli_solve_reports_the_certified_gap_and_refuses_a_bad_budget(tmp_path, capsys):
+    folder = tmp_path / "game"
+    assert main(["robots", "generate", "--out", str(folder), "--frames", "600", "--seed", "4"]) == 0
+    capsys.readouterr()
+    assert main(["robots", "solve", str(folder)]) == 0
+    assert "certified gap" in capsys.readouterr().out
+    assert main(["robots", "solve", str(folder), "--whole"]) == 0
+    assert "status optimal, certified gap 0.000 %" in capsys.readouterr().out
+    for bad in ("0", "soon", "-5"):
+        with pytest.raises(SystemExit) as stopped:  # argparse's own exit
+            main(["robots", "solve", str(folder), "--budget", bad])
+        assert stopped.value.code == 2
+        err = capsys.readouterr().err
+        assert "--budget" in err and "Traceback" not in err

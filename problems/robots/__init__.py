@@ -14,6 +14,7 @@ _HOMES = {
     "MPIRScorer": "metrics", "mpir": "metrics", "tracklet_quality": "metrics", "TrackletQuality": "metrics",
     "Identification": "model", "TrackletAssignment": "model",
     "IdentifyOutput": "pipeline", "identify": "pipeline", "solve_windowed": "pipeline",
+    "solve_certified": "pipeline",
     "GameSettings": "synthetic", "generate_game": "synthetic", "tracklet_truth": "synthetic",
 }
 
@@ -21,7 +22,7 @@ _HOMES = {
 __all__ = ["TrackletAssignment", "Identification", "Camera", "Game", "GameLog", "GroundTruth",
            "Tracklets", "load_game", "save_game", "CostSettings", "CostTerms", "build_costs",
            "field_trajectories", "MPIRScorer", "mpir", "greedy_oracle", "identify", "IdentifyOutput",
-           "solve_windowed", "GameSettings", "generate_game", "tracklet_truth", "tracklet_quality",
+           "solve_windowed", "solve_certified", "GameSettings", "generate_game", "tracklet_truth", "tracklet_quality",
            "TrackletQuality"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -1,4 +1,5 @@
-"""From a game to robot ids: costs, the optimisation (whole or in time windows), MPIR."""
+"""From a game to robot ids: costs, the optimisation (whole, in time windows, or both
+within a time budget with a certified gap), MPIR."""
 
 from __future__ import annotations
 
@@ -9,11 +10,12 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
+from .defaults import AUTO_BUDGET, AUTO_OVERLAP, AUTO_WINDOW, AUTO_WINDOW_SHARE, SOLVER_SETUP_SECONDS
 from .features import CostTerms, build_costs
 from .game import Game
 from .model import TrackletAssignment
 
-__all__ = ["solve_windowed", "identify", "IdentifyOutput"]
+__all__ = ["solve_windowed", "solve_certified", "identify", "IdentifyOutput", "AUTO_BUDGET"]
 
 
 def _robots_of(solution, count: int) -> np.ndarray:
@@ -59,9 +61,48 @@ def solve_windowed(problem: TrackletAssignment, solver: str = "scip", *, window:
     return robot, records
 
 
+def solve_certified(problem: TrackletAssignment, solver: str = "scip", *, budget: float = AUTO_BUDGET,
+                    window: int = AUTO_WINDOW, overlap: int = AUTO_OVERLAP, progress=None,
+                    **params) -> tuple[np.ndarray, dict]:
+    """The whole game's answer with a certificate, within ``budget`` seconds: time windows
+    first (each with an equal share of half the budget), then the whole program solved from
+    their answer (a MIP start) with the time left, whose dual bound certifies the better of
+    the two answers. Returns the robots and a record: ``status`` (the whole solve's),
+    ``gap`` (the answer's relative gap to the bound; 0 when proven), ``bound``, ``windows``.
+
+    For solvers with a time limit and a bound (``scip``, ``gurobi``); others solve whole."""
+    import qvision
+
+    from qvision.miqp import relative_gap
+
+    began = time.perf_counter()
+    cls = qvision.get_solver(solver)
+    limit = cls.time_limit_parameter
+    program = problem.compile()  # first: what the whole solve needs beside its time limit
+    start = np.array([f[0] for f in problem.frames])
+    count = max(1, len(range(int(start.min()) // window * window, int(start.max()) + 1, window)))
+    per_window = {limit: max(1.0, AUTO_WINDOW_SHARE * budget / count)} if limit and limit not in params else {}
+    robot, windows = solve_windowed(problem, solver, window=window, overlap=overlap, progress=progress,
+                                    **params, **per_window)
+    program.warm_start = problem.encode(robot)
+    # the time left, less what a solver spends around its limit (setup, presolve, the model)
+    left = max(1.0, budget - (time.perf_counter() - began) - SOLVER_SETUP_SECONDS)
+    solution = qvision.solve(program, solver=solver, **{**params, limit: left} if limit else params)
+    info = solution.result.info
+    whole = problem.decode(solution.best_sample).robot if solution.feasible else None
+    if whole is not None and problem.energy_of(whole) < problem.energy_of(robot):
+        robot = whole
+    bound = info.get("bound")
+    gap = 0.0 if info.get("status") == "optimal" else relative_gap(problem.energy_of(robot), bound)
+    return robot, {"status": info.get("status"), "gap": gap, "bound": bound, "windows": windows,
+                   "whole_seconds": info.get("wall_time"), "variables": program.num_variables,
+                   "couplings": int(program.couplings.nnz)}
+
+
 @dataclass
 class IdentifyOutput:
-    """Robots of a game's tracklets and how they were found."""
+    """Robots of a game's tracklets and how they were found (``gap``: the answer's
+    certified relative gap, where a bound is known; 0 when proven optimal)."""
 
     robot: np.ndarray
     objective: float
@@ -71,16 +112,21 @@ class IdentifyOutput:
     status: str
     windows: list[dict] = field(default_factory=list)
     mpir: float | None = None
+    gap: float | None = None
 
 
 def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, terms=None,
-             penalties: bool = True, window: int | None = None, overlap: int = 300,
-             costs: CostTerms | None = None, scorer=None, progress=None, **params) -> IdentifyOutput:
+             penalties: bool = True, window: int | str | None = "auto", overlap: int = 300,
+             budget: float = AUTO_BUDGET, costs: CostTerms | None = None, scorer=None, progress=None,
+             **params) -> IdentifyOutput:
     """Assign every tracklet of ``game`` to a robot (thesis 5.2); MPIR where the game has
     ground truth. ``weights``/``offset`` default to the shipped ones; ``terms`` keeps a
-    subset of the cost terms (ablation); ``window`` solves in time windows. Parameters not
-    given come from the solver's ``"assignment-windows"`` profile (:meth:`qvision.Solver.profile`:
-    scip's linearised form closes this family's windows about twice as fast)."""
+    subset of the cost terms (ablation). ``window``: ``"auto"`` (default) solves in windows
+    and then whole from their answer within ``budget`` seconds, reporting the certified gap
+    (:func:`solve_certified`; whole for solvers without a time limit); a number of frames
+    solves in time windows only; ``None`` solves whole. Parameters not given come from the
+    solver's ``"assignment-windows"`` profile (:meth:`qvision.Solver.profile`: scip's
+    linearised form closes this family's windows about twice as fast)."""
     import qvision
 
     from .metrics import MPIRScorer
@@ -96,18 +142,34 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     params = {**qvision.get_solver(solver).profile("assignment-windows"), **params}
     costs = costs or build_costs(game)
     problem = TrackletAssignment.from_costs(costs, weights, offset, terms=terms, penalties=penalties)
-    began = time.perf_counter()
-    if window is None:
+    if window == "auto" and not qvision.get_solver(solver).time_limit_parameter:
+        window = None  # nothing to bound the time or certify the answer with: whole
+    if isinstance(window, str) and window != "auto":
+        raise ValidationError("window", f"is {window!r}", 'give a number of frames, "auto" or None')
+    began, gap = time.perf_counter(), None
+    if window == "auto":
+        robot, record = solve_certified(problem, solver, budget=budget, progress=progress, **params)
+        size = record["variables"], record["couplings"]
+        status, windows, gap = f"{record['status']} (whole, from the windows)", record["windows"], record["gap"]
+    elif window is None:
         solution = qvision.solve(problem, solver=solver, **params)
         robot, program = _robots_of(solution, problem.num_tracklets), solution.program
+        size = program.num_variables, int(program.couplings.nnz)
         status, windows = str(solution.result.info.get("status")), []
+        if status == "optimal":
+            gap = 0.0
+        elif solution.feasible and solution.result.info.get("bound") is not None:
+            from qvision.miqp import relative_gap
+
+            gap = relative_gap(solution.objective, solution.result.info["bound"])
     else:
         robot, windows = solve_windowed(problem, solver, window=window, overlap=overlap, progress=progress, **params)
         status = ", ".join(sorted({str(w["status"]) for w in windows}))
-        program = problem.compile()  # for its size only; the windows compiled their own
     seconds = time.perf_counter() - began
+    if window not in (None, "auto"):
+        program = problem.compile()  # for its size only (not timed); the windows compiled their own
+        size = program.num_variables, int(program.couplings.nnz)
     score = None
     if game.truth is not None:
         score = (scorer or MPIRScorer(game)).score_tracklets(robot)
-    return IdentifyOutput(robot, problem.energy_of(robot), seconds, program.num_variables,
-                          int(program.couplings.nnz), status, windows, score)
+    return IdentifyOutput(robot, problem.energy_of(robot), seconds, *size, status, windows, score, gap)

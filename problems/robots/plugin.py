@@ -12,6 +12,7 @@ from qvision.errors import ValidationError
 from qvision.files import Output, check_outputs, read_json
 from qvision.hookspecs import hookimpl
 
+from .defaults import AUTO_BUDGET, AUTO_WINDOW
 from .game import MAX_GAME_FRAMES, TRACKERS
 
 # A game folder's files: a command's outputs may not replace them.
@@ -81,13 +82,14 @@ def _solve(args) -> int:
     check_outputs([Output("--out", args.out), Output("--plot", args.plot, image=True)],
                   inputs=inputs, force=args.force)  # before the solve, not after
     game = load_game(args.game)
+    window = None if args.whole else (args.window or "auto")
     progress = None
-    if args.window:
-        windows = game.num_frames // args.window + 1
+    if window is not None:
+        windows = game.num_frames // (args.window or AUTO_WINDOW) + 1
         progress = tqdm(total=windows, desc="windows", unit="window", leave=False, disable=None)
     try:
-        out = identify(game, solver=args.solver, weights=weights, offset=offset, window=args.window,
-                       overlap=args.overlap, progress=progress, **params)
+        out = identify(game, solver=args.solver, weights=weights, offset=offset, window=window,
+                       overlap=args.overlap, budget=args.budget, progress=progress, **params)
     except LicenceError as error:
         if args.window:
             raise
@@ -106,13 +108,15 @@ def _solve(args) -> int:
         plot_identification(game, out.robot, args.plot, title=f"{game.name}: {args.solver}")
         print(f"top view of the first 15 s written to {args.plot}")
     assigned = int((out.robot >= 0).sum())
+    certified = "" if out.gap is None else f", certified gap {100 * out.gap:.3f} %"
     print(f"{args.solver}: {assigned} of {len(out.robot)} tracklets assigned, {out.variables} variables, "
-          f"objective {out.objective:.4f}, {out.seconds:.2f} s, status {out.status}")
+          f"objective {out.objective:.4f}, {out.seconds:.2f} s, status {out.status}{certified}")
     if out.mpir is not None:
         print(f"MPIR {100 * out.mpir:.2f}")
     if out.status and "time_limit" in out.status:
-        print("qvision: the solver stopped at its time limit; the answer is its incumbent. Pass "
-              "--window 500 to solve in time windows, or a larger --param time_limit=...", file=sys.stderr)
+        print("qvision: the solver stopped at its time limit; the answer is its incumbent"
+              + ("" if out.gap is None else f", within {100 * out.gap:.3f} % of the optimum") +
+              ". Raise --budget (or --param time_limit=... with --whole) for a proof", file=sys.stderr)
     return 0
 
 
@@ -165,6 +169,11 @@ def register_commands(cli):
     sol.add_argument("--window", type=int_at_least(1), default=None,
                      help="solve in windows of this many frames (size-limited solvers, samplers)")
     sol.add_argument("--overlap", type=int_at_least(0), default=300, help="look-ahead frames of each window")
+    sol.add_argument("--whole", action="store_true",
+                     help="solve the whole game at once (default: 500-frame windows, then the whole game "
+                          "from their answer within --budget, with its certified gap)")
+    sol.add_argument("--budget", type=number_at_least(1.0), default=AUTO_BUDGET,
+                     help="seconds for the default solve (windows, then the whole game)")
     sol.add_argument("--out", default=None, help="write frame,robot,box CSV of the identified boxes")
     sol.add_argument("--plot", default=None, help="save a top view of the first 15 s (.png, .pdf, .svg, .jpg)")
     sol.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")
