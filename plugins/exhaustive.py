@@ -70,6 +70,9 @@ def _check_states(count: int, max_states: int, what: str) -> None:
             "use a sampler (neal) or a MIQP solver (scip, gurobi)")
 
 
+WALK_RESET = 64  # high states between exact recomputations of a walk's cross terms
+
+
 class _SplitForm:
     """A quadratic form ``zᵀCz + bᵀz + c`` over states split into low and high bits.
 
@@ -97,6 +100,28 @@ class _SplitForm:
         high = (np.einsum("ij,ij->i", high_bits @ self.high_couplings, high_bits)
                 + high_bits @ self.high_linear)
         return self.low_values[:, None] + self.towards @ high_bits.T + high
+
+    def walk(self, high_bits: np.ndarray):
+        """:meth:`block` for one high state after another, in index order (``high_bits``
+        the rows of states 0, 1, 2, ...): from one state to the next only the bits a binary
+        increment flips change, so the cross terms follow by adding and subtracting those
+        bits' columns (about two, where the product reads all H), recomputed whole every
+        WALK_RESET states so rounding cannot drift."""
+        high = (np.einsum("ij,ij->i", high_bits @ self.high_couplings, high_bits)
+                + high_bits @ self.high_linear)
+        cross = np.zeros(len(self.low_values))
+        columns = self.towards.T.copy()  # contiguous columns
+        for g in range(len(high_bits)):
+            if g % WALK_RESET == 0:
+                cross = self.towards @ high_bits[g]
+            else:
+                flipped = (g & -g).bit_length() - 1  # the bit set; those below it cleared
+                for bit in range(flipped):
+                    cross -= columns[bit]
+                cross += columns[flipped]
+            values = self.low_values + cross  # a new array: consumers may keep it
+            values += high[g]
+            yield values
 
 
 class _SplitRows:
@@ -150,6 +175,15 @@ class _AllStates:
     def chunks(self, energy: _SplitForm | None = None):
         """``(state indices, objectives, energies or None, feasible mask or None)``."""
         low_count = 1 << self.width
+        if self.per_block == 1 and self.num_high:  # one high state per chunk: walk them in order
+            high_bits = _bits(np.arange(1 << self.num_high, dtype=np.int64), self.num_high).astype(float)
+            low_index = np.arange(low_count, dtype=np.int64)
+            objectives = self.objective.walk(high_bits)
+            energies = None if energy is None else energy.walk(high_bits)
+            for g, objective in enumerate(objectives):
+                yield (low_index + (g << self.width), objective, None if energies is None else next(energies),
+                       self.feasible(high_bits[g:g + 1]))
+            return
         for first in range(0, 1 << self.num_high, self.per_block):
             high = np.arange(first, min(first + self.per_block, 1 << self.num_high),
                              dtype=np.int64)

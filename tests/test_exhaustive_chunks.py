@@ -44,3 +44,21 @@ def test_without_log_z_in_the_pass_the_same_states_come_back_and_log_z_on_demand
     objective = program.objective(z)[program.is_feasible(z)]
     assert without.result.partition.log_partition(1.0) == pytest.approx(logsumexp(-objective), abs=1e-9)
     assert with_z.result.info["log_partition"] == pytest.approx(logsumexp(-objective), abs=1e-9)
+
+
+@pytest.mark.parametrize("integer", [True, False])
+def test_walking_hundreds_of_chunks_keeps_every_energy_exact(integer):
+    """256 chunks of 64 states, each chunk's cross terms updated from the previous one's
+    (and recomputed every WALK_RESET chunks): the lowest 300 states, more than a chunk holds,
+    against every state evaluated directly."""
+    rng = np.random.default_rng(21)
+    n = 14
+    q = np.triu(rng.integers(-3, 4, (n, n)) if integer else rng.normal(size=(n, n)), 1).astype(float)
+    h = (rng.integers(-3, 4, n) if integer else rng.normal(size=n)).astype(float)
+    program = BinaryProgram(range(n), q, h, 0.5)
+    result = qvision.solve(program, "exhaustive", num_samples=300, chunk_size=64).result
+    z = np.array(list(itertools.product([0, 1], repeat=n)))
+    direct = np.sort(program.objective(z))[:300]
+    np.testing.assert_allclose(result.energies, direct, rtol=0, atol=0 if integer else 1e-12)
+    np.testing.assert_allclose(program.objective(result.samples), result.energies, rtol=0, atol=1e-12)
+    assert result.info["log_partition"] == pytest.approx(logsumexp(-program.objective(z)), abs=1e-9)

@@ -150,7 +150,7 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     if window == "auto":
         robot, record = solve_certified(problem, solver, budget=budget, progress=progress, **params)
         size = record["variables"], record["couplings"]
-        status, windows, gap = f"{record['status']} (whole, from the windows)", record["windows"], record["gap"]
+        status, windows, gap = str(record["status"]), record["windows"], record["gap"]
     elif window is None:
         solution = qvision.solve(problem, solver=solver, **params)
         robot, program = _robots_of(solution, problem.num_tracklets), solution.program
