@@ -76,10 +76,10 @@ WALK_RESET = 64  # high states between exact recomputations of a walk's cross te
 class _SplitForm:
     """A quadratic form ``zᵀCz + bᵀz + c`` over states split into low and high bits.
 
-    The values over all low states are computed once; a block of high states then adds its
-    own part and the low-high cross terms with one dense ``(2**L, L) @ (L, B)`` product, so
-    evaluating ``2**L · B`` states costs ``2**L · L · B`` multiply-adds instead of building
-    and multiplying every state's bit row.
+    The values over all low states are computed once, and so is each high bit's coupling
+    to every low state; a high state then adds its own part and its bits' columns of those
+    (:meth:`walk`: from one high state to the next, only the bits that flip), instead of
+    building and multiplying every state's bit row.
     """
 
     def __init__(self, couplings: sp.spmatrix, linear: np.ndarray, offset: float,
@@ -87,19 +87,20 @@ class _SplitForm:
         width = low_bits.shape[1]
         c = couplings.toarray()          # strictly upper triangular: no high-low block
         self.low_bits = low_bits
-        # each high bit's couplings to every low state, once: a block's cross terms are then
-        # one (2**L, H) @ (H, B) product, H = n − L high bits (fewer than the L low ones)
+        # each high bit's couplings to every low state, once: (2**L, H), H = n − L high bits
         self.towards = low_bits @ c[:width, width:]
         self.high_couplings, self.high_linear = c[width:, width:], linear[width:]
         low = low_bits @ c[:width, :width]
         self.low_values = (np.einsum("ij,ij->i", low, low_bits) + low_bits @ linear[:width]
                            + offset)
 
+    def _high_values(self, high_bits: np.ndarray) -> np.ndarray:
+        """The high bits' own part of the form, per high state."""
+        return np.einsum("ij,ij->i", high_bits @ self.high_couplings, high_bits) + high_bits @ self.high_linear
+
     def block(self, high_bits: np.ndarray) -> np.ndarray:
         """Values of every (low, high) pair as a ``(2**L, B)`` matrix."""
-        high = (np.einsum("ij,ij->i", high_bits @ self.high_couplings, high_bits)
-                + high_bits @ self.high_linear)
-        return self.low_values[:, None] + self.towards @ high_bits.T + high
+        return self.low_values[:, None] + self.towards @ high_bits.T + self._high_values(high_bits)
 
     def walk(self, high_bits: np.ndarray):
         """:meth:`block` for one high state after another, in index order (``high_bits``
@@ -107,9 +108,7 @@ class _SplitForm:
         increment flips change, so the cross terms follow by adding and subtracting those
         bits' columns (about two, where the product reads all H), recomputed whole every
         WALK_RESET states so rounding cannot drift."""
-        high = (np.einsum("ij,ij->i", high_bits @ self.high_couplings, high_bits)
-                + high_bits @ self.high_linear)
-        cross = np.zeros(len(self.low_values))
+        high = self._high_values(high_bits)
         columns = self.towards.T.copy()  # contiguous columns
         for g in range(len(high_bits)):
             if g % WALK_RESET == 0:
@@ -150,8 +149,7 @@ class _AllStates:
     def __init__(self, program: BinaryProgram, chunk_size: int, atol: float = 1e-9):
         n = program.num_variables
         self.width = min(n, max(chunk_size.bit_length() - 1, 0))
-        self.num_high = n - self.width
-        self.per_block = max(1, chunk_size >> self.width)
+        self.num_high = n - self.width  # one chunk per high state
         self.atol = atol
         low_bits = _bits(np.arange(1 << self.width, dtype=np.int64), self.width).astype(float)
         self.low_bits = low_bits
@@ -173,25 +171,14 @@ class _AllStates:
         return _SplitForm(*self.program.penalised_form(multipliers), self.low_bits)
 
     def chunks(self, energy: _SplitForm | None = None):
-        """``(state indices, objectives, energies or None, feasible mask or None)``."""
-        low_count = 1 << self.width
-        if self.per_block == 1 and self.num_high:  # one high state per chunk: walk them in order
-            high_bits = _bits(np.arange(1 << self.num_high, dtype=np.int64), self.num_high).astype(float)
-            low_index = np.arange(low_count, dtype=np.int64)
-            objectives = self.objective.walk(high_bits)
-            energies = None if energy is None else energy.walk(high_bits)
-            for g, objective in enumerate(objectives):
-                yield (low_index + (g << self.width), objective, None if energies is None else next(energies),
-                       self.feasible(high_bits[g:g + 1]))
-            return
-        for first in range(0, 1 << self.num_high, self.per_block):
-            high = np.arange(first, min(first + self.per_block, 1 << self.num_high),
-                             dtype=np.int64)
-            high_bits = _bits(high, self.num_high).astype(float)
-            keys = (np.arange(low_count, dtype=np.int64)[:, None] + (high << self.width)).ravel("F")
-            objective = self.objective.block(high_bits).ravel("F")
-            energies = None if energy is None else energy.block(high_bits).ravel("F")
-            yield keys, objective, energies, self.feasible(high_bits)
+        """``(state indices, objectives, energies or None, feasible mask or None)``, one
+        chunk per high state, walked in index order."""
+        high_bits = _bits(np.arange(1 << self.num_high, dtype=np.int64), self.num_high).astype(float)
+        low_index = np.arange(1 << self.width, dtype=np.int64)
+        energies = None if energy is None else energy.walk(high_bits)
+        for g, objective in enumerate(self.objective.walk(high_bits)):
+            yield (low_index + (g << self.width), objective, None if energies is None else next(energies),
+                   self.feasible(high_bits[g:g + 1]))
 
     def feasible(self, high_bits: np.ndarray) -> np.ndarray | None:
         if not self.constrained:

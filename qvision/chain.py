@@ -374,26 +374,14 @@ def viterbi_many(chains: Sequence[Chain]) -> tuple[np.ndarray, np.ndarray]:
 def _viterbi_batch(chains: list[Chain], width: int) -> tuple[np.ndarray, np.ndarray]:
     lengths = np.array([chain.num_steps for chain in chains])
     steps, count = int(lengths.max()), len(chains)
-    # every chain's candidates and transitions scattered into padded arrays at once
-    counts = np.concatenate([chain.counts for chain in chains])
-    chain_of = np.repeat(np.arange(count), lengths)
-    step_of = np.arange(len(counts)) - np.repeat(np.cumsum(lengths) - lengths, lengths)
-    first = np.concatenate([[0], np.cumsum(counts)])[:-1]
-    owner = np.repeat(np.arange(len(counts)), counts)  # the (chain, step) row of each candidate
     unary = np.full((steps, count, width), np.inf)
-    unary[step_of[owner], chain_of[owner], np.arange(len(owner)) - first[owner]] = \
-        np.concatenate([chain.unary for chain in chains])
     transitions = np.full((max(steps - 1, 0), count, width, width), np.inf)
-    if steps > 1:
-        following = np.where(step_of < lengths[chain_of] - 1, np.r_[counts[1:], 0], 0)
-        sizes = counts * following
-        row = np.repeat(np.arange(len(counts)), sizes)
-        within = np.arange(sizes.sum()) - np.repeat(np.cumsum(sizes) - sizes, sizes)
-        transitions[step_of[row], chain_of[row], within // following[row], within % following[row]] = \
-            np.concatenate([chain.pair_cost for chain in chains])
-        for i in np.flatnonzero(lengths < steps).tolist():  # past its end: one free candidate
-            unary[lengths[i]:, i, 0] = 0.0
-            transitions[lengths[i] - 1:, i, :, 0] = 0.0
+    for i, chain in enumerate(chains):
+        u, m = chain.padded(width)
+        unary[:len(u), i], transitions[:len(m), i] = u, m
+        if len(u) < steps:  # past its end: one free candidate, reached free from anywhere
+            unary[len(u):, i, 0] = 0.0
+            transitions[len(u) - 1:, i, :, 0] = 0.0
     reach = np.empty((steps, count, width))  # the best cost of reaching every candidate
     reach[0] = unary[0]
     minimum, add = np.minimum.reduce, np.add
@@ -405,13 +393,6 @@ def _viterbi_batch(chains: list[Chain], width: int) -> tuple[np.ndarray, np.ndar
     rows = np.arange(count)
     choice = np.zeros((count, steps), dtype=np.int64)
     choice[:, -1] = reach[-1].argmin(axis=1)
-    final = reach[-1, rows, choice[:, -1]]
-    if count == 1:  # one chain: read back through Python lists, not an operation per step
-        pointers, path = back[:, 0].tolist(), [int(choice[0, -1])]
-        for t in range(steps - 2, -1, -1):
-            path.append(pointers[t][path[-1]])
-        choice[0] = path[::-1]
-    else:
-        for t in range(steps - 2, -1, -1):
-            choice[:, t] = back[t, rows, choice[:, t + 1]]
-    return np.where(np.arange(steps)[None, :] < lengths[:, None], choice, -1), final
+    for t in range(steps - 2, -1, -1):
+        choice[:, t] = back[t, rows, choice[:, t + 1]]
+    return np.where(np.arange(steps)[None, :] < lengths[:, None], choice, -1), reach[-1, rows, choice[:, -1]]

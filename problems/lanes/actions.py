@@ -19,6 +19,7 @@ per-step action probabilities (:func:`block_sequences`).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,25 +98,29 @@ def _ramp_fit(lateral: np.ndarray, starts: np.ndarray, ends: np.ndarray, shift: 
 
 
 RAMP_TABLE_CACHED = 512  # ramp lengths whose table is kept between calls (2 MiB)
-_ramp_tables: dict[str, np.ndarray] = {}
 
 
-def _ramp_table(longest: int) -> np.ndarray:
-    """Row ``L``: the cosine ramp of length ``L`` read at ``k = t − s0``, column ``k + 1``
-    (column 0, before the ramp: 0; from column ``L + 1``, after it: 1). Exactly the values
-    ``0.5 − 0.5 cos(π clip((k + 0.5) / L, 0, 1))`` the fit would compute cell by cell."""
-    cached = _ramp_tables.get("table")
-    if cached is not None and len(cached) > longest:
-        return cached
-    size = max(longest, RAMP_TABLE_CACHED) if longest <= RAMP_TABLE_CACHED else longest
+def _build_ramp_table(size: int) -> np.ndarray:
+    """Row ``L`` (up to ``size``): the cosine ramp of length ``L`` read at ``k = t − s0``,
+    column ``k + 1`` (column 0, before the ramp: 0; from column ``L + 1``, after it: 1).
+    Exactly the values ``0.5 − 0.5 cos(π clip((k + 0.5) / L, 0, 1))`` the fit would compute
+    cell by cell."""
     lengths = np.arange(size + 1)[:, None]
     k = np.arange(size)[None]
     with np.errstate(divide="ignore", invalid="ignore"):
         ramp = 0.5 - 0.5 * np.cos(np.pi * ((k + 0.5) / lengths))
-    table = np.hstack([np.zeros((size + 1, 1)), np.where(k < lengths, ramp, 1.0), np.ones((size + 1, 1))])
-    if size <= RAMP_TABLE_CACHED:
-        _ramp_tables["table"] = table
-    return table
+    return np.hstack([np.zeros((size + 1, 1)), np.where(k < lengths, ramp, 1.0), np.ones((size + 1, 1))])
+
+
+@functools.lru_cache(maxsize=1)
+def _cached_ramp_table() -> np.ndarray:
+    return _build_ramp_table(RAMP_TABLE_CACHED)
+
+
+def _ramp_table(longest: int) -> np.ndarray:
+    """A table with rows for every ramp length up to ``longest`` (the cached one when it
+    is long enough; its extra columns read 1, after every ramp)."""
+    return _cached_ramp_table() if longest <= RAMP_TABLE_CACHED else _build_ramp_table(longest)
 
 
 def _ramp_grid(lateral, starts, ends, shift):

@@ -148,11 +148,9 @@ def annotate_all(lane_map: LaneMap, rows: list[dict], *, progress: bool = True, 
             problems = [_problem(lane_map, row, problem_params) for row in batch]
             decodable = [p for p in problems if not isinstance(p, Annotated)]
             choices = iter(viterbi_many([p.chain() for p in decodable])[0])
-            for row, problem in zip(batch, problems):
-                if not isinstance(problem, Annotated):
-                    choice = next(choices)[:problem.num_steps]
-                    problem = _annotation(problem, row, choice, top, paths)
-                out.append(problem)
+            for row, problem in zip(batch, problems):  # a refused row is its Annotated already
+                out.append(problem if isinstance(problem, Annotated) else
+                           _annotation(problem, row, next(choices)[:problem.num_steps], top, paths))
                 bar.update()
     return out
 

@@ -61,6 +61,14 @@ def solve_windowed(problem: TrackletAssignment, solver: str = "scip", *, window:
     return robot, records
 
 
+def _certified_gap(status, energy: float, bound) -> float | None:
+    """The answer's relative gap to the solver's dual bound: 0 when proven optimal, None
+    without a bound."""
+    from qvision.miqp import relative_gap
+
+    return 0.0 if status == "optimal" else relative_gap(energy, bound)
+
+
 def solve_certified(problem: TrackletAssignment, solver: str = "scip", *, budget: float = AUTO_BUDGET,
                     window: int = AUTO_WINDOW, overlap: int = AUTO_OVERLAP, progress=None,
                     **params) -> tuple[np.ndarray, dict]:
@@ -72,8 +80,6 @@ def solve_certified(problem: TrackletAssignment, solver: str = "scip", *, budget
 
     For solvers with a time limit and a bound (``scip``, ``gurobi``); others solve whole."""
     import qvision
-
-    from qvision.miqp import relative_gap
 
     began = time.perf_counter()
     cls = qvision.get_solver(solver)
@@ -93,7 +99,7 @@ def solve_certified(problem: TrackletAssignment, solver: str = "scip", *, budget
     if whole is not None and problem.energy_of(whole) < problem.energy_of(robot):
         robot = whole
     bound = info.get("bound")
-    gap = 0.0 if info.get("status") == "optimal" else relative_gap(problem.energy_of(robot), bound)
+    gap = _certified_gap(info.get("status"), problem.energy_of(robot), bound)
     return robot, {"status": info.get("status"), "gap": gap, "bound": bound, "windows": windows,
                    "whole_seconds": info.get("wall_time"), "variables": program.num_variables,
                    "couplings": int(program.couplings.nnz)}
@@ -116,7 +122,7 @@ class IdentifyOutput:
 
 
 def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, terms=None,
-             penalties: bool = True, window: int | str | None = "auto", overlap: int = 300,
+             penalties: bool = True, window: int | str | None = "auto", overlap: int | None = None,
              budget: float = AUTO_BUDGET, costs: CostTerms | None = None, scorer=None, progress=None,
              **params) -> IdentifyOutput:
     """Assign every tracklet of ``game`` to a robot (thesis 5.2); MPIR where the game has
@@ -124,7 +130,8 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     subset of the cost terms (ablation). ``window``: ``"auto"`` (default) solves in windows
     and then whole from their answer within ``budget`` seconds, reporting the certified gap
     (:func:`solve_certified`; whole for solvers without a time limit); a number of frames
-    solves in time windows only; ``None`` solves whole. Parameters not given come from the
+    solves in time windows only; ``None`` solves whole. ``overlap``: the windows' look-ahead
+    in frames (default 150 for ``"auto"``, 300 for a number of frames). Parameters not given come from the
     solver's ``"assignment-windows"`` profile (:meth:`qvision.Solver.profile`: scip's
     linearised form closes this family's windows about twice as fast)."""
     import qvision
@@ -148,7 +155,8 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
         raise ValidationError("window", f"is {window!r}", 'give a number of frames, "auto" or None')
     began, gap = time.perf_counter(), None
     if window == "auto":
-        robot, record = solve_certified(problem, solver, budget=budget, progress=progress, **params)
+        robot, record = solve_certified(problem, solver, budget=budget, progress=progress,
+                                        overlap=AUTO_OVERLAP if overlap is None else overlap, **params)
         size = record["variables"], record["couplings"]
         status, windows, gap = str(record["status"]), record["windows"], record["gap"]
     elif window is None:
@@ -156,14 +164,11 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
         robot, program = _robots_of(solution, problem.num_tracklets), solution.program
         size = program.num_variables, int(program.couplings.nnz)
         status, windows = str(solution.result.info.get("status")), []
-        if status == "optimal":
-            gap = 0.0
-        elif solution.feasible and solution.result.info.get("bound") is not None:
-            from qvision.miqp import relative_gap
-
-            gap = relative_gap(solution.objective, solution.result.info["bound"])
+        if solution.feasible:
+            gap = _certified_gap(status, solution.objective, solution.result.info.get("bound"))
     else:
-        robot, windows = solve_windowed(problem, solver, window=window, overlap=overlap, progress=progress, **params)
+        robot, windows = solve_windowed(problem, solver, window=window, overlap=300 if overlap is None else overlap,
+                                        progress=progress, **params)
         status = ", ".join(sorted({str(w["status"]) for w in windows}))
     seconds = time.perf_counter() - began
     if window not in (None, "auto"):

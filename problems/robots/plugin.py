@@ -166,10 +166,12 @@ def register_commands(cli):
     sol.add_argument("--solver", default="scip", help="solver name (see qvision solvers)")
     sol.add_argument("--param", action="append", metavar="KEY=VALUE", help="solver parameter")
     sol.add_argument("--weights", default=None, help="weights JSON (default: the shipped, PSO-tuned ones)")
-    sol.add_argument("--window", type=int_at_least(1), default=None,
-                     help="solve in windows of this many frames (size-limited solvers, samplers)")
-    sol.add_argument("--overlap", type=int_at_least(0), default=300, help="look-ahead frames of each window")
-    sol.add_argument("--whole", action="store_true",
+    how = sol.add_mutually_exclusive_group()
+    how.add_argument("--window", type=int_at_least(1), default=None,
+                     help="solve in windows of this many frames only (size-limited solvers, samplers)")
+    sol.add_argument("--overlap", type=int_at_least(0), default=None,
+                     help="look-ahead frames of each window (default: 150 for the default solve, 300 with --window)")
+    how.add_argument("--whole", action="store_true",
                      help="solve the whole game at once (default: 500-frame windows, then the whole game "
                           "from their answer within --budget, with its certified gap)")
     sol.add_argument("--budget", type=number_at_least(1.0), default=AUTO_BUDGET,

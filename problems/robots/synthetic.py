@@ -251,7 +251,6 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
     active = [-1] * n            # tracklet each robot is on now
     last_seen = [-10] * n
     next_id = 0
-    owner = []                   # true robot of each tracklet (-1: false positive)
     random, standard_normal, miss_rate = rng.random, rng.standard_normal, s.miss_rate
     for f in range(frames):
         robots = on_robots[f]
@@ -260,7 +259,6 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
             fragment = random() < rate_lists[f][i]
             if active[i] < 0 or f - last_seen[i] > 2 or fragment:  # patience 1: one missed frame
                 active[i], next_id = next_id, next_id + 1
-                owner.append(i)
             last_seen[i] = f
             det_frame.append(f)
             det_track.append(active[i])
@@ -277,11 +275,12 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
     box[:, 2:] = np.maximum(box[:, 2:], 2.0)
     p_right = np.minimum(np.maximum(s.jersey_accuracy + 0.15 * noise[:, 4], 0.0), 1.0)
     first_team = teams[det_robot] == 0
-    det_rows = [np.column_stack([det_frame, det_track, box, np.where(first_team, p_right, 1 - p_right),
-                                 np.where(first_team, 1 - p_right, p_right)])]
+    detections = np.column_stack([det_frame, det_track, box, np.where(first_team, p_right, 1 - p_right),
+                                 np.where(first_team, 1 - p_right, p_right)])
 
     # False-positive tracklets: short, anywhere on the field (often at a referee's legs).
     count = rng.poisson(s.false_tracklet_rate * duration)
+    false_rows = []
     for _ in range(count):
         start = rng.integers(0, frames)
         length = int(rng.integers(3, 45))
@@ -291,11 +290,10 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
         for f in range(start, min(start + length, frames)):
             b = box + rng.normal(0, 0.03 * box[3], 4) * np.array([1, 1, 0.3, 0.3])
             p = rng.uniform(0, 1)
-            det_rows.append((f, next_id, *b, p, 1 - p))
+            false_rows.append((f, next_id, *b, p, 1 - p))
         next_id += 1
-        owner.append(-1)
 
-    det = np.vstack([np.asarray(rows, dtype=np.float64).reshape(-1, 8) for rows in det_rows])
+    det = np.vstack([detections, np.array(false_rows, dtype=np.float64).reshape(-1, 8)])
     if s.tracker == "motion":  # forget the ids: the tracker links the frame's boxes itself
         det = det[np.argsort(det[:, 0], kind="stable")]
         det[:, 1] = track_boxes(det[:, 0], det[:, 2:6], iou_threshold=TRACKER_IOU, max_age=TRACKER_MAX_AGE)
