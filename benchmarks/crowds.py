@@ -5,12 +5,14 @@ to ``benchmarks/results/crowds.jsonl`` one at a time and a rerun resumes (``--fr
 starts over).
 
 Inputs: walker ground truth of three kinds (a crowd of 14 walking slowly, half of them in
-groups; a crowd of 16, a third in groups; a two-way pavement of 12 with groups), four seeds
-each (7300-7311, used for nothing else), under the development matrix's ``base`` and
-``miss 40%`` detectors. Nothing was chosen on them: they were made after the defaults, to
-look for sequences where the tracker falls behind the peers (people who leave and arrive
-in mid-frame beside others, friends walking side by side). The table gives every
-sequence against the best peer on that sequence, and the mean and worst.
+groups; a crowd of 16, a third in groups; a two-way pavement of 12 with groups), under the
+development matrix's ``base`` and ``miss 40%`` detectors. Seeds 7300-7311 were made after
+the defaults, to look for sequences where the tracker falls behind the peers (people who
+leave and arrive in mid-frame beside others, friends walking side by side); since issue
+24's fifth round they are development data (the motion weight was chosen on them and the
+matrix). Seeds 7400-7411, the same three kinds, are held out: made after that choice, used
+for nothing else. The tables give every sequence against the best peer on that sequence,
+and the mean and worst.
 """
 
 from __future__ import annotations
@@ -27,10 +29,10 @@ from robustness import against_best_peer, by_source, run_all
 from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
 
 RESULTS = Path(__file__).with_name("results") / "crowds.jsonl"
-SEEDS = range(7300, 7312)
+SPLITS = {"crowds": range(7300, 7312), "crowds held out": range(7400, 7412)}
 CELLS = ("base", "miss 40%")
-SPLIT = "crowds"
 OURS = "qvision (default)"
+BLENDED = "qvision --motion-weight 0.3"
 
 
 def crowd(seed: int):
@@ -44,37 +46,51 @@ def crowd(seed: int):
                                                                 paths=2, groups=0.4)
 
 
-def inputs():
-    """``(cell, source, detections, ground truth)`` of every crowd under every cell."""
-    for seed in SEEDS:
+def inputs(seeds=SPLITS["crowds"]):
+    """``(cell, source, detections, ground truth)`` of every crowd ``seeds`` under every cell."""
+    for seed in seeds:
         name, gt = crowd(seed)
         for c, cell in enumerate(CELLS):
             yield cell, name, degrade(gt, DEVELOPMENT_MATRIX[cell], seed=10 * seed + c), gt
 
 
-def per_sequence(rows: list[dict]) -> tuple[list[str], list[float]]:
+def per_sequence(rows: list[dict], split: str) -> tuple[list[str], list[float]]:
     """One line per (sequence, cell): qvision against that sequence's best peer."""
-    lines = ["| sequence | cell | qvision IDF1 / IDSW | best peer | its IDF1 / IDSW | ΔIDF1 |",
-             "|---|---|---:|---|---:|---:|"]
-    deltas = []
-    for (source, cell), (mine, name, best) in against_best_peer(rows, SPLIT, OURS).items():
+    lines = ["| sequence | cell | qvision IDF1 / IDSW | --motion-weight 0.3 | best peer | its IDF1 / IDSW "
+             "| ΔIDF1 | Δ, weight 0.3 |", "|---|---|---:|---:|---|---:|---:|---:|"]
+    deltas, blended_deltas = [], []
+    blended = {k: row for k, (row, _, _) in against_best_peer(rows, split, BLENDED).items()}
+    for (source, cell), (mine, name, best) in against_best_peer(rows, split, OURS).items():
         deltas.append(100 * (mine["IDF1"] - best["IDF1"]))
-        lines.append(f"| {source} | {cell} | {100 * mine['IDF1']:.1f} / {mine['IDSW']:.0f} | {name} "
-                     f"| {100 * best['IDF1']:.1f} / {best['IDSW']:.0f} | {deltas[-1]:+.1f} |")
-    return lines, deltas
+        other = blended.get((source, cell))
+        if other is not None:
+            blended_deltas.append(100 * (other["IDF1"] - best["IDF1"]))
+        shown = ("", "") if other is None else (f"{100 * other['IDF1']:.1f} / {other['IDSW']:.0f}",
+                                                 f"{blended_deltas[-1]:+.1f}")
+        lines.append(f"| {source} | {cell} | {100 * mine['IDF1']:.1f} / {mine['IDSW']:.0f} | {shown[0]} | {name} "
+                     f"| {100 * best['IDF1']:.1f} / {best['IDSW']:.0f} | {deltas[-1]:+.1f} | {shown[1]} |")
+    return lines, deltas, blended_deltas
 
 
 def main(argv=None) -> int:
     parser = tracker_benchmark_arguments(__doc__.splitlines()[0])
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore")
-    rows = run_all(args, parser, RESULTS, ((SPLIT, inputs()),), [OURS, *PEERS], "crowds")
-    body, deltas = per_sequence(rows)
-    lines = [f"Machine: {machine()}.", "", *body]
-    if deltas:
-        lines += ["", f"qvision − best peer, IDF1 over {len(deltas)} sequence runs: mean {np.mean(deltas):+.1f}, "
-                  f"worst {min(deltas):+.1f}, behind by more than 2 on {sum(d < -2 for d in deltas)}.", "",
-                  "By sequence, both cells:", "", *by_source(rows, SPLIT)]
+    rows = run_all(args, parser, RESULTS, [(split, inputs(seeds)) for split, seeds in SPLITS.items()],
+                   [OURS, BLENDED, *PEERS], "crowds")
+    lines = [f"Machine: {machine()}."]
+    for split, seeds in SPLITS.items():
+        body, deltas, blended_deltas = per_sequence(rows, split)
+        title = "development (the motion weight 0.3 chosen on them)" if split == "crowds" else "held out"
+        lines += ["", f"**Seeds {seeds.start}-{seeds.stop - 1}, {title}**", "", *body]
+        if deltas:
+            lines += ["", f"qvision − best peer, IDF1 over {len(deltas)} sequence runs: mean {np.mean(deltas):+.1f}, "
+                      f"worst {min(deltas):+.1f}, behind by more than 2 on {sum(d < -2 for d in deltas)}."]
+            if blended_deltas:
+                lines += ["", f"With `--motion-weight 0.3`: mean {np.mean(blended_deltas):+.1f}, worst "
+                          f"{min(blended_deltas):+.1f}, behind by more than 2 on {sum(d < -2 for d in blended_deltas)}."]
+            lines += ["",
+                      "By sequence, both cells:", "", *by_source(rows, split)]
     print("\n".join(lines))
     if args.write_readme:
         write_section("crowds", "\n".join(lines))

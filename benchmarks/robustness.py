@@ -35,7 +35,9 @@ RESULTS = Path(__file__).with_name("results") / "robustness.jsonl"
 FIGURE = Path(__file__).with_name("figures") / "robustness_idf1.png"
 TRACKER_OUTPUT = "tracker output"
 HELD_OUT_CELLS = ("base", "miss 40%", "misses 35%, constant, FP near", "everything")
-OURS = {"qvision (default)": {}, "qvision --solver neal": {"solver": "neal", "seed": 0}}
+OURS = {"qvision (default)": {}, "qvision --solver neal": {"solver": "neal", "seed": 0},
+        "qvision --motion-weight 0.3": {"motion_weight": 0.3}}
+MATRIX_RUNS = ("qvision (default)", "qvision --solver neal")  # what the matrix runs of ours
 
 
 def development_inputs():
@@ -211,7 +213,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore")
     rows = run_all(args, parser, RESULTS, (("development", development_inputs()), ("held out", held_out_inputs())),
-                   list(OURS) + list(PEERS), "robustness")
+                   list(MATRIX_RUNS) + list(PEERS), "robustness")
     lines = [f"Machine: {machine()}.", "",
              "Each cell: the mean over its sources (TUD-Campus ground truth and five walker sequences, one a two-way pavement, one of people walking in groups, "
              "under the cell's detector; TUD-Campus's shipped tracker output for \"tracker output\"). "

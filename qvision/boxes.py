@@ -119,14 +119,20 @@ def min_cost_assignment(cost) -> tuple[np.ndarray, np.ndarray]:
     return rows, cols
 
 
-def track_boxes(frames, boxes, *, iou_threshold: float = 0.3, max_age: int = 10) -> np.ndarray:
+def track_boxes(frames, boxes, *, iou_threshold: float = 0.3, max_age: int = 10,
+                margins: bool = False):
     """Track ids of boxes ``(N, 4)`` in frames ``(N,)`` (sorted) by Kalman-predicted IoU.
 
     Every frame, each track seen within ``max_age`` frames is predicted forward and matched
     to the frame's boxes by a linear sum assignment on ``1 − IoU(predicted, box)``; a match
     needs IoU of at least ``iou_threshold``. Unmatched boxes start tracks. Where two
     similar objects cross, the assignment follows the motion and may swap them, as any
-    tracker without appearance does.
+    tracker without appearance does. ``margins``: also return how clearly each box got its
+    track, in [0, 1]: the IoU of its match over the best rival (another track's prediction
+    on the box, another box on the track's prediction) and over the threshold, in units of
+    ``1 − threshold`` (a match barely over the threshold, as jittered boxes give, was a
+    guess); for a box that started a track, the threshold over its best IoU with a
+    prediction, in units of the threshold.
 
     Examples
     --------
@@ -140,6 +146,7 @@ def track_boxes(frames, boxes, *, iou_threshold: float = 0.3, max_age: int = 10)
     if len(frames) != len(boxes) or (len(frames) > 1 and (np.diff(frames) < 0).any()):
         raise ValidationError("frames", "are unsorted or not one per box", "give one frame per box, in order")
     labels = np.full(len(frames), -1, dtype=np.int64)
+    margin = np.ones(len(frames))
     kalman = BoxKalman()
     last_frame = np.zeros(0, dtype=np.int64)
     if not len(frames):
@@ -156,6 +163,8 @@ def track_boxes(frames, boxes, *, iou_threshold: float = 0.3, max_age: int = 10)
             iou = box_iou(kalman.boxes(alive)[:, None], seen[None])
             tracks, dets = min_cost_assignment(-iou)
             good = iou[tracks, dets] >= iou_threshold
+            if margins:
+                margin[rows] = _match_margins(iou, tracks[good], dets[good], iou_threshold)
             tracks, dets = alive[tracks[good]], dets[good]
             kalman.update(tracks, seen[dets])
             labels[rows[dets]] = tracks
@@ -165,4 +174,24 @@ def track_boxes(frames, boxes, *, iou_threshold: float = 0.3, max_age: int = 10)
         labels[new] = len(last_frame) + np.arange(len(new))
         kalman.add(boxes[new])
         last_frame = np.concatenate([last_frame, np.full(len(new), frame)])
-    return labels
+    return (labels, margin) if margins else labels
+
+
+def _match_margins(iou: np.ndarray, tracks: np.ndarray, dets: np.ndarray, threshold: float) -> np.ndarray:
+    """How clearly each box of a frame got its track, in [0, 1]: the IoU of its match over
+    the best rival (another track for the box, another box for the track) and over the
+    threshold, in units of ``1 − threshold``; for a box that started a track, the
+    threshold over its best IoU with any track, in units of the threshold."""
+    best_track = iou.max(axis=0)
+    out = np.clip((threshold - best_track) / threshold, 0.0, 1.0)
+    if len(dets):
+        own = iou[tracks, dets]
+        columns = iou[:, dets].copy()
+        columns[tracks, np.arange(len(dets))] = -np.inf
+        rival_track = columns.max(axis=0, initial=0.0)
+        others = iou[tracks].copy()
+        others[np.arange(len(dets)), dets] = -np.inf
+        rival_box = others.max(axis=1, initial=0.0)
+        out[dets] = np.clip((own - np.maximum(np.maximum(rival_track, rival_box), threshold)) / (1.0 - threshold),
+                            0.0, 1.0)
+    return out

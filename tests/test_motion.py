@@ -175,3 +175,79 @@ def test_neal_starts_its_warm_share_of_reads_from_the_warm_start():
     from qvision import ValidationError
     with pytest.raises(ValidationError, match="warm_share"):
         solve(started, solver="neal", warm_share=1.5)
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.3, 1.0])
+@pytest.mark.parametrize("timed", [False, True])
+def test_blend_motion_against_a_loop(weight, timed):
+    """Every pair's score moved towards +1 (one motion track), −1 (two tracks alive at one
+    frame; without frames, any two) or 0 (tracks one after the other, a side untracked),
+    written out pair by pair."""
+    from qvision.problems.mot.motion import blend_motion
+    rng = np.random.default_rng(3)
+    labels = rng.integers(-1, 6, 40)
+    frames = 1 + 5 * np.maximum(labels, 0) + rng.integers(0, 7, 40)  # neighbours overlap, others follow
+    pairs = np.column_stack([rng.integers(0, 40, 300), rng.integers(0, 40, 300), rng.uniform(-1, 1, 300)])
+    got = blend_motion(pairs, labels, weight, frames if timed else None)
+
+    def span(track):
+        return frames[labels == track].min(), frames[labels == track].max()
+
+    for (i, j, s), (_, _, blended) in zip(pairs, got):
+        a, b = labels[int(i)], labels[int(j)]
+        if a < 0 or b < 0:
+            m = 0.0
+        elif a == b:
+            m = 1.0
+        else:
+            (fa, la), (fb, lb) = span(a), span(b)
+            m = -1.0 if not timed or (fa <= lb and fb <= la) else 0.0
+        assert blended == pytest.approx((1 - weight) * s + weight * m, abs=1e-12)
+    assert np.array_equal(got[:, :2], pairs[:, :2])
+    if timed and weight:
+        a, b = labels[pairs[:, 0].astype(int)], labels[pairs[:, 1].astype(int)]
+        after = (a >= 0) & (b >= 0) & (np.abs(a - b) > 1)  # tracks one after the other
+        assert after.any() and np.allclose(got[after, 2], (1 - weight) * pairs[after, 2])
+
+
+def test_tracking_at_full_motion_weight_returns_the_motion_tracks():
+    """With every pair scored +1 or −1 by the motion tracker, the windowed problem's
+    optimum is the motion tracker's partition, here one that breaks person 0 at a 2-frame
+    miss (max_age 1); the similarity alone (weight 0) bridges that gap within Δf_max."""
+    from qvision.problems.mot import track_detections
+    data = _walkers(seed=4, people=3, missed=(10, 12))
+    off = dict(workers=0, progress=False, max_age=1, link=False, reconnect=False, hops=False,
+               crossings=False, drop_duplicates=False, fill=False, smooth=0)
+    motion = motion_tracker(data, max_age=1)
+    assert len(np.unique(motion[data.ids == 0])) == 2
+    full = track_detections(data, motion_weight=1.0, **off).labels
+    assert adjusted_rand_score(motion, full) == 1.0
+    alone = track_detections(data, motion_weight=0.0, **off).labels
+    assert adjusted_rand_score(data.ids, alone) == 1.0
+
+
+def test_match_margins_against_a_loop():
+    """Each box's margin, box by box: its match's IoU over the best other track on it, the
+    best other box on its track and the threshold (over 1 − threshold); a new box's
+    threshold over its best IoU (over the threshold); and the
+    tracker's labels are the same with and without margins."""
+    from qvision.boxes import _match_margins, min_cost_assignment, track_boxes
+    rng = np.random.default_rng(8)
+    for _ in range(30):
+        iou = rng.uniform(0, 1, (rng.integers(1, 5), rng.integers(1, 5))) ** 2
+        tracks, dets = min_cost_assignment(-iou)
+        good = iou[tracks, dets] >= 0.3
+        got = _match_margins(iou, tracks[good], dets[good], 0.3)
+        for d in range(iou.shape[1]):
+            if d in dets[good]:
+                t = tracks[good][list(dets[good]).index(d)]
+                rivals = [iou[u, d] for u in range(iou.shape[0]) if u != t]
+                rivals += [iou[t, e] for e in range(iou.shape[1]) if e != d]
+                want = (iou[t, d] - max(rivals + [0.3])) / 0.7
+            else:
+                want = (0.3 - iou[:, d].max()) / 0.3
+            assert got[d] == pytest.approx(min(max(want, 0.0), 1.0))
+    data = _walkers(seed=5, people=4)
+    labels, margins = track_boxes(data.frames, data.boxes, margins=True)
+    assert np.array_equal(labels, track_boxes(data.frames, data.boxes))
+    assert margins.shape == labels.shape and margins.min() >= 0 and margins.max() <= 1

@@ -6,7 +6,7 @@ from qvision.params import Choice
 __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
            "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
            "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "MAX_HORIZON",
-           "DEFAULT_SMOOTH", "MAX_SMOOTH", "DEFAULT_BETA", "DEFAULT_SOLVER"]
+           "DEFAULT_SMOOTH", "MAX_SMOOTH", "DEFAULT_BETA", "DEFAULT_SOLVER", "DEFAULT_MOTION_WEIGHT"]
 
 # Δf_max everywhere in the family (problem, windowed tracking, CLI). On the development
 # matrix (benchmarks/robustness.py) 5 gave the same mean IDF1 margin over the best peer as 3
@@ -56,6 +56,17 @@ DEFAULT_MIN_SCORE = -0.9
 # 4 raised the mean margin over the best peer from +4.30 to +4.62 and the worst cell from
 # -6.7 to -2.75, with no cell down.
 DEFAULT_SMOOTH = 4
+
+# Weight of the motion tracker's tracks in every pair score (:func:`.motion.blend_motion`).
+# On the development matrix and crowds 7300-7311 (qvision minus the best peer of each
+# input, mean over inputs) 0 gave matrix mean +3.99 / worst cell -1.9 (doubled boxes) and
+# crowds mean +0.3 / worst -18.0; 0.3 gave +3.94 / -2.0 (jitter 10 %) and +2.3 / -19.2,
+# behind by more than 2 on 3 crowd runs instead of 6 (a pavement of 12 under 40 % misses
+# -18.0 -> +3.6); 0.5 gave +4.04 / -5.1; unscaled by the match margins, 0.3 lost 6.8 under
+# jitter 10 %. Held out, 0.3 lost what it gained: TUD-Stadtmitte base 93.0 -> 86.9 IDF1,
+# miss 40 % 75.4 -> 74.4 (benchmarks/robustness.py), so the default stays 0 (the
+# similarity alone) and the weight is an option for crowds of look-alike people.
+DEFAULT_MOTION_WEIGHT = 0.0
 
 # Budgets on the size knobs (the CLI's and the generator's): beyond them a window is
 # millions of couplings, not a tracking problem.

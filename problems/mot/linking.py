@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["link_tracks", "renumber_by_first_detection"]
+__all__ = ["link_tracks", "renumber_by_first_detection", "track_spans"]
 
 
 def link_tracks(labels, frames, reference, max_age: int, min_gap: int = 0) -> np.ndarray:
@@ -39,10 +39,7 @@ def link_tracks(labels, frames, reference, max_age: int, min_gap: int = 0) -> np
     dominant = np.full(len(ids), -1, dtype=np.int64)
     dominant[pairs[first_row, 0]] = pairs[first_row, 1]
     on = labels >= 0
-    start = np.full(len(ids), np.iinfo(np.int64).max)
-    end = np.full(len(ids), np.iinfo(np.int64).min)
-    np.minimum.at(start, track[on], frames[on])
-    np.maximum.at(end, track[on], frames[on])
+    _, start, end = track_spans(labels, frames)
     joined = np.arange(len(ids))
     chain_end: dict[int, tuple[int, int]] = {}  # reference id -> (chain head, last frame)
     for k in np.lexsort((ids, start)):  # one step per track
@@ -75,3 +72,20 @@ def renumber_by_first_detection(labels) -> np.ndarray:
     rank[np.argsort(first_index)] = np.arange(len(ids))
     out[on] = rank[inverse.reshape(-1)]
     return out
+
+
+def track_spans(labels, frames) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(ids, first, last)``: every track's id and its first and last frame (``-1`` left out).
+
+    >>> [a.tolist() for a in track_spans([3, -1, 3, 5], [1, 2, 7, 4])]
+    [[3, 5], [1, 4], [7, 4]]
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    frames = np.asarray(frames, dtype=np.int64)
+    on = labels >= 0
+    ids, track = np.unique(labels[on], return_inverse=True)
+    first = np.full(len(ids), np.iinfo(np.int64).max)
+    last = np.full(len(ids), np.iinfo(np.int64).min)
+    np.minimum.at(first, track, frames[on])
+    np.maximum.at(last, track, frames[on])
+    return ids, first, last

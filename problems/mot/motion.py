@@ -8,18 +8,22 @@ import numpy as np
 
 from qvision.boxes import BoxKalman, to_cxcywh, to_xywh, track_boxes
 
+from .linking import track_spans
 from .motchallenge import MOTData
 
-__all__ = ["BoxKalman", "motion_tracker", "track_velocities", "to_xywh", "to_cxcywh"]
+__all__ = ["BoxKalman", "motion_tracker", "track_velocities", "blend_motion", "to_xywh", "to_cxcywh"]
 
 
-def motion_tracker(detections: MOTData, *, iou_threshold: float = 0.3, max_age: int = 10) -> np.ndarray:
+def motion_tracker(detections: MOTData, *, iou_threshold: float = 0.3, max_age: int = 10,
+                   margins: bool = False):
     """Track ids of every detection by Kalman-predicted IoU (global order):
     :func:`qvision.boxes.track_boxes` on the detections. Unlike
     :func:`~.baseline.hungarian_tracker`, a person who walks on while unseen is still found
-    where the motion says.
+    where the motion says. ``margins``: also how clearly each detection got its track
+    (``(labels, margins)``, see :func:`qvision.boxes.track_boxes`).
     """
-    return track_boxes(detections.frames, detections.boxes, iou_threshold=iou_threshold, max_age=max_age)
+    return track_boxes(detections.frames, detections.boxes, iou_threshold=iou_threshold, max_age=max_age,
+                       margins=margins)
 
 
 def track_velocities(detections: MOTData, labels: np.ndarray) -> np.ndarray:
@@ -46,3 +50,43 @@ def track_velocities(detections: MOTData, labels: np.ndarray) -> np.ndarray:
     slope = np.where(span[:, None] > 0, (st[nxt] - st[prev]) / np.maximum(span, 1)[:, None], 0.0)
     velocity[order] = slope
     return velocity
+
+
+def blend_motion(similarity: np.ndarray, labels: np.ndarray, weight: float, frames=None,
+                 margins=None) -> np.ndarray:
+    """Pair scores ``(i, j, s)`` moved towards the motion tracker's answer by ``weight``.
+
+    ``s' = (1 − weight)·s + weight·m`` with ``m = +c`` where ``labels`` (the motion
+    tracker's tracks) put ``i`` and ``j`` on one track, ``−c`` where they put them on two
+    tracks that are both alive at some frame (``frames``: each detection's; without them,
+    any two tracks), and ``0`` otherwise: two tracks one after the other may be one person
+    the tracker lost, and a pair with an untracked side (``−1``) carries no evidence.
+    ``c = min(margin_i, margin_j)``: how clearly the tracker matched both (``margins``, from
+    :func:`motion_tracker`; 1 without them), so that where it had to guess (jittered boxes,
+    two predictions on one box) the pair features decide. Pair features see a few frames;
+    the Kalman filter has followed each person since they appeared, which is what tells two
+    people of one size apart while they pass each other unseen in turns.
+
+    >>> pairs = np.array([[0, 1, 0.8], [0, 2, 0.8], [0, 3, 0.8]])
+    >>> blend_motion(pairs, np.array([0, 0, 1, 2]), 0.25, frames=np.array([1, 2, 2, 3]))[:, 2].round(6).tolist()
+    [0.85, 0.35, 0.6]
+    """
+    out = np.array(similarity, dtype=float, copy=True).reshape(-1, 3)
+    if not weight or not len(out):
+        return out
+    labels = np.asarray(labels, dtype=np.int64)
+    i, j = out[:, 0].astype(np.int64), out[:, 1].astype(np.int64)
+    a, b = labels[i], labels[j]
+    tracked = (a >= 0) & (b >= 0)
+    apart = tracked & (a != b)
+    if frames is not None and tracked.any():
+        ids, first, last = track_spans(labels, frames)
+        ta = np.minimum(np.searchsorted(ids, a), len(ids) - 1)
+        tb = np.minimum(np.searchsorted(ids, b), len(ids) - 1)
+        apart &= (first[ta] <= last[tb]) & (first[tb] <= last[ta])
+    agreement = np.where(tracked & (a == b), 1.0, np.where(apart, -1.0, 0.0))
+    if margins is not None:
+        margins = np.asarray(margins, dtype=float)
+        agreement *= np.minimum(margins[i], margins[j])
+    out[:, 2] = (1.0 - weight) * out[:, 2] + weight * agreement
+    return out

@@ -19,7 +19,7 @@ from qvision.options import Option, Options
 from qvision.params import Bool, Choice, Float, Int, Param, Text, _Reject
 
 from .defaults import (BASELINE, DEFAULT_BETA, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP,
-                       DEFAULT_MAX_PART, DEFAULT_MIN_SCORE, DEFAULT_SMOOTH, DEFAULT_SOLVER,
+                       DEFAULT_MAX_PART, DEFAULT_MIN_SCORE, DEFAULT_MOTION_WEIGHT, DEFAULT_SMOOTH, DEFAULT_SOLVER,
                        DEFAULT_WINDOW, MAX_GAP, MAX_HORIZON, MAX_SMOOTH, MAX_TRACKS)
 
 __all__ = ["TRACKING", "SimilarityParam", "ENCODING"]
@@ -64,6 +64,10 @@ TRACKING = Options("track_detections", {
     "min_score": Option(Float(DEFAULT_MIN_SCORE, low=-1.0, high=1.0,
                               doc="leave pairs scored below this out of the problem (fewer couplings)"),
                         "--min-score"),
+    "motion_weight": Option(Float(DEFAULT_MOTION_WEIGHT, low=0.0, high=1.0,
+                                  doc="weight of the motion tracker's tracks in every pair score "
+                                  "(0: the similarity alone, 1: the motion tracker's answer)"),
+                            "--motion-weight"),
     "link": Option(Bool(True, doc="join tracks across gaps longer than max_gap by the motion tracker"),
                    "--no-link"),
     "reconnect": Option(Bool(True, doc="re-identify fragments of one person across long gaps by "

@@ -22,7 +22,7 @@ from .reconnect import DECIDED_GAP, reconnect_fragments
 from .defaults import DETECTIONS
 from .crossings import repair_crossings
 from .hops import split_identity_hops
-from .motion import motion_tracker, track_velocities
+from .motion import blend_motion, motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
 from .options import TRACKING
@@ -89,7 +89,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
                      tracks: int | None = _DEFAULT["tracks"], beta: float = _DEFAULT["beta"],
                      model: SimilarityModel | NMPSimilarity | str | Path | None = _DEFAULT["model"],
                      baseline: str | None = _DEFAULT["baseline"], max_age: int = _DEFAULT["max_age"],
-                     min_score: float = _DEFAULT["min_score"], warm_start: bool = _DEFAULT["warm_start"],
+                     min_score: float = _DEFAULT["min_score"],
+                     motion_weight: float = _DEFAULT["motion_weight"], warm_start: bool = _DEFAULT["warm_start"],
                      split: bool = _DEFAULT["split"], components: bool = _DEFAULT["components"],
                      max_part: int | float = _DEFAULT["max_part"], encoding: str = _DEFAULT["encoding"],
                      link: bool = _DEFAULT["link"], reconnect: bool = _DEFAULT["reconnect"],
@@ -105,6 +106,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     are the warm start of every window (``warm_start``: MIQP solvers take it as a MIP
     start, annealers start their reads there, and a window that ends without a proven
     optimum keeps the better of its answer and the start, see :func:`~.tracking.track`),
+    move every pair score towards their answer by ``motion_weight``, each pair as far as
+    the tracker matched both boxes clearly (:func:`~.motion.blend_motion`),
     and join tracks across gaps longer than ``max_gap`` (``link``,
     :func:`~.linking.link_tracks`); ``hops`` cuts tracks where their velocity jumps (one
     track running on from one person to another, :func:`~.hops.split_identity_hops`);
@@ -136,8 +139,10 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     else:
         name = similarity_name(model)
         model = similarity_model(model)
-        motion = motion_tracker(detections, max_age=max_age)
+        motion, margins = motion_tracker(detections, max_age=max_age, margins=True)
         similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
+        if motion_weight:
+            similarity = blend_motion(similarity, motion, motion_weight, detections.frames, margins)
         similarity = similarity[similarity[:, 2] >= min_score]
         outcome = track(detections.frames, similarity, solver=solver, window=window,
                         max_gap=max_gap,

@@ -15,6 +15,7 @@ from qvision.errors import ValidationError, WindowError
 
 from .components import attraction_components, cut_unattracted, labelling_objective, objective_lower_bound
 from .exclusion import ExclusionFrameAssignmentMOT
+from .linking import track_spans
 from .defaults import DEFAULT_MAX_PART, DEFAULT_WINDOW
 from .model import FrameAssignmentMOT, split_interrupted
 from .stitching import stitch
@@ -119,11 +120,8 @@ def window_slots(labels, frames, num_tracks: int, max_gap: int) -> np.ndarray:
     labels = np.asarray(labels, dtype=np.int64)
     frames = np.asarray(frames, dtype=np.int64)
     tracked = labels >= 0
-    ids, member = np.unique(labels[tracked], return_inverse=True)
-    first = np.full(len(ids), np.iinfo(np.int64).max)
-    last = np.full(len(ids), np.iinfo(np.int64).min)
-    np.minimum.at(first, member, frames[tracked])
-    np.maximum.at(last, member, frames[tracked])
+    ids, first, last = track_spans(labels, frames)
+    member = np.searchsorted(ids, labels[tracked])
     slot_of = np.full(len(ids), -1, dtype=np.int64)
     slot_end = np.full(num_tracks, np.iinfo(np.int64).min // 2)
     for k in np.argsort(first, kind="stable"):  # one step per track, not per detection
