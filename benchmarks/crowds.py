@@ -25,14 +25,13 @@ import numpy as np
 
 from _peers import PEERS
 from _report import machine, tracker_benchmark_arguments, write_section
-from robustness import against_best_peer, by_source, run_all
+from robustness import BLENDED, against_best_peer, by_source, run_all
 from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
 
 RESULTS = Path(__file__).with_name("results") / "crowds.jsonl"
 SPLITS = {"crowds": range(7300, 7312), "crowds held out": range(7400, 7412)}
 CELLS = ("base", "miss 40%")
 OURS = "qvision (default)"
-BLENDED = "qvision --motion-weight 0.3"
 
 
 def crowd(seed: int):
@@ -89,8 +88,7 @@ def main(argv=None) -> int:
             if blended_deltas:
                 lines += ["", f"With `--motion-weight 0.3`: mean {np.mean(blended_deltas):+.1f}, worst "
                           f"{min(blended_deltas):+.1f}, behind by more than 2 on {sum(d < -2 for d in blended_deltas)}."]
-            lines += ["",
-                      "By sequence, both cells:", "", *by_source(rows, split)]
+            lines += ["", "By sequence, both cells:", "", *by_source(rows, split)]
     print("\n".join(lines))
     if args.write_readme:
         write_section("crowds", "\n".join(lines))

@@ -35,9 +35,10 @@ RESULTS = Path(__file__).with_name("results") / "robustness.jsonl"
 FIGURE = Path(__file__).with_name("figures") / "robustness_idf1.png"
 TRACKER_OUTPUT = "tracker output"
 HELD_OUT_CELLS = ("base", "miss 40%", "misses 35%, constant, FP near", "everything")
+BLENDED = "qvision --motion-weight 0.3"  # the crowds benchmark runs it beside the default
 OURS = {"qvision (default)": {}, "qvision --solver neal": {"solver": "neal", "seed": 0},
-        "qvision --motion-weight 0.3": {"motion_weight": 0.3}}
-MATRIX_RUNS = ("qvision (default)", "qvision --solver neal")  # what the matrix runs of ours
+        BLENDED: {"motion_weight": 0.3}}
+MATRIX_RUNS = ("qvision (default)", "qvision --solver neal")  # the matrix's runs of ours
 
 
 def development_inputs():

@@ -81,8 +81,8 @@ def blend_motion(similarity: np.ndarray, labels: np.ndarray, weight: float, fram
     apart = tracked & (a != b)
     if frames is not None and tracked.any():
         ids, first, last = track_spans(labels, frames)
-        ta = np.minimum(np.searchsorted(ids, a), len(ids) - 1)
-        tb = np.minimum(np.searchsorted(ids, b), len(ids) - 1)
+        # an untracked side (-1) lands on track 0 here; ``apart`` is already False there
+        ta, tb = np.searchsorted(ids, a), np.searchsorted(ids, b)
         apart &= (first[ta] <= last[tb]) & (first[tb] <= last[ta])
     agreement = np.where(tracked & (a == b), 1.0, np.where(apart, -1.0, 0.0))
     if margins is not None:

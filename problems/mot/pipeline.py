@@ -139,7 +139,10 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     else:
         name = similarity_name(model)
         model = similarity_model(model)
-        motion, margins = motion_tracker(detections, max_age=max_age, margins=True)
+        if motion_weight:  # the match margins only where the blend reads them
+            motion, margins = motion_tracker(detections, max_age=max_age, margins=True)
+        else:
+            motion = motion_tracker(detections, max_age=max_age)
         similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
         if motion_weight:
             similarity = blend_motion(similarity, motion, motion_weight, detections.frames, margins)
