@@ -375,12 +375,14 @@ def test_cli_generate_solve_baseline(tmp_path, capsys):
     assert "sum to" in capsys.readouterr().err
     assert main(["robots", "baseline", str(folder), "--window", "300"]) == 0
     printed = capsys.readouterr().out
-    assert "oracle greedy" in printed and "oracle tracker (memory 30 frames)" in printed
+    assert "oracle greedy" in printed and "memory 30 frames" in printed
     from qvision.problems.robots import load_game
-    from qvision.problems.robots.baseline import tracker_oracle
+    from qvision.problems.robots.baseline import oracle_deepsort, tracker_oracle
     game = load_game(folder)
     expected = 100 * MPIRScorer(game).score(tracker_oracle(game, max_age=30))
-    assert f"oracle tracker (memory 30 frames): MPIR {expected:.2f}" in printed
+    assert f"oracle tracker (each track on its majority robot): MPIR {expected:.2f}" in printed
+    tracks, robot = oracle_deepsort(game, 300)
+    assert f"matched greedily): MPIR {100 * MPIRScorer(tracks).score_tracklets(robot):.2f}" in printed
     assert main(["robots", "solve", str(folder), "--solver", "neal", "--window", "150",
                  "--param", "num_reads=20"]) == 0
     assert "MPIR" in capsys.readouterr().out
@@ -513,7 +515,7 @@ def test_an_unknown_tracker_is_one_line(tmp_path, capsys):
 
 def test_candidate_cuts_follow_each_overlap_stretch_by_a_direct_loop():
     from qvision.boxes import box_iou
-    from qvision.problems.robots.splitting import CUT_IOU, candidate_cuts, split_game
+    from qvision.problems.robots.splitting import CUT_IOU, MIN_PIECE, candidate_cuts, split_game
 
     game = generate_game(44, GameSettings(frames=300, tracker="motion"))
     t = game.tracklets
@@ -523,8 +525,22 @@ def test_candidate_cuts_follow_each_overlap_stretch_by_a_direct_loop():
         close[row] = any(box_iou(t.box[row], t.box[o]) >= CUT_IOU for o in others)
     expected = [row for row in range(1, len(t.frame))
                 if t.tracklet[row] == t.tracklet[row - 1] and close[row - 1] and not close[row]]
+    assert candidate_cuts(game, min_piece=1).tolist() == expected and len(expected) > 0
+    # every piece keeps at least MIN_PIECE boxes: walk each tracklet's points in order
+    kept = []
+    for row in expected:
+        rows = np.flatnonzero(t.tracklet == t.tracklet[row])
+        begin = kept[-1] if kept and t.tracklet[kept[-1]] == t.tracklet[row] else rows[0]
+        if row - begin >= MIN_PIECE and rows[-1] + 1 - row >= MIN_PIECE:
+            kept.append(row)
     cuts = candidate_cuts(game)
-    assert cuts.tolist() == expected and len(expected) > 0
+    assert cuts.tolist() == kept and 0 < len(kept) < len(expected)
+    pieces = split_game(game, cuts)
+    cut_tracklets = np.flatnonzero(np.bincount(pieces.parent) > 1)
+    lengths = np.diff(pieces.game.tracklets.bounds())
+    assert lengths[np.isin(pieces.parent, cut_tracklets)].min() >= MIN_PIECE
+    with pytest.raises(ValidationError, match="min_piece"):
+        candidate_cuts(game, min_piece=0)
     split = split_game(game)
     pieces = split.game.tracklets
     assert pieces.num_tracklets == t.num_tracklets + len(cuts) and split.cuts == len(cuts)

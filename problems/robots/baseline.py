@@ -6,9 +6,13 @@ last tracklet ended before this one starts, at most ``window`` frames earlier â€
 unassigned. The thesis runs it on DeepSORT's tracklets; here it runs on the same tracklets
 as the optimiser, so the comparison isolates the matching.
 
-Beside it, the thesis' oracle tracker (5.3, "DeepSORT"): a full tracker over the game's
-boxes, its identities ignored, each of its tracks given the robot it overlaps most in the
-ground truth (:func:`tracker_oracle`).
+Beside it, two oracle trackers over the game's boxes (their identities ignored), relinked by
+a full tracker (:func:`qvision.boxes.track_boxes`, DeepSORT's motion part):
+
+- :func:`tracker_oracle` gives each track the robot it overlaps most in the ground truth
+  (issue 29's reading: the ceiling of the tracker's own tracks);
+- :func:`oracle_deepsort` is the thesis' 5.2.9 in full: the tracker's first track of each
+  robot gets its true id, and the greedy matcher above links the rest.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from qvision.boxes import track_boxes
 from .features import field_trajectories
 from .game import Game
 
-__all__ = ["greedy_oracle", "tracker_oracle", "WINDOWS"]
+__all__ = ["greedy_oracle", "tracker_oracle", "oracle_deepsort", "WINDOWS"]
 
 WINDOWS = (30, 150, 300, 900, 1800, 3600, 5400)  # re-identification windows of Table 5.3, frames
 
@@ -78,6 +82,34 @@ def greedy_oracle(game: Game, truth: np.ndarray, window: int = 900, *, trajector
     return out
 
 
+def _tracks(game: Game, max_age, iou_threshold) -> np.ndarray:
+    """Track of every box row of ``game``, linked afresh frame by frame."""
+    if not isinstance(max_age, (int, np.integer)) or isinstance(max_age, bool) or max_age < 0:
+        raise ValidationError("max_age", f"is {max_age!r}", "use a whole number of frames >= 0")
+    t = game.tracklets
+    order = np.lexsort((np.arange(len(t.frame)), t.frame))  # the tracker reads frame by frame
+    track = np.empty(len(t.frame), dtype=np.int64)
+    track[order] = track_boxes(t.frame[order], t.box[order], iou_threshold=iou_threshold, max_age=max_age)
+    return track
+
+
+def oracle_deepsort(game: Game, window: int = 300, *, max_age: int = 30,
+                    iou_threshold: float = 0.3) -> tuple[Game, np.ndarray]:
+    """The thesis' reference method (5.2.9) on a game's boxes: a tracker's tracks (kept
+    ``max_age`` frames unseen), the first track of each robot given its true id, the others
+    matched greedily within ``window`` frames (:func:`greedy_oracle`). Returns the game
+    with the tracks as its tracklets and the robot of each track; score it with
+    :meth:`~.metrics.MPIRScorer.score_tracklets` of that game."""
+    from dataclasses import replace
+
+    from .game import Tracklets
+    from .synthetic import tracklet_truth
+
+    t = game.tracklets
+    tracks = replace(game, tracklets=Tracklets(t.frame, _tracks(game, max_age, iou_threshold), t.box, t.team_prob))
+    return tracks, greedy_oracle(tracks, tracklet_truth(tracks), window)
+
+
 def tracker_oracle(game: Game, *, max_age: int = 30, iou_threshold: float = 0.3) -> np.ndarray:
     """Robot of every box (``-1``: none) by the oracle tracker baseline: the boxes linked
     afresh by :func:`qvision.boxes.track_boxes` (a track kept ``max_age`` frames unseen:
@@ -85,11 +117,6 @@ def tracker_oracle(game: Game, *, max_age: int = 30, iou_threshold: float = 0.3)
     match in the ground truth. Score it with :meth:`~.metrics.MPIRScorer.score`."""
     from .metrics import majority_robots, match_boxes
 
-    if not isinstance(max_age, (int, np.integer)) or isinstance(max_age, bool) or max_age < 0:
-        raise ValidationError("max_age", f"is {max_age!r}", "use a whole number of frames >= 0")
-    t = game.tracklets
-    order = np.lexsort((np.arange(len(t.frame)), t.frame))  # the tracker reads frame by frame
-    track = np.empty(len(t.frame), dtype=np.int64)
-    track[order] = track_boxes(t.frame[order], t.box[order], iou_threshold=iou_threshold, max_age=max_age)
+    track = _tracks(game, max_age, iou_threshold)
     majority, _ = majority_robots(track, match_boxes(game), int(track.max(initial=-1)) + 1, game.log.num_robots)
     return majority[track]

@@ -7,3 +7,11 @@ AUTO_BUDGET = 60.0
 AUTO_WINDOW, AUTO_OVERLAP = 500, 150
 AUTO_WINDOW_SHARE = 0.5  # of the budget, at most, for the windows
 SOLVER_SETUP_SECONDS = 3.0  # a whole 5000-frame game's model and presolve, outside SCIP's time limit
+
+# The price of cutting a tracklet between two robots (split solving, eq. 5.1 units). Chosen
+# on development games 41-45 (one of each kind, tracker-made and pure, 1500 frames) among
+# 0.05, 0.07, 0.1, 0.14, 0.2, 0.35: the lowest price that lowered MPIR on none of them.
+CUT_COST = 0.1
+# With split=True, the default solve first answers the uncut program within this share of
+# the budget, then the cut program from that answer with the time left.
+SPLIT_UNCUT_SHARE = 0.5

@@ -63,7 +63,9 @@ class CostSettings:
 
 @dataclass(frozen=True)
 class CostTerms:
-    """Unary terms ``(N, M)``, pairwise terms over tracklet pairs and the penalty mask."""
+    """Unary terms ``(N, M)``, pairwise terms over tracklet pairs and the penalty mask; for
+    the pieces of cut tracklets, each piece's share of its tracklet's boxes and the links
+    between consecutive pieces (:func:`~.splitting.split_costs`)."""
 
     unary: dict[str, np.ndarray]
     pair_j: np.ndarray
@@ -72,6 +74,8 @@ class CostTerms:
     blocked: np.ndarray
     frames: list[np.ndarray] = field(repr=False)
     teams: np.ndarray = field(repr=False)
+    share: np.ndarray | None = field(default=None, repr=False)
+    links: np.ndarray | None = field(default=None, repr=False)
 
 
 def _smooth(times: np.ndarray, points: np.ndarray, q: float, r: float):
@@ -150,8 +154,10 @@ def overlapping_pairs(frames: list[np.ndarray], num_frames: int) -> np.ndarray:
     return np.column_stack([shared.row, shared.col]).astype(np.int64)
 
 
-def build_costs(game: Game, settings: CostSettings | None = None) -> CostTerms:
-    """Every cost term of 5.2.7 and the penalty mask for ``game``."""
+def build_costs(game: Game, settings: CostSettings | None = None, *, trajectories=None) -> CostTerms:
+    """Every cost term of 5.2.7 and the penalty mask for ``game``; ``trajectories``: its
+    boxes' :func:`field_trajectories`, when already computed (or smoothed over other
+    tracklets, as for the pieces of cut ones)."""
     s = settings or CostSettings()
     t, log = game.tracklets, game.log
     N, M = log.num_robots, t.num_tracklets
@@ -160,7 +166,7 @@ def build_costs(game: Game, settings: CostSettings | None = None) -> CostTerms:
     bounds = t.bounds()
     lengths = np.diff(bounds)
     times = game.frame_time(t.frame)
-    position, velocity = field_trajectories(game, s)
+    position, velocity = trajectories or field_trajectories(game, s)
 
     # eq. 5.4: mean distance to each robot's interpolated self-localisation.
     distance = np.column_stack([np.linalg.norm(position - log.interpolate(i, times), axis=1) for i in range(N)])

@@ -90,8 +90,9 @@ class MPIRScorer:
             chosen.append(here[[lookup[(a, b)] for a, b in zip(r, c) if (a, b) in lookup]])
         return np.concatenate(chosen)
 
-    def score(self, box_robot) -> float:
-        """MPIR of a robot id per box (``-1``: the box is not output)."""
+    def per_frame(self, box_robot) -> np.ndarray:
+        """Share of each frame's annotated robots identified right (NaN where none is
+        annotated): MPIR over time."""
         box_robot = np.asarray(box_robot)
         if box_robot.shape != self.game.tracklets.frame.shape:
             raise ValidationError("box_robot", f"has shape {box_robot.shape}, expected "
@@ -99,7 +100,15 @@ class MPIRScorer:
         m = self.matches(box_robot)
         right = box_robot[self.box[m]] == self.gt_robot[m]
         tp = np.bincount(self.frame[m][right], minlength=self.game.num_frames)
-        return float(np.mean(tp[self.annotated] / self.gt_per_frame[self.annotated])) if self.annotated.any() else 0.0
+        out = np.full(self.game.num_frames, np.nan)
+        out[self.annotated] = tp[self.annotated] / self.gt_per_frame[self.annotated]
+        return out
+
+    def score(self, box_robot) -> float:
+        """MPIR of a robot id per box (``-1``: the box is not output): the mean of
+        :meth:`per_frame` over the annotated frames."""
+        share = self.per_frame(box_robot)
+        return float(np.mean(share[self.annotated])) if self.annotated.any() else 0.0
 
     def score_tracklets(self, tracklet_robot) -> float:
         """MPIR of a robot id per tracklet (``-1``: unassigned)."""

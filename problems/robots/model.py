@@ -49,10 +49,10 @@ class Identification:
         return {"robot": self.robot.tolist()}
 
 
-def _matrix(array, shape, name) -> np.ndarray:
+def _matrix(array, shape, name, fix="give one value per robot and tracklet") -> np.ndarray:
     out = np.asarray(array, dtype=np.float64)
     if out.shape != shape:
-        raise ValidationError(name, f"has shape {out.shape}, expected {shape}", "give one value per robot and tracklet")
+        raise ValidationError(name, f"has shape {out.shape}, expected {shape}", fix)
     if not np.all(np.isfinite(out)):
         raise ValidationError(name, "contains NaN or infinite values", "repair the cost inputs")
     return out
@@ -92,12 +92,23 @@ class TrackletAssignment(Problem):
     fixed_cost : (N, M) array, optional
         Weighted costs added to the unary term as they are: what tracklets decided outside
         this problem contribute (the windowed mode's context, see :meth:`restricted`).
+    share : (M,) array in (0, 1], optional
+        Scale of each tracklet's unary term ``O_u + Σ_l w_l c^l_ij``: a piece of a cut
+        tracklet weighs its share of the tracklet's boxes, so pieces kept on one robot cost
+        what the whole tracklet costs (:func:`~.splitting.split_costs`). Default: 1.
+    links : (L, 2) int array, optional
+        Consecutive pieces ``(p, q)`` of one cut tracklet. Each link adds
+        ``cut_cost / 2 · Σ_i (x_ip − x_iq)²`` to eq. 5.1: nothing when both pieces are on one
+        robot (or both unassigned), ``cut_cost`` when they are on two robots, half of it when
+        one of them is unassigned.
+    cut_cost : float, optional
+        The price of a cut, in units of eq. 5.1 (non-negative).
     """
 
     kind = "tracklet-assignment"
 
     def __init__(self, teams, frames, unary, pair_j, pair_k, pairwise, weights, offset, blocked=None,
-                 fixed_cost=None):
+                 fixed_cost=None, share=None, links=None, cut_cost=0.0):
         self.teams = np.asarray(teams, dtype=np.int64).reshape(-1)
         if self.teams.size == 0 or not np.all(np.isin(self.teams, (0, 1))):
             raise ValidationError("teams", "is empty or names a team other than 0 and 1",
@@ -135,19 +146,38 @@ class TrackletAssignment(Problem):
             raise ValidationError("blocked", f"has shape {self.blocked.shape}, expected {(N, M)}",
                                   "give one flag per robot and tracklet")
         self.fixed_cost = None if fixed_cost is None else _matrix(fixed_cost, (N, M), "fixed_cost")
+        self.share = None if share is None else _matrix(share, (M,), "share", "give one share per tracklet")
+        if self.share is not None and np.any((self.share <= 0) | (self.share > 1)):
+            raise ValidationError("share", "holds a value outside (0, 1]", "give each piece's share of its "
+                                  "tracklet's boxes (1 for a tracklet that is not cut)")
+        self.links = np.zeros((0, 2), dtype=np.int64) if links is None else \
+            np.asarray(links, dtype=np.int64).reshape(-1, 2)
+        if len(self.links) and (self.links.min() < 0 or self.links.max() >= M
+                                or np.any(self.links[:, 0] == self.links[:, 1])):
+            raise ValidationError("links", f"are not pairs of distinct tracklets in 0..{M - 1}",
+                                  "give consecutive pieces of one tracklet as (L, 2) indices")
+        self.cut_cost = float(cut_cost)
+        if not np.isfinite(self.cut_cost) or self.cut_cost < 0:
+            raise ValidationError("cut_cost", f"is {cut_cost!r}", "use a non-negative price per cut")
         self.overlaps = overlapping_pairs(self.frames, max(f.max() for f in self.frames) + 1)
         self.variable_index = np.full((N, M), -1, dtype=np.int64)
         free = ~self.blocked
         self.variable_index[free] = np.arange(free.sum())
 
     @classmethod
-    def from_costs(cls, costs: CostTerms, weights, offset, *, terms=None, penalties: bool = True):
+    def from_costs(cls, costs: CostTerms, weights, offset, *, terms=None, penalties: bool = True,
+                   cut_cost: float | None = None):
         """The problem of a game's cost terms; ``terms`` keeps a subset (ablation) and
-        ``penalties=False`` drops the penalty constraints."""
+        ``penalties=False`` drops the penalty constraints. Costs of cut tracklets
+        (:func:`~.splitting.split_costs`) carry their shares and links; ``cut_cost`` prices a
+        cut (default :data:`~.defaults.CUT_COST`)."""
+        from .defaults import CUT_COST
+
         terms = TERMS if terms is None else tuple(terms)
         return cls(costs.teams, costs.frames, {k: v for k, v in costs.unary.items() if k in terms},
                    costs.pair_j, costs.pair_k, {k: v for k, v in costs.pairwise.items() if k in terms},
-                   weights, offset, costs.blocked if penalties else None)
+                   weights, offset, costs.blocked if penalties else None, share=costs.share, links=costs.links,
+                   cut_cost=CUT_COST if cut_cost is None else cut_cost)
 
     def restricted(self, keep, fixed) -> "TrackletAssignment":
         """The problem over tracklets ``keep`` given the robots of decided tracklets.
@@ -156,6 +186,10 @@ class TrackletAssignment(Problem):
         unassigned). A kept tracklet may not join a robot whose decided tracklet overlaps it
         (5.3), and pays the pairwise costs it would have with that robot's decided tracklets;
         energies of the restricted problem plus the decided part equal eq. 5.1 of the whole.
+        A kept piece linked to a piece outside ``keep`` pays half the cut cost for its own
+        assignment and, where that piece is decided, the other half unless they share a
+        robot (the decided side paid its half): summed over the windows, each link costs what
+        eq. 5.1 says.
         """
         keep = np.asarray(keep, dtype=np.int64)
         fixed = np.asarray(fixed, dtype=np.int64)
@@ -171,12 +205,21 @@ class TrackletAssignment(Problem):
                 blocked[fixed[a][touch], position[b][touch]] = True
             else:
                 np.add.at(context, (fixed[a][touch], position[b][touch]), cost[touch])
+        half = self.cut_cost / 2
+        for a, b in ((self.links[:, 0], self.links[:, 1]), (self.links[:, 1], self.links[:, 0])):
+            outside = (position[a] < 0) & (position[b] >= 0)
+            np.add.at(context, (slice(None), position[b][outside]), half)
+            decided = outside & (fixed[a] >= 0)
+            np.add.at(context, (fixed[a][decided], position[b][decided]), -self.cut_cost)
         inner = (position[self.pair_j] >= 0) & (position[self.pair_k] >= 0)
+        linked = (position[self.links] >= 0).all(axis=1)
         return TrackletAssignment(self.teams, [self.frames[j] for j in keep],
                                   {k: v[:, keep] for k, v in self.unary.items()},
                                   position[self.pair_j][inner], position[self.pair_k][inner],
                                   {k: v[inner] for k, v in self.pairwise.items()},
-                                  self.weights, self.offset, blocked, context)
+                                  self.weights, self.offset, blocked, context,
+                                  share=None if self.share is None else self.share[keep],
+                                  links=position[self.links[linked]], cut_cost=self.cut_cost)
 
     @property
     def num_robots(self) -> int:
@@ -191,13 +234,22 @@ class TrackletAssignment(Problem):
         return int((~self.blocked).sum())
 
     def unary_cost(self) -> np.ndarray:
-        """``O_u + Σ_l w_l c^l_ij``, ``(N, M)``."""
+        """``share_j (O_u + Σ_l w_l c^l_ij)`` plus the fixed costs, ``(N, M)``."""
         out = np.full((self.num_robots, self.num_tracklets), self.offset)
-        if self.fixed_cost is not None:
-            out += self.fixed_cost
         for name, c in self.unary.items():
             out += self.weights[name] * c
+        if self.share is not None:
+            out *= self.share
+        if self.fixed_cost is not None:
+            out += self.fixed_cost
         return out
+
+    def link_cost(self, robot) -> float:
+        """The links' part of eq. 5.1 for a robot per tracklet, case by case."""
+        p, q = robot[self.links[:, 0]], robot[self.links[:, 1]]
+        apart = (p >= 0) & (q >= 0) & (p != q)
+        one = (p >= 0) != (q >= 0)
+        return self.cut_cost * (int(apart.sum()) + 0.5 * int(one.sum()))
 
     def pair_cost(self) -> np.ndarray:
         """``Σ_p w_p c^p_jk`` per listed pair."""
@@ -218,15 +270,20 @@ class TrackletAssignment(Problem):
 
     def size_estimate(self) -> ProblemSize:
         n, N = self.num_variables, self.num_robots
-        return ProblemSize(n, N * (len(self.pair_j) + len(self.overlaps)) + self.num_tracklets * N * (N - 1) // 2,
-                           None, items=self.num_tracklets)
+        pairs = len(self.pair_j) + len(self.overlaps) + len(self.links)
+        return ProblemSize(n, N * pairs + self.num_tracklets * N * (N - 1) // 2, None, items=self.num_tracklets)
 
     def compile(self) -> BinaryProgram:
         n, N, M = self.num_variables, self.num_robots, self.num_tracklets
         free_i, free_j = np.nonzero(~self.blocked)
-        linear = self.unary_cost()[free_i, free_j]
+        # a link's cut_cost/2 · Σ_i (x_ip − x_iq)²: half the cost on each piece's variables,
+        # less the whole cost where both pieces are on one robot
+        degree = np.bincount(self.links.ravel(), minlength=M)
+        linear = self.unary_cost()[free_i, free_j] + self.cut_cost / 2 * degree[free_j]
         a, b, pair, _ = self._per_robot_pairs(self.pair_j, self.pair_k)
-        quadratic = sp.csr_matrix((self.pair_cost()[pair], (a, b)), shape=(n, n))
+        la, lb, _, _ = self._per_robot_pairs(self.links[:, 0], self.links[:, 1])
+        quadratic = sp.csr_matrix((np.r_[self.pair_cost()[pair], np.full(len(la), -self.cut_cost)],
+                                   (np.r_[a, la], np.r_[b, lb])), shape=(n, n))
 
         # 5.2: pairs of robots on one tracklet; 5.3: overlapping tracklets on one robot.
         ia, ib = np.triu_indices(N, 1)
@@ -296,7 +353,7 @@ class TrackletAssignment(Problem):
         on = np.flatnonzero(robot >= 0)
         unary = float(self.unary_cost()[robot[on], on].sum())
         same = (robot[self.pair_j] >= 0) & (robot[self.pair_j] == robot[self.pair_k])
-        return unary + float(self.pair_cost()[same].sum())
+        return unary + float(self.pair_cost()[same].sum()) + self.link_cost(robot)
 
     def is_valid(self, robot) -> bool:
         """Constraints 5.2 (one robot per tracklet holds by construction), 5.3 and the penalties."""
@@ -317,13 +374,14 @@ class TrackletAssignment(Problem):
         return {"teams": self.teams, "frames": [f.tolist() for f in self.frames],
                 "unary": {k: v for k, v in self.unary.items()}, "pair_j": self.pair_j, "pair_k": self.pair_k,
                 "pairwise": {k: v for k, v in self.pairwise.items()}, "weights": self.weights,
-                "offset": self.offset, "blocked": self.blocked, "fixed_cost": self.fixed_cost}
+                "offset": self.offset, "blocked": self.blocked, "fixed_cost": self.fixed_cost,
+                "share": self.share, "links": self.links, "cut_cost": self.cut_cost}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "TrackletAssignment":
         return cls(data["teams"], data["frames"], data["unary"], data["pair_j"], data["pair_k"],
                    data["pairwise"], data["weights"], data["offset"], data.get("blocked"),
-                   data.get("fixed_cost"))
+                   data.get("fixed_cost"), data.get("share"), data.get("links"), data.get("cut_cost", 0.0))
 
     @classmethod
     def generate(cls, *, seed: int | None = None, frames: int = 300, robots_per_team: int = 2,

@@ -10,12 +10,13 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .defaults import AUTO_BUDGET, AUTO_OVERLAP, AUTO_WINDOW, AUTO_WINDOW_SHARE, SOLVER_SETUP_SECONDS
+from .defaults import (AUTO_BUDGET, AUTO_OVERLAP, AUTO_WINDOW, AUTO_WINDOW_SHARE, SOLVER_SETUP_SECONDS,
+                       SPLIT_UNCUT_SHARE)
 from .features import CostTerms, build_costs
 from .game import Game
 from .model import TrackletAssignment
 
-__all__ = ["solve_windowed", "solve_certified", "identify", "IdentifyOutput", "AUTO_BUDGET"]
+__all__ = ["solve_windowed", "solve_from", "solve_certified", "identify", "IdentifyOutput", "AUTO_BUDGET"]
 
 
 def _robots_of(solution, count: int) -> np.ndarray:
@@ -69,40 +70,55 @@ def _certified_gap(status, energy: float, bound) -> float | None:
     return 0.0 if status == "optimal" else relative_gap(energy, bound)
 
 
+def solve_from(problem: TrackletAssignment, start: np.ndarray, solver: str = "scip", *,
+               budget: float | None = None, **params) -> tuple[np.ndarray, dict]:
+    """The whole program solved from the answer ``start`` (a robot per tracklet, given to
+    the solver as a MIP start), within ``budget`` seconds where the solver has a time limit;
+    the better of the two answers. Returns the robots and a record: ``status`` (the
+    solve's), ``gap`` (the answer's relative gap to the solver's bound; 0 when proven),
+    ``bound``, ``whole_seconds``, ``variables``, ``couplings``."""
+    import qvision
+
+    began = time.perf_counter()
+    limit = qvision.get_solver(solver).time_limit_parameter
+    program = problem.compile()
+    program.warm_start = problem.encode(start)
+    if budget is not None and limit:
+        # the time left, less what a solver spends around its limit (setup, presolve, the model)
+        params = {**params, limit: max(1.0, budget - (time.perf_counter() - began) - SOLVER_SETUP_SECONDS)}
+    solution = qvision.solve(program, solver=solver, **params)
+    info = solution.result.info
+    robot = np.asarray(start)
+    found = problem.decode(solution.best_sample).robot if solution.feasible else None
+    if found is not None and problem.energy_of(found) < problem.energy_of(robot):
+        robot = found
+    bound = info.get("bound")
+    return robot, {"status": info.get("status"), "gap": _certified_gap(info.get("status"), problem.energy_of(robot), bound),
+                   "bound": bound, "whole_seconds": info.get("wall_time"), "variables": program.num_variables,
+                   "couplings": int(program.couplings.nnz)}
+
+
 def solve_certified(problem: TrackletAssignment, solver: str = "scip", *, budget: float = AUTO_BUDGET,
                     window: int = AUTO_WINDOW, overlap: int = AUTO_OVERLAP, progress=None,
                     **params) -> tuple[np.ndarray, dict]:
     """The whole game's answer with a certificate, within ``budget`` seconds: time windows
     first (each with an equal share of half the budget), then the whole program solved from
-    their answer (a MIP start) with the time left, whose dual bound certifies the better of
-    the two answers. Returns the robots and a record: ``status`` (the whole solve's),
-    ``gap`` (the answer's relative gap to the bound; 0 when proven), ``bound``, ``windows``.
+    their answer (:func:`solve_from`) with the time left, whose dual bound certifies the
+    better of the two answers. Returns the robots and :func:`solve_from`'s record with the
+    ``windows``.
 
     For solvers with a time limit and a bound (``scip``, ``gurobi``); others solve whole."""
     import qvision
 
     began = time.perf_counter()
-    cls = qvision.get_solver(solver)
-    limit = cls.time_limit_parameter
-    program = problem.compile()  # first: what the whole solve needs beside its time limit
+    limit = qvision.get_solver(solver).time_limit_parameter
     start = np.array([f[0] for f in problem.frames])
     count = max(1, len(range(int(start.min()) // window * window, int(start.max()) + 1, window)))
     per_window = {limit: max(1.0, AUTO_WINDOW_SHARE * budget / count)} if limit and limit not in params else {}
     robot, windows = solve_windowed(problem, solver, window=window, overlap=overlap, progress=progress,
                                     **params, **per_window)
-    program.warm_start = problem.encode(robot)
-    # the time left, less what a solver spends around its limit (setup, presolve, the model)
-    left = max(1.0, budget - (time.perf_counter() - began) - SOLVER_SETUP_SECONDS)
-    solution = qvision.solve(program, solver=solver, **{**params, limit: left} if limit else params)
-    info = solution.result.info
-    whole = problem.decode(solution.best_sample).robot if solution.feasible else None
-    if whole is not None and problem.energy_of(whole) < problem.energy_of(robot):
-        robot = whole
-    bound = info.get("bound")
-    gap = _certified_gap(info.get("status"), problem.energy_of(robot), bound)
-    return robot, {"status": info.get("status"), "gap": gap, "bound": bound, "windows": windows,
-                   "whole_seconds": info.get("wall_time"), "variables": program.num_variables,
-                   "couplings": int(program.couplings.nnz)}
+    robot, record = solve_from(problem, robot, solver, budget=budget - (time.perf_counter() - began), **params)
+    return robot, {**record, "windows": windows}
 
 
 @dataclass
@@ -119,12 +135,17 @@ class IdentifyOutput:
     windows: list[dict] = field(default_factory=list)
     mpir: float | None = None
     gap: float | None = None
+    pieces: object = None  # the SplitGame whose pieces ``robot`` names, when cut (split=True)
+
+    def solved_game(self, game: Game) -> Game:
+        """The game whose tracklets ``robot`` names: ``game``, or its pieces when cut."""
+        return game if self.pieces is None else self.pieces.game
 
 
 def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, terms=None,
              penalties: bool = True, window: int | str | None = "auto", overlap: int | None = None,
              budget: float = AUTO_BUDGET, costs: CostTerms | None = None, scorer=None, progress=None,
-             **params) -> IdentifyOutput:
+             split: bool = False, cut_cost: float | None = None, **params) -> IdentifyOutput:
     """Assign every tracklet of ``game`` to a robot (thesis 5.2); MPIR where the game has
     ground truth. ``weights``/``offset`` default to the shipped ones; ``terms`` keeps a
     subset of the cost terms (ablation). ``window``: ``"auto"`` (default) solves in windows
@@ -133,7 +154,10 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     solves in time windows only; ``None`` solves whole. ``overlap``: the windows' look-ahead
     in frames (default 150 for ``"auto"``, 300 for a number of frames). Parameters not given come from the
     solver's ``"assignment-windows"`` profile (:meth:`qvision.Solver.profile`: scip's
-    linearised form closes this family's windows about twice as fast)."""
+    linearised form closes this family's windows about twice as fast). ``split=True`` lets the
+    assignment cut tracklets at their candidate switch points
+    (:func:`~.splitting.split_costs`, each cut priced ``cut_cost``, default
+    :data:`~.defaults.CUT_COST`): ``robot`` then names the pieces of ``pieces``."""
     import qvision
 
     from .metrics import MPIRScorer
@@ -147,34 +171,65 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
             weights = {k: v / total for k, v in weights.items()}
         offset = default_offset if offset is None else offset
     params = {**qvision.get_solver(solver).profile("assignment-windows"), **params}
+    if split and costs is not None:
+        raise ValidationError("costs", "were given with split=True", "let identify compute the costs of the pieces")
     costs = costs or build_costs(game)
     problem = TrackletAssignment.from_costs(costs, weights, offset, terms=terms, penalties=penalties)
     if window == "auto" and not qvision.get_solver(solver).time_limit_parameter:
         window = None  # nothing to bound the time or certify the answer with: whole
     if isinstance(window, str) and window != "auto":
         raise ValidationError("window", f"is {window!r}", 'give a number of frames, "auto" or None')
-    began, gap = time.perf_counter(), None
-    if window == "auto":
-        robot, record = solve_certified(problem, solver, budget=budget, progress=progress,
-                                        overlap=AUTO_OVERLAP if overlap is None else overlap, **params)
-        size = record["variables"], record["couplings"]
-        status, windows, gap = str(record["status"]), record["windows"], record["gap"]
-    elif window is None:
-        solution = qvision.solve(problem, solver=solver, **params)
-        robot, program = _robots_of(solution, problem.num_tracklets), solution.program
-        size = program.num_variables, int(program.couplings.nnz)
-        status, windows = str(solution.result.info.get("status")), []
-        if solution.feasible:
-            gap = _certified_gap(status, solution.objective, solution.result.info.get("bound"))
-    else:
-        robot, windows = solve_windowed(problem, solver, window=window, overlap=300 if overlap is None else overlap,
-                                        progress=progress, **params)
-        status = ", ".join(sorted({str(w["status"]) for w in windows}))
+    began = time.perf_counter()
+    uncut_budget = budget * (SPLIT_UNCUT_SHARE if split else 1.0)
+    robot, status, windows, gap, size = _solve(problem, solver, window, overlap, uncut_budget, progress, params)
+    pieces = None
+    if split:
+        # the cut program from the uncut answer, each piece on its tracklet's robot: an answer
+        # of equal energy, so cutting never ends worse than not cutting (in eq. 5.1)
+        from .splitting import split_costs
+
+        pieces, cut_costs = split_costs(game)
+        problem = TrackletAssignment.from_costs(cut_costs, weights, offset, terms=terms, penalties=penalties,
+                                                cut_cost=cut_cost)
+        start, scorer = robot[pieces.parent], None
+        if window in (None, "auto"):
+            left = None if window is None else budget - (time.perf_counter() - began)
+            robot, record = solve_from(problem, start, solver, budget=left, **params)
+            status, gap, size = str(record["status"]), record["gap"], (record["variables"], record["couplings"])
+        else:
+            size = None
+            robot, windows = solve_windowed(problem, solver, window=window, overlap=300 if overlap is None else overlap,
+                                            **params)
+            status = ", ".join(sorted({str(w["status"]) for w in windows}))
+            if problem.energy_of(start) < problem.energy_of(robot):
+                robot = start
     seconds = time.perf_counter() - began
-    if window not in (None, "auto"):
+    if size is None:
         program = problem.compile()  # for its size only (not timed); the windows compiled their own
         size = program.num_variables, int(program.couplings.nnz)
     score = None
     if game.truth is not None:
-        score = (scorer or MPIRScorer(game)).score_tracklets(robot)
-    return IdentifyOutput(robot, problem.energy_of(robot), seconds, *size, status, windows, score, gap)
+        score = (scorer or MPIRScorer(game if pieces is None else pieces.game)).score_tracklets(robot)
+    return IdentifyOutput(robot, problem.energy_of(robot), seconds, *size, status, windows, score, gap, pieces)
+
+
+def _solve(problem, solver, window, overlap, budget, progress, params):
+    """``(robot, status, windows, gap, size)`` of ``problem`` solved in ``identify``'s mode
+    (``size``: variables and couplings of the whole program, where it was compiled)."""
+    import qvision
+
+    if window == "auto":
+        robot, record = solve_certified(problem, solver, budget=budget, progress=progress,
+                                        overlap=AUTO_OVERLAP if overlap is None else overlap, **params)
+        return robot, str(record["status"]), record["windows"], record["gap"], (record["variables"],
+                                                                                record["couplings"])
+    if window is None:
+        solution = qvision.solve(problem, solver=solver, **params)
+        status, gap = str(solution.result.info.get("status")), None
+        if solution.feasible:
+            gap = _certified_gap(status, solution.objective, solution.result.info.get("bound"))
+        size = solution.program.num_variables, int(solution.program.couplings.nnz)
+        return _robots_of(solution, problem.num_tracklets), status, [], gap, size
+    robot, windows = solve_windowed(problem, solver, window=window, overlap=300 if overlap is None else overlap,
+                                    progress=progress, **params)
+    return robot, ", ".join(sorted({str(w["status"]) for w in windows})), windows, None, None

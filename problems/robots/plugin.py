@@ -12,7 +12,7 @@ from qvision.errors import ValidationError
 from qvision.files import Output, check_outputs, read_json
 from qvision.hookspecs import hookimpl
 
-from .defaults import AUTO_BUDGET, AUTO_WINDOW
+from .defaults import AUTO_BUDGET, AUTO_WINDOW, CUT_COST
 from .game import MAX_GAME_FRAMES, TRACKERS
 
 # A game folder's files: a command's outputs may not replace them.
@@ -89,7 +89,8 @@ def _solve(args) -> int:
         progress = tqdm(total=windows, desc="windows", unit="window", leave=False, disable=None)
     try:
         out = identify(game, solver=args.solver, weights=weights, offset=offset, window=window,
-                       overlap=args.overlap, budget=args.budget, progress=progress, **params)
+                       overlap=args.overlap, budget=args.budget, progress=progress, split=args.split,
+                       cut_cost=args.cut_cost, **params)
     except LicenceError as error:
         if args.window:
             raise
@@ -99,17 +100,22 @@ def _solve(args) -> int:
     finally:
         if progress is not None:
             progress.close()
+    solved = out.solved_game(game)
     if args.out:
-        _write_boxes(Path(args.out), game, out.robot)
+        _write_boxes(Path(args.out), solved, out.robot)
         print(f"robot ids written to {args.out}")
     if args.plot:
         from .plot import plot_identification
 
-        plot_identification(game, out.robot, args.plot, title=f"{game.name}: {args.solver}")
+        plot_identification(solved, out.robot, args.plot, title=f"{game.name}: {args.solver}")
         print(f"top view of the first 15 s written to {args.plot}")
     assigned = int((out.robot >= 0).sum())
     certified = "" if out.gap is None else f", certified gap {100 * out.gap:.3f} %"
-    print(f"{args.solver}: {assigned} of {len(out.robot)} tracklets assigned, {out.variables} variables, "
+    if out.pieces is not None:
+        print(f"cut at {out.pieces.cuts} candidate points: {len(out.robot)} pieces of "
+              f"{game.tracklets.num_tracklets} tracklets; {out.pieces.cuts_used(out.robot)} cuts used")
+    what = "tracklets" if out.pieces is None else "pieces"
+    print(f"{args.solver}: {assigned} of {len(out.robot)} {what} assigned, {out.variables} variables, "
           f"objective {out.objective:.4f}, {out.seconds:.2f} s, status {out.status}{certified}")
     if out.mpir is not None:
         print(f"MPIR {100 * out.mpir:.2f}")
@@ -121,7 +127,7 @@ def _solve(args) -> int:
 
 
 def _baseline(args) -> int:
-    from .baseline import greedy_oracle, tracker_oracle
+    from .baseline import greedy_oracle, oracle_deepsort, tracker_oracle
     from .game import load_game
     from .metrics import MPIRScorer
     from .synthetic import tracklet_truth
@@ -133,8 +139,12 @@ def _baseline(args) -> int:
     scorer = MPIRScorer(game)
     score = scorer.score_tracklets(greedy_oracle(game, truth, args.window))
     tracked = scorer.score(tracker_oracle(game, max_age=args.tracker_memory))
-    print(f"oracle greedy (window {args.window} frames): MPIR {100 * score:.2f}; oracle tracker "
-          f"(memory {args.tracker_memory} frames): MPIR {100 * tracked:.2f}")
+    tracks, robot = oracle_deepsort(game, args.window, max_age=args.tracker_memory)
+    deepsort = MPIRScorer(tracks).score_tracklets(robot)
+    print(f"oracle greedy (window {args.window} frames): MPIR {100 * score:.2f}; oracle DeepSORT (the "
+          f"thesis' 5.2.9: a tracker with memory {args.tracker_memory} frames, each robot's first track "
+          f"given its id, the rest matched greedily): MPIR {100 * deepsort:.2f}; oracle tracker (each track "
+          f"on its majority robot): MPIR {100 * tracked:.2f}")
     return 0
 
 
@@ -176,12 +186,18 @@ def register_commands(cli):
                           "from their answer within --budget, with its certified gap)")
     sol.add_argument("--budget", type=number_at_least(1.0), default=AUTO_BUDGET,
                      help="seconds for the default solve (windows, then the whole game)")
+    sol.add_argument("--split", action="store_true",
+                     help="let the assignment cut tracklets where they overlapped another robot's box (a tracker "
+                          "may have swapped identities there); each cut costs --cut-cost")
+    sol.add_argument("--cut-cost", type=number_at_least(0.0), default=None,
+                     help=f"price of a cut with --split, in objective units (default {CUT_COST})")
     sol.add_argument("--out", default=None, help="write frame,robot,box CSV of the identified boxes")
     sol.add_argument("--plot", default=None, help="save a top view of the first 15 s (.png, .pdf, .svg, .jpg)")
     sol.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")
 
-    base = sub.add_parser("baseline", help="MPIR of the oracle greedy tracklet matcher (5.2.9) and of the "
-                          "oracle tracker (a tracker over the boxes, each track on its true robot)")
+    base = sub.add_parser("baseline", help="MPIR of the oracle greedy tracklet matcher (5.2.9), of the thesis' "
+                          "oracle DeepSORT (the matcher on a tracker's tracks) and of the oracle tracker (each "
+                          "track on its true robot)")
     base.add_argument("game", help="game folder with gt.csv")
     base.add_argument("--window", type=int_at_least(1), default=900, help="re-identification window, frames")
     base.add_argument("--tracker-memory", type=int_at_least(0), default=30,

@@ -8,10 +8,18 @@ happen, as a tracker does not swap robots that stay apart. :func:`split_game` cu
 the ceiling of the pieces (every piece on its true robot) is what an assignment that may
 cut could reach at best.
 
-Tried and not kept (issue 29's notes): the pieces as tracklets of one program with a
+:func:`split_costs` makes the cuts variables of eq. 5.1: the pieces are the program's
+tracklets, each piece's unary cost is weighted by its share of its tracklet's boxes, and
+consecutive pieces are linked by a cut cost paid only where they go to two robots. Put on
+one robot, the pieces of a tracklet cost exactly what the whole tracklet costs, so every
+answer of the uncut program is an answer of the cut one at the same energy: cutting can
+only lower the optimum, and does so where a piece fits another robot by more than the cut
+cost.
+
+Tried and not kept (issue 29's notes): the pieces as plain tracklets of one program with a
 reward for consecutive pieces on one robot. On development games it took SCIP 183-623 s
 against 1-3 s whole, and lowered MPIR (0.805 -> 0.787 on pure tracklets, 0.787 -> 0.782 on
-tracker-made ones at reward 0.3).
+tracker-made ones at reward 0.3): every piece paid its own offset and duration cost.
 """
 
 from __future__ import annotations
@@ -22,13 +30,24 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
+from .features import CostSettings, CostTerms, build_costs, field_trajectories, overlapping_pairs
 from .game import Game, Tracklets
 from .metrics import MPIRScorer, box_iou_pairs
 from .synthetic import tracklet_truth
 
-__all__ = ["CUT_IOU", "SplitGame", "candidate_cuts", "split_game", "ceilings"]
+__all__ = ["CUT_IOU", "MIN_PIECE", "SplitGame", "candidate_cuts", "split_game", "split_costs", "ceilings"]
 
-CUT_IOU = 0.1
+# The overlap that makes a candidate cut: on development games 41-45 (1500 frames, both
+# trackers), 0.2 kept most of what 0.1 adds to the ceiling (80.2 against 80.3 on seed 42)
+# with a third of the cuts, and the cut program solved two to four times faster.
+CUT_IOU = 0.2
+# Boxes every piece keeps at least (one second at 30 fps): a piece of a few boxes carries no
+# evidence of its own, and a candidate every few frames, where two boxes flicker in and out
+# of overlap, only adds variables. On development games 41-45 (1500 frames, one of each
+# kind, both trackers) at cut cost 0.1: 30 kept both gains on tracker-made tracklets
+# (+5.3, +8.8) with 8-30 candidates per game where 1 gave 60-180, and lowered no game; 10
+# lowered a pure game by 1.3, as did cut cost 0.05.
+MIN_PIECE = 30
 
 
 @dataclass(frozen=True)
@@ -48,21 +67,46 @@ class SplitGame:
 
     @property
     def cuts(self) -> int:
+        """Candidate cut points: pieces less tracklets."""
         return len(self.parent) - (int(self.parent.max()) + 1 if len(self.parent) else 0)
 
+    def cuts_used(self, robot) -> int:
+        """Cut points an answer (a robot per piece) cuts at: consecutive pieces of one
+        tracklet on two robots, or one of them unassigned."""
+        robot = np.asarray(robot)
+        same = self.parent[1:] == self.parent[:-1]
+        return int((same & (robot[1:] != robot[:-1])).sum())
 
-def candidate_cuts(game: Game, iou: float = CUT_IOU) -> np.ndarray:
+
+def candidate_cuts(game: Game, iou: float | None = None, min_piece: int | None = None) -> np.ndarray:
     """Box rows where a piece starts: the first box of a tracklet after each stretch of
-    its boxes that overlapped another tracklet's box of the same frame (IoU >= ``iou``)."""
+    its boxes that overlapped another tracklet's box of the same frame (IoU >= ``iou``),
+    where that leaves at least ``min_piece`` boxes to every piece (the earlier of two
+    close points is kept). Defaults: :data:`CUT_IOU`, :data:`MIN_PIECE`."""
+    iou = CUT_IOU if iou is None else iou
+    min_piece = MIN_PIECE if min_piece is None else min_piece
     if not 0 < iou <= 1:
         raise ValidationError("iou", f"is {iou!r}", "use an overlap in (0, 1]")
+    if not isinstance(min_piece, (int, np.integer)) or isinstance(min_piece, bool) or min_piece < 1:
+        raise ValidationError("min_piece", f"is {min_piece!r}", "use a whole number of boxes >= 1")
     t = game.tracklets
     a, b, _ = box_iou_pairs(t.frame, t.box, t.frame, t.box, threshold=iou)
     close = np.zeros(len(t.frame), dtype=bool)
     close[a[t.tracklet[a] != t.tracklet[b]]] = True
     # rows run by tracklet, then frame: a stretch ends where close falls within one tracklet
     same = t.tracklet[1:] == t.tracklet[:-1]
-    return np.flatnonzero(close[:-1] & ~close[1:] & same) + 1
+    points = np.flatnonzero(close[:-1] & ~close[1:] & same) + 1
+    if min_piece == 1 or not len(points):
+        return points
+    bounds = t.bounds()
+    first, end = bounds[t.tracklet[points]], bounds[t.tracklet[points] + 1]
+    kept, last = [], -1
+    for row, start, stop in zip(points.tolist(), first.tolist(), end.tolist()):
+        begin = last if last >= start else start  # the first row of the piece this point ends
+        if row - begin >= min_piece and stop - row >= min_piece:
+            kept.append(row)
+            last = row
+    return np.array(kept, dtype=np.int64)
 
 
 def split_game(game: Game, cuts=None) -> SplitGame:
@@ -79,6 +123,45 @@ def split_game(game: Game, cuts=None) -> SplitGame:
     parent = t.tracklet[starts]
     pieces = Tracklets(t.frame, piece, t.box, t.team_prob)
     return SplitGame(replace(game, tracklets=pieces), parent)
+
+
+def split_costs(game: Game, settings: CostSettings | None = None, *, cuts=None) -> tuple[SplitGame, CostTerms]:
+    """The pieces of :func:`split_game` and their cost terms, for a program that may cut.
+
+    Every piece's terms are read off its tracklet's smoothed trajectory (not one smoothed
+    over the piece alone); self-localisation and jersey terms are the piece's own means,
+    the duration and fallen terms its tracklet's (evidence about the whole tracklet), and
+    ``share`` weighs each piece's unary cost by its part of the tracklet's boxes. Of the
+    continuation pairs (eq. 5.8) between pieces, a pair from a piece that is not its
+    tracklet's last is kept only where its partner shares a frame with the next piece (and
+    symmetrically at the partner's side): where putting both on one robot means a cut, so
+    pieces kept together have exactly their tracklets' pairs. ``links`` joins consecutive pieces.
+    """
+    split = split_game(game, cuts)
+    trajectories = field_trajectories(game, settings)
+    whole = build_costs(game, settings, trajectories=trajectories)
+    costs = build_costs(split.game, settings, trajectories=trajectories)
+    parent = split.parent
+    lengths = np.diff(split.game.tracklets.bounds())
+    share = lengths / np.bincount(parent, weights=lengths)[parent]
+    following = np.r_[parent[1:] == parent[:-1], False]  # piece p + 1 continues piece p
+    preceding = np.r_[False, following[:-1]]
+    links = np.column_stack([np.flatnonzero(following), np.flatnonzero(following) + 1])
+
+    # a pair that is not its tracklets' own is kept where it means a cut: its partner
+    # shares a frame with the piece after (or before) it
+    M = len(parent)
+    shared = overlapping_pairs(costs.frames, int(split.game.tracklets.frame.max()) + 1)
+    shared = np.r_[shared[:, 0] * M + shared[:, 1], shared[:, 1] * M + shared[:, 0]]
+    j, k = costs.pair_j, costs.pair_k
+    keep = ((parent[j] != parent[k])
+            & (~following[j] | np.isin((j + 1) * M + k, shared))
+            & (~preceding[k] | np.isin(j * M + k - 1, shared)))
+    unary = dict(costs.unary)
+    for name in ("duration", "fallen"):
+        unary[name] = whole.unary[name][:, parent]
+    return split, CostTerms(unary, j[keep], k[keep], {n: c[keep] for n, c in costs.pairwise.items()},
+                            costs.blocked, costs.frames, costs.teams, share=share, links=links)
 
 
 def ceilings(game: Game) -> tuple[float, float]:

@@ -1,0 +1,186 @@
+"""Robot identification on tracker-made tracklets, with and without cutting them (issue 29).
+
+Run ``python benchmarks/robots_split.py --write-readme``. Games: held-out seeds 900-904 and
+930-934 (1500 frames; the second of each five has a team reporting the field centre, the
+third a weak jersey classifier, the fifth noisy self-localisation), each generated twice: with tracklets made by the motion
+tracker over the boxes (``tracker="motion"``) and with the generator's pure tracklets.
+Nothing here was tuned on them: the shipped weights come from the training games of
+repro_robots.py, the cut cost and the candidate overlap from development games 41-45, the
+oracle greedy window from the training games (300 frames, Table 5.3). Games 900-904 were
+seen once by a first version (every candidate cut, however short its pieces: cutting
+-1.7 on the tracker-made games there, -9.6 on 904); the minimum piece length was then
+chosen on the development games, and 930-934 are new. The thesis-sense
+oracle tracker gets its best window on these games, as the thesis tunes it on its test set.
+
+Each finished game is appended to ``benchmarks/results/robots_split.jsonl``, so a rerun
+resumes. Every objective is checked against eq. 5.1 evaluated by a loop over its
+definition (shares and cut links included) before anything is reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from _report import machine, pyplot, save_plot, write_section
+from qvision.bench import append_row, read_rows
+from qvision.problems.robots import GameSettings, MPIRScorer, TrackletAssignment, generate_game, identify
+from qvision.problems.robots.baseline import WINDOWS, greedy_oracle, oracle_deepsort, tracker_oracle
+from qvision.problems.robots.defaults import CUT_COST
+from qvision.problems.robots.metrics import tracklet_quality
+from qvision.problems.robots.splitting import ceilings, split_costs
+from qvision.problems.robots.synthetic import tracklet_truth
+from qvision.problems.robots.weights import shipped_weights
+
+HERE = Path(__file__).parent
+RESULTS = HERE / "results" / "robots_split.jsonl"
+FIGURE = HERE / "figures" / "robots_split_over_time.png"
+FRAMES, BUDGET, GREEDY_WINDOW = 1500, 60.0, 300
+KINDS = [{}, {"centre_team": 1}, {"jersey_accuracy": 0.65}, {}, {"loc_noise": (0.4, 0.5)}]
+GAMES = [(900 + k, kind) for k, kind in enumerate(KINDS)] + [(930 + k, kind) for k, kind in enumerate(KINDS)]
+TRACKERS = ("motion", "pure")
+
+
+def eq_5_1(problem: TrackletAssignment, robot: np.ndarray) -> float:
+    """Eq. 5.1 with shares and cut links, by loops over its definition."""
+    total = 0.0
+    for j, i in enumerate(robot):
+        if i >= 0:
+            unary = problem.offset + sum(problem.weights[n] * c[i, j] for n, c in problem.unary.items())
+            total += (1.0 if problem.share is None else problem.share[j]) * unary
+    for p, (j, k) in enumerate(zip(problem.pair_j, problem.pair_k)):
+        if robot[j] >= 0 and robot[j] == robot[k]:
+            total += sum(problem.weights[n] * c[p] for n, c in problem.pairwise.items())
+    for p, q in problem.links:
+        both, one = robot[p] >= 0 and robot[q] >= 0, (robot[p] >= 0) != (robot[q] >= 0)
+        total += problem.cut_cost * ((both and robot[p] != robot[q]) + 0.5 * one)
+    return total
+
+
+def run_game(seed: int, options: dict, tracker: str) -> dict:
+    settings = GameSettings(frames=FRAMES, tracker=tracker, **options)
+    game = generate_game(seed, settings)
+    scorer = MPIRScorer(game)
+    weights, offset = shipped_weights()
+    uncut = identify(game, budget=BUDGET)
+    cut = identify(game, budget=BUDGET, split=True)
+    problem = TrackletAssignment.from_costs(split_costs(game)[1], weights, offset, cut_cost=CUT_COST)
+    direct = eq_5_1(problem, cut.robot)
+    assert abs(direct - cut.objective) <= 1e-7 * max(1.0, abs(direct)), (direct, cut.objective)
+    ceiling, ceiling_cut = ceilings(game)
+    deepsort, curves = {}, {}
+    for window in WINDOWS:
+        tracks, robot = oracle_deepsort(game, window)
+        deepsort[window] = MPIRScorer(tracks).score_tracklets(robot)
+        if deepsort[window] == max(deepsort.values()):
+            curves["oracle DeepSORT"] = over_time(MPIRScorer(tracks), robot[tracks.tracklets.tracklet], game.fps)
+    curves["ours, whole tracklets"] = over_time(scorer, uncut.robot[game.tracklets.tracklet], game.fps)
+    curves["ours, cut"] = over_time(MPIRScorer(cut.pieces.game), cut.robot[cut.pieces.game.tracklets.tracklet],
+                                    game.fps)
+    return {"curves": curves, "seed": seed, "tracker": tracker, "settings": dataclasses.asdict(settings),
+            "quality": tracklet_quality(game).to_dict(), "ceiling": ceiling, "ceiling_cut": ceiling_cut,
+            "uncut": {"mpir": uncut.mpir, "seconds": uncut.seconds, "gap": uncut.gap, "status": uncut.status},
+            "split": {"mpir": cut.mpir, "seconds": cut.seconds, "gap": cut.gap, "status": cut.status,
+                      "pieces": len(cut.robot), "cuts": cut.pieces.cuts, "cuts_used": cut.pieces.cuts_used(cut.robot),
+                      "variables": cut.variables, "uncut_variables": uncut.variables},
+            "greedy": scorer.score_tracklets(greedy_oracle(game, tracklet_truth(game), GREEDY_WINDOW)),
+            "tracker_majority": scorer.score(tracker_oracle(game)),
+            "deepsort": {str(w): v for w, v in deepsort.items()}}
+
+
+def over_time(scorer: MPIRScorer, box_robot: np.ndarray, fps: float) -> list[float]:
+    """MPIR of each second of play (rounded, for the rows file)."""
+    share = scorer.per_frame(box_robot)
+    seconds = np.arange(len(share)) // int(round(fps))
+    known = ~np.isnan(share)
+    total = np.bincount(seconds[known], share[known], minlength=seconds[-1] + 1)
+    count = np.bincount(seconds[known], minlength=seconds[-1] + 1)
+    return [round(float(v), 4) for v in total / np.maximum(count, 1)]
+
+
+def plot(done: dict) -> None:
+    """MPIR over time on the tracker-made games: ours with whole tracklets, ours cut, the
+    thesis' oracle DeepSORT (thesis Fig. 5.4's place in this reproduction)."""
+    plt = pyplot()
+    fig, axes = plt.subplots(len(KINDS), 2, figsize=(14, 2.0 * len(KINDS)), sharex=True)
+    for ax, (seed, options) in zip(axes.T.ravel(), GAMES):
+        r = done[(seed, "motion")]
+        for name, curve in r["curves"].items():
+            window = np.ones(5)  # a 5 s running mean, over the seconds there are at the ends
+            smooth = np.convolve(curve, window, mode="same") / np.convolve(np.ones(len(curve)), window, mode="same")
+            ax.plot(np.arange(len(curve)), 100 * smooth, label=name, lw=1.2)
+        ax.set_ylim(0, 100)
+        ax.set_ylabel("MPIR %")
+        ax.set_title(f"game {seed} ({_kind(options)}), tracker-made tracklets", fontsize=9)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    axes[0, 0].legend(fontsize=7, loc="lower left", ncol=3)
+    save_plot(fig, FIGURE)
+
+
+def _kind(options: dict) -> str:
+    if "centre_team" in options:
+        return "field-centre team"
+    if "jersey_accuracy" in options:
+        return "weak jersey"
+    return "noisy localisation" if "loc_noise" in options else "ordinary"
+
+
+def table(done: dict) -> str:
+    lines = [f"Machine: {machine()}.", "",
+             "| game (1500 frames) | tracklets | purity | switches/min | ceiling / after cutting | ours, whole "
+             "tracklets | ours, cut (--split) | cuts used / candidates, variables | oracle greedy (300) | "
+             "oracle DeepSORT, thesis (best window) | oracle tracker, majority |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    summary = {}
+    for tracker in TRACKERS:
+        for seed, options in GAMES:
+            r = done[(seed, tracker)]
+            q, s = r["quality"], r["split"]
+            best = max(r["deepsort"], key=r["deepsort"].get)
+            lines.append(
+                f"| {seed} {_kind(options)} | {tracker} | {q['purity']:.3f} | {q['switches_per_minute']:.1f} | "
+                f"{100 * r['ceiling']:.1f} / {100 * r['ceiling_cut']:.1f} | {100 * r['uncut']['mpir']:.2f} | "
+                f"{100 * s['mpir']:.2f} | {s['cuts_used']} / {s['cuts']}, {s['variables']} "
+                f"({s['uncut_variables']} uncut) | {100 * r['greedy']:.2f} | "
+                f"{100 * r['deepsort'][best]:.2f} ({best}) | {100 * r['tracker_majority']:.2f} |")
+            summary.setdefault((tracker, "900-904 (seen once)" if seed < 930 else "930-934 (new)"), []).append(r)
+    lines.append("")
+    for (tracker, games), rows in summary.items():
+        gain = [100 * (r["split"]["mpir"] - r["uncut"]["mpir"]) for r in rows]
+        over = [100 * (r["split"]["mpir"] - max(r["deepsort"].values())) for r in rows]
+        share = [r["split"]["mpir"] / r["ceiling_cut"] for r in rows]
+        slowest = max(max(r["split"]["seconds"], r["uncut"]["seconds"]) for r in rows)
+        gaps = max(100 * (r["split"]["gap"] or 0.0) for r in rows)
+        lines.append(f"- **{tracker}** tracklets, games {games}: cutting {np.mean(gain):+.2f} MPIR on average (worst "
+                     f"{min(gain):+.2f}, best {max(gain):+.2f}); ours cut {np.mean(over):+.1f} above the "
+                     f"thesis-sense oracle DeepSORT (worst {min(over):+.1f}); ours cut at "
+                     f"{np.mean(share):.3f} × the ceiling after cutting (worst {min(share):.3f}); slowest solve "
+                     f"{slowest:.1f} s, largest certified gap {gaps:.3f} %.")
+    lines.append("- Every objective equals eq. 5.1 evaluated by a loop over its definition.")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--write-readme", action="store_true")
+    args = parser.parse_args(argv)
+    done = {(r["seed"], r["tracker"]): r for r in read_rows(RESULTS, required="seed")} if RESULTS.exists() else {}
+    jobs = [(seed, options, tracker) for tracker in TRACKERS for seed, options in GAMES if (seed, tracker) not in done]
+    for seed, options, tracker in tqdm(jobs, desc="games", unit="game"):
+        row = run_game(seed, options, tracker)
+        append_row(RESULTS, row)
+        done[(seed, tracker)] = row
+    text = table(done) + f"\n\nFigure: `figures/{FIGURE.name}` (MPIR over time on the tracker-made games)."
+    plot(done)
+    print(text)
+    if args.write_readme:
+        write_section("robots-split", text)
+
+
+if __name__ == "__main__":
+    main()

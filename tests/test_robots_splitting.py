@@ -1,0 +1,195 @@
+"""Cutting tracklets as variables of eq. 5.1 (issue 29): the pieces' program, its links and
+its solve, each checked against a direct computation."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+import qvision
+from qvision.cli import main
+from qvision.errors import ValidationError
+from qvision.problems.robots import (GameSettings, MPIRScorer, TrackletAssignment, build_costs, generate_game,
+                                     identify, save_game, tracklet_truth)
+from qvision.problems.robots.splitting import split_costs
+from qvision.problems.robots.weights import shipped_weights
+
+
+@pytest.fixture(scope="module")
+def game():
+    return generate_game(41, GameSettings(frames=600, tracker="motion"))
+
+
+@pytest.fixture(scope="module")
+def problems(game):
+    """The uncut problem, the cut one (cut cost 0.1) and the split game."""
+    weights, offset = shipped_weights()
+    whole = TrackletAssignment.from_costs(build_costs(game), weights, offset)
+    split, costs = split_costs(game)
+    cut = TrackletAssignment.from_costs(costs, weights, offset, cut_cost=0.1)
+    return whole, cut, split
+
+
+def direct_energy(problem, robot):
+    """Eq. 5.1 with shares and links by loops over the definition."""
+    total = 0.0
+    for j, i in enumerate(robot):
+        if i >= 0:
+            unary = problem.offset + sum(problem.weights[n] * c[i, j] for n, c in problem.unary.items())
+            total += (1.0 if problem.share is None else problem.share[j]) * unary
+            if problem.fixed_cost is not None:
+                total += problem.fixed_cost[i, j]
+    for p, (j, k) in enumerate(zip(problem.pair_j, problem.pair_k)):
+        if robot[j] >= 0 and robot[j] == robot[k]:
+            total += sum(problem.weights[n] * c[p] for n, c in problem.pairwise.items())
+    for p, q in problem.links:
+        a, b = robot[p], robot[q]
+        if a >= 0 and b >= 0 and a != b:
+            total += problem.cut_cost
+        elif (a >= 0) != (b >= 0):
+            total += problem.cut_cost / 2
+    return total
+
+
+def random_valid(problem, rng, start=None):
+    """A valid answer: random robots, or ``start`` with some pieces moved."""
+    robot = np.full(problem.num_tracklets, -1) if start is None else start.copy()
+    for j in rng.permutation(problem.num_tracklets)[: problem.num_tracklets // (1 if start is None else 4)]:
+        old, robot[j] = robot[j], rng.integers(-1, problem.num_robots)
+        if robot[j] >= 0 and not problem.is_valid(robot):
+            robot[j] = old if problem.is_valid(np.where(np.arange(len(robot)) == j, old, robot)) else -1
+    assert problem.is_valid(robot)
+    return robot
+
+
+def test_pieces_on_their_tracklets_robot_cost_what_the_tracklet_costs(problems):
+    """Every answer of the uncut program is one of the cut program at the same energy."""
+    whole, cut, split = problems
+    assert split.cuts > 10 and len(cut.links) == split.cuts
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        robot = random_valid(whole, rng)
+        assert cut.is_valid(robot[split.parent])
+        assert cut.energy_of(robot[split.parent]) == pytest.approx(whole.energy_of(robot), abs=1e-9)
+
+
+def test_cut_program_energy_is_the_definition(problems):
+    """Compiled program, energy_of and a loop over the definition agree where pieces of one
+    tracklet sit on two robots or one is unassigned."""
+    whole, cut, split = problems
+    program = cut.compile()
+    rng = np.random.default_rng(1)
+    start = random_valid(whole, rng)[split.parent]
+    for _ in range(8):
+        robot = random_valid(cut, rng, start)
+        z = cut.encode(robot)
+        assert program.is_feasible(z)[0]
+        assert program.objective(z)[0] == pytest.approx(direct_energy(cut, robot), abs=1e-9)
+        assert cut.energy_of(robot) == pytest.approx(direct_energy(cut, robot), abs=1e-9)
+    assert split.cuts_used(robot) > 0
+
+
+def test_restricted_cut_energies_add_up(problems):
+    """A window's problem plus the decided pieces is eq. 5.1 of the whole, links included."""
+    whole, cut, split = problems
+    rng = np.random.default_rng(2)
+    robot = random_valid(cut, rng, random_valid(whole, rng)[split.parent])
+    keep = np.arange(cut.num_tracklets // 3, 2 * cut.num_tracklets // 3)
+    assert np.isin(cut.links, keep).sum(axis=1).tolist().count(1) > 0  # links across the boundary
+    fixed = robot.copy()
+    fixed[keep] = -1
+    sub = cut.restricted(keep, fixed)
+    assert sub.energy_of(robot[keep]) + cut.energy_of(fixed) == pytest.approx(cut.energy_of(robot), abs=1e-9)
+    assert direct_energy(sub, robot[keep]) == pytest.approx(sub.energy_of(robot[keep]), abs=1e-9)
+
+
+def test_cut_optimum_by_enumeration_and_every_exact_solver(problems):
+    """A few linked pieces: exhaustive and SCIP find the optimum of enumerating eq. 5.1."""
+    _, cut, _ = problems
+    first = int(cut.links[0, 0])
+    keep = np.arange(first, first + 6)
+    sub = cut.restricted(keep, np.full(cut.num_tracklets, -1))
+    sub = TrackletAssignment(sub.teams[:3], sub.frames, {k: v[:3] for k, v in sub.unary.items()}, sub.pair_j,
+                             sub.pair_k, sub.pairwise, sub.weights, sub.offset, sub.blocked[:3],
+                             sub.fixed_cost[:3], sub.share, sub.links, sub.cut_cost)
+    assert len(sub.links) >= 2
+    best = min(sub.energy_of(np.array(r)) for r in itertools.product(range(-1, 3), repeat=sub.num_tracklets)
+               if sub.is_valid(np.array(r)))
+    for solver in ("exhaustive", "scip"):
+        solution = qvision.solve(sub, solver=solver)
+        assert solution.objective == pytest.approx(best, abs=1e-7)
+
+
+def test_split_solve_never_ends_above_the_uncut_answer_and_cuts_where_it_pays(game, problems):
+    whole, cut, split = problems
+    uncut = identify(game, window=None)
+    out = identify(game, window=None, split=True, cut_cost=0.1)
+    assert out.pieces is not None and len(out.robot) == cut.num_tracklets
+    assert out.objective == pytest.approx(direct_energy(cut, out.robot), abs=1e-9)
+    assert out.objective <= cut.energy_of(uncut.robot[split.parent]) + 1e-9
+    assert out.pieces.cuts_used(out.robot) > 0 and out.objective < cut.energy_of(uncut.robot[split.parent]) - 1e-6
+    assert out.mpir > uncut.mpir  # here a swap is cut where the tracker made it
+    assert out.mpir == pytest.approx(MPIRScorer(split.game).score_tracklets(out.robot))
+    # a prohibitive cut cost keeps every tracklet whole: the uncut answer's MPIR
+    kept = identify(game, window=None, split=True, cut_cost=100.0)
+    assert kept.pieces.cuts_used(kept.robot) == 0 and kept.mpir == pytest.approx(uncut.mpir, abs=1e-9)
+
+
+def test_split_on_pure_tracklets_never_beats_their_ceiling():
+    pure = generate_game(44, GameSettings(frames=450))
+    out = identify(pure, window=None, split=True)
+    pieces = out.pieces.game
+    assert out.mpir <= MPIRScorer(pieces).score_tracklets(tracklet_truth(pieces)) + 1e-12
+
+
+def test_cut_inputs_are_refused_in_one_line(problems):
+    _, cut, _ = problems
+    data = cut.to_dict()
+    again = TrackletAssignment.from_dict(data)
+    assert np.array_equal(again.links, cut.links) and again.cut_cost == cut.cut_cost
+    for change, field in [({"cut_cost": -0.1}, "cut_cost"), ({"cut_cost": float("nan")}, "cut_cost"),
+                          ({"share": np.zeros(cut.num_tracklets)}, "share"),
+                          ({"share": np.ones(3)}, "share"), ({"links": [[0, 0]]}, "links"),
+                          ({"links": [[0, cut.num_tracklets]]}, "links")]:
+        with pytest.raises(ValidationError, match=field):
+            TrackletAssignment.from_dict({**data, **change})
+    with pytest.raises(ValidationError, match="costs"):
+        identify(generate_game(1, GameSettings(frames=60)), split=True, costs=build_costs(generate_game(1, GameSettings(frames=60))))
+
+
+def test_cli_split_writes_every_piece_and_refuses_a_bad_cut_cost(tmp_path, capsys, game):
+    folder = tmp_path / "g"
+    save_game(game, folder)
+    out = tmp_path / "ids.csv"
+    assert main(["robots", "solve", str(folder), "--split", "--whole", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "candidate points" in printed and "pieces assigned" in printed
+    rows = out.read_text().splitlines()[1:]
+    kept = identify(game, window=None, split=True)
+    assert len(rows) == int((kept.robot[kept.pieces.game.tracklets.tracklet] >= 0).sum())
+    for bad in ("-1", "abc", "nan"):
+        with pytest.raises(SystemExit) as stop:
+            main(["robots", "solve", str(folder), "--split", "--cut-cost", bad])
+        assert stop.value.code == 2
+        assert capsys.readouterr().err.strip().count("\n") == 0
+
+
+def test_oracle_deepsort_starts_every_robot_right_and_stays_below_its_tracks_ceiling(game):
+    """The thesis' baseline: the tracker's first track of each robot carries its true id,
+    and no matching of those tracks beats each track on its majority robot."""
+    from qvision.problems.robots.baseline import oracle_deepsort, tracker_oracle
+
+    tracks, robot = oracle_deepsort(game, 300)
+    truth = tracklet_truth(tracks)
+    t = tracks.tracklets
+    first = t.frame[t.bounds()[:-1]]
+    for r in np.unique(truth[truth >= 0]):
+        mine = np.flatnonzero(truth == r)
+        assert robot[mine[np.argmin(first[mine])]] == r
+    ceiling = MPIRScorer(game).score(tracker_oracle(game))
+    assert MPIRScorer(tracks).score_tracklets(robot) <= ceiling + 1e-12
+    assert MPIRScorer(tracks).score_tracklets(truth) == pytest.approx(ceiling, abs=1e-12)
+    with pytest.raises(ValidationError, match="window"):
+        oracle_deepsort(game, 0)
