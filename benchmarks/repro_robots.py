@@ -2,7 +2,11 @@
 removed term), Tables 5.2/5.3 (ours vs the oracle greedy baseline over its window),
 Table 5.4 (weights tuned per game), Fig. 5.3 (top view), and the full-game timing.
 
-Run ``python benchmarks/repro_robots.py --write-readme``. Every finished step (a tuning, a
+Run ``python benchmarks/repro_robots.py --write-readme``; ``--tracker motion`` runs the same
+reproduction on the same seeds with tracklets made by a tracker over the boxes (issue 29),
+into its own rows file and README section, with the thesis' oracle DeepSORT and the
+tracklets' purity and ceiling (before and after cutting) in the tables; it writes its
+weights to ``results/weights_motion.json``, never over the shipped ones. Every finished step (a tuning, a
 test evaluation) is appended to ``benchmarks/results/repro_robots.jsonl``, so a rerun
 resumes; ``--particles``/``--iterations`` default to the thesis' 50 × 100 (the recorded run
 used a smaller budget, named in the README table).
@@ -27,9 +31,10 @@ import numpy as np
 from _report import machine, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems.robots import GameSettings, build_costs, generate_game, identify, tracklet_truth
-from qvision.problems.robots.baseline import WINDOWS, greedy_oracle
+from qvision.problems.robots.baseline import WINDOWS, greedy_oracle, oracle_deepsort
 from qvision.problems.robots.features import TERMS, CostSettings
-from qvision.problems.robots.metrics import MPIRScorer
+from qvision.problems.robots.metrics import MPIRScorer, tracklet_quality
+from qvision.problems.robots.splitting import ceilings
 from qvision.problems.robots.plot import plot_identification
 from qvision.problems.robots.tuning import tune_weights
 
@@ -105,7 +110,10 @@ def full_game(rows):
 
 
 def main() -> None:
+    global RESULTS, TRAIN, TEST
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tracker", choices=("pure", "motion"), default="pure",
+                        help="how the games' tracklets are made (motion: a tracker over the boxes)")
     parser.add_argument("--particles", type=int, default=50)
     parser.add_argument("--iterations", type=int, default=100)
     parser.add_argument("--ablation-particles", type=int, default=None, help="default: --particles")
@@ -114,6 +122,14 @@ def main() -> None:
     parser.add_argument("--skip-full-game", action="store_true")
     parser.add_argument("--write-readme", action="store_true")
     args = parser.parse_args()
+    motion = args.tracker == "motion"
+    weights_file, figure, section = WEIGHTS, FIGURES / "robots_top_view.png", "repro-robots"
+    if motion:
+        RESULTS = RESULTS.with_name("repro_robots_motion.jsonl")
+        TRAIN = [(seed, dataclasses.replace(s, tracker="motion")) for seed, s in TRAIN]
+        TEST = [(seed, dataclasses.replace(s, tracker="motion")) for seed, s in TEST]
+        weights_file, figure = RESULTS.with_name("weights_motion.json"), FIGURES / "robots_top_view_motion.png"
+        section = "repro-robots-motion"
     RESULTS.parent.mkdir(exist_ok=True)
     FIGURES.mkdir(exist_ok=True)
     rows = read_rows(RESULTS, required="step") if RESULTS.exists() else []
@@ -126,8 +142,8 @@ def main() -> None:
     # Ship the optimiser that scored better on the training games (never on the test games).
     shipped, optimiser = (full, "nevergrad ConfPSO") if full["train_mpir"] >= de["train_mpir"] else \
         (de, "nevergrad DifferentialEvolution")
-    WEIGHTS.parent.mkdir(exist_ok=True)
-    WEIGHTS.write_text(json.dumps({"weights": shipped["weights"], "offset": shipped["offset"],
+    weights_file.parent.mkdir(exist_ok=True)
+    weights_file.write_text(json.dumps({"weights": shipped["weights"], "offset": shipped["offset"],
                                    "fitted_on": [f"{g.name} ({settings})" for g, (_, settings) in zip(train, TRAIN)],
                                    "optimiser": optimiser, "budget": budget, "train_mpir": shipped["train_mpir"],
                                    "cost_settings": dataclasses.asdict(CostSettings())}, indent=1) + "\n")
@@ -160,8 +176,16 @@ def main() -> None:
         per_game[game.name] = row
 
     plot_identification(test[0], identify(test[0], weights=shipped["weights"], offset=shipped["offset"], **SOLVE).robot,
-             FIGURES / "robots_top_view.png")
-    timing = None if args.skip_full_game else full_game(rows)
+             figure)
+    timing = None if args.skip_full_game or motion else full_game(rows)
+    quality = [tracklet_quality(g) for g in test]
+    cut_ceiling = [ceilings(g)[1] for g in test]
+    deepsort = {w: [] for w in WINDOWS}
+    for g in test:
+        for w in WINDOWS:
+            tracks, robot = oracle_deepsort(g, w)
+            deepsort[w].append(MPIRScorer(tracks).score_tracklets(robot))
+    best_deepsort = max(WINDOWS, key=lambda w: np.mean(deepsort[w]))
 
     pct = lambda v: f"{100 * np.mean(v):.2f}"  # noqa: E731
     lines = [f"Machine: {machine()}.", "",
@@ -173,31 +197,44 @@ def main() -> None:
              f"{', '.join(ours['games'])} (1500 frames; "
              "seed 201 has a team reporting the field centre, 202 a weak jersey classifier, 204 noisier "
              "self-localisation), never used for tuning. Solver: SCIP (linearised), windows of 500 frames + "
-             f"150 look-ahead, 20 s per window. Shipped: the {optimiser} weights (the better training MPIR).", "",
+             f"150 look-ahead, 20 s per window. " + (f"Tracklets: made by the motion tracker over the boxes; these "
+             f"weights ({optimiser}) are written to results/weights_motion.json, the shipped ones stay."
+             if motion else f"Shipped: the {optimiser} weights (the better training MPIR)."), "",
+             "Test games' tracklets: purity " + " / ".join(f"{q.purity:.3f}" for q in quality)
+             + ", identity switches per minute " + " / ".join(f"{q.switches_per_minute:.1f}" for q in quality)
+             + f"; ceiling (every tracklet on its true robot) {pct(ceiling)}, after cutting at the candidate "
+             f"points {pct(cut_ceiling)}.", "",
              "**Table 5.1** (ablation, MPIR % on the test games, each column re-tuned without its term):", "",
-             "| Full | " + " | ".join(NAMES[t] for t in ABLATIONS) + " |",
-             "|---:|" + "---:|" * len(ABLATIONS),
-             f"| {pct(ours['mpir'])} | " + " | ".join(pct(ablation[t][1]["mpir"]) for t in ABLATIONS) + " |", "",
+             "| Full | " + " | ".join(NAMES[t] for t in ABLATIONS) + " | ceiling |",
+             "|---:|" + "---:|" * (len(ABLATIONS) + 1),
+             f"| {pct(ours['mpir'])} | " + " | ".join(pct(ablation[t][1]["mpir"]) for t in ABLATIONS)
+             + f" | {pct(ceiling)} |", "",
              "**Table 5.2** (MPIR % on the test games):", "",
              "| method | MPIR | per game |", "|---|---:|---|",
              f"| ours, PSO weights | {pct(ours['mpir'])} | {' / '.join(f'{100 * v:.1f}' for v in ours['mpir'])} |",
              f"| ours, DE weights | {pct(ours_de['mpir'])} | {' / '.join(f'{100 * v:.1f}' for v in ours_de['mpir'])} |",
              f"| oracle greedy, window {chosen} (chosen on training games) | {pct(base_test[chosen])} | "
              f"{' / '.join(f'{100 * v:.1f}' for v in base_test[chosen])} |",
+             f"| oracle DeepSORT (5.2.9 on a tracker's tracks), window {best_deepsort} (best on the test games, as "
+             f"the thesis tunes it) | {pct(deepsort[best_deepsort])} | "
+             f"{' / '.join(f'{100 * v:.1f}' for v in deepsort[best_deepsort])} |",
              f"| ceiling: every tracklet on its true robot | {pct(ceiling)} | {' / '.join(f'{100 * v:.1f}' for v in ceiling)} |",
+             f"| ceiling after cutting at the candidate points | {pct(cut_ceiling)} | "
+             f"{' / '.join(f'{100 * v:.1f}' for v in cut_ceiling)} |",
              "",
              f"Training MPIR: PSO {100 * full['train_mpir']:.2f} ({full['seconds']:.0f} s), DE {100 * de['train_mpir']:.2f} "
              f"({de['seconds']:.0f} s). Test time per game (ours): {np.mean(ours['seconds']):.1f} s.", "",
              "**Table 5.3** (oracle greedy baseline over its re-identification window, MPIR %):", "",
              "| window (frames) | " + " | ".join(map(str, WINDOWS)) + " |", "|---|" + "---:|" * len(WINDOWS),
              "| training games | " + " | ".join(pct(base_train[w]) for w in WINDOWS) + " |",
-             "| test games | " + " | ".join(pct(base_test[w]) for w in WINDOWS) + " |", "",
+             "| test games | " + " | ".join(pct(base_test[w]) for w in WINDOWS) + " |",
+             "| oracle DeepSORT, test games | " + " | ".join(pct(deepsort[w]) for w in WINDOWS) + " |", "",
              "**Table 5.4** (weights tuned on each test game alone, explanatory only):", "",
              "| game | " + " | ".join(TERMS) + " | offset | MPIR % |", "|---|" + "---:|" * (len(TERMS) + 2)]
     for name, row in per_game.items():
         lines.append(f"| {name} | " + " | ".join(f"{row['weights'].get(t, 0):.2f}" for t in TERMS)
                      + f" | {row['offset']:.2f} | {100 * row['train_mpir']:.1f} |")
-    lines.append(f"| training games ({optimiser}, shipped) | "
+    lines.append(f"| training games ({optimiser}, {'results/weights_motion.json' if motion else 'shipped'}) | "
                  + " | ".join(f"{shipped['weights'].get(t, 0):.2f}" for t in TERMS)
                  + f" | {shipped['offset']:.2f} | {100 * shipped['train_mpir']:.1f} |")
     if timing:
@@ -207,11 +244,11 @@ def main() -> None:
         for label in ("whole", "window 500"):
             r = timing[label]
             lines.append(f"| {label} | {r['seconds']:.1f} | {r['objective']:.3f} | {r['status']} | {100 * r['mpir']:.2f} |")
-    lines += ["", "Figure: `figures/robots_top_view.png` (Fig. 5.3's top view, first 15 s of seed 200)."]
+    lines += ["", f"Figure: `figures/{figure.name}` (Fig. 5.3's top view, first 15 s of seed 200)."]
     body = "\n".join(lines)
     print(body)
     if args.write_readme:
-        write_section("repro-robots", body)
+        write_section(section, body)
 
 
 if __name__ == "__main__":

@@ -169,6 +169,9 @@ def test_cli_split_writes_every_piece_and_refuses_a_bad_cut_cost(tmp_path, capsy
     rows = out.read_text().splitlines()[1:]
     kept = identify(game, window=None, split=True)
     assert len(rows) == int((kept.robot[kept.pieces.game.tracklets.tracklet] >= 0).sum())
+    assert main(["robots", "solve", str(folder), "--cut-cost", "0.2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--split" in err and err.count("\n") == 0
     for bad in ("-1", "abc", "nan"):
         with pytest.raises(SystemExit) as stop:
             main(["robots", "solve", str(folder), "--split", "--cut-cost", bad])

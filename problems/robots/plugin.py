@@ -76,6 +76,9 @@ def _solve(args) -> int:
     from .game import load_game
     from .pipeline import identify
 
+    if args.cut_cost is not None and not args.split:
+        raise ValidationError("--cut-cost", "was given without --split", "add --split (the price of a cut "
+                              "applies only where tracklets may be cut)")
     params = parse_assignments(args.param or [], get_solver(args.solver))
     weights, offset = _weights(args.weights)
     inputs = [Path(args.game) / name for name in GAME_FILES] + ([args.weights] if args.weights else [])
