@@ -196,3 +196,18 @@ def test_oracle_deepsort_starts_every_robot_right_and_stays_below_its_tracks_cei
     assert MPIRScorer(tracks).score_tracklets(truth) == pytest.approx(ceiling, abs=1e-12)
     with pytest.raises(ValidationError, match="window"):
         oracle_deepsort(game, 0)
+
+
+@pytest.mark.parametrize("mode", [{"window": "auto", "budget": 20}, {"window": 200, "overlap": 60}])
+def test_split_in_the_default_and_windowed_solves_ends_no_worse_than_uncut(game, problems, mode):
+    """The default solve (uncut in half the budget, then the cut program from it) and the
+    windowed one both return valid answers of the cut program, never above the uncut
+    answer's energy; the default certifies its gap."""
+    _, cut, split = problems
+    uncut = identify(game, **mode)
+    out = identify(game, split=True, **mode)
+    assert cut.is_valid(out.robot)
+    assert out.objective == pytest.approx(direct_energy(cut, out.robot), abs=1e-9)
+    assert out.objective <= cut.energy_of(uncut.robot[split.parent]) + 1e-9
+    if mode["window"] == "auto":
+        assert out.gap is not None and out.gap >= 0
