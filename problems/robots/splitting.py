@@ -45,8 +45,8 @@ CUT_IOU = 0.2
 # evidence of its own, and a candidate every few frames, where two boxes flicker in and out
 # of overlap, only adds variables. On development games 41-45 (1500 frames, one of each
 # kind, both trackers) at cut cost 0.1: 30 kept both gains on tracker-made tracklets
-# (+5.3, +8.8) with 8-30 candidates per game where 1 gave 60-180, and lowered no game; 10
-# lowered a pure game by 1.3, as did cut cost 0.05.
+# (+5.3, +8.8) with 8-30 candidates per game where 1 gave 60-180, and lowered no game; 1
+# and 10 lowered a pure game by 1.2-1.3, as did cut cost 0.05.
 MIN_PIECE = 30
 
 
