@@ -31,7 +31,7 @@ import numpy as np
 from _report import machine, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems.robots import GameSettings, build_costs, generate_game, identify, tracklet_truth
-from qvision.problems.robots.baseline import WINDOWS, greedy_oracle, oracle_deepsort
+from qvision.problems.robots.baseline import WINDOWS, greedy_oracle, oracle_deepsort_windows
 from qvision.problems.robots.features import TERMS, CostSettings
 from qvision.problems.robots.metrics import MPIRScorer, tracklet_quality
 from qvision.problems.robots.splitting import ceilings
@@ -182,9 +182,10 @@ def main() -> None:
     cut_ceiling = [ceilings(g)[1] for g in test]
     deepsort = {w: [] for w in WINDOWS}
     for g in test:
-        for w in WINDOWS:
-            tracks, robot = oracle_deepsort(g, w)
-            deepsort[w].append(MPIRScorer(tracks).score_tracklets(robot))
+        tracks, robots = oracle_deepsort_windows(g, WINDOWS)
+        scorer = MPIRScorer(tracks)
+        for w, robot in robots.items():
+            deepsort[w].append(scorer.score_tracklets(robot))
     best_deepsort = max(WINDOWS, key=lambda w: np.mean(deepsort[w]))
 
     pct = lambda v: f"{100 * np.mean(v):.2f}"  # noqa: E731

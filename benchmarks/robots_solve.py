@@ -35,12 +35,18 @@ MODES = {"default (windows, then whole)": {}, "whole game, SCIP": {"window": Non
 
 
 def eq_5_1(problem: TrackletAssignment, robot: np.ndarray) -> float:
-    """Eq. 5.1 by a loop over the tracklets and the pairs, not the model's vector code."""
+    """Eq. 5.1 by a loop over the tracklets, the pairs and the cut links (a problem of cut
+    tracklets), not the model's vector code."""
     unary, pair = problem.unary_cost(), problem.pair_cost()
     total = sum(float(unary[i, j]) for j, i in enumerate(robot) if i >= 0)
     for p, (j, k) in enumerate(zip(problem.pair_j, problem.pair_k)):
         if robot[j] >= 0 and robot[j] == robot[k]:
             total += float(pair[p])
+    for p, q in problem.links:
+        if robot[p] >= 0 and robot[q] >= 0 and robot[p] != robot[q]:
+            total += problem.cut_cost
+        elif (robot[p] >= 0) != (robot[q] >= 0):
+            total += problem.cut_cost / 2
     return total
 
 

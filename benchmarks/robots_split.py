@@ -27,9 +27,10 @@ import numpy as np
 from tqdm import tqdm
 
 from _report import machine, pyplot, save_plot, write_section
+from robots_solve import eq_5_1
 from qvision.bench import append_row, read_rows
 from qvision.problems.robots import GameSettings, MPIRScorer, TrackletAssignment, generate_game, identify
-from qvision.problems.robots.baseline import WINDOWS, greedy_oracle, oracle_deepsort, tracker_oracle
+from qvision.problems.robots.baseline import WINDOWS, greedy_oracle, oracle_deepsort_windows, tracker_oracle
 from qvision.problems.robots.defaults import CUT_COST
 from qvision.problems.robots.metrics import tracklet_quality
 from qvision.problems.robots.splitting import ceilings, split_costs
@@ -45,22 +46,6 @@ GAMES = [(900 + k, kind) for k, kind in enumerate(KINDS)] + [(930 + k, kind) for
 TRACKERS = ("motion", "pure")
 
 
-def eq_5_1(problem: TrackletAssignment, robot: np.ndarray) -> float:
-    """Eq. 5.1 with shares and cut links, by loops over its definition."""
-    total = 0.0
-    for j, i in enumerate(robot):
-        if i >= 0:
-            unary = problem.offset + sum(problem.weights[n] * c[i, j] for n, c in problem.unary.items())
-            total += (1.0 if problem.share is None else problem.share[j]) * unary
-    for p, (j, k) in enumerate(zip(problem.pair_j, problem.pair_k)):
-        if robot[j] >= 0 and robot[j] == robot[k]:
-            total += sum(problem.weights[n] * c[p] for n, c in problem.pairwise.items())
-    for p, q in problem.links:
-        both, one = robot[p] >= 0 and robot[q] >= 0, (robot[p] >= 0) != (robot[q] >= 0)
-        total += problem.cut_cost * ((both and robot[p] != robot[q]) + 0.5 * one)
-    return total
-
-
 def run_game(seed: int, options: dict, tracker: str) -> dict:
     settings = GameSettings(frames=FRAMES, tracker=tracker, **options)
     game = generate_game(seed, settings)
@@ -72,12 +57,11 @@ def run_game(seed: int, options: dict, tracker: str) -> dict:
     direct = eq_5_1(problem, cut.robot)
     assert abs(direct - cut.objective) <= 1e-7 * max(1.0, abs(direct)), (direct, cut.objective)
     ceiling, ceiling_cut = ceilings(game)
-    deepsort, curves = {}, {}
-    for window in WINDOWS:
-        tracks, robot = oracle_deepsort(game, window)
-        deepsort[window] = MPIRScorer(tracks).score_tracklets(robot)
-        if deepsort[window] == max(deepsort.values()):
-            curves["oracle DeepSORT"] = over_time(MPIRScorer(tracks), robot[tracks.tracklets.tracklet], game.fps)
+    tracks, robots = oracle_deepsort_windows(game, WINDOWS)
+    track_scorer = MPIRScorer(tracks)
+    deepsort = {w: track_scorer.score_tracklets(robot) for w, robot in robots.items()}
+    best = max(WINDOWS, key=deepsort.get)  # the window the table names
+    curves = {"oracle DeepSORT": over_time(track_scorer, robots[best][tracks.tracklets.tracklet], game.fps)}
     curves["ours, whole tracklets"] = over_time(scorer, uncut.robot[game.tracklets.tracklet], game.fps)
     curves["ours, cut"] = over_time(MPIRScorer(cut.pieces.game), cut.robot[cut.pieces.game.tracklets.tracklet],
                                     game.fps)

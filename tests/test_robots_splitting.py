@@ -182,7 +182,7 @@ def test_cli_split_writes_every_piece_and_refuses_a_bad_cut_cost(tmp_path, capsy
 def test_oracle_deepsort_starts_every_robot_right_and_stays_below_its_tracks_ceiling(game):
     """The thesis' baseline: the tracker's first track of each robot carries its true id,
     and no matching of those tracks beats each track on its majority robot."""
-    from qvision.problems.robots.baseline import oracle_deepsort, tracker_oracle
+    from qvision.problems.robots.baseline import oracle_deepsort, oracle_deepsort_windows, tracker_oracle
 
     tracks, robot = oracle_deepsort(game, 300)
     truth = tracklet_truth(tracks)
@@ -194,6 +194,8 @@ def test_oracle_deepsort_starts_every_robot_right_and_stays_below_its_tracks_cei
     ceiling = MPIRScorer(game).score(tracker_oracle(game))
     assert MPIRScorer(tracks).score_tracklets(robot) <= ceiling + 1e-12
     assert MPIRScorer(tracks).score_tracklets(truth) == pytest.approx(ceiling, abs=1e-12)
+    _, robots = oracle_deepsort_windows(game, (30, 300))
+    assert np.array_equal(robots[300], robot) and np.array_equal(robots[30], oracle_deepsort(game, 30)[1])
     with pytest.raises(ValidationError, match="window"):
         oracle_deepsort(game, 0)
 

@@ -26,7 +26,7 @@ from qvision.boxes import track_boxes
 from .features import field_trajectories
 from .game import Game
 
-__all__ = ["greedy_oracle", "tracker_oracle", "oracle_deepsort", "WINDOWS"]
+__all__ = ["greedy_oracle", "tracker_oracle", "oracle_deepsort", "oracle_deepsort_windows", "WINDOWS"]
 
 WINDOWS = (30, 150, 300, 900, 1800, 3600, 5400)  # re-identification windows of Table 5.3, frames
 
@@ -100,6 +100,13 @@ def oracle_deepsort(game: Game, window: int = 300, *, max_age: int = 30,
     matched greedily within ``window`` frames (:func:`greedy_oracle`). Returns the game
     with the tracks as its tracklets and the robot of each track; score it with
     :meth:`~.metrics.MPIRScorer.score_tracklets` of that game."""
+    tracks, robots = oracle_deepsort_windows(game, (window,), max_age=max_age, iou_threshold=iou_threshold)
+    return tracks, robots[window]
+
+
+def oracle_deepsort_windows(game: Game, windows, *, max_age: int = 30,
+                            iou_threshold: float = 0.3) -> tuple[Game, dict[int, np.ndarray]]:
+    """:func:`oracle_deepsort` at several windows, the tracks and their truth found once."""
     from dataclasses import replace
 
     from .game import Tracklets
@@ -107,7 +114,9 @@ def oracle_deepsort(game: Game, window: int = 300, *, max_age: int = 30,
 
     t = game.tracklets
     tracks = replace(game, tracklets=Tracklets(t.frame, _tracks(game, max_age, iou_threshold), t.box, t.team_prob))
-    return tracks, greedy_oracle(tracks, tracklet_truth(tracks), window)
+    truth = tracklet_truth(tracks)
+    trajectories = field_trajectories(tracks)
+    return tracks, {w: greedy_oracle(tracks, truth, w, trajectories=trajectories) for w in windows}
 
 
 def tracker_oracle(game: Game, *, max_age: int = 30, iou_threshold: float = 0.3) -> np.ndarray:

@@ -12,7 +12,7 @@ from qvision.errors import ValidationError
 
 from .defaults import (AUTO_BUDGET, AUTO_OVERLAP, AUTO_WINDOW, AUTO_WINDOW_SHARE, SOLVER_SETUP_SECONDS,
                        SPLIT_UNCUT_SHARE)
-from .features import CostTerms, build_costs
+from .features import CostTerms, build_costs, field_trajectories
 from .game import Game
 from .model import TrackletAssignment
 
@@ -173,7 +173,8 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     params = {**qvision.get_solver(solver).profile("assignment-windows"), **params}
     if split and costs is not None:
         raise ValidationError("costs", "were given with split=True", "let identify compute the costs of the pieces")
-    costs = costs or build_costs(game)
+    trajectories = field_trajectories(game) if split else None  # once, for the tracklets and their pieces
+    costs = costs or build_costs(game, trajectories=trajectories)
     problem = TrackletAssignment.from_costs(costs, weights, offset, terms=terms, penalties=penalties)
     if window == "auto" and not qvision.get_solver(solver).time_limit_parameter:
         window = None  # nothing to bound the time or certify the answer with: whole
@@ -188,7 +189,7 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
         # of equal energy, so cutting never ends worse than not cutting (in eq. 5.1)
         from .splitting import split_costs
 
-        pieces, cut_costs = split_costs(game)
+        pieces, cut_costs = split_costs(game, trajectories=trajectories, whole=costs)
         problem = TrackletAssignment.from_costs(cut_costs, weights, offset, terms=terms, penalties=penalties,
                                                 cut_cost=cut_cost)
         start, scorer = robot[pieces.parent], None
@@ -197,12 +198,8 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
             robot, record = solve_from(problem, start, solver, budget=left, **params)
             status, gap, size = str(record["status"]), record["gap"], (record["variables"], record["couplings"])
         else:
-            size = None
-            robot, windows = solve_windowed(problem, solver, window=window, overlap=300 if overlap is None else overlap,
-                                            **params)
-            status = ", ".join(sorted({str(w["status"]) for w in windows}))
-            if problem.energy_of(start) < problem.energy_of(robot):
-                robot = start
+            robot, status, windows, _, size = _solve(problem, solver, window, overlap, None, None, params)
+            robot = min((robot, start), key=problem.energy_of)  # the windows' answer unless the start is lower
     seconds = time.perf_counter() - began
     if size is None:
         program = problem.compile()  # for its size only (not timed); the windows compiled their own

@@ -125,7 +125,8 @@ def split_game(game: Game, cuts=None) -> SplitGame:
     return SplitGame(replace(game, tracklets=pieces), parent)
 
 
-def split_costs(game: Game, settings: CostSettings | None = None, *, cuts=None) -> tuple[SplitGame, CostTerms]:
+def split_costs(game: Game, settings: CostSettings | None = None, *, cuts=None, trajectories=None,
+                whole: CostTerms | None = None) -> tuple[SplitGame, CostTerms]:
     """The pieces of :func:`split_game` and their cost terms, for a program that may cut.
 
     Every piece's terms are read off its tracklet's smoothed trajectory (not one smoothed
@@ -136,10 +137,12 @@ def split_costs(game: Game, settings: CostSettings | None = None, *, cuts=None) 
     tracklet's last is kept only where its partner shares a frame with the next piece (and
     symmetrically at the partner's side): where putting both on one robot means a cut, so
     pieces kept together have exactly their tracklets' pairs. ``links`` joins consecutive pieces.
+    ``trajectories`` and ``whole`` (the uncut game's :func:`~.features.field_trajectories`
+    and :func:`~.features.build_costs` with the same settings) are computed when not given.
     """
     split = split_game(game, cuts)
-    trajectories = field_trajectories(game, settings)
-    whole = build_costs(game, settings, trajectories=trajectories)
+    trajectories = trajectories or field_trajectories(game, settings)
+    whole = whole or build_costs(game, settings, trajectories=trajectories)
     costs = build_costs(split.game, settings, trajectories=trajectories)
     parent = split.parent
     lengths = np.diff(split.game.tracklets.bounds())
