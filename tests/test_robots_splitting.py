@@ -213,3 +213,13 @@ def test_split_in_the_default_and_windowed_solves_ends_no_worse_than_uncut(game,
     assert out.objective <= cut.energy_of(uncut.robot[split.parent]) + 1e-9
     if mode["window"] == "auto":
         assert out.gap is not None and out.gap >= 0
+
+
+@pytest.mark.parametrize("text", ["frame,id,x,y,w,h,conf,p_home,p_away\n", ""])
+def test_a_game_with_no_boxes_is_one_line_without_a_warning(tmp_path, capsys, text):
+    folder = tmp_path / "g"
+    save_game(generate_game(3, GameSettings(frames=60)), folder)
+    (folder / "tracklets.csv").write_text(text)
+    assert main(["robots", "solve", str(folder), "--split"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "tracklets" in err and "StringIO" not in err

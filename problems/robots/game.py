@@ -386,6 +386,8 @@ def save_game(game: Game, folder, *, force: bool = False) -> Path:
 def _read_csv(path: Path, columns: int, name: str) -> np.ndarray:
     fix = "write it with the header and columns of the game format"
     text = read_text(path, name, fix)
+    if not text.partition("\n")[2].strip():  # a header and no rows: numpy would warn, naming a StringIO
+        return np.zeros((0, columns))
     try:
         data = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
     except ValueError as error:
