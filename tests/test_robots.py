@@ -223,6 +223,36 @@ def test_capped_loc_against_the_thesis_form(game, costs):
         CostSettings(loc_cap=0)
 
 
+def test_centre_spot_messages_are_read_as_none():
+    """``centre_radius`` drops exactly the messages on the centre spot; the costs then
+    equal those of a log with those messages removed by hand, and on a game whose team
+    reports the field centre, that team's robots fit their own tracklets better."""
+    import dataclasses
+
+    from qvision.problems.robots.features import CostSettings, trusted_reports
+
+    centre = generate_game(11, GameSettings(frames=450, centre_team=1))
+    log = centre.log
+    on_spot = np.hypot(*log.positions.T) <= 0.25
+    assert on_spot.sum() > 20  # the generator's malfunction: most of team 1's messages
+    kept = trusted_reports(log)
+    assert len(kept.times) == (~on_spot).sum()
+    assert np.array_equal(kept.positions, log.positions[~on_spot])
+    assert trusted_reports(log, CostSettings(centre_radius=None)) is log
+    by_hand = dataclasses.replace(centre, log=dataclasses.replace(
+        log, times=log.times[~on_spot], robots=log.robots[~on_spot], positions=log.positions[~on_spot]))
+    filtered = build_costs(centre)
+    assert np.array_equal(filtered.unary["loc"], build_costs(by_hand, CostSettings(centre_radius=None)).unary["loc"])
+    plain = build_costs(centre, CostSettings(centre_radius=None))
+    truth = tracklet_truth(centre)
+    team = np.flatnonzero(log.teams == 1)
+    own = [(i, j) for j, i in enumerate(truth) if i in team]
+    rows, cols = np.array(own).T
+    assert filtered.unary["loc"][rows, cols].mean() < plain.unary["loc"][rows, cols].mean() - 0.05
+    with pytest.raises(ValidationError, match="centre_radius"):
+        CostSettings(centre_radius=-1.0)
+
+
 def test_overlapping_pairs_by_sets():
     frames = [np.array([0, 1, 2]), np.array([2, 3]), np.array([4]), np.array([0, 4])]
     pairs = {tuple(p) for p in overlapping_pairs(frames, 5)}

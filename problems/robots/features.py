@@ -8,17 +8,17 @@ an ablation or a new weighting costs no recomputation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse as sp
 
 from qvision.errors import ValidationError
 
-from .game import Game
+from .game import Game, GameLog
 
 __all__ = ["CostSettings", "CostTerms", "UNARY_TERMS", "PAIRWISE_TERMS", "TERMS", "field_trajectories",
-           "build_costs", "fallen_episodes"]
+           "trusted_reports", "build_costs", "fallen_episodes"]
 
 UNARY_TERMS = ("loc", "team", "fallen", "duration")
 PAIRWISE_TERMS = ("cont",)
@@ -35,6 +35,8 @@ class CostSettings:
     loc_cap : metres at which one frame's self-localisation distance stops growing, so a
         divergence episode or a robot reporting the field centre costs a bounded amount
         (``None``: the thesis' plain mean).
+    centre_radius : self-localisation messages within this many metres of the centre spot
+        are read as no message (:func:`trusted_reports`; ``None`` keeps every message).
     duration_frames : ``μ`` of eq. 5.6: tracklets at least this long cost nothing.
     cont_frames : ``θ_cont`` of eq. 5.8, in frames.
     cont_scale : metres of extrapolation error that cost 1 (eq. 5.8).
@@ -47,6 +49,7 @@ class CostSettings:
 
     loc_scale: float = 3.0
     loc_cap: float | None = 2.0
+    centre_radius: float | None = 0.25
     duration_frames: int = 60
     cont_frames: int = 90
     cont_scale: float = 3.0
@@ -59,6 +62,9 @@ class CostSettings:
     def __post_init__(self):
         if self.loc_cap is not None and not self.loc_cap > 0:
             raise ValidationError("loc_cap", f"is {self.loc_cap}", "use a positive distance in metres, or None")
+        if self.centre_radius is not None and not self.centre_radius > 0:
+            raise ValidationError("centre_radius", f"is {self.centre_radius}",
+                                  "use a positive distance in metres, or None to keep every message")
 
 
 @dataclass(frozen=True)
@@ -113,6 +119,38 @@ def _smooth(times: np.ndarray, points: np.ndarray, q: float, r: float):
     return mean[:, :, 0], mean[:, :, 1]
 
 
+def trusted_reports(log: GameLog, settings: CostSettings | None = None) -> GameLog:
+    """``log`` without the self-localisation messages that sit on the centre spot (within
+    ``settings.centre_radius`` of the field's origin).
+
+    A robot whose localisation has failed reports the centre of the field (thesis 5.4,
+    sequence 8: a software malfunction made one team "often report their position to be in
+    the center of field"). Read as positions, such messages pull every tracklet near the
+    centre towards that team and push its robots' real tracklets away; read as no message,
+    the robot's track is interpolated between the messages around them. A robot really
+    standing on the spot loses only those messages, which its neighbours bridge. On
+    development games 41-45 and 50-69 (1500 frames, shipped weights) this raised MPIR on
+    every game with a field-centre team (+3.9 to +17.3 on tracker-made tracklets, +1.8 to
+    +21.8 on pure ones); on the other 20 it changed MPIR by -0.11 on average (worst -1.38)
+    on tracker-made tracklets and by +0.31 (worst -0.32) on pure ones.
+
+    Examples
+    --------
+    >>> from qvision.problems.robots import GameSettings, generate_game
+    >>> log = generate_game(11, GameSettings(frames=300, centre_team=1)).log
+    >>> on_spot = int((np.hypot(*log.positions.T) <= 0.25).sum())
+    >>> len(trusted_reports(log).times) == len(log.times) - on_spot > 0
+    True
+    """
+    s = settings or CostSettings()
+    if s.centre_radius is None:
+        return log
+    keep = np.linalg.norm(log.positions, axis=1) > s.centre_radius
+    if keep.all():
+        return log
+    return replace(log, times=log.times[keep], robots=log.robots[keep], positions=log.positions[keep])
+
+
 def field_trajectories(game: Game, settings: CostSettings | None = None):
     """Smoothed field positions and velocities of every box, ``(B, 2)`` each (5.2.3)."""
     s = settings or CostSettings()
@@ -159,7 +197,7 @@ def build_costs(game: Game, settings: CostSettings | None = None, *, trajectorie
     boxes' :func:`field_trajectories`, when already computed (or smoothed over other
     tracklets, as for the pieces of cut ones)."""
     s = settings or CostSettings()
-    t, log = game.tracklets, game.log
+    t, log = game.tracklets, trusted_reports(game.log, s)
     N, M = log.num_robots, t.num_tracklets
     if M == 0:
         raise ValidationError("tracklets", "are empty", "give the tracker's boxes (tracklets.csv)")
