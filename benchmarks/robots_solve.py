@@ -1,11 +1,13 @@
 """A solve time that holds on every kind of robots game (issue 29): the default solve
 (500-frame windows, then the whole game from their answer, within 60 s) against SCIP on
-the whole game with the same 60 s, on 5000-frame games of four kinds.
+the whole game with the same 60 s, and the default with ``--split`` (the uncut program in
+half the budget, then the cut one from its answer), on 5000-frame games of four kinds, with
+the generator's pure tracklets and with tracklets made by the motion tracker.
 
 Run ``python benchmarks/robots_solve.py --write-readme``. Games: held-out seeds 910-913
 (never used for tuning or development), one per kind: ordinary, a team reporting the field
 centre (thesis sequence 8), a weak jersey classifier (0.65), noisy self-localisation
-(0.4 / 0.5 m). Weights: the shipped ones. Each finished game is appended to
+(0.4 / 0.5 m), each with both kinds of tracklets. Weights: the shipped ones. Each finished game is appended to
 ``benchmarks/results/robots_solve.jsonl``, so a rerun resumes. Energies are checked
 against eq. 5.1 evaluated by a loop over its definition before anything is reported.
 """
@@ -22,6 +24,7 @@ from tqdm import tqdm
 from _report import machine, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems.robots import GameSettings, TrackletAssignment, build_costs, generate_game, identify
+from qvision.problems.robots.splitting import split_costs
 from qvision.problems.robots.weights import shipped_weights
 
 HERE = Path(__file__).parent
@@ -31,7 +34,9 @@ KINDS = [("ordinary", 910, GameSettings(frames=FRAMES)),
          ("field-centre team", 911, GameSettings(frames=FRAMES, centre_team=1)),
          ("weak jersey classifier", 912, GameSettings(frames=FRAMES, jersey_accuracy=0.65)),
          ("noisy localisation", 913, GameSettings(frames=FRAMES, loc_noise=(0.4, 0.5)))]
-MODES = {"default (windows, then whole)": {}, "whole game, SCIP": {"window": None, "time_limit": BUDGET}}
+MODES = {"default (windows, then whole)": {}, "whole game, SCIP": {"window": None, "time_limit": BUDGET},
+         "default, --split": {"split": True}}
+TRACKERS = ("pure", "motion")
 
 
 def eq_5_1(problem: TrackletAssignment, robot: np.ndarray) -> float:
@@ -50,43 +55,53 @@ def eq_5_1(problem: TrackletAssignment, robot: np.ndarray) -> float:
     return total
 
 
-def run_game(kind: str, seed: int, settings: GameSettings, mode: str) -> dict:
+def run_game(kind: str, seed: int, settings: GameSettings, mode: str, tracker: str) -> dict:
+    settings = dataclasses.replace(settings, tracker=tracker)
     game = generate_game(seed, settings)
-    costs = build_costs(game)
     weights, offset = shipped_weights()
-    out = identify(game, weights=weights, offset=offset, costs=costs, budget=BUDGET, **MODES[mode])
-    problem = TrackletAssignment.from_costs(costs, weights, offset)
+    options = MODES[mode]
+    if options.get("split"):
+        out = identify(game, weights=weights, offset=offset, budget=BUDGET, **options)
+        problem = TrackletAssignment.from_costs(split_costs(game)[1], weights, offset)
+    else:
+        costs = build_costs(game)
+        out = identify(game, weights=weights, offset=offset, costs=costs, budget=BUDGET, **options)
+        problem = TrackletAssignment.from_costs(costs, weights, offset)
     direct = eq_5_1(problem, out.robot)
     assert abs(direct - out.objective) <= 1e-7 * max(1.0, abs(direct)), (direct, out.objective)
-    return {"kind": kind, "seed": seed, "mode": mode, "seconds": out.seconds, "status": out.status,
-            "gap": out.gap, "mpir": out.mpir, "objective": out.objective, "tracklets": len(out.robot),
-            "settings": dataclasses.asdict(settings)}
+    return {"kind": kind, "seed": seed, "mode": mode, "tracker": tracker, "seconds": out.seconds,
+            "status": out.status, "gap": out.gap, "mpir": out.mpir, "objective": out.objective,
+            "tracklets": len(out.robot), "settings": dataclasses.asdict(settings)}
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--write-readme", action="store_true")
     args = parser.parse_args(argv)
-    done = {(r["kind"], r["mode"]): r for r in read_rows(RESULTS, required="kind")} if RESULTS.exists() else {}
-    jobs = [(kind, seed, settings, mode) for kind, seed, settings in KINDS for mode in MODES
-            if (kind, mode) not in done]
-    for kind, seed, settings, mode in tqdm(jobs, desc="games", unit="solve"):
-        row = run_game(kind, seed, settings, mode)
+    done = {(r["kind"], r["mode"], r.get("tracker", "pure")): r
+            for r in read_rows(RESULTS, required="kind")} if RESULTS.exists() else {}
+    jobs = [(kind, seed, settings, mode, tracker) for tracker in TRACKERS for kind, seed, settings in KINDS
+            for mode in MODES if (kind, mode, tracker) not in done]
+    for kind, seed, settings, mode, tracker in tqdm(jobs, desc="games", unit="solve"):
+        row = run_game(kind, seed, settings, mode, tracker)
         append_row(RESULTS, row)
-        done[(kind, mode)] = row
+        done[(kind, mode, tracker)] = row
     lines = [f"Machine: {machine()}.", "",
-             "| game (5000 frames, seed) | solve | seconds | status | certified gap | MPIR | objective |",
-             "|---|---|---:|---|---:|---:|---:|"]
-    for kind, seed, _ in KINDS:
-        for mode in MODES:
-            r = done[(kind, mode)]
-            gap = "–" if r["gap"] is None else f"{100 * r['gap']:.3f} %"
-            lines.append(f"| {kind} ({seed}) | {mode} | {r['seconds']:.1f} | {r['status']} | {gap} | "
-                         f"{100 * r['mpir']:.2f} | {r['objective']:.3f} |")
-    default = [done[(kind, "default (windows, then whole)")] for kind, _, _ in KINDS]
-    lines += ["", f"Default solve: slowest game {max(r['seconds'] for r in default):.1f} s (target ≤ 60 s), "
-              f"largest certified gap {100 * max(r['gap'] or 0.0 for r in default):.3f} %. Every objective "
-              "equals eq. 5.1 evaluated by a loop over its definition."]
+             "| game (5000 frames, seed) | tracklets | solve | seconds | status | certified gap | MPIR | objective |",
+             "|---|---|---|---:|---|---:|---:|---:|"]
+    for tracker in TRACKERS:
+        for kind, seed, _ in KINDS:
+            for mode in MODES:
+                r = done[(kind, mode, tracker)]
+                gap = "–" if r["gap"] is None else f"{100 * r['gap']:.3f} %"
+                lines.append(f"| {kind} ({seed}) | {tracker} | {mode} | {r['seconds']:.1f} | {r['status']} | {gap} | "
+                             f"{100 * r['mpir']:.2f} | {r['objective']:.3f} |")
+    lines.append("")
+    for mode in ("default (windows, then whole)", "default, --split"):
+        rows = [done[(kind, mode, tracker)] for tracker in TRACKERS for kind, _, _ in KINDS]
+        lines.append(f"- {mode}: slowest game {max(r['seconds'] for r in rows):.1f} s (target ≤ 60 s), largest "
+                     f"certified gap {100 * max(r['gap'] or 0.0 for r in rows):.3f} %.")
+    lines.append("- Every objective equals eq. 5.1 evaluated by a loop over its definition.")
     table = "\n".join(lines)
     print(table)
     if args.write_readme:

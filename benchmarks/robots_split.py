@@ -1,16 +1,17 @@
 """Robot identification on tracker-made tracklets, with and without cutting them (issue 29).
 
-Run ``python benchmarks/robots_split.py --write-readme``. Games: held-out seeds 900-904 and
-930-934 (1500 frames; the second of each five has a team reporting the field centre, the
-third a weak jersey classifier, the fifth noisy self-localisation), each generated twice: with tracklets made by the motion
-tracker over the boxes (``tracker="motion"``) and with the generator's pure tracklets.
-Nothing here was tuned on them: the shipped weights come from the training games of
-repro_robots.py, the cut cost and the candidate overlap from development games 41-45, the
-oracle greedy window from the training games (300 frames, Table 5.3). Games 900-904 were
-seen once by a first version (every candidate cut, however short its pieces: cutting
--1.7 on the tracker-made games there, -9.6 on 904); the minimum piece length was then
-chosen on the development games, and 930-934 are new. The thesis-sense
-oracle tracker gets its best window on these games, as the thesis tunes it on its test set.
+Run ``python benchmarks/robots_split.py --write-readme``. Games: held-out seeds 970-979
+(1500 frames; of each five, the second has a team reporting the field centre, the third a
+weak jersey classifier, the fifth noisy self-localisation), each generated twice: with
+tracklets made by the motion tracker over the boxes (``tracker="motion"``) and with the
+generator's pure tracklets. Nothing here was tuned on them: the shipped weights come from
+the training games of repro_robots.py; the cut cost, the candidate overlap, the shortest
+piece and the centre-spot radius from development games 41-45 and 50-69, and from 900-904
+and 930-934, which this benchmark reported as held out in earlier versions (cutting -1.7
+and -1.5 MPIR on their tracker-made tracklets at cut cost 0.1, worst -9.7) before the cut
+cost was chosen on them. The oracle greedy window is the training games' (300 frames,
+Table 5.3); the thesis-sense oracle tracker gets its best window on these games, as the
+thesis tunes it on its test set.
 
 Each finished game is appended to ``benchmarks/results/robots_split.jsonl``, so a rerun
 resumes. Every objective is checked against eq. 5.1 evaluated by a loop over its
@@ -42,7 +43,7 @@ RESULTS = HERE / "results" / "robots_split.jsonl"
 FIGURE = HERE / "figures" / "robots_split_over_time.png"
 FRAMES, BUDGET, GREEDY_WINDOW = 1500, 60.0, 300
 KINDS = [{}, {"centre_team": 1}, {"jersey_accuracy": 0.65}, {}, {"loc_noise": (0.4, 0.5)}]
-GAMES = [(900 + k, kind) for k, kind in enumerate(KINDS)] + [(930 + k, kind) for k, kind in enumerate(KINDS)]
+GAMES = [(970 + k, kind) for k, kind in enumerate(KINDS)] + [(975 + k, kind) for k, kind in enumerate(KINDS)]
 TRACKERS = ("motion", "pure")
 
 
@@ -132,9 +133,12 @@ def table(done: dict) -> str:
                 f"{100 * s['mpir']:.2f} | {s['cuts_used']} / {s['cuts']}, {s['variables']} "
                 f"({s['uncut_variables']} uncut) | {100 * r['greedy']:.2f} | "
                 f"{100 * r['deepsort'][best]:.2f} ({best}) | {100 * r['tracker_majority']:.2f} |")
-            summary.setdefault((tracker, "900-904 (seen once)" if seed < 930 else "930-934 (new)"), []).append(r)
+            summary.setdefault((tracker, "970-974" if seed < 975 else "975-979"), []).append(r)
+            summary.setdefault((tracker, "970-979, all ten"), []).append(r)
     lines.append("")
-    for (tracker, games), rows in summary.items():
+    order = sorted(summary, key=lambda key: (TRACKERS.index(key[0]), "all" in key[1]))  # each five, then all ten
+    for tracker, games in order:
+        rows = summary[(tracker, games)]
         gain = [100 * (r["split"]["mpir"] - r["uncut"]["mpir"]) for r in rows]
         over = [100 * (r["split"]["mpir"] - max(r["deepsort"].values())) for r in rows]
         share = [r["split"]["mpir"] / r["ceiling_cut"] for r in rows]

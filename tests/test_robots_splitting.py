@@ -207,7 +207,7 @@ def test_split_in_the_default_and_windowed_solves_ends_no_worse_than_uncut(game,
     answer's energy; the default certifies its gap."""
     _, cut, split = problems
     uncut = identify(game, **mode)
-    out = identify(game, split=True, **mode)
+    out = identify(game, split=True, cut_cost=cut.cut_cost, **mode)
     assert cut.is_valid(out.robot)
     assert out.objective == pytest.approx(direct_energy(cut, out.robot), abs=1e-9)
     assert out.objective <= cut.energy_of(uncut.robot[split.parent]) + 1e-9
