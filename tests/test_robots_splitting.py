@@ -223,3 +223,22 @@ def test_a_game_with_no_boxes_is_one_line_without_a_warning(tmp_path, capsys, te
     assert main(["robots", "solve", str(folder), "--split"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "tracklets" in err and "StringIO" not in err
+
+
+def test_cost_settings_reach_the_pieces_of_a_split_solve(game):
+    """``settings`` changes the costs of the tracklets and of their pieces alike: the split
+    answer's objective is eq. 5.1 of the cut program built from ``split_costs`` with those
+    settings; the uncut one equals a solve given those costs; giving both is one error."""
+    from qvision.problems.robots.features import CostSettings
+
+    settings = CostSettings(centre_radius=None, loc_scale=2.0)
+    out = identify(game, window=None, split=True, settings=settings)
+    cut = TrackletAssignment.from_costs(split_costs(game, settings)[1], *shipped_weights())
+    assert out.objective == pytest.approx(direct_energy(cut, out.robot), abs=1e-9)
+    default = TrackletAssignment.from_costs(split_costs(game)[1], *shipped_weights())
+    assert not np.allclose(cut.unary_cost(), default.unary_cost())
+    uncut = identify(game, window=None, settings=settings)
+    given = identify(game, window=None, costs=build_costs(game, settings))
+    assert uncut.objective == pytest.approx(given.objective, abs=1e-9)
+    with pytest.raises(ValidationError, match="settings"):
+        identify(game, costs=build_costs(game), settings=settings)

@@ -12,7 +12,7 @@ from qvision.errors import ValidationError
 
 from .defaults import (AUTO_BUDGET, AUTO_OVERLAP, AUTO_WINDOW, AUTO_WINDOW_SHARE, SOLVER_SETUP_SECONDS,
                        SPLIT_UNCUT_SHARE)
-from .features import CostTerms, build_costs, field_trajectories
+from .features import CostSettings, CostTerms, build_costs, field_trajectories
 from .game import Game
 from .model import TrackletAssignment
 
@@ -145,7 +145,8 @@ class IdentifyOutput:
 def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, terms=None,
              penalties: bool = True, window: int | str | None = "auto", overlap: int | None = None,
              budget: float = AUTO_BUDGET, costs: CostTerms | None = None, scorer=None, progress=None,
-             split: bool = False, cut_cost: float | None = None, **params) -> IdentifyOutput:
+             split: bool = False, cut_cost: float | None = None, settings: CostSettings | None = None,
+             **params) -> IdentifyOutput:
     """Assign every tracklet of ``game`` to a robot (thesis 5.2); MPIR where the game has
     ground truth. ``weights``/``offset`` default to the shipped ones; ``terms`` keeps a
     subset of the cost terms (ablation). ``window``: ``"auto"`` (default) solves in windows
@@ -157,7 +158,9 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     linearised form closes this family's windows about twice as fast). ``split=True`` lets the
     assignment cut tracklets at their candidate switch points
     (:func:`~.splitting.split_costs`, each cut priced ``cut_cost``, default
-    :data:`~.defaults.CUT_COST`): ``robot`` then names the pieces of ``pieces``."""
+    :data:`~.defaults.CUT_COST`): ``robot`` then names the pieces of ``pieces``. ``settings``:
+    the cost terms' :class:`~.features.CostSettings` (default: the shipped ones), for the
+    tracklets and their pieces alike; give either it or ``costs``."""
     import qvision
 
     from .metrics import MPIRScorer
@@ -172,9 +175,12 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
         offset = default_offset if offset is None else offset
     params = {**qvision.get_solver(solver).profile("assignment-windows"), **params}
     if split and costs is not None:
-        raise ValidationError("costs", "were given with split=True", "let identify compute the costs of the pieces")
-    trajectories = field_trajectories(game) if split else None  # once, for the tracklets and their pieces
-    costs = costs or build_costs(game, trajectories=trajectories)
+        raise ValidationError("costs", "were given with split=True", "let identify compute the costs of the pieces "
+                              "(pass settings=CostSettings(...) to change how)")
+    if costs is not None and settings is not None:
+        raise ValidationError("settings", "were given with costs", "give one: costs already fix their settings")
+    trajectories = field_trajectories(game, settings) if split else None  # once, for the tracklets and their pieces
+    costs = costs or build_costs(game, settings, trajectories=trajectories)
     problem = TrackletAssignment.from_costs(costs, weights, offset, terms=terms, penalties=penalties)
     if window == "auto" and not qvision.get_solver(solver).time_limit_parameter:
         window = None  # nothing to bound the time or certify the answer with: whole
@@ -189,7 +195,7 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
         # of equal energy, so cutting never ends worse than not cutting (in eq. 5.1)
         from .splitting import split_costs
 
-        pieces, cut_costs = split_costs(game, trajectories=trajectories, whole=costs)
+        pieces, cut_costs = split_costs(game, settings, trajectories=trajectories, whole=costs)
         problem = TrackletAssignment.from_costs(cut_costs, weights, offset, terms=terms, penalties=penalties,
                                                 cut_cost=cut_cost)
         start, scorer = robot[pieces.parent], None
