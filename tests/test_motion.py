@@ -226,6 +226,47 @@ def test_tracking_at_full_motion_weight_returns_the_motion_tracks():
     assert adjusted_rand_score(data.ids, alone) == 1.0
 
 
+def test_missed_share_against_a_loop_over_tracks():
+    """The miss rate the tracks see, track by track: frames of its span without a box over
+    the span, weighted by its boxes, tracks under 5 boxes and untracked boxes left out."""
+    from qvision.problems.mot.motion import missed_share
+    rng = np.random.default_rng(3)
+    labels = rng.integers(-1, 12, 400)
+    frames = rng.permutation(np.arange(400)) // 2  # two boxes a frame, any track
+    rates, weights = [], []
+    for t in range(12):
+        f = np.unique(frames[labels == t])  # a track's boxes, frame by frame
+        n = int((labels == t).sum())
+        if n >= 5:
+            span = f.max() - f.min() + 1
+            rates.append((span - n) / span)
+            weights.append(n)
+    assert missed_share(labels, frames) == pytest.approx(np.dot(rates, weights) / np.sum(weights), abs=1e-12)
+    assert missed_share(np.full(5, -1), np.arange(5)) == 0.0
+    assert missed_share(np.zeros(4, dtype=int), np.arange(4)) == 0.0  # no track of 5 boxes
+
+
+def test_default_motion_weight_follows_the_miss_rate():
+    """By default the motion tracker's weight is 0 on detections that miss nobody and the
+    automatic weight where 40 % of the boxes are missed; an explicit weight is kept."""
+    from qvision.problems.mot import track_detections
+    from qvision.problems.mot.defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
+    from qvision.problems.mot.motion import missed_share
+    off = dict(workers=0, progress=False)
+    clean = _walkers(seed=5, people=3, frames=60, missed=(0, 0))
+    assert missed_share(motion_tracker(clean), clean.frames) == 0.0
+    assert track_detections(clean, **off).motion_weight == 0.0
+    rng = np.random.default_rng(2)
+    sparse = clean.subset(rng.random(len(clean)) >= 0.4)
+    share = missed_share(motion_tracker(sparse), sparse.frames)
+    assert share > AUTO_MOTION_MISSED
+    got = track_detections(sparse, **off)
+    assert got.motion_weight == AUTO_MOTION_WEIGHT
+    explicit = track_detections(sparse, motion_weight=0.0, **off)
+    assert explicit.motion_weight == 0.0
+    assert track_detections(sparse, motion_weight=0.5, **off).motion_weight == 0.5
+
+
 def test_match_margins_against_a_loop():
     """Each box's margin, box by box: its match's IoU over the best other track on it, the
     best other box on its track and the threshold (over 1 − threshold); a new box's

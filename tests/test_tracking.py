@@ -393,15 +393,17 @@ def test_cli_motion_baseline_beats_iou_on_noisy_ground_truth_and_bad_min_score(t
 def test_motion_evidence_keeps_people_apart_where_they_pass_each_other_unseen_in_turns():
     """A pavement crowd under 40 % misses (development crowd 7310): people of one size pass
     friends standing still, and a pair feature three frames long cannot tell them apart;
-    the motion tracker's evidence in the pair scores (weight 0.3) can. Weight 0 (the
-    default), the similarity alone, swaps them (IDF1 70 where 0.3 gets 92)."""
+    the motion tracker's evidence in the pair scores (weight 0.3) can, and the default,
+    whose weight follows the miss rate, uses it here. Weight 0, the similarity alone, swaps
+    them (IDF1 70 where 0.3 gets 92)."""
     from qvision.problems.mot import evaluate, track_detections
     from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
     gt = clean_walkers(7310, frames=180, people=12, speed=0.003, paths=2, groups=0.4)
     detections = degrade(gt, DEVELOPMENT_MATRIX["miss 40%"], seed=73101)
     scores = {weight: evaluate(gt, track_detections(detections, motion_weight=weight, workers=0,
                                                     progress=False).result)
-              for weight in (0.0, 0.3)}
-    blended, alone = scores[0.3], scores[0.0]
-    assert blended["IDF1"] > alone["IDF1"] + 0.1
-    assert blended["IDSW"] < alone["IDSW"]
+              for weight in (0.0, 0.3, None)}
+    alone = scores[0.0]
+    for blended in (scores[0.3], scores[None]):
+        assert blended["IDF1"] > alone["IDF1"] + 0.1
+        assert blended["IDSW"] < alone["IDSW"]

@@ -6,7 +6,8 @@ from qvision.params import Choice
 __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
            "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
            "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "MAX_HORIZON",
-           "DEFAULT_SMOOTH", "MAX_SMOOTH", "DEFAULT_BETA", "DEFAULT_SOLVER", "DEFAULT_MOTION_WEIGHT"]
+           "DEFAULT_SMOOTH", "MAX_SMOOTH", "DEFAULT_BETA", "DEFAULT_SOLVER", "DEFAULT_MOTION_WEIGHT",
+           "AUTO_MOTION_MISSED", "AUTO_MOTION_WEIGHT"]
 
 # Δf_max everywhere in the family (problem, windowed tracking, CLI). On the development
 # matrix (benchmarks/robustness.py) 5 gave the same mean IDF1 margin over the best peer as 3
@@ -57,16 +58,28 @@ DEFAULT_MIN_SCORE = -0.9
 # -6.7 to -2.75, with no cell down.
 DEFAULT_SMOOTH = 4
 
-# Weight of the motion tracker's tracks in every pair score (:func:`.motion.blend_motion`).
-# On the development matrix and crowds 7300-7311 (qvision minus the best peer of each
-# input, mean over inputs) 0 gave matrix mean +3.99 / worst cell -1.9 (doubled boxes) and
-# crowds mean +0.3 / worst -18.0; 0.3 gave +3.94 / -2.0 (jitter 10 %) and +2.3 / -19.2,
-# behind by more than 2 on 3 crowd runs instead of 6 (a pavement of 12 under 40 % misses
-# -18.0 -> +3.6); 0.5 gave +4.04 / -5.1; unscaled by the match margins, 0.3 lost 6.8 under
-# jitter 10 %. Held out, 0.3 lost what it gained: TUD-Stadtmitte base 93.0 -> 86.9 IDF1,
-# miss 40 % 75.4 -> 74.4 (benchmarks/robustness.py), so the default stays 0 (the
-# similarity alone) and the weight is an option for crowds of look-alike people.
-DEFAULT_MOTION_WEIGHT = 0.0
+# Weight of the motion tracker's tracks in every pair score (:func:`.motion.blend_motion`)
+# when it is given. On the development matrix and crowds 7300-7311 (qvision minus the best
+# peer of each input, mean over inputs) 0 gave matrix mean +3.99 / worst cell -1.9
+# (doubled boxes) and crowds mean +0.3 / worst -18.0; 0.3 gave +3.94 / -2.0 (jitter 10 %)
+# and +2.3 / -19.2, behind by more than 2 on 3 crowd runs instead of 6 (a pavement of 12
+# under 40 % misses -18.0 -> +3.6); 0.5 gave +4.04 / -5.1; unscaled by the match margins,
+# 0.3 lost 6.8 under jitter 10 %. Held out, 0.3 everywhere lost what it gained:
+# TUD-Stadtmitte base 93.0 -> 86.9 IDF1, miss 40 % 75.4 -> 74.4 (benchmarks/robustness.py).
+DEFAULT_MOTION_WEIGHT = None  # None: the weight follows the detector's miss rate (below)
+
+# ... so by default the weight follows the miss rate the motion tracks see
+# (:func:`.motion.auto_motion_weight`): 0 up to AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
+# above, unscaled by the match margins. Chosen on the same development inputs (issue 24,
+# sixth round; every input's missed share measured, weights 0, 0.15, 0.3, 0.5 run on all,
+# unscaled 0.3 and 0.5 on those above 0.15): the shares fall in two groups, up to 0.26
+# (misses up to 25 %, bursts, the rest) and from 0.30 (misses 35-40 %, "everything"), and
+# the threshold sits between them. Against weight 0 everywhere: matrix mean +4.82 -> +4.65,
+# worst cell -1.48 either way; crowds mean +0.32 -> +2.32, worst -18.0 -> -8.1, behind by
+# more than 2 on 3 runs instead of 6. Scaled by the margins above the threshold: crowds
+# worst -19.2; unscaled 0.5: crowds mean +2.81, matrix worst cell -1.48, mean +4.50.
+AUTO_MOTION_MISSED = 0.28
+AUTO_MOTION_WEIGHT = 0.3
 
 # Budgets on the size knobs (the CLI's and the generator's): beyond them a window is
 # millions of couplings, not a tracking problem.

@@ -11,7 +11,8 @@ from qvision.boxes import BoxKalman, to_cxcywh, to_xywh, track_boxes
 from .linking import track_spans
 from .motchallenge import MOTData
 
-__all__ = ["BoxKalman", "motion_tracker", "track_velocities", "blend_motion", "to_xywh", "to_cxcywh"]
+__all__ = ["BoxKalman", "motion_tracker", "track_velocities", "blend_motion", "missed_share", "auto_motion_weight",
+           "to_xywh", "to_cxcywh"]
 
 
 def motion_tracker(detections: MOTData, *, iou_threshold: float = 0.3, max_age: int = 10,
@@ -90,3 +91,42 @@ def blend_motion(similarity: np.ndarray, labels: np.ndarray, weight: float, fram
         agreement *= np.minimum(margins[i], margins[j])
     out[:, 2] = (1.0 - weight) * out[:, 2] + weight * agreement
     return out
+
+
+def missed_share(labels, frames, min_boxes: int = 5) -> float:
+    """Share of the frames inside tracks that have no box: the detector's miss rate as the
+    tracks (e.g. :func:`motion_tracker`'s) see it, read from the detections alone.
+
+    Each track of at least ``min_boxes`` boxes counts ``(span − boxes) / span`` (``span``:
+    frames from its first to its last), weighted by its boxes; shorter tracks (false
+    positives, fragments) and untracked boxes (``−1``) are left out, and 0 where no track is
+    that long. Gaps longer than the tracker's ``max_age`` break a track, so long bursts of
+    misses read as fewer misses than they are.
+
+    >>> missed_share([0, 0, 0, 0, 0, 1, -1], [1, 2, 4, 6, 8, 3, 5])  # track 0: 5 boxes over 8 frames
+    0.375
+    """
+    labels = np.asarray(labels, dtype=np.int64)
+    frames = np.asarray(frames, dtype=np.int64)
+    ids, first, last = track_spans(labels, frames)
+    if not len(ids):
+        return 0.0
+    on = labels >= 0
+    boxes = np.bincount(np.searchsorted(ids, labels[on]), minlength=len(ids))
+    span = last - first + 1
+    long = boxes >= min_boxes
+    if not long.any():
+        return 0.0
+    return float(np.average((span[long] - boxes[long]) / span[long], weights=boxes[long]))
+
+
+def auto_motion_weight(labels, frames) -> float:
+    """The motion weight ``qvision track`` uses by default: :data:`~.defaults.AUTO_MOTION_WEIGHT`
+    where the motion tracks (``labels``) miss more than
+    :data:`~.defaults.AUTO_MOTION_MISSED` of their frames (:func:`missed_share`), else 0.
+
+    >>> auto_motion_weight([0, 0, 0, 0, 0], [1, 2, 3, 4, 5]), auto_motion_weight([0] * 5, [1, 3, 5, 7, 9])
+    (0.0, 0.3)
+    """
+    from .defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
+    return AUTO_MOTION_WEIGHT if missed_share(labels, frames) > AUTO_MOTION_MISSED else 0.0

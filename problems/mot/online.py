@@ -26,8 +26,12 @@ __all__ = ["OnlineTracker", "track_online", "DEFAULT_LATENCY"]
 
 DEFAULT_LATENCY = 30  # frames: 1.2 s at 25 fps
 # Frames of given-out history each solve sees before the frames still open: enough for
-# the similarity's gap and for a fragment's motion at its end (re-identification).
-HISTORY = 30
+# the similarity's gap and for a fragment's motion at its end (re-identification). 60, not
+# 30, since the motion weight follows the miss rate (issue 24, sixth round): on
+# benchmarks/online.py's development inputs, walkers 7101 under misses of 35 % went from
+# 85.4 to 91.8 IDF1 at latency 30 (offline 92.3), the others within 0.6 of 30's, none
+# below the offline tracker's.
+HISTORY = 60
 
 
 def _empty() -> MOTData:

@@ -65,8 +65,10 @@ TRACKING = Options("track_detections", {
                               doc="leave pairs scored below this out of the problem (fewer couplings)"),
                         "--min-score"),
     "motion_weight": Option(Float(DEFAULT_MOTION_WEIGHT, low=0.0, high=1.0,
-                                  doc="weight of the motion tracker's tracks in every pair score "
-                                  "(0: the similarity alone, 1: the motion tracker's answer)"),
+                                  doc="weight of the motion tracker's tracks in every pair score, "
+                                  "scaled by how clearly it matched each box (0: the similarity "
+                                  "alone, 1: the motion tracker's answer; default: 0.3 unscaled "
+                                  "where its tracks miss over 0.28 of their frames, else 0)"),
                             "--motion-weight"),
     "link": Option(Bool(True, doc="join tracks across gaps longer than max_gap by the motion tracker"),
                    "--no-link"),

@@ -22,7 +22,7 @@ from .reconnect import DECIDED_GAP, reconnect_fragments
 from .defaults import DETECTIONS
 from .crossings import repair_crossings
 from .hops import split_identity_hops
-from .motion import blend_motion, motion_tracker, track_velocities
+from .motion import auto_motion_weight, blend_motion, motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
 from .options import TRACKING
@@ -78,6 +78,7 @@ class TrackOutput:
     windows: list[WindowRecord] = field(default_factory=list)
     similarity: str | None = None  # the similarity model used (None for a baseline)
     labels: np.ndarray | None = None  # track of every input detection (0..), -1: false positive
+    motion_weight: float = 0.0  # the motion tracker's weight in the pair scores, as used
 
     @property
     def seconds_per_frame(self) -> float:
@@ -90,7 +91,7 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
                      model: SimilarityModel | NMPSimilarity | str | Path | None = _DEFAULT["model"],
                      baseline: str | None = _DEFAULT["baseline"], max_age: int = _DEFAULT["max_age"],
                      min_score: float = _DEFAULT["min_score"],
-                     motion_weight: float = _DEFAULT["motion_weight"], warm_start: bool = _DEFAULT["warm_start"],
+                     motion_weight: float | None = _DEFAULT["motion_weight"], warm_start: bool = _DEFAULT["warm_start"],
                      split: bool = _DEFAULT["split"], components: bool = _DEFAULT["components"],
                      max_part: int | float = _DEFAULT["max_part"], encoding: str = _DEFAULT["encoding"],
                      link: bool = _DEFAULT["link"], reconnect: bool = _DEFAULT["reconnect"],
@@ -107,7 +108,9 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     start, annealers start their reads there, and a window that ends without a proven
     optimum keeps the better of its answer and the start, see :func:`~.tracking.track`),
     move every pair score towards their answer by ``motion_weight``, each pair as far as
-    the tracker matched both boxes clearly (:func:`~.motion.blend_motion`),
+    the tracker matched both boxes clearly (:func:`~.motion.blend_motion`; ``None``, the
+    default: by :func:`~.motion.auto_motion_weight`, 0.3 in full where the detector misses
+    so often that the motion tracks lack more than 28 % of their frames, else 0),
     and join tracks across gaps longer than ``max_gap`` (``link``,
     :func:`~.linking.link_tracks`); ``hops`` cuts tracks where their velocity jumps (one
     track running on from one person to another, :func:`~.hops.split_identity_hops`);
@@ -139,10 +142,13 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     else:
         name = similarity_name(model)
         model = similarity_model(model)
+        margins = None
         if motion_weight:  # the match margins only where the blend reads them
             motion, margins = motion_tracker(detections, max_age=max_age, margins=True)
         else:
             motion = motion_tracker(detections, max_age=max_age)
+        if motion_weight is None:  # the default follows the miss rate, unscaled by margins
+            motion_weight = auto_motion_weight(motion, detections.frames)
         similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
         if motion_weight:
             similarity = blend_motion(similarity, motion, motion_weight, detections.frames, margins)
@@ -176,7 +182,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     if fill:
         result = fill_gaps(result)
     lo, hi = detections.frame_range
-    return TrackOutput(result, seconds, hi - lo + 1, windows, name, labels)
+    return TrackOutput(result, seconds, hi - lo + 1, windows, name, labels,
+                       float(motion_weight or 0.0) if baseline is None else 0.0)
 
 
 def write_sample(name: str, out: str | Path, *, detections: str = "test", seed: int = 0,

@@ -90,7 +90,8 @@ def _track(args) -> int:
         print(f"tracks written to {args.out}")
     filled = int((output.result.conf == FILLED_CONF).sum())
     if output.similarity:
-        name = f"{name} (similarity {output.similarity})"
+        motion = f", motion weight {output.motion_weight:g}" if output.motion_weight else ""
+        name = f"{name} (similarity {output.similarity}{motion})"
     print(f"{name}: {len(set(output.result.ids.tolist()))} tracks, {len(output.result)} boxes "
           f"({filled} filled in gaps), "
           f"{output.seconds:.2f} s ({output.seconds_per_frame * 1000:.1f} ms per frame)")
