@@ -248,9 +248,12 @@ def test_missed_share_against_a_loop_over_tracks():
 
 def test_default_motion_weight_follows_the_miss_rate():
     """By default the motion tracker's weight is 0 on detections that miss nobody and the
-    automatic weight where 40 % of the boxes are missed; an explicit weight is kept."""
+    automatic weight where 40 % of the boxes are missed (``None`` or ``"auto"``); an
+    explicit weight is kept, and a weight out of [0, 1] or a word other than auto is one
+    ParameterError."""
     from qvision.problems.mot import track_detections
     from qvision.problems.mot.defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
+    from qvision.errors import ParameterError
     from qvision.problems.mot.motion import missed_share
     off = dict(workers=0, progress=False)
     clean = _walkers(seed=5, people=3, frames=60, missed=(0, 0))
@@ -262,9 +265,13 @@ def test_default_motion_weight_follows_the_miss_rate():
     assert share > AUTO_MOTION_MISSED
     got = track_detections(sparse, **off)
     assert got.motion_weight == AUTO_MOTION_WEIGHT
+    assert track_detections(sparse, motion_weight="auto", **off).motion_weight == AUTO_MOTION_WEIGHT
     explicit = track_detections(sparse, motion_weight=0.0, **off)
     assert explicit.motion_weight == 0.0
     assert track_detections(sparse, motion_weight=0.5, **off).motion_weight == 0.5
+    for bad in (-0.1, 1.5, "auto-ish", float("nan")):
+        with pytest.raises(ParameterError, match="motion_weight"):
+            track_detections(sparse, motion_weight=bad, **off)
 
 
 def test_match_margins_against_a_loop():

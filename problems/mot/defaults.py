@@ -66,7 +66,7 @@ DEFAULT_SMOOTH = 4
 # under 40 % misses -18.0 -> +3.6); 0.5 gave +4.04 / -5.1; unscaled by the match margins,
 # 0.3 lost 6.8 under jitter 10 %. Held out, 0.3 everywhere lost what it gained:
 # TUD-Stadtmitte base 93.0 -> 86.9 IDF1, miss 40 % 75.4 -> 74.4 (benchmarks/robustness.py).
-DEFAULT_MOTION_WEIGHT = None  # None: the weight follows the detector's miss rate (below)
+DEFAULT_MOTION_WEIGHT = "auto"  # the weight follows the detector's miss rate (below); None means the same
 
 # ... so by default the weight follows the miss rate the motion tracks see
 # (:func:`.motion.auto_motion_weight`): 0 up to AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT

@@ -16,7 +16,7 @@ import os
 from typing import Any
 
 from qvision.options import Option, Options
-from qvision.params import Bool, Choice, Float, Int, Param, Text, _Reject
+from qvision.params import Bool, Choice, Float, Int, OneOf, Param, Text, _Reject
 
 from .defaults import (BASELINE, DEFAULT_BETA, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP,
                        DEFAULT_MAX_PART, DEFAULT_MIN_SCORE, DEFAULT_MOTION_WEIGHT, DEFAULT_SMOOTH, DEFAULT_SOLVER,
@@ -64,11 +64,11 @@ TRACKING = Options("track_detections", {
     "min_score": Option(Float(DEFAULT_MIN_SCORE, low=-1.0, high=1.0,
                               doc="leave pairs scored below this out of the problem (fewer couplings)"),
                         "--min-score"),
-    "motion_weight": Option(Float(DEFAULT_MOTION_WEIGHT, low=0.0, high=1.0,
-                                  doc="weight of the motion tracker's tracks in every pair score, "
+    "motion_weight": Option(OneOf(DEFAULT_MOTION_WEIGHT, Float(low=0.0, high=1.0), Choice("auto", ("auto",)),
+                                  optional=True, doc="weight of the motion tracker's tracks in every pair score, "
                                   "scaled by how clearly it matched each box (0: the similarity "
-                                  "alone, 1: the motion tracker's answer; default: 0.3 unscaled "
-                                  "where its tracks miss over 0.28 of their frames, else 0)"),
+                                  "alone, 1: the motion tracker's answer; auto, the default: 0.3 "
+                                  "unscaled where its tracks miss over 0.28 of their frames, else 0)"),
                             "--motion-weight"),
     "link": Option(Bool(True, doc="join tracks across gaps longer than max_gap by the motion tracker"),
                    "--no-link"),

@@ -91,7 +91,7 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
                      model: SimilarityModel | NMPSimilarity | str | Path | None = _DEFAULT["model"],
                      baseline: str | None = _DEFAULT["baseline"], max_age: int = _DEFAULT["max_age"],
                      min_score: float = _DEFAULT["min_score"],
-                     motion_weight: float | None = _DEFAULT["motion_weight"], warm_start: bool = _DEFAULT["warm_start"],
+                     motion_weight: float | str | None = _DEFAULT["motion_weight"], warm_start: bool = _DEFAULT["warm_start"],
                      split: bool = _DEFAULT["split"], components: bool = _DEFAULT["components"],
                      max_part: int | float = _DEFAULT["max_part"], encoding: str = _DEFAULT["encoding"],
                      link: bool = _DEFAULT["link"], reconnect: bool = _DEFAULT["reconnect"],
@@ -108,8 +108,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     start, annealers start their reads there, and a window that ends without a proven
     optimum keeps the better of its answer and the start, see :func:`~.tracking.track`),
     move every pair score towards their answer by ``motion_weight``, each pair as far as
-    the tracker matched both boxes clearly (:func:`~.motion.blend_motion`; ``None``, the
-    default: by :func:`~.motion.auto_motion_weight`, 0.3 in full where the detector misses
+    the tracker matched both boxes clearly (:func:`~.motion.blend_motion`; ``None`` or
+    ``"auto"``, the default: by :func:`~.motion.auto_motion_weight`, 0.3 in full where the detector misses
     so often that the motion tracks lack more than 28 % of their frames, else 0),
     and join tracks across gaps longer than ``max_gap`` (``link``,
     :func:`~.linking.link_tracks`); ``hops`` cuts tracks where their velocity jumps (one
@@ -143,6 +143,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
         name = similarity_name(model)
         model = similarity_model(model)
         margins = None
+        if motion_weight == "auto":
+            motion_weight = None
         if motion_weight:  # the match margins only where the blend reads them
             motion, margins = motion_tracker(detections, max_age=max_age, margins=True)
         else:
