@@ -8,6 +8,7 @@ import numpy as np
 
 from qvision.boxes import BoxKalman, to_cxcywh, to_xywh, track_boxes
 
+from .defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
 from .linking import track_spans
 from .motchallenge import MOTData
 
@@ -128,5 +129,4 @@ def auto_motion_weight(labels, frames) -> float:
     >>> auto_motion_weight([0, 0, 0, 0, 0], [1, 2, 3, 4, 5]), auto_motion_weight([0] * 5, [1, 3, 5, 7, 9])
     (0.0, 0.3)
     """
-    from .defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
     return AUTO_MOTION_WEIGHT if missed_share(labels, frames) > AUTO_MOTION_MISSED else 0.0

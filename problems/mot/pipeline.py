@@ -143,14 +143,13 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
         name = similarity_name(model)
         model = similarity_model(model)
         margins = None
-        if motion_weight == "auto":
-            motion_weight = None
-        if motion_weight:  # the match margins only where the blend reads them
+        if motion_weight in (None, "auto"):  # the default follows the miss rate, unscaled by margins
+            motion = motion_tracker(detections, max_age=max_age)
+            motion_weight = auto_motion_weight(motion, detections.frames)
+        elif motion_weight:  # the match margins only where the blend reads them
             motion, margins = motion_tracker(detections, max_age=max_age, margins=True)
         else:
             motion = motion_tracker(detections, max_age=max_age)
-        if motion_weight is None:  # the default follows the miss rate, unscaled by margins
-            motion_weight = auto_motion_weight(motion, detections.frames)
         similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
         if motion_weight:
             similarity = blend_motion(similarity, motion, motion_weight, detections.frames, margins)
