@@ -43,8 +43,12 @@ BASELINE = Choice(None, ("motion", "hungarian"), doc="a classical tracker instea
 DETECTIONS = Choice("test", ("test", "gt-noise"), doc="where the sample's detections come from")
 DEFAULT_MAX_AGE = 10  # the classical trackers' own default, independent of --max-gap
 # Frames a person may go unseen and still be re-identified by motion (:mod:`.reconnect`):
-# an occlusion behind a group lasts up to a few seconds at 25 fps.
-DEFAULT_HORIZON = 50
+# an occlusion behind a group lasts up to a few seconds at 25 fps. On the development
+# inputs, 50 joined more wrong pairs than right ones after gaps of over 40 frames (someone
+# standing near where another stood 45 frames before); 40, with reconnect's tolerance base
+# 0.3, took the development crowds' worst sequence from -8.1 to -2.8 IDF1 against the best
+# peer (mean +2.3 -> +3.4).
+DEFAULT_HORIZON = 40
 # Pairs scored below this are left out of the problem (no coupling): the similarity rules
 # them out (p < 0.05), and a pair only shares a track through its attraction to others.
 # On TUD-Campus windows this cut SCIP's time 2-3x at the same IDF1 on noisy ground truth.

@@ -32,11 +32,16 @@ DECIDED_GAP = 1
 # Detections at each end a fragment's velocity is fitted on.
 END_DETECTIONS = 8
 # Tolerance of the prediction, in box heights: a base for the box noise and the spread of
-# an unknown walk per frame of gap (people turn, stop, speed up). Chosen on the development
-# matrix (tracks before reconnection, 19 cells x 3 sources): (0.35, 0.03) joined 3 wrong
-# pairs for each right one and lost 3.8 mean IDF1; (0.2, 0.0075) gained 2.3 (bursts +11)
-# and lost at worst 2.4 in one cell (a single join on TUD-Campus that motion cannot tell).
-BASE_TOLERANCE = 0.2
+# an unknown walk per frame of gap (people turn, stop, speed up). First chosen on tracks
+# before reconnection (19 cells x 3 sources): (0.35, 0.03) joined 3 wrong pairs for each
+# right one; (0.2, 0.0075) gained 2.3 IDF1. Chosen again with the horizon on the whole
+# pipeline's tracks of the development matrix and crowds 7300-7311 (151 inputs, every
+# join labelled by the truth; base 0.2-0.5 x per frame 0.003-0.01 x horizon 30-50): a
+# wider base joins more right pairs after short gaps (jitter, misses), faster growth
+# more wrong ones after long gaps. Base 0.3 with the horizon at 40 took the matrix's
+# margin over the best peer from +4.65 to +4.92 IDF1 (worst cell -1.48 -> -0.76); its
+# neighbours (0.25-0.35 x 0.005-0.0075) were within 0.3 of it.
+BASE_TOLERANCE = 0.3
 TOLERANCE_PER_FRAME = 0.0075
 # Largest change of box height (log ratio) across a gap.
 MAX_SIZE_CHANGE = 0.3
