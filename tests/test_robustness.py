@@ -201,6 +201,27 @@ def test_a_swap_at_a_crossing_is_undone_by_the_motion_either_side():
     assert (repair_crossings(given, frames, far) == given).all()
 
 
+def test_slow_walkers_crossing_under_box_jitter_get_their_identities_back():
+    """Two slow walkers (3 and 1.5 px a frame, boxes 180 px high with 3 % jitter) cross
+    and the labels swap after it. The motion either side is known well enough only from
+    every box around the crossing: a line through the last 8 repaired 20 of these 40
+    seeded cases, every box of 24 frames 33."""
+    n, h = 60, 180.0
+    t = np.arange(n)
+    frames = np.repeat(t, 2)
+    truth = np.tile([0, 1], n)
+    given = np.where(frames >= n // 2 + 2, 1 - truth, truth)
+    repaired = 0
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        boxes = np.empty((2 * n, 4))
+        boxes[0::2] = _walker(t, 140, 3.0, y=300, h=h)
+        boxes[1::2] = _walker(t, 140 + 2.25 * n, -1.5, y=300, h=h)
+        boxes += rng.normal(0, 0.03 * h, boxes.shape) * [1, 1, 0.4, 1]
+        repaired += (repair_crossings(given, frames, boxes) == truth).mean() > 0.95
+    assert repaired >= 30
+
+
 def test_people_walking_together_are_left_as_labelled():
     """Two people side by side with the same motion fit either pairing: no exchange,
     whichever way the problem labelled them."""

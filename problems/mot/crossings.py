@@ -30,8 +30,13 @@ CROSSING_IOU = 0.3
 # was +3.27 at 1.0, +3.26 at 1.25, +3.14 at 1.5, +2.81 at 2, +2.55 at 3 and without the
 # repair: 1.0-1.5 are alike there, and 1.5 leaves side-by-side walkers more room.
 SWAP_MARGIN = 1.5
-# Frames on either side of a crossing whose detections give its motion.
-CONTEXT = 2 * END_DETECTIONS
+# Frames on either side of a crossing whose detections, all of them, give its motion: a
+# line through a fragment's last 8 boxes is what re-identification can have, but a crossing
+# has both tracks on either side, and box jitter on 8 boxes of a slow walker gives a
+# velocity error as large as the walk. On the development matrix (after re-identification)
+# the margin over the best peer was +4.92 IDF1 with the last 8 of 16 frames, +5.24 with
+# every box of 16, +5.32 of 24 and of 32 (worst cell -0.76 in all; crowds +3.4, +3.4, +3.5).
+CONTEXT = 3 * END_DETECTIONS
 
 
 def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
@@ -60,8 +65,8 @@ def _fit(state, frames, rows, backward: bool):
     if not len(rows):
         return None
     if backward:
-        return end_motion(state, -frames, rows[::-1])
-    return end_motion(state, frames, rows)
+        return end_motion(state, -frames, rows[::-1], last=len(rows))
+    return end_motion(state, frames, rows, last=len(rows))
 
 
 def _mismatch(before, after, gap: int) -> float:

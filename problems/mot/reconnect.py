@@ -53,10 +53,12 @@ EDGE = 0.02
 MIN_SIZE = 3
 
 
-def end_motion(state: np.ndarray, frames: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+def end_motion(state: np.ndarray, frames: np.ndarray, rows: np.ndarray,
+               last: int = END_DETECTIONS) -> tuple[np.ndarray, np.ndarray, bool]:
     """Position ``(cx, cy, h)`` at the end of ``rows`` (in frame order, ending at the end
-    of interest), its velocity per frame by least squares, and whether it is known."""
-    rows = rows[-END_DETECTIONS:]
+    of interest), its velocity per frame by least squares through the ``last`` of them,
+    and whether it is known."""
+    rows = rows[-last:]
     t = frames[rows].astype(float)
     x = state[rows][:, [0, 1, 3]]
     if len(rows) < 2 or t[-1] == t[0]:
