@@ -263,7 +263,7 @@ def test_ctrl_c_during_a_bench_keeps_the_rows_and_the_next_run_resumes(tmp_path)
     spec = tmp_path / "spec.toml"
     spec.write_text('[[problems]]\nkind = "balanced-kmeans"\nseeds = [0, 1, 2, 3, 4, 5]\n'
                     'grid = { points = [30], clusters = [3] }\n'
-                    '[[solvers]]\nname = "neal"\nparams = { num_reads = 2000, seed = 0 }\n')
+                    '[[solvers]]\nname = "neal"\nparams = { num_reads = 500, seed = 0 }\n')
     rows = tmp_path / "spec.jsonl"
     process = run_cli("bench", str(spec), "--workers", "2", "--no-plots", cwd=tmp_path)
     deadline = time.time() + 120
