@@ -5,7 +5,8 @@ assignment (which links detections at most ``Δf_max`` frames apart) cannot see 
 walks left and the other right. The swap it then makes is plain once the crossing is
 over: each track's motion before the crossing leads to the *other* track after it. Here
 every stretch where two tracks' boxes overlap is such a crossing; a constant-velocity line
-fitted to each track's detections just before and just after it (:mod:`.reconnect`'s fit)
+fitted to each track's detections in the frames just before and just after it
+(:mod:`.reconnect`'s fit, through every box there)
 says which continuation each track's motion leads to, in both directions, and the two
 tracks exchange their continuations where the exchanged pairing fits clearly better and
 within the tolerance re-identification uses. Detections inside the crossing go to the
@@ -60,12 +61,13 @@ def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
 
 
 def _fit(state, frames, rows, backward: bool):
-    """Position, velocity and whether known at the crossing side of ``rows`` (after the
-    crossing: the line through the first detections, velocity per backward frame)."""
+    """Position, velocity and whether known at the crossing side of ``rows``, by the line
+    through all of them (the :data:`CONTEXT` frames on that side; after the crossing the
+    velocity is per backward frame)."""
     if not len(rows):
         return None
     if backward:
-        return end_motion(state, -frames, rows[::-1], last=len(rows))
+        frames, rows = -frames, rows[::-1]
     return end_motion(state, frames, rows, last=len(rows))
 
 
