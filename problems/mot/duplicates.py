@@ -3,6 +3,8 @@ short track that sits on the first one's boxes frame after frame. Such a track i
 positive (MOTChallenge counts one box per person), and left in, it takes the person's id
 whenever the two swap. A real crossing overlaps two people for a few frames, not for most
 of a track's life, so the share of a track's frames spent on another track tells them apart.
+Friends walking side by side overlap for most of their lives too, but one keeps to one side
+of the other, frame after frame, where a double box scatters about the person's own box.
 """
 
 from __future__ import annotations
@@ -11,7 +13,8 @@ import numpy as np
 
 from .features import overlapping_track_pairs
 
-__all__ = ["drop_shadow_tracks", "trim_shadow_ends", "SHADOW_IOU", "SHADOW_SHARE", "SHADOW_END"]
+__all__ = ["drop_shadow_tracks", "trim_shadow_ends", "SHADOW_IOU", "SHADOW_SHARE", "SHADOW_END",
+           "BESIDE_OFFSET", "BESIDE_FRAMES"]
 
 # A box overlapping another track's box of its frame by more than this sits on it.
 SHADOW_IOU = 0.3
@@ -20,6 +23,17 @@ SHADOW_IOU = 0.3
 # gained 2.3 IDF1 in the duplicates cell and lost at most 0.9 elsewhere (people walking side
 # by side on TUD-Campus); 0.6 gained 4.0 there but lost 1.7 elsewhere.
 SHADOW_SHARE = 0.8
+# A track that sits on another but keeps to one side of it, its centre more than this many
+# box widths off the other's on average (and by more than three standard errors) over at
+# least BESIDE_FRAMES frames, is a person walking beside the other, not a double box. On
+# fresh development crowds (seeds 7800-7811's 24 sequences, base and 40 % misses) the
+# share rule alone dropped 10 friends of 38-125 boxes (worst sequence -16.7 IDF1 behind the
+# best peer); this keeps them (worst -7.1, mean margin +2.65 -> +3.35) and leaves the
+# development matrix as it was (+5.32, worst cell -0.76; every double track it drops there
+# is 5 boxes or shorter). Offsets 0.1-0.2 and 8-15 frames were within 0.15 of this on the
+# fresh crowds; 0.2 loses 0.1 there, under 15 frames loses 0.16 in the duplicates cell.
+BESIDE_OFFSET = 0.15
+BESIDE_FRAMES = 15
 # Longest run of boxes at a track's start or end that sits on a longer track's own first
 # or last boxes and is cut off as a double box (:func:`trim_shadow_ends`). On the
 # development matrix (after smoothing) 5 gave the duplicates cell 87.6 -> 89.1 IDF1 and
@@ -33,7 +47,9 @@ SHADOW_END = 5
 
 def drop_shadow_tracks(labels, frames, boxes, *, min_iou: float = SHADOW_IOU,
                        share: float = SHADOW_SHARE) -> np.ndarray:
-    """``labels`` with every track that shadows a longer one set to ``-1``.
+    """``labels`` with every track that shadows a longer one set to ``-1``: it sits on the
+    longer one's boxes (IoU > ``min_iou``) in more than ``share`` of its frames, and not
+    steadily to one side of them (:data:`BESIDE_OFFSET`).
 
     >>> frames = np.repeat(np.arange(10), 2)
     >>> boxes = np.tile([[0.0, 0, 20, 50], [4, 2, 20, 50]], (10, 1))   # a box and its double
@@ -50,14 +66,29 @@ def drop_shadow_tracks(labels, frames, boxes, *, min_iou: float = SHADOW_IOU,
         return labels
     ids, length = np.unique(labels[labels >= 0], return_counts=True)
     ta, tb = np.searchsorted(ids, labels[a]), np.searchsorted(ids, labels[b])
-    shorter = np.where(length[ta] < length[tb], ta, tb)
-    longer = np.where(length[ta] < length[tb], tb, ta)
-    tie = length[ta] == length[tb]
-    shorter, longer = shorter[~tie], longer[~tie]  # equal lengths: neither is the copy
-    pairs, frames_on = np.unique(np.column_stack([shorter, longer]), axis=0, return_counts=True)
-    copies = pairs[frames_on > share * length[pairs[:, 0]], 0]
-    labels[np.isin(labels, ids[copies])] = -1
+    a_shorter = length[ta] < length[tb]
+    keep = length[ta] != length[tb]  # equal lengths: neither is the copy
+    shorter, longer = np.where(a_shorter, ta, tb)[keep], np.where(a_shorter, tb, ta)[keep]
+    on_shorter, on_longer = np.where(a_shorter, a, b)[keep], np.where(a_shorter, b, a)[keep]
+    pairs, pair, frames_on = np.unique(np.column_stack([shorter, longer]), axis=0,
+                                       return_inverse=True, return_counts=True)
+    copies = frames_on > share * length[pairs[:, 0]]
+    copies &= ~_beside(pair.ravel(), len(pairs), boxes[on_shorter], boxes[on_longer])
+    labels[np.isin(labels, ids[pairs[copies, 0]])] = -1
     return labels
+
+
+def _beside(pair: np.ndarray, count: int, shorter: np.ndarray, longer: np.ndarray) -> np.ndarray:
+    """Whether each of ``count`` track pairs keeps to one side: the mean horizontal offset of
+    its overlapping boxes (rows of ``shorter`` and ``longer``, pair index ``pair``), in the
+    longer one's box widths, is over :data:`BESIDE_OFFSET` and three standard errors, over
+    at least :data:`BESIDE_FRAMES` frames."""
+    offset = (shorter[:, 0] + shorter[:, 2] / 2 - longer[:, 0] - longer[:, 2] / 2) / longer[:, 2]
+    frames = np.bincount(pair, minlength=count).astype(float)
+    mean = np.bincount(pair, offset, count) / np.maximum(frames, 1)
+    spread = np.sqrt(np.maximum(np.bincount(pair, offset ** 2, count) / np.maximum(frames, 1) - mean ** 2, 0))
+    steady = np.abs(mean) * np.sqrt(frames) > 3 * spread
+    return (frames >= BESIDE_FRAMES) & (np.abs(mean) > BESIDE_OFFSET) & steady
 
 
 def _leading_runs(flag: np.ndarray, track: np.ndarray) -> np.ndarray:
