@@ -13,7 +13,7 @@ from qvision.problems.mot import MOTData, evaluate, track_detections
 from qvision.boxes import min_cost_assignment
 from qvision.problems.mot.conditions import (DEVELOPMENT_MATRIX, DetectorConditions, clean_walkers,
                                              degrade, random_conditions)
-from qvision.problems.mot.duplicates import drop_shadow_tracks
+from qvision.problems.mot.duplicates import SHADOW_IOU, SHADOW_SHARE, drop_shadow_tracks
 from qvision.problems.mot.features import box_iou
 from qvision.problems.mot.online import OnlineTracker, track_online
 from qvision.problems.mot.crossings import crossing_episodes, repair_crossings
@@ -222,6 +222,28 @@ def test_slow_walkers_crossing_under_box_jitter_get_their_identities_back():
     assert repaired >= 30
 
 
+def test_a_walker_overtaking_another_gets_their_identities_back():
+    """One walker (2.3 px a frame) overtakes another going the same way (1.2 px a frame,
+    boxes 150 px high with 4 % jitter); their boxes overlap for about 60 frames and the
+    labels swap in the middle. After so long both positions fit either pairing nearly
+    alike; the walkers' paces do not. Positions alone repaired 28 of these 40 seeded
+    cases, positions and paces 36."""
+    n, h = 140, 150.0
+    t = np.arange(n)
+    frames = np.repeat(t, 2)
+    truth = np.tile([0, 1], n)
+    given = np.where(frames >= 70, 1 - truth, truth)
+    repaired = 0
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        boxes = np.empty((2 * n, 4))
+        boxes[0::2] = _walker(t, 400 + 70 * 1.1, -2.3, y=250, h=h)   # level with the other at frame 70
+        boxes[1::2] = _walker(t, 400, -1.2, y=258, h=h)
+        boxes += rng.normal(0, 0.04 * h, boxes.shape) * [1, 1, 0.4, 1]
+        repaired += (repair_crossings(given, frames, boxes) == truth).mean() > 0.95
+    assert repaired >= 33
+
+
 def test_people_walking_together_are_left_as_labelled():
     """Two people side by side with the same motion fit either pairing: no exchange,
     whichever way the problem labelled them."""
@@ -245,6 +267,26 @@ def test_a_double_track_is_dropped_and_a_crossing_kept():
     boxes[1::2] = double
     labels[1::2][:5] = -1  # the double starts later (a shorter track)
     assert set(drop_shadow_tracks(labels, frames, boxes).tolist()) == {0, -1}
+
+
+def test_a_friend_walking_beside_is_kept_and_a_scattered_double_dropped():
+    """Two tracks overlapping (IoU about 0.45) in every frame they share, the shorter one
+    with misses: a person keeping 0.4 box widths to one side is a friend and stays; boxes
+    scattered about the person (as a detector's double box) make a double, dropped."""
+    rng = np.random.default_rng(5)
+    t = np.arange(80)
+    person = _walker(t, 100, 2)
+    width = person[0, 2]
+    seen = rng.random(80) > 0.1                # the shorter track misses a tenth of its boxes
+    frames = np.r_[t, t[seen]]
+    labels = np.r_[np.zeros(80, int), np.ones(seen.sum(), int)]
+    friend = person[seen] + [0.4 * width, 0, 0, 0]
+    double = person[seen] + np.column_stack([rng.uniform(-0.25, 0.25, seen.sum()) * width,
+                                             np.zeros((seen.sum(), 3))])
+    for other, kept in ((friend, {0, 1}), (double, {0, -1})):
+        boxes = np.vstack([person, other])
+        assert (box_iou(boxes[80:], person[seen]) > SHADOW_IOU).mean() > SHADOW_SHARE
+        assert set(drop_shadow_tracks(labels, frames, boxes).tolist()) == kept
 
 
 def test_assignment_matches_scipy():

@@ -37,6 +37,10 @@ SWAP_MARGIN = 1.5
 # velocity error as large as the walk. On the development matrix (after re-identification)
 # the margin over the best peer was +4.92 IDF1 with the last 8 of 16 frames, +5.24 with
 # every box of 16, +5.32 of 24 and of 32 (worst cell -0.76 in all; crowds +3.4, +3.4, +3.5).
+# Counting how far the two velocities part over the crossing as a third error (issue 24,
+# eighth round) took the matrix to +5.37 and fresh development crowds 7800-7811 from +3.35
+# to +3.49 (worst -7.1 -> -6.6), crowds 7300-7311 unchanged; half its weight changed nothing,
+# adding it to the position error instead of taking the larger lost 0.07 on the matrix.
 CONTEXT = 3 * END_DETECTIONS
 
 
@@ -73,9 +77,13 @@ def _fit(state, frames, rows, backward: bool):
 
 def _mismatch(before, after, gap: int) -> float:
     """Prediction error in box heights between the end of one piece and the start of
-    another ``gap`` frames later: the larger of the forward and the backward error."""
+    another ``gap`` frames later: the largest of the forward error, the backward error and
+    how far the two velocities part over the gap. One person overtaking another overlaps
+    them for dozens of frames, where both are near either prediction but only one pairing
+    keeps each walker's pace."""
     (p, v, _), (q, w, _) = before, after
-    return max(two_way_errors(p, v, q, w, gap)) / max((p[2] + q[2]) / 2, 1e-6)
+    parting = np.linalg.norm(v[:2] + w[:2]) * gap  # w is per backward frame: forward it is -w
+    return max(*two_way_errors(p, v, q, w, gap), parting) / max((p[2] + q[2]) / 2, 1e-6)
 
 
 def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,
