@@ -10,8 +10,10 @@ development matrix's ``base`` and ``miss 40%`` detectors. Seeds 7300-7311 were m
 the defaults, to look for sequences where the tracker falls behind the peers (people who
 leave and arrive in mid-frame beside others, friends walking side by side); since issue
 24's fifth round they are development data (the motion weight was chosen on them and the
-matrix). Seeds 7400-7411, the same three kinds, are held out: made after that choice, used
-for nothing else. The tables give every sequence against the best peer on that sequence,
+matrix). Seeds 7800-7811 were made for issue 24's eighth round and are development data
+too (the rule that keeps friends walking side by side and the crossings' pace term were
+chosen on them). Seeds 7400-7411, the same three kinds, are held out: made after the
+fifth round's choice, used for nothing else. The tables give every sequence against the best peer on that sequence,
 and the mean and worst.
 """
 
@@ -29,7 +31,11 @@ from robustness import BLENDED, against_best_peer, by_source, run_all
 from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
 
 RESULTS = Path(__file__).with_name("results") / "crowds.jsonl"
-SPLITS = {"crowds": range(7300, 7312), "crowds held out": range(7400, 7412)}
+SPLITS = {"crowds": range(7300, 7312), "crowds 7800": range(7800, 7812),
+          "crowds held out": range(7400, 7412)}
+TITLES = {"crowds": "development (the motion weight 0.3 chosen on them)",
+          "crowds 7800": "development (issue 24, eighth round: the side-by-side and pace rules chosen on them)",
+          "crowds held out": "held out"}
 CELLS = ("base", "miss 40%")
 OURS = "qvision (default)"
 
@@ -80,8 +86,7 @@ def main(argv=None) -> int:
     lines = [f"Machine: {machine()}."]
     for split, seeds in SPLITS.items():
         body, deltas, blended_deltas = per_sequence(rows, split)
-        title = "development (the motion weight 0.3 chosen on them)" if split == "crowds" else "held out"
-        lines += ["", f"**Seeds {seeds.start}-{seeds.stop - 1}, {title}**", "", *body]
+        lines += ["", f"**Seeds {seeds.start}-{seeds.stop - 1}, {TITLES[split]}**", "", *body]
         if deltas:
             lines += ["", f"qvision − best peer, IDF1 over {len(deltas)} sequence runs: mean {np.mean(deltas):+.1f}, "
                       f"worst {min(deltas):+.1f}, behind by more than 2 on {sum(d < -2 for d in deltas)}."]
