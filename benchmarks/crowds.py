@@ -10,11 +10,11 @@ development matrix's ``base`` and ``miss 40%`` detectors. Seeds 7300-7311 were m
 the defaults, to look for sequences where the tracker falls behind the peers (people who
 leave and arrive in mid-frame beside others, friends walking side by side); since issue
 24's fifth round they are development data (the motion weight was chosen on them and the
-matrix). Seeds 7800-7811 were made for issue 24's eighth round and are development data
-too (the rule that keeps friends walking side by side and the crossings' pace term were
-chosen on them). Seeds 7400-7411, the same three kinds, are held out: made after the
-fifth round's choice, used for nothing else. The tables give every sequence against the best peer on that sequence,
-and the mean and worst.
+matrix). Seeds 7800-7811, the first half of the crowds 7800-7823 made for issue 24's eighth
+round, are development data too (the rule that keeps friends walking side by side and
+the crossings' pace term were chosen on them). Seeds 7400-7411, the same three kinds, are
+held out: made after the fifth round's choice, used for nothing else. The tables give
+every sequence against the best peer on that sequence, and the mean and worst.
 """
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ SWAP_MARGIN = 1.5
 # the margin over the best peer was +4.92 IDF1 with the last 8 of 16 frames, +5.24 with
 # every box of 16, +5.32 of 24 and of 32 (worst cell -0.76 in all; crowds +3.4, +3.4, +3.5).
 # Counting how far the two velocities part over the crossing as a third error (issue 24,
-# eighth round) took the matrix to +5.37 and fresh development crowds 7800-7811 from +3.35
+# eighth round) took the matrix to +5.37 and fresh development crowds 7800-7823 from +3.35
 # to +3.49 (worst -7.1 -> -6.6), crowds 7300-7311 unchanged; half its weight changed nothing,
 # adding it to the position error instead of taking the larger lost 0.07 on the matrix.
 CONTEXT = 3 * END_DETECTIONS

@@ -26,9 +26,9 @@ SHADOW_SHARE = 0.8
 # A track that sits on another but keeps to one side of it, its centre more than this many
 # box widths off the other's on average (and by more than three standard errors) over at
 # least BESIDE_FRAMES frames, is a person walking beside the other, not a double box. On
-# fresh development crowds (seeds 7800-7811's 24 sequences, base and 40 % misses) the
-# share rule alone dropped 10 friends of 38-125 boxes (worst sequence -16.7 IDF1 behind the
-# best peer); this keeps them (worst -7.1, mean margin +2.65 -> +3.35) and leaves the
+# fresh development crowds (seeds 7800-7823, base and 40 % misses: 48 runs, against the
+# best of five peers) the share rule alone dropped 10 friends of 38-125 boxes (worst
+# sequence -16.7 IDF1 behind the best peer); this keeps them (worst -7.1, mean margin +2.65 -> +3.35) and leaves the
 # development matrix as it was (+5.32, worst cell -0.76; every double track it drops there
 # is 5 boxes or shorter). Offsets 0.1-0.2 and 8-15 frames were within 0.15 of this on the
 # fresh crowds; 0.2 loses 0.1 there, under 15 frames loses 0.16 in the duplicates cell.
