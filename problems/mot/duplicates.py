@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from qvision.boxes import to_cxcywh
+
 from .features import overlapping_track_pairs
 
 __all__ = ["drop_shadow_tracks", "trim_shadow_ends", "SHADOW_IOU", "SHADOW_SHARE", "SHADOW_END",
@@ -28,8 +30,8 @@ SHADOW_SHARE = 0.8
 # least BESIDE_FRAMES frames, is a person walking beside the other, not a double box. On
 # fresh development crowds (seeds 7800-7823, base and 40 % misses: 48 runs, against the
 # best of five peers) the share rule alone dropped 10 friends of 38-125 boxes (worst
-# sequence -16.7 IDF1 behind the best peer); this keeps them (worst -7.1, mean margin +2.65 -> +3.35) and leaves the
-# development matrix as it was (+5.32, worst cell -0.76; every double track it drops there
+# sequence -16.7 IDF1 behind the best peer); this keeps them (worst -7.1, mean margin
+# +2.65 -> +3.35) and leaves the development matrix as it was (+5.32, worst cell -0.76; every double track it drops there
 # is 5 boxes or shorter). Offsets 0.1-0.2 and 8-15 frames were within 0.15 of this on the
 # fresh crowds; 0.2 loses 0.1 there, under 15 frames loses 0.16 in the duplicates cell.
 BESIDE_OFFSET = 0.15
@@ -83,10 +85,11 @@ def _beside(pair: np.ndarray, count: int, shorter: np.ndarray, longer: np.ndarra
     its overlapping boxes (rows of ``shorter`` and ``longer``, pair index ``pair``), in the
     longer one's box widths, is over :data:`BESIDE_OFFSET` and three standard errors, over
     at least :data:`BESIDE_FRAMES` frames."""
-    offset = (shorter[:, 0] + shorter[:, 2] / 2 - longer[:, 0] - longer[:, 2] / 2) / longer[:, 2]
+    offset = (to_cxcywh(shorter)[:, 0] - to_cxcywh(longer)[:, 0]) / longer[:, 2]
     frames = np.bincount(pair, minlength=count).astype(float)
-    mean = np.bincount(pair, offset, count) / np.maximum(frames, 1)
-    spread = np.sqrt(np.maximum(np.bincount(pair, offset ** 2, count) / np.maximum(frames, 1) - mean ** 2, 0))
+    seen = np.maximum(frames, 1)
+    mean = np.bincount(pair, offset, count) / seen
+    spread = np.sqrt(np.maximum(np.bincount(pair, offset ** 2, count) / seen - mean ** 2, 0))
     steady = np.abs(mean) * np.sqrt(frames) > 3 * spread
     return (frames >= BESIDE_FRAMES) & (np.abs(mean) > BESIDE_OFFSET) & steady
 
