@@ -13,12 +13,14 @@ from qvision.cli import main
 from qvision.errors import ValidationError
 from qvision.problems.robots import (GameSettings, MPIRScorer, TrackletAssignment, build_costs, generate_game,
                                      identify, save_game, tracklet_truth)
-from qvision.problems.robots.splitting import split_costs
+from qvision.problems.robots.splitting import jersey_cuts, split_costs
 from qvision.problems.robots.weights import shipped_weights
 
 
 @pytest.fixture(scope="module")
 def game():
+    """Tracker-made tracklets; the tests of the cut program solve them with
+    ``jersey_cuts=False``, so that its candidate points are the only cuts."""
     return generate_game(41, GameSettings(frames=600, tracker="motion"))
 
 
@@ -124,8 +126,8 @@ def test_cut_optimum_by_enumeration_and_every_exact_solver(problems):
 
 def test_split_solve_never_ends_above_the_uncut_answer_and_cuts_where_it_pays(game, problems):
     whole, cut, split = problems
-    uncut = identify(game, window=None)
-    out = identify(game, window=None, split=True, cut_cost=0.1)
+    uncut = identify(game, window=None, jersey_cuts=False)
+    out = identify(game, window=None, split=True, cut_cost=0.1, jersey_cuts=False)
     assert out.pieces is not None and len(out.robot) == cut.num_tracklets
     assert out.objective == pytest.approx(direct_energy(cut, out.robot), abs=1e-9)
     assert out.objective <= cut.energy_of(uncut.robot[split.parent]) + 1e-9
@@ -133,7 +135,7 @@ def test_split_solve_never_ends_above_the_uncut_answer_and_cuts_where_it_pays(ga
     assert out.mpir > uncut.mpir  # here a swap is cut where the tracker made it
     assert out.mpir == pytest.approx(MPIRScorer(split.game).score_tracklets(out.robot))
     # a prohibitive cut cost keeps every tracklet whole: the uncut answer's MPIR
-    kept = identify(game, window=None, split=True, cut_cost=100.0)
+    kept = identify(game, window=None, split=True, cut_cost=100.0, jersey_cuts=False)
     assert kept.pieces.cuts_used(kept.robot) == 0 and kept.mpir == pytest.approx(uncut.mpir, abs=1e-9)
 
 
@@ -163,11 +165,11 @@ def test_cli_split_writes_every_piece_and_refuses_a_bad_cut_cost(tmp_path, capsy
     folder = tmp_path / "g"
     save_game(game, folder)
     out = tmp_path / "ids.csv"
-    assert main(["robots", "solve", str(folder), "--split", "--whole", "--out", str(out)]) == 0
+    assert main(["robots", "solve", str(folder), "--split", "--whole", "--no-jersey-cuts", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "candidate points" in printed and "pieces assigned" in printed
     rows = out.read_text().splitlines()[1:]
-    kept = identify(game, window=None, split=True)
+    kept = identify(game, window=None, split=True, jersey_cuts=False)
     assert len(rows) == int((kept.robot[kept.pieces.game.tracklets.tracklet] >= 0).sum())
     assert main(["robots", "solve", str(folder), "--cut-cost", "0.2"]) == 2
     err = capsys.readouterr().err.strip()
@@ -206,8 +208,8 @@ def test_split_in_the_default_and_windowed_solves_ends_no_worse_than_uncut(game,
     windowed one both return valid answers of the cut program, never above the uncut
     answer's energy; the default certifies its gap."""
     _, cut, split = problems
-    uncut = identify(game, **mode)
-    out = identify(game, split=True, cut_cost=cut.cut_cost, **mode)
+    uncut = identify(game, jersey_cuts=False, **mode)
+    out = identify(game, split=True, cut_cost=cut.cut_cost, jersey_cuts=False, **mode)
     assert cut.is_valid(out.robot)
     assert out.objective == pytest.approx(direct_energy(cut, out.robot), abs=1e-9)
     assert out.objective <= cut.energy_of(uncut.robot[split.parent]) + 1e-9
@@ -232,13 +234,134 @@ def test_cost_settings_reach_the_pieces_of_a_split_solve(game):
     from qvision.problems.robots.features import CostSettings
 
     settings = CostSettings(centre_radius=None, loc_scale=2.0)
-    out = identify(game, window=None, split=True, settings=settings)
+    out = identify(game, window=None, split=True, settings=settings, jersey_cuts=False)
     cut = TrackletAssignment.from_costs(split_costs(game, settings)[1], *shipped_weights())
     assert out.objective == pytest.approx(direct_energy(cut, out.robot), abs=1e-9)
     default = TrackletAssignment.from_costs(split_costs(game)[1], *shipped_weights())
     assert not np.allclose(cut.unary_cost(), default.unary_cost())
-    uncut = identify(game, window=None, settings=settings)
-    given = identify(game, window=None, costs=build_costs(game, settings))
+    uncut = identify(game, window=None, settings=settings, jersey_cuts=False)
+    given = identify(game, window=None, costs=build_costs(game, settings), jersey_cuts=False)
     assert uncut.objective == pytest.approx(given.objective, abs=1e-9)
     with pytest.raises(ValidationError, match="settings"):
         identify(game, costs=build_costs(game), settings=settings)
+
+
+def _jersey_points_by_loops(game, change, min_piece):
+    """Binary segmentation of each tracklet's first-team probability, every split tried."""
+    t = game.tracklets
+    points = []
+
+    def search(rows):
+        best, at = -1.0, None
+        for i in range(min_piece, len(rows) - min_piece + 1):
+            left, right = t.team_prob[rows[:i], 0].mean(), t.team_prob[rows[i:], 0].mean()
+            score = abs(left - right) * np.sqrt(i * (len(rows) - i) / len(rows))
+            if score > best:
+                best, at, means = score, i, (left, right)
+        if at is None or abs(means[0] - means[1]) < change or (means[0] - 0.5) * (means[1] - 0.5) >= 0:
+            return
+        points.append(int(rows[at]))
+        search(rows[:at])
+        search(rows[at:])
+
+    for k in range(t.num_tracklets):
+        search(np.flatnonzero(t.tracklet == k))
+    return sorted(points)
+
+
+def _drifting_jersey(game, seed):
+    """The game with its jersey probabilities drifting (a random walk per tracklet)."""
+    from dataclasses import replace
+
+    from qvision.problems.robots import Tracklets
+
+    t = game.tracklets
+    rng = np.random.default_rng(seed)
+    steps = rng.normal(0, 0.03, len(t.frame))
+    steps[t.bounds()[:-1]] = 0.0
+    walk = np.cumsum(steps)
+    walk -= walk[t.bounds()[:-1]][t.tracklet]  # every tracklet's walk starts at 0
+    first = np.clip(t.team_prob[:, 0] + walk, 0, 1)
+    return replace(game, tracklets=Tracklets(t.frame, t.tracklet, t.box, np.column_stack([first, 1 - first])))
+
+
+@pytest.mark.parametrize("drift", [None, 5, 6])
+def test_jersey_cuts_are_every_split_tried_by_loops(game, drift):
+    subject = game if drift is None else _drifting_jersey(game, drift)
+    for change, min_piece in ((0.25, 30), (0.1, 10)):
+        found = jersey_cuts(subject, change, min_piece).tolist()
+        assert found == _jersey_points_by_loops(subject, change, min_piece)
+    assert len(jersey_cuts(subject, 0.1, 10)) > 0
+    with pytest.raises(ValidationError, match="change"):
+        jersey_cuts(subject, 0.0)
+    with pytest.raises(ValidationError, match="min_piece"):
+        jersey_cuts(subject, 0.2, 0)
+
+
+def _joined_across_teams(game):
+    """``game`` with one robot's tracklet and a later one of the other team's joined into
+    one (as a tracker joins two robots), and the row where the second begins."""
+    from dataclasses import replace
+
+    from qvision.problems.robots import Tracklets
+
+    t = game.tracklets
+    truth, bounds = tracklet_truth(game), t.bounds()
+    team = np.where(truth >= 0, game.log.teams[np.maximum(truth, 0)], -1)
+    length = np.diff(bounds)
+    first, last = t.frame[bounds[:-1]], t.frame[bounds[1:] - 1]
+    gap = first[None, :] - last[:, None]  # from a's end to b's start
+    joinable = (team[:, None] >= 0) & (team[None, :] >= 0) & (team[:, None] != team[None, :]) & (gap > 0) \
+        & (np.minimum(length[:, None], length[None, :]) >= 60)
+    a, b = np.unravel_index(np.argmin(np.where(joinable, gap, np.iinfo(np.int64).max)), gap.shape)
+    assert joinable[a, b]
+    ids = np.where(t.tracklet == b, a, t.tracklet)
+    order = np.lexsort((t.frame, ids))
+    _, ids = np.unique(ids[order], return_inverse=True)
+    joined = replace(game, tracklets=Tracklets(t.frame[order], ids, t.box[order], t.team_prob[order]))
+    return joined, int(np.flatnonzero(order == bounds[b])[0]), (int(truth[a]), int(truth[b]))
+
+
+def test_a_tracklet_joined_across_teams_is_cut_where_its_jersey_turns():
+    pure = generate_game(44, GameSettings(frames=450))
+    assert len(jersey_cuts(pure)) == 0  # a pure tracklet never turns team
+    joined, row, (before, after) = _joined_across_teams(pure)
+    assert abs(jersey_cuts(joined)[0] - row) <= 3 and len(jersey_cuts(joined)) == 1
+    whole = identify(joined, window=None, jersey_cuts=False)
+    out = identify(joined, window=None)
+    assert out.jersey_cuts == 1 and whole.pieces is None and whole.jersey_cuts == 0
+    pieces = out.pieces.game
+    assert np.array_equal(out.pieces.parent[pieces.tracklets.tracklet], joined.tracklets.tracklet)
+    box_robot = out.robot[pieces.tracklets.tracklet]
+    cut_at = jersey_cuts(joined)[0]
+    assert box_robot[cut_at - 1] == before and box_robot[cut_at] == after  # each side on its own robot
+    assert out.mpir == pytest.approx(MPIRScorer(joined).score(box_robot), abs=1e-12)
+    assert out.mpir > whole.mpir
+    # the objective is eq. 5.1 of the cut game's tracklets
+    problem = TrackletAssignment.from_costs(build_costs(pieces), *shipped_weights())
+    assert out.objective == pytest.approx(direct_energy(problem, out.robot), abs=1e-9)
+    # costs of the whole tracklets do not fit the cut game; those of the cut game do
+    with pytest.raises(ValidationError, match="costs") as error:
+        identify(joined, window=None, costs=build_costs(joined))
+    assert "jersey_cuts=False" in str(error.value)
+    given = identify(joined, window=None, costs=build_costs(pieces))
+    assert given.objective == pytest.approx(out.objective, abs=1e-9) and given.jersey_cuts == 1
+    # and with --split the pieces still name the tracklets as given
+    both = identify(joined, window=None, split=True)
+    assert np.array_equal(both.pieces.parent[both.pieces.game.tracklets.tracklet], joined.tracklets.tracklet)
+    assert both.jersey_cuts == 1 and both.objective <= out.objective + 1e-9
+
+
+def test_cli_cuts_at_jersey_changes_unless_told_not_to(tmp_path, capsys):
+    joined, _, _ = _joined_across_teams(generate_game(44, GameSettings(frames=450)))
+    folder = tmp_path / "g"
+    save_game(joined, folder)
+    out = tmp_path / "ids.csv"
+    assert main(["robots", "solve", str(folder), "--whole", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "cut 1 times where a tracklet's jersey turned" in printed and "pieces assigned" in printed
+    default = identify(joined, window=None)
+    assert len(out.read_text().splitlines()) - 1 == int((default.robot[default.pieces.game.tracklets.tracklet] >= 0).sum())
+    assert main(["robots", "solve", str(folder), "--whole", "--no-jersey-cuts"]) == 0
+    printed = capsys.readouterr().out
+    assert "jersey" not in printed and "tracklets assigned" in printed

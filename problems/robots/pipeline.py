@@ -15,6 +15,7 @@ from .defaults import (AUTO_BUDGET, AUTO_OVERLAP, AUTO_WINDOW, AUTO_WINDOW_SHARE
 from .features import CostSettings, CostTerms, build_costs, field_trajectories
 from .game import Game
 from .model import TrackletAssignment
+from .splitting import SplitGame, cut_at_jersey_changes, split_costs
 
 __all__ = ["solve_windowed", "solve_from", "solve_certified", "identify", "IdentifyOutput", "AUTO_BUDGET"]
 
@@ -135,7 +136,8 @@ class IdentifyOutput:
     windows: list[dict] = field(default_factory=list)
     mpir: float | None = None
     gap: float | None = None
-    pieces: object = None  # the SplitGame whose pieces ``robot`` names, when cut (split=True)
+    pieces: object = None  # the SplitGame whose pieces ``robot`` names, when cut (split or jersey cuts)
+    jersey_cuts: int = 0  # of the cuts, those where a tracklet's jersey turned team
 
     def solved_game(self, game: Game) -> Game:
         """The game whose tracklets ``robot`` names: ``game``, or its pieces when cut."""
@@ -146,7 +148,7 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
              penalties: bool = True, window: int | str | None = "auto", overlap: int | None = None,
              budget: float = AUTO_BUDGET, costs: CostTerms | None = None, scorer=None, progress=None,
              split: bool = False, cut_cost: float | None = None, settings: CostSettings | None = None,
-             **params) -> IdentifyOutput:
+             jersey_cuts: bool = True, **params) -> IdentifyOutput:
     """Assign every tracklet of ``game`` to a robot (thesis 5.2); MPIR where the game has
     ground truth. ``weights``/``offset`` default to the shipped ones; ``terms`` keeps a
     subset of the cost terms (ablation). ``window``: ``"auto"`` (default) solves in windows
@@ -158,7 +160,11 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     linearised form closes this family's windows about twice as fast). ``split=True`` lets the
     assignment cut tracklets at their candidate switch points
     (:func:`~.splitting.split_costs`, each cut priced ``cut_cost``, default
-    :data:`~.defaults.CUT_COST`): ``robot`` then names the pieces of ``pieces``. ``settings``:
+    :data:`~.defaults.CUT_COST`): ``robot`` then names the pieces of ``pieces``. ``jersey_cuts``
+    (default) first cuts every tracklet where its jersey turns to the other team
+    (:func:`~.splitting.jersey_cuts`: two robots for certain), and solves the pieces as
+    tracklets; where it cuts, ``robot`` names the pieces of ``pieces`` too, and ``costs``, if
+    given, must be those of the cut game (:func:`~.splitting.cut_at_jersey_changes`). ``settings``:
     the cost terms' :class:`~.features.CostSettings` (default: the shipped ones), for the
     tracklets and their pieces alike; give either it or ``costs``."""
     import qvision
@@ -179,6 +185,17 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
                               "(pass settings=CostSettings(...) to change how)")
     if costs is not None and settings is not None:
         raise ValidationError("settings", "were given with costs", "give one: costs already fix their settings")
+    original, jersey = game, None
+    if jersey_cuts:
+        jersey = cut_at_jersey_changes(game)
+        if jersey.cuts:
+            game = jersey.game
+            if costs is not None and costs.unary["loc"].shape[1] != game.tracklets.num_tracklets:
+                raise ValidationError("costs", f"are for {costs.unary['loc'].shape[1]} tracklets, but the jersey "
+                                      f"turns team on some: the cut game has {game.tracklets.num_tracklets}",
+                                      "build them for cut_at_jersey_changes(game).game, or pass jersey_cuts=False")
+        else:
+            jersey = None
     trajectories = field_trajectories(game, settings) if split else None  # once, for the tracklets and their pieces
     costs = costs or build_costs(game, settings, trajectories=trajectories)
     problem = TrackletAssignment.from_costs(costs, weights, offset, terms=terms, penalties=penalties)
@@ -193,12 +210,10 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     if split:
         # the cut program from the uncut answer, each piece on its tracklet's robot: an answer
         # of equal energy, so cutting never ends worse than not cutting (in eq. 5.1)
-        from .splitting import split_costs
-
         pieces, cut_costs = split_costs(game, settings, trajectories=trajectories, whole=costs)
         problem = TrackletAssignment.from_costs(cut_costs, weights, offset, terms=terms, penalties=penalties,
                                                 cut_cost=cut_cost)
-        start, scorer = robot[pieces.parent], None
+        start = robot[pieces.parent]
         if window in (None, "auto"):
             left = None if window is None else budget - (time.perf_counter() - began)
             robot, record = solve_from(problem, start, solver, budget=left, **params)
@@ -210,10 +225,14 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     if size is None:
         program = problem.compile()  # for its size only (not timed); the windows compiled their own
         size = program.num_variables, int(program.couplings.nnz)
+    if jersey is not None:  # the pieces name the tracklets of the game as given
+        pieces = jersey if pieces is None else SplitGame(pieces.game, jersey.parent[pieces.parent])
     score = None
-    if game.truth is not None:
-        score = (scorer or MPIRScorer(game if pieces is None else pieces.game)).score_tracklets(robot)
-    return IdentifyOutput(robot, problem.energy_of(robot), seconds, *size, status, windows, score, gap, pieces)
+    if original.truth is not None:  # every piece keeps its boxes' rows: one scorer serves all
+        solved = original if pieces is None else pieces.game
+        score = (scorer or MPIRScorer(original)).score(robot[solved.tracklets.tracklet])
+    return IdentifyOutput(robot, problem.energy_of(robot), seconds, *size, status, windows, score, gap, pieces,
+                          0 if jersey is None else jersey.cuts)
 
 
 def _solve(problem, solver, window, overlap, budget, progress, params):

@@ -93,7 +93,7 @@ def _solve(args) -> int:
     try:
         out = identify(game, solver=args.solver, weights=weights, offset=offset, window=window,
                        overlap=args.overlap, budget=args.budget, progress=progress, split=args.split,
-                       cut_cost=args.cut_cost, **params)
+                       cut_cost=args.cut_cost, jersey_cuts=not args.no_jersey_cuts, **params)
     except LicenceError as error:
         if args.window:
             raise
@@ -114,8 +114,10 @@ def _solve(args) -> int:
         print(f"top view of the first 15 s written to {args.plot}")
     assigned = int((out.robot >= 0).sum())
     certified = "" if out.gap is None else f", certified gap {100 * out.gap:.3f} %"
-    if out.pieces is not None:
-        print(f"cut at {out.pieces.cuts} candidate points: {len(out.robot)} pieces of "
+    if out.jersey_cuts:
+        print(f"cut {out.jersey_cuts} times where a tracklet's jersey turned to the other team")
+    if args.split:
+        print(f"cut at {out.pieces.cuts - out.jersey_cuts} candidate points: {len(out.robot)} pieces of "
               f"{game.tracklets.num_tracklets} tracklets; {out.pieces.cuts_used(out.robot)} cuts used")
     what = "tracklets" if out.pieces is None else "pieces"
     print(f"{args.solver}: {assigned} of {len(out.robot)} {what} assigned, {out.variables} variables, "
@@ -194,6 +196,9 @@ def register_commands(cli):
                           "may have swapped identities there); each cut costs --cut-cost")
     sol.add_argument("--cut-cost", type=number_at_least(0.0), default=None,
                      help=f"price of a cut with --split, in objective units (default {CUT_COST})")
+    sol.add_argument("--no-jersey-cuts", action="store_true",
+                     help="keep a tracklet whole where its jersey turns to the other team (default: cut it there, "
+                          "as it carries two robots)")
     sol.add_argument("--out", default=None, help="write frame,robot,box CSV of the identified boxes")
     sol.add_argument("--plot", default=None, help="save a top view of the first 15 s (.png, .pdf, .svg, .jpg)")
     sol.add_argument("--force", action="store_true", help="replace an existing --out or --plot file")

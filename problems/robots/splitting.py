@@ -16,6 +16,13 @@ answer of the uncut program is an answer of the cut one at the same energy: cutt
 only lower the optimum, and does so where a piece fits another robot by more than the cut
 cost.
 
+A tracklet whose jersey turns from one team's to the other's carries two robots for
+certain (a robot does not change team), so :func:`jersey_cuts` finds those points and
+``identify`` cuts there before the program is built (``jersey_cuts=True``, its default):
+each side is then a tracklet of its own, weighed in full. As pieces of one tracklet they
+weigh by their share of it, and on development games no cut program used such a point at
+any cut cost that did not lose elsewhere.
+
 Tried and not kept (issue 29's notes): the pieces as plain tracklets of one program with a
 reward for consecutive pieces on one robot. On development games it took SCIP 183-623 s
 against 1-3 s whole, and lowered MPIR (0.805 -> 0.787 on pure tracklets, 0.787 -> 0.782 on
@@ -35,7 +42,8 @@ from .game import Game, Tracklets
 from .metrics import MPIRScorer, box_iou_pairs
 from .synthetic import tracklet_truth
 
-__all__ = ["CUT_IOU", "MIN_PIECE", "SplitGame", "candidate_cuts", "split_game", "split_costs", "ceilings"]
+__all__ = ["CUT_IOU", "MIN_PIECE", "JERSEY_CHANGE", "SplitGame", "candidate_cuts", "jersey_cuts", "split_game",
+           "cut_at_jersey_changes", "split_costs", "ceilings"]
 
 # The overlap that makes a candidate cut: on development games 41-45 (1500 frames, both
 # trackers), 0.2 kept most of what 0.1 adds to the ceiling (80.2 against 80.3 on seed 42)
@@ -48,6 +56,14 @@ CUT_IOU = 0.2
 # (+5.3, +8.8) with 8-30 candidates per game where 1 gave 60-180, and lowered no game; 1
 # and 10 lowered a pure game by 1.2-1.3, as did cut cost 0.05.
 MIN_PIECE = 30
+# How far a tracklet's mean jersey probability must move, between its boxes before a point
+# and after it, for jersey_cuts to cut there (the two sides must also favour different
+# teams). On development games 41-45 and 50-69 (1500 frames, tracker-made tracklets) 0.25
+# cut 60 tracklets and raised MPIR by 2.0 on average (+10.5 at most, -0.3 at worst); on
+# their pure tracklets it found no point, nor at 0.15. With the jersey noise made to drift
+# (AR(1), 0.15 standard deviation, 0.97 from frame to frame) the two-team rule kept false
+# points on pure tracklets to 0-2 per game.
+JERSEY_CHANGE = 0.25
 
 
 @dataclass(frozen=True)
@@ -109,6 +125,61 @@ def candidate_cuts(game: Game, iou: float | None = None, min_piece: int | None =
     return np.array(kept, dtype=np.int64)
 
 
+def jersey_cuts(game: Game, change: float | None = None, min_piece: int | None = None) -> np.ndarray:
+    """Box rows where a tracklet's jersey turns to the other team: each tracklet is cut
+    where its mean probability of the first team differs most between the boxes before
+    and after (scaled by the sides' sizes, binary segmentation: each side is searched
+    again), where the two means differ by at least ``change``, fall on either side of
+    one half, and leave at least ``min_piece`` boxes to each side. Defaults:
+    :data:`JERSEY_CHANGE`, :data:`MIN_PIECE`.
+
+    >>> from dataclasses import replace
+    >>> from qvision.problems.robots import GameSettings, Tracklets, generate_game
+    >>> game = generate_game(0, GameSettings(frames=60))
+    >>> t = game.tracklets
+    >>> rows = np.flatnonzero(t.tracklet == 0)  # the first tracklet turns team at its 41st box
+    >>> jersey = t.team_prob.copy()
+    >>> jersey[rows[:40]], jersey[rows[40:]] = [0.9, 0.1], [0.1, 0.9]
+    >>> flipped = replace(game, tracklets=Tracklets(t.frame, t.tracklet, t.box, jersey))
+    >>> jersey_cuts(flipped, min_piece=10).tolist() == [rows[40]], len(jersey_cuts(game, min_piece=10))
+    (True, 0)
+    """
+    change = JERSEY_CHANGE if change is None else change
+    min_piece = MIN_PIECE if min_piece is None else min_piece
+    if not 0 < change <= 1:
+        raise ValidationError("change", f"is {change!r}", "use a difference of probabilities in (0, 1]")
+    if not isinstance(min_piece, (int, np.integer)) or isinstance(min_piece, bool) or min_piece < 1:
+        raise ValidationError("min_piece", f"is {min_piece!r}", "use a whole number of boxes >= 1")
+    t = game.tracklets
+    total = np.r_[0.0, np.cumsum(t.team_prob[:, 0])]  # total[i]: the rows before i
+    bounds = t.bounds()
+    lo, hi = bounds[:-1], bounds[1:]
+    points = []
+    while len(lo):
+        # every segment's split positions at once: lo + m .. hi - m
+        count = np.maximum(hi - lo - 2 * min_piece + 1, 0)
+        segment = np.repeat(np.arange(len(lo)), count)
+        if not len(segment):
+            break
+        at = lo[segment] + min_piece + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        a, b = lo[segment], hi[segment]
+        left = (total[at] - total[a]) / (at - a)
+        right = (total[b] - total[at]) / (b - at)
+        score = np.abs(left - right) * np.sqrt((at - a) * (b - at) / (b - a))
+        order = np.lexsort((-score, segment))  # each segment's best position first
+        first = order[np.r_[True, segment[order][1:] != segment[order][:-1]]]
+        cut = first[(np.abs(left[first] - right[first]) >= change)
+                    & ((left[first] - 0.5) * (right[first] - 0.5) < 0)]
+        points.append(at[cut])
+        lo, hi = np.r_[a[cut], at[cut]], np.r_[at[cut], b[cut]]
+    return np.sort(np.concatenate(points)) if points else np.zeros(0, dtype=np.int64)
+
+
+def cut_at_jersey_changes(game: Game, change: float | None = None) -> SplitGame:
+    """``game`` cut at its :func:`jersey_cuts`: what ``identify`` solves by default."""
+    return split_game(game, jersey_cuts(game, change))
+
+
 def split_game(game: Game, cuts=None) -> SplitGame:
     """``game`` with its tracklets cut before the box rows ``cuts`` (default:
     :func:`candidate_cuts`)."""
@@ -167,9 +238,10 @@ def split_costs(game: Game, settings: CostSettings | None = None, *, cuts=None, 
                             costs.blocked, costs.frames, costs.teams, share=share, links=links)
 
 
-def ceilings(game: Game) -> tuple[float, float]:
-    """MPIR with every tracklet on its true robot, and with every piece of
-    :func:`split_game` on its own (what cutting at the candidate points could reach)."""
-    pieces = split_game(game).game
+def ceilings(game: Game, jersey: bool = True) -> tuple[float, float]:
+    """MPIR with every tracklet on its true robot, and with every piece on its own: the
+    pieces of :func:`split_game` after cutting at the :func:`jersey_cuts` (``jersey``),
+    what ``identify(split=True)`` could reach at best."""
+    pieces = split_game(cut_at_jersey_changes(game).game if jersey else game).game
     return (MPIRScorer(game).score_tracklets(tracklet_truth(game)),
             MPIRScorer(pieces).score_tracklets(tracklet_truth(pieces)))

@@ -18,6 +18,7 @@ from qvision.errors import MissingDependencyError, ValidationError
 from .features import TERMS, CostSettings, build_costs
 from .game import Game
 from .metrics import MPIRScorer
+from .splitting import cut_at_jersey_changes
 
 __all__ = ["tune_weights", "TuningResult", "OPTIMISERS", "normalise"]
 
@@ -57,14 +58,15 @@ def _score(item) -> float:
 
     s = _STATE
     return float(np.mean([identify(game, weights=item[1], offset=item[2], terms=s["terms"], penalties=s["penalties"],
-                                   costs=costs, scorer=scorer, solver=s["solver"], window=s["window"], **s["params"]).mpir
+                                   costs=costs, scorer=scorer, solver=s["solver"], window=s["window"],
+                                   jersey_cuts=s["jersey_cuts"], **s["params"]).mpir
                           for game, costs, scorer in s["games"]]))
 
 
 def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, optimiser: str = "pso",
                  particles: int = 50, iterations: int = 100, solver: str = "scip", window: int | None = None,
                  workers: int | None = None, seed: int = 0, progress: bool = True,
-                 settings: CostSettings | None = None, **params) -> TuningResult:
+                 settings: CostSettings | None = None, jersey_cuts: bool = True, **params) -> TuningResult:
     """Weights and offset maximising mean MPIR over ``games`` (thesis 5.2.8: 50 particles,
     100 iterations, cognitive = social = 2).
 
@@ -86,6 +88,8 @@ def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, opti
         Parallel evaluations (default: all cores; 0 in-process).
     settings : CostSettings, optional
         Scales and forms of the cost terms (default: the shipped ones).
+    jersey_cuts : bool
+        Cut tracklets where their jersey turns team, as ``identify`` does by default.
     """
     try:
         import nevergrad as ng
@@ -106,8 +110,9 @@ def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, opti
     if not games:
         raise ValidationError("games", "are empty", "give training games with ground truth")
     _STATE.clear()
-    _STATE.update(games=[(g, build_costs(g, settings), MPIRScorer(g)) for g in games], terms=terms, penalties=penalties,
-                  solver=solver, window=window, params=params)
+    solved = [cut_at_jersey_changes(g).game if jersey_cuts else g for g in games]  # what identify solves
+    _STATE.update(games=[(g, build_costs(c, settings), MPIRScorer(g)) for g, c in zip(games, solved)], terms=terms,
+                  penalties=penalties, solver=solver, window=window, params=params, jersey_cuts=jersey_cuts)
     parametrization = ng.p.Dict(raw=ng.p.Array(shape=(len(terms),), lower=0.0, upper=1.0),
                                 offset=ng.p.Scalar(lower=OFFSET_RANGE[0], upper=OFFSET_RANGE[1]))
     parametrization.random_state = np.random.RandomState(seed)
