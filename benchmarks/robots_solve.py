@@ -2,7 +2,8 @@
 (500-frame windows, then the whole game from their answer, within 60 s) against SCIP on
 the whole game with the same 60 s, and the default with ``--split`` (the uncut program in
 half the budget, then the cut one from its answer), on 5000-frame games of four kinds, with
-the generator's pure tracklets and with tracklets made by the motion tracker.
+the generator's pure tracklets and with tracklets made by the motion tracker (cut where a
+tracklet's jersey turns team, as the default does).
 
 Run ``python benchmarks/robots_solve.py --write-readme``. Games: held-out seeds 910-913
 (never used for tuning or development), one per kind: ordinary, a team reporting the field
@@ -24,7 +25,7 @@ from tqdm import tqdm
 from _report import machine, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems.robots import GameSettings, TrackletAssignment, build_costs, generate_game, identify
-from qvision.problems.robots.splitting import split_costs
+from qvision.problems.robots.splitting import cut_at_jersey_changes, split_costs
 from qvision.problems.robots.weights import shipped_weights
 
 HERE = Path(__file__).parent
@@ -60,18 +61,19 @@ def run_game(kind: str, seed: int, settings: GameSettings, mode: str, tracker: s
     game = generate_game(seed, settings)
     weights, offset = shipped_weights()
     options = MODES[mode]
+    solved = cut_at_jersey_changes(game).game  # the tracklets identify solves by default
     if options.get("split"):
         out = identify(game, weights=weights, offset=offset, budget=BUDGET, **options)
-        problem = TrackletAssignment.from_costs(split_costs(game)[1], weights, offset)
+        problem = TrackletAssignment.from_costs(split_costs(solved)[1], weights, offset)
     else:
-        costs = build_costs(game)
+        costs = build_costs(solved)
         out = identify(game, weights=weights, offset=offset, costs=costs, budget=BUDGET, **options)
         problem = TrackletAssignment.from_costs(costs, weights, offset)
     direct = eq_5_1(problem, out.robot)
     assert abs(direct - out.objective) <= 1e-7 * max(1.0, abs(direct)), (direct, out.objective)
     return {"kind": kind, "seed": seed, "mode": mode, "tracker": tracker, "seconds": out.seconds,
             "status": out.status, "gap": out.gap, "mpir": out.mpir, "objective": out.objective,
-            "tracklets": len(out.robot), "settings": dataclasses.asdict(settings)}
+            "tracklets": len(out.robot), "jersey_cuts": out.jersey_cuts, "settings": dataclasses.asdict(settings)}
 
 
 def main(argv=None) -> None:
