@@ -203,8 +203,8 @@ def main() -> None:
              if motion else f"Shipped: the {optimiser} weights (the better training MPIR)."), "",
              "Test games' tracklets: purity " + " / ".join(f"{q.purity:.3f}" for q in quality)
              + ", identity switches per minute " + " / ".join(f"{q.switches_per_minute:.1f}" for q in quality)
-             + f"; ceiling (every tracklet on its true robot) {pct(ceiling)}, after cutting at the candidate "
-             f"points {pct(cut_ceiling)}.", "",
+             + f"; ceiling (every tracklet on its true robot) {pct(ceiling)}, after cutting at the jersey "
+             f"changes and the candidate points {pct(cut_ceiling)}.", "",
              "**Table 5.1** (ablation, MPIR % on the test games, each column re-tuned without its term):", "",
              "| Full | " + " | ".join(NAMES[t] for t in ABLATIONS) + " | ceiling |",
              "|---:|" + "---:|" * (len(ABLATIONS) + 1),
@@ -220,7 +220,7 @@ def main() -> None:
              f"the thesis tunes it) | {pct(deepsort[best_deepsort])} | "
              f"{' / '.join(f'{100 * v:.1f}' for v in deepsort[best_deepsort])} |",
              f"| ceiling: every tracklet on its true robot | {pct(ceiling)} | {' / '.join(f'{100 * v:.1f}' for v in ceiling)} |",
-             f"| ceiling after cutting at the candidate points | {pct(cut_ceiling)} | "
+             f"| ceiling after cutting at the jersey changes and the candidate points | {pct(cut_ceiling)} | "
              f"{' / '.join(f'{100 * v:.1f}' for v in cut_ceiling)} |",
              "",
              f"Training MPIR: PSO {100 * full['train_mpir']:.2f} ({full['seconds']:.0f} s), DE {100 * de['train_mpir']:.2f} "
