@@ -292,6 +292,14 @@ def test_jersey_cuts_are_every_split_tried_by_loops(game, drift):
         found = jersey_cuts(subject, change, min_piece).tolist()
         assert found == _jersey_points_by_loops(subject, change, min_piece)
     assert len(jersey_cuts(subject, 0.1, 10)) > 0
+    # scores that do not sum to one (both halved) read as the same shares
+    from dataclasses import replace
+
+    from qvision.problems.robots import Tracklets
+
+    t = subject.tracklets
+    halved = replace(subject, tracklets=Tracklets(t.frame, t.tracklet, t.box, t.team_prob / 2))
+    assert np.array_equal(jersey_cuts(halved), jersey_cuts(subject))
     with pytest.raises(ValidationError, match="change"):
         jersey_cuts(subject, 0.0)
     with pytest.raises(ValidationError, match="min_piece"):

@@ -94,6 +94,11 @@ class SplitGame:
         return int((same & (robot[1:] != robot[:-1])).sum())
 
 
+def _check_min_piece(min_piece) -> None:
+    if not isinstance(min_piece, (int, np.integer)) or isinstance(min_piece, bool) or min_piece < 1:
+        raise ValidationError("min_piece", f"is {min_piece!r}", "use a whole number of boxes >= 1")
+
+
 def candidate_cuts(game: Game, iou: float | None = None, min_piece: int | None = None) -> np.ndarray:
     """Box rows where a piece starts: the first box of a tracklet after each stretch of
     its boxes that overlapped another tracklet's box of the same frame (IoU >= ``iou``),
@@ -103,8 +108,7 @@ def candidate_cuts(game: Game, iou: float | None = None, min_piece: int | None =
     min_piece = MIN_PIECE if min_piece is None else min_piece
     if not 0 < iou <= 1:
         raise ValidationError("iou", f"is {iou!r}", "use an overlap in (0, 1]")
-    if not isinstance(min_piece, (int, np.integer)) or isinstance(min_piece, bool) or min_piece < 1:
-        raise ValidationError("min_piece", f"is {min_piece!r}", "use a whole number of boxes >= 1")
+    _check_min_piece(min_piece)
     t = game.tracklets
     a, b, _ = box_iou_pairs(t.frame, t.box, t.frame, t.box, threshold=iou)
     close = np.zeros(len(t.frame), dtype=bool)
@@ -126,12 +130,14 @@ def candidate_cuts(game: Game, iou: float | None = None, min_piece: int | None =
 
 
 def jersey_cuts(game: Game, change: float | None = None, min_piece: int | None = None) -> np.ndarray:
-    """Box rows where a tracklet's jersey turns to the other team: each tracklet is cut
-    where its mean probability of the first team differs most between the boxes before
-    and after (scaled by the sides' sizes, binary segmentation: each side is searched
-    again), where the two means differ by at least ``change``, fall on either side of
-    one half, and leave at least ``min_piece`` boxes to each side. Defaults:
-    :data:`JERSEY_CHANGE`, :data:`MIN_PIECE`.
+    """Box rows where a tracklet's jersey turns to the other team.
+
+    Each tracklet is cut where its mean share of the first team (``p_home / (p_home +
+    p_away)``) differs most between the boxes before and after, scaled by the sides'
+    sizes; each side is then searched again (binary segmentation). A cut is kept where
+    the two means differ by at least ``change``, fall on either side of one half, and
+    leave at least ``min_piece`` boxes to each side. Defaults: :data:`JERSEY_CHANGE`,
+    :data:`MIN_PIECE`.
 
     >>> from dataclasses import replace
     >>> from qvision.problems.robots import GameSettings, Tracklets, generate_game
@@ -148,10 +154,12 @@ def jersey_cuts(game: Game, change: float | None = None, min_piece: int | None =
     min_piece = MIN_PIECE if min_piece is None else min_piece
     if not 0 < change <= 1:
         raise ValidationError("change", f"is {change!r}", "use a difference of probabilities in (0, 1]")
-    if not isinstance(min_piece, (int, np.integer)) or isinstance(min_piece, bool) or min_piece < 1:
-        raise ValidationError("min_piece", f"is {min_piece!r}", "use a whole number of boxes >= 1")
+    _check_min_piece(min_piece)
     t = game.tracklets
-    total = np.r_[0.0, np.cumsum(t.team_prob[:, 0])]  # total[i]: the rows before i
+    # the first team's share of the two probabilities: a classifier's scores need not sum to 1
+    both = t.team_prob.sum(axis=1)
+    first = np.divide(t.team_prob[:, 0], both, out=np.full(len(both), 0.5), where=both > 0)
+    total = np.r_[0.0, np.cumsum(first)]  # total[i]: the rows before i
     bounds = t.bounds()
     lo, hi = bounds[:-1], bounds[1:]
     points = []
