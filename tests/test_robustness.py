@@ -335,6 +335,29 @@ def test_a_person_missed_for_long_keeps_one_id():
     assert ids_per_person(with_reid.labels) < ids_per_person(without.labels)
 
 
+@needs_scip
+def test_the_default_horizon_follows_the_miss_rate(monkeypatch):
+    """Under 40 % independent misses re-identification looks back 30 frames, under 5 % 40,
+    and a horizon that is given is used as given (read off what each run passes on)."""
+    import qvision.problems.mot.pipeline as pipeline
+    from qvision.problems.mot.defaults import AUTO_MOTION_MISSED, DEFAULT_HORIZON, HIGH_MISS_HORIZON
+    from qvision.problems.mot.motion import missed_share, motion_tracker
+
+    passed, real = [], pipeline.reconnect_fragments
+    monkeypatch.setattr(pipeline, "reconnect_fragments",
+                        lambda *args, **kwargs: passed.append(kwargs["horizon"]) or real(*args, **kwargs))
+    gt = clean_walkers(6, people=8, frames=60)
+    for rate, expected in ((0.4, HIGH_MISS_HORIZON), (0.05, DEFAULT_HORIZON)):
+        dets = degrade(gt, DetectorConditions(miss_rate=rate, false_positive_rate=0.0), seed=4)
+        assert (missed_share(motion_tracker(dets), dets.frames) > AUTO_MOTION_MISSED) == (rate == 0.4)
+        track_detections(dets, workers=0, progress=False)
+        assert passed[-1] == expected
+    track_detections(dets, workers=0, progress=False, horizon=12)
+    assert passed[-1] == 12
+    with pytest.raises(ValidationError, match="horizon"):
+        track_detections(dets, workers=0, progress=False, horizon="soon")
+
+
 # -- online --------------------------------------------------------------------------------
 
 @pytest.mark.slow

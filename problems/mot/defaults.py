@@ -5,7 +5,8 @@ from qvision.params import Choice
 
 __all__ = ["DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
            "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
-           "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "MAX_HORIZON",
+           "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "HIGH_MISS_HORIZON",
+           "DEFAULT_HORIZON_CHOICE", "MAX_HORIZON",
            "DEFAULT_SMOOTH", "MAX_SMOOTH", "DEFAULT_BETA", "DEFAULT_SOLVER", "DEFAULT_MOTION_WEIGHT",
            "AUTO_MOTION_MISSED", "AUTO_MOTION_WEIGHT"]
 
@@ -49,6 +50,20 @@ DEFAULT_MAX_AGE = 10  # the classical trackers' own default, independent of --ma
 # 0.3, took the development crowds' worst sequence from -8.1 to -2.8 IDF1 against the best
 # peer (mean +2.3 -> +3.4).
 DEFAULT_HORIZON = 40
+# ... and 30 where the detector misses so often that the motion tracks lack more than
+# AUTO_MOTION_MISSED of their frames (the option's default, "auto": :func:`.motion.auto_horizon`).
+# A person missed independently 40 % of the time stays unseen for 30 frames with
+# probability 1e-12, so a longer gap there is more likely someone leaving and someone else
+# arriving: on the development inputs, of the re-identification joins over 20 frames, none
+# of 10 was right under 40 % independent misses (3 of 5 under "everything", whose bursts
+# hide people for real). Replayed on the development matrix, crowds 7300-7311 and 7800-7823
+# (issue 24, ninth round), 30 kept the matrix (+5.37 over the best peer) and crowds
+# 7300-7311 (+3.67) and raised 7800-7823 from +3.49 to +3.77 (runs behind by more than 2:
+# 7 -> 6); 25 and 20 raised them more (+3.91, +3.98) but lowered crowds 7300-7311 to +3.57
+# (a pavement of 12 under 40 % misses: 92.4 -> 90.0 at 25). Held out, TUD-Stadtmitte and
+# crowds 7400-7411 did not move (benchmarks/robustness.py, crowds.py).
+HIGH_MISS_HORIZON = 30
+DEFAULT_HORIZON_CHOICE = "auto"
 # Pairs scored below this are left out of the problem (no coupling): the similarity rules
 # them out (p < 0.05), and a pair only shares a track through its attraction to others.
 # On TUD-Campus windows this cut SCIP's time 2-3x at the same IDF1 on noisy ground truth.

@@ -8,11 +8,12 @@ import numpy as np
 
 from qvision.boxes import BoxKalman, to_cxcywh, to_xywh, track_boxes
 
-from .defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
+from .defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT, DEFAULT_HORIZON, HIGH_MISS_HORIZON
 from .linking import track_spans
 from .motchallenge import MOTData
 
 __all__ = ["BoxKalman", "motion_tracker", "track_velocities", "blend_motion", "missed_share", "auto_motion_weight",
+           "auto_horizon",
            "to_xywh", "to_cxcywh"]
 
 
@@ -119,6 +120,18 @@ def missed_share(labels, frames, min_boxes: int = 5) -> float:
     if not long.any():
         return 0.0
     return float(np.average((span[long] - boxes[long]) / span[long], weights=boxes[long]))
+
+
+def auto_horizon(labels, frames) -> int:
+    """The re-identification horizon ``qvision track`` uses by default:
+    :data:`~.defaults.HIGH_MISS_HORIZON` where the motion tracks (``labels``) miss more than
+    :data:`~.defaults.AUTO_MOTION_MISSED` of their frames (:func:`missed_share`), else
+    :data:`~.defaults.DEFAULT_HORIZON`.
+
+    >>> auto_horizon([0, 0, 0, 0, 0], [1, 2, 3, 4, 5]), auto_horizon([0] * 5, [1, 3, 5, 7, 9])
+    (40, 30)
+    """
+    return HIGH_MISS_HORIZON if missed_share(labels, frames) > AUTO_MOTION_MISSED else DEFAULT_HORIZON
 
 
 def auto_motion_weight(labels, frames) -> float:

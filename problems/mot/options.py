@@ -18,9 +18,10 @@ from typing import Any
 from qvision.options import Option, Options
 from qvision.params import Bool, Choice, Float, Int, OneOf, Param, Text, _Reject
 
-from .defaults import (BASELINE, DEFAULT_BETA, DEFAULT_HORIZON, DEFAULT_MAX_AGE, DEFAULT_MAX_GAP,
-                       DEFAULT_MAX_PART, DEFAULT_MIN_SCORE, DEFAULT_MOTION_WEIGHT, DEFAULT_SMOOTH, DEFAULT_SOLVER,
-                       DEFAULT_WINDOW, MAX_GAP, MAX_HORIZON, MAX_SMOOTH, MAX_TRACKS)
+from .defaults import (BASELINE, DEFAULT_BETA, DEFAULT_HORIZON, DEFAULT_HORIZON_CHOICE, DEFAULT_MAX_AGE,
+                       DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE, DEFAULT_MOTION_WEIGHT, DEFAULT_SMOOTH,
+                       DEFAULT_SOLVER, DEFAULT_WINDOW, HIGH_MISS_HORIZON, MAX_GAP, MAX_HORIZON, MAX_SMOOTH,
+                       MAX_TRACKS)
 
 __all__ = ["TRACKING", "SimilarityParam", "ENCODING"]
 
@@ -74,8 +75,10 @@ TRACKING = Options("track_detections", {
                    "--no-link"),
     "reconnect": Option(Bool(True, doc="re-identify fragments of one person across long gaps by "
                              "their motion"), "--no-reconnect"),
-    "horizon": Option(Int(DEFAULT_HORIZON, low=1, high=MAX_HORIZON,
-                          doc="longest gap (frames) a fragment is re-identified across"), "--horizon"),
+    "horizon": Option(OneOf(DEFAULT_HORIZON_CHOICE, Int(low=1, high=MAX_HORIZON), Choice("auto", ("auto",)),
+                            doc="longest gap (frames) a fragment is re-identified across (auto, the default: "
+                            f"{HIGH_MISS_HORIZON} where the motion tracks miss over 0.28 of their frames, else "
+                            f"{DEFAULT_HORIZON})"), "--horizon"),
     "hops": Option(Bool(True, doc="cut tracks where their velocity jumps (a track running on from "
                         "one person to another)"), "--no-hops"),
     "crossings": Option(Bool(True, doc="let the motion either side of a crossing decide the ids of "

@@ -22,7 +22,7 @@ from .reconnect import DECIDED_GAP, reconnect_fragments
 from .defaults import DETECTIONS
 from .crossings import repair_crossings
 from .hops import split_identity_hops
-from .motion import auto_motion_weight, blend_motion, motion_tracker, track_velocities
+from .motion import auto_horizon, auto_motion_weight, blend_motion, motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
 from .options import TRACKING
@@ -95,7 +95,7 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
                      split: bool = _DEFAULT["split"], components: bool = _DEFAULT["components"],
                      max_part: int | float = _DEFAULT["max_part"], encoding: str = _DEFAULT["encoding"],
                      link: bool = _DEFAULT["link"], reconnect: bool = _DEFAULT["reconnect"],
-                     horizon: int = _DEFAULT["horizon"], drop_duplicates: bool = _DEFAULT["drop_duplicates"],
+                     horizon: int | str = _DEFAULT["horizon"], drop_duplicates: bool = _DEFAULT["drop_duplicates"],
                      crossings: bool = _DEFAULT["crossings"], hops: bool = _DEFAULT["hops"],
                      fill: bool = _DEFAULT["fill"], smooth: int = _DEFAULT["smooth"],
                      workers: int | None = _DEFAULT["workers"], scheduler: str | None = _DEFAULT["scheduler"],
@@ -115,7 +115,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     :func:`~.linking.link_tracks`); ``hops`` cuts tracks where their velocity jumps (one
     track running on from one person to another, :func:`~.hops.split_identity_hops`);
     ``reconnect`` then joins fragments of one person across
-    gaps of more than :data:`~.reconnect.DECIDED_GAP` and up to ``horizon`` frames by their motion (:func:`~.reconnect.reconnect_fragments`),
+    gaps of more than :data:`~.reconnect.DECIDED_GAP` and up to ``horizon`` frames by their motion (:func:`~.reconnect.reconnect_fragments`;
+    ``"auto"``, the default: by :func:`~.motion.auto_horizon`, 30 frames where the motion tracks miss as above, else 40),
     ``crossings`` gives two tracks that cross back the continuations their motion either
     side leads to (:func:`~.crossings.repair_crossings`), and ``drop_duplicates`` removes
     tracks that sit on another track's boxes most of their life (a detector firing twice on one person, :func:`~.duplicates.drop_shadow_tracks`)
@@ -150,6 +151,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
             motion, margins = motion_tracker(detections, max_age=max_age, margins=True)
         else:
             motion = motion_tracker(detections, max_age=max_age)
+        if horizon == "auto":  # so does the re-identification horizon
+            horizon = auto_horizon(motion, detections.frames)
         similarity = model.similarity(detections, max_gap, track_velocities(detections, motion))
         if motion_weight:
             similarity = blend_motion(similarity, motion, motion_weight, detections.frames, margins)
