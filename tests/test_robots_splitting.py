@@ -367,7 +367,7 @@ def test_cli_cuts_at_jersey_changes_unless_told_not_to(tmp_path, capsys):
     out = tmp_path / "ids.csv"
     assert main(["robots", "solve", str(folder), "--whole", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "cut 1 times where a tracklet's jersey turned" in printed and "pieces assigned" in printed
+    assert "cut at 1 point where a tracklet's jersey turned" in printed and "pieces assigned" in printed
     default = identify(joined, window=None)
     assert len(out.read_text().splitlines()) - 1 == int((default.robot[default.pieces.game.tracklets.tracklet] >= 0).sum())
     assert main(["robots", "solve", str(folder), "--whole", "--no-jersey-cuts"]) == 0

@@ -115,7 +115,8 @@ def _solve(args) -> int:
     assigned = int((out.robot >= 0).sum())
     certified = "" if out.gap is None else f", certified gap {100 * out.gap:.3f} %"
     if out.jersey_cuts:
-        print(f"cut {out.jersey_cuts} times where a tracklet's jersey turned to the other team")
+        points = "point" if out.jersey_cuts == 1 else "points"
+        print(f"cut at {out.jersey_cuts} {points} where a tracklet's jersey turned to the other team")
     if args.split:
         print(f"cut at {out.pieces.cuts - out.jersey_cuts} candidate points: {len(out.robot)} pieces of "
               f"{game.tracklets.num_tracklets} tracklets; {out.pieces.cuts_used(out.robot)} cuts used")
