@@ -91,9 +91,7 @@ def cuts_used_at(out, rows) -> tuple[int, int]:
     """Cuts an answer uses (consecutive pieces of one tracklet on two robots): at the box
     ``rows`` (the jersey cuts) and elsewhere (the candidate points)."""
     starts = out.pieces.game.tracklets.bounds()[:-1]
-    inner = np.flatnonzero(out.pieces.parent[1:] == out.pieces.parent[:-1]) + 1
-    used = inner[out.robot[inner] != out.robot[inner - 1]]
-    at = np.isin(starts[used], rows)
+    at = np.isin(starts[out.pieces.used_cuts(out.robot)], rows)
     return int(at.sum()), int((~at).sum())
 
 

@@ -90,6 +90,10 @@ def test_cut_program_energy_is_the_definition(problems):
         assert program.is_feasible(z)[0]
         assert program.objective(z)[0] == pytest.approx(direct_energy(cut, robot), abs=1e-9)
         assert cut.energy_of(robot) == pytest.approx(direct_energy(cut, robot), abs=1e-9)
+        # the cuts an answer uses, by a loop over neighbouring pieces
+        used = [k for k in range(1, len(robot))
+                if split.parent[k] == split.parent[k - 1] and robot[k] != robot[k - 1]]
+        assert split.used_cuts(robot).tolist() == used and split.cuts_used(robot) == len(used)
     assert split.cuts_used(robot) > 0
 
 

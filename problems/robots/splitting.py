@@ -86,12 +86,16 @@ class SplitGame:
         """Candidate cut points: pieces less tracklets."""
         return len(self.parent) - (int(self.parent.max()) + 1 if len(self.parent) else 0)
 
-    def cuts_used(self, robot) -> int:
-        """Cut points an answer (a robot per piece) cuts at: consecutive pieces of one
-        tracklet on two robots, or one of them unassigned."""
+    def used_cuts(self, robot) -> np.ndarray:
+        """Pieces an answer (a robot per piece) cuts before: each that follows a piece of the
+        same tracklet on another robot, or where one of the two is unassigned."""
         robot = np.asarray(robot)
         same = self.parent[1:] == self.parent[:-1]
-        return int((same & (robot[1:] != robot[:-1])).sum())
+        return np.flatnonzero(same & (robot[1:] != robot[:-1])) + 1
+
+    def cuts_used(self, robot) -> int:
+        """How many cut points an answer cuts at (:meth:`used_cuts`)."""
+        return len(self.used_cuts(robot))
 
 
 def _check_min_piece(min_piece) -> None:
