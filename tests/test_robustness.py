@@ -201,6 +201,52 @@ def test_a_swap_at_a_crossing_is_undone_by_the_motion_either_side():
     assert (repair_crossings(given, frames, far) == given).all()
 
 
+def _stepping_out(reverse: bool = False):
+    """A person standing (0.5 px a frame) and another who steps out from behind them at
+    frame 10 and walks off at 4 px a frame; labelled swapped from frame 16, while their
+    boxes still overlap. ``reverse`` plays it backwards: someone walks up and disappears
+    behind the standing person. Frames, boxes, true labels, given labels."""
+    t = np.arange(10, 40)
+    standing, walking = _walker(np.arange(40), 500, -0.5, h=170), _walker(t - 10, 480, 4, y=104, h=170)
+    frames = np.concatenate([np.arange(40), t])
+    boxes = np.vstack([standing, walking])
+    truth = np.r_[np.zeros(40, int), np.ones(len(t), int)]
+    if reverse:
+        frames = 39 - frames
+    given = np.where(frames >= 16, 1 - truth, truth) if not reverse else np.where(frames > 23, 1 - truth, truth)
+    return frames, boxes, truth, given
+
+
+def test_a_swap_with_someone_stepping_out_from_behind_is_undone():
+    """The one track that has motion on both sides of the overlap decides, when the other
+    track starts (or ends) inside it: a standing person's track must not walk off."""
+    for reverse in (False, True):
+        frames, boxes, truth, given = _stepping_out(reverse)
+        episodes = crossing_episodes(given, frames, boxes)
+        assert len(episodes) == 1
+        born = frames[truth == 1].max() if reverse else frames[truth == 1].min()
+        assert episodes[0, 2] <= born <= episodes[0, 3]          # the walker's track starts (ends) inside
+        assert (given != truth).any()
+        assert (repair_crossings(given, frames, boxes) == truth).all()
+        assert (repair_crossings(truth, frames, boxes) == truth).all()
+
+
+def test_friends_whose_walk_together_ends_for_one_keep_their_labels():
+    """Two friends side by side (a fifth of a box height apart, one pace, 4 % jitter)
+    overlap for their whole walk; one of them is not seen after frame 60, the other walks
+    on to frame 80. Only a line fitted on one side could say who goes on, across 60
+    frames; no line carries so far, so the labels stay as given on every seed (with
+    one-sided decisions over any length at the two-sided margin, 2 of these 200 swapped)."""
+    t = np.arange(80)
+    frames = np.concatenate([t, t[:61]])
+    truth = np.r_[np.zeros(80, int), np.ones(61, int)]
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        boxes = np.vstack([_walker(t, 100, 1.5, h=150), _walker(t[:61], 130, 1.5, y=103, h=150)])
+        boxes += rng.normal(0, 0.04 * 150, boxes.shape) * [1, 1, 0.4, 1]
+        assert (repair_crossings(truth, frames, boxes) == truth).all(), seed
+
+
 def test_slow_walkers_crossing_under_box_jitter_get_their_identities_back():
     """Two slow walkers (3 and 1.5 px a frame, boxes 180 px high with 3 % jitter) cross
     and the labels swap after it. The motion either side is known well enough only from

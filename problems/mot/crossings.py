@@ -11,6 +11,10 @@ says which continuation each track's motion leads to, in both directions, and th
 tracks exchange their continuations where the exchanged pairing fits clearly better and
 within the tolerance re-identification uses. Detections inside the crossing go to the
 identity whose line (interpolated from before to after) passes nearer.
+
+Where one of the two tracks starts or ends inside a short crossing (someone stepping out
+from behind another, or disappearing behind them), the other track's two sides decide
+alone, with a wider margin (:data:`ONE_SIDED_MARGIN`).
 """
 
 from __future__ import annotations
@@ -21,7 +25,8 @@ from .features import overlapping_track_pairs
 from .motion import to_cxcywh
 from .reconnect import BASE_TOLERANCE, END_DETECTIONS, TOLERANCE_PER_FRAME, end_motion, two_way_errors
 
-__all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN"]
+__all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN", "ONE_SIDED_FRAMES",
+           "ONE_SIDED_MARGIN"]
 
 # Boxes of two tracks overlapping by more than this in a frame are crossing there.
 CROSSING_IOU = 0.3
@@ -42,6 +47,16 @@ SWAP_MARGIN = 1.5
 # to +3.49 (worst -7.1 -> -6.6), crowds 7300-7311 unchanged; half its weight changed nothing,
 # adding it to the position error instead of taking the larger lost 0.07 on the matrix.
 CONTEXT = 3 * END_DETECTIONS
+# Where the other track is born or ends inside a crossing (someone stepping out from behind
+# another), one track's two sides decide alone: over crossings of at most ONE_SIDED_FRAMES,
+# with the exchanged pairing fitting ONE_SIDED_MARGIN times better (issue 24, tenth round).
+# Chosen on the development matrix (127 inputs, each against its own best peer): without
+# the rule +4.35 IDF1 on average, 15 inputs behind by more than 2; over any length at
+# margin 1.5 +4.96 (friends side by side swapped over a 67-frame overlap: -7.6 on one);
+# limited to 24 frames at margin 1.5 +5.06, 9 behind; at 2.5 +5.04, 8 behind (the one
+# real sequence's loss, TUD-Campus "everything" -3.3 at 1.5, gone); at 4 +4.96, 9 behind.
+ONE_SIDED_FRAMES = CONTEXT
+ONE_SIDED_MARGIN = 2.5
 
 
 def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
@@ -135,14 +150,22 @@ def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,
         rows = [band[labels[band] == t] for t in (first, second)]
         before = [_fit(state, frames, r[(frames[r] < lo) & (frames[r] >= lo - CONTEXT)], False) for r in rows]
         after = [_fit(state, frames, r[(frames[r] > hi) & (frames[r] <= hi + CONTEXT)], True) for r in rows]
-        if any(side is None or not side[2] for side in before + after):
-            continue  # a track without motion on both sides: nothing to decide on
-        end = [frames[r][frames[r] < lo].max() for r in rows]
-        start = [frames[r][frames[r] > hi].min() for r in rows]
-        keep = [_mismatch(before[i], after[i], start[i] - end[i]) for i in (0, 1)]
-        swap = [_mismatch(before[i], after[1 - i], start[1 - i] - end[i]) for i in (0, 1)]
-        allowed = [BASE_TOLERANCE + TOLERANCE_PER_FRAME * (start[1 - i] - end[i]) for i in (0, 1)]
-        if not (max(swap[0] - allowed[0], swap[1] - allowed[1]) < 0 and margin * sum(swap) < sum(keep)):
+        before = [side if side is not None and side[2] else None for side in before]
+        after = [side if side is not None and side[2] else None for side in after]
+        end = [frames[r][frames[r] < lo].max() if side else None for r, side in zip(rows, before)]
+        start = [frames[r][frames[r] > hi].min() if side else None for r, side in zip(rows, after)]
+        # a track born inside the crossing (someone stepping out from behind another) or
+        # ending there has one side only: the other track's two sides still say which
+        # continuation its motion leads to, over a short crossing (one line does not carry
+        # across a long one: friends side by side overlap for their whole walk)
+        if not all(before + after) and hi - lo > ONE_SIDED_FRAMES:
+            continue
+        kept = [_mismatch(before[i], after[i], start[i] - end[i]) for i in (0, 1) if before[i] and after[i]]
+        pairs = [i for i in (0, 1) if before[i] and after[1 - i]]
+        swap = [_mismatch(before[i], after[1 - i], start[1 - i] - end[i]) for i in pairs]
+        allowed = [BASE_TOLERANCE + TOLERANCE_PER_FRAME * (start[1 - i] - end[i]) for i in pairs]
+        needed = margin if all(before + after) else max(margin, ONE_SIDED_MARGIN)
+        if not (kept and swap and all(e < a for e, a in zip(swap, allowed)) and needed * sum(swap) < sum(kept)):
             continue
         later = [np.flatnonzero((labels == t) & (frames > hi)) for t in (first, second)]
         labels[later[0]], labels[later[1]] = second, first
@@ -154,19 +177,28 @@ def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,
     return labels
 
 
+def _line(tail, end, head, start, t):
+    """Centres ``(len(t), 2)`` along one identity through a crossing: from its end before
+    (``tail``, at frame ``end``) to its start after (``head``, at ``start``), or on from the
+    one side it has."""
+    if tail is None:
+        return head[0][None, :2] + head[1][None, :2] * (start - t)[:, None]  # per backward frame
+    if head is None:
+        return tail[0][None, :2] + tail[1][None, :2] * (t - end)[:, None]
+    share = np.clip((t - end) / max(start - end, 1), 0, 1)[:, None]
+    return tail[0][None, :2] * (1 - share) + head[0][None, :2] * share
+
+
 def _assign_inside(labels, frames, state, rows, ids, before, after, end, start, lo, hi) -> None:
     """Give the two tracks' detections in frames ``[lo, hi]`` to the identity whose line,
-    interpolated from its end before the crossing to its exchanged start after it, passes
-    nearer (both boxes of a frame by a 2×2 assignment)."""
+    from its end before the crossing to its exchanged start after it, passes nearer (both
+    boxes of a frame by a 2×2 assignment)."""
     inside = np.concatenate([r[(frames[r] >= lo) & (frames[r] <= hi)] for r in rows])
     if not len(inside):
         return
     t = frames[inside].astype(float)
-    predicted = []
-    for i in (0, 1):  # identity i: before[i] joined to after[1 - i]
-        p, q = before[i][0], after[1 - i][0]
-        share = np.clip((t - end[i]) / max(start[1 - i] - end[i], 1), 0, 1)[:, None]
-        predicted.append(p[None, :2] * (1 - share) + q[None, :2] * share)
+    # identity i: before[i] joined to after[1 - i]
+    predicted = [_line(before[i], end[i], after[1 - i], start[1 - i], t) for i in (0, 1)]
     distance = np.column_stack([np.linalg.norm(state[inside, :2] - predicted[i], axis=1) for i in (0, 1)])
     choice = (distance[:, 1] < distance[:, 0]).astype(int)
     for frame in np.unique(t):  # two boxes in one frame go to different identities
