@@ -11,7 +11,9 @@ pavement, the fifth people walking in groups, added after the models were traine
 shipped tracker output. Held out (reported, never tuned on): TUD-Stadtmitte's tracker
 output and Stadtmitte ground truth under four matrix cells with seeds 9000 + cell. (Its
 failures were diagnosed once, which is where the edge and crossing rules of re-identification
-came from; their thresholds were not chosen on it.)
+came from; their thresholds were not chosen on it.) The four noisy cells are also drawn five
+more times (seeds 20000 + 100·draw + cell), reported per cell as the mean and worst margin,
+so that one draw's luck shows; nothing is chosen on them either.
 A cell's figure is the mean over its sources; the table sets qvision's default against the
 best peer of that cell, and the summary gives the mean and the worst cell.
 """
@@ -35,6 +37,7 @@ RESULTS = Path(__file__).with_name("results") / "robustness.jsonl"
 FIGURE = Path(__file__).with_name("figures") / "robustness_idf1.png"
 TRACKER_OUTPUT = "tracker output"
 HELD_OUT_CELLS = ("base", "miss 40%", "misses 35%, constant, FP near", "everything")
+HELD_OUT_DRAWS = 5  # more draws of each held-out detector, so one unlucky draw shows as one
 BLENDED = "qvision --motion-weight 0.3"  # the crowds benchmark runs it beside the default
 OURS = {"qvision (default)": {}, "qvision --solver neal": {"solver": "neal", "seed": 0},
         BLENDED: {"motion_weight": 0.3}}
@@ -59,6 +62,34 @@ def held_out_inputs():
     names = list(DEVELOPMENT_MATRIX)
     for cell in HELD_OUT_CELLS:
         yield cell, "TUD-Stadtmitte", degrade(gt, DEVELOPMENT_MATRIX[cell], seed=9000 + names.index(cell)), gt
+
+
+def held_out_draws(draws: int = HELD_OUT_DRAWS):
+    """Each held-out detector cell ``draws`` more times on TUD-Stadtmitte (seeds 20000 +
+    100·draw + cell, used for nothing else): how far one draw's margin is from the usual."""
+    gt = read_mot(sample_sequence("TUD-Stadtmitte")["gt"])
+    names = list(DEVELOPMENT_MATRIX)
+    for draw in range(1, draws + 1):
+        for cell in HELD_OUT_CELLS:
+            seed = 20000 + 100 * draw + names.index(cell)
+            yield cell, f"TUD-Stadtmitte draw {draw}", degrade(gt, DEVELOPMENT_MATRIX[cell], seed=seed), gt
+
+
+def draw_table(rows: list[dict], split: str, ours: str = "qvision (default)") -> list[str]:
+    """Per cell: qvision's margin over each draw's best peer, its mean and worst, and how
+    many draws fall short of the issue's bar (1 IDF1 behind the best peer)."""
+    deltas: dict[str, list[float]] = {}
+    idf1: dict[str, list[tuple[float, float]]] = {}
+    for (_, cell), (mine, _, best) in against_best_peer(rows, split, ours).items():
+        deltas.setdefault(cell, []).append(100 * (mine["IDF1"] - best["IDF1"]))
+        idf1.setdefault(cell, []).append((100 * mine["IDF1"], 100 * best["IDF1"]))
+    lines = ["| cell | draws | qvision IDF1, mean | best peer's, mean | ΔIDF1 mean | worst | draws behind by > 1 |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    for cell, d in deltas.items():
+        pairs = np.array(idf1[cell])
+        lines.append(f"| {cell} | {len(d)} | {pairs[:, 0].mean():.1f} | {pairs[:, 1].mean():.1f} "
+                     f"| {np.mean(d):+.1f} | {min(d):+.1f} | {sum(x < -1 for x in d)} |")
+    return lines
 
 
 def run_tracker(name: str, detections):
@@ -213,7 +244,8 @@ def main(argv=None) -> int:
     parser = tracker_benchmark_arguments(__doc__.splitlines()[0])
     args = parser.parse_args(argv)
     warnings.filterwarnings("ignore")
-    rows = run_all(args, parser, RESULTS, (("development", development_inputs()), ("held out", held_out_inputs())),
+    rows = run_all(args, parser, RESULTS, (("development", development_inputs()), ("held out", held_out_inputs()),
+                                           ("held out draws", held_out_draws())),
                    list(MATRIX_RUNS) + list(PEERS), "robustness")
     lines = [f"Machine: {machine()}.", "",
              "Each cell: the mean over its sources (TUD-Campus ground truth and five walker sequences, one a two-way pavement, one of people walking in groups, "
@@ -233,6 +265,10 @@ def main(argv=None) -> int:
     lines += held
     if held_deltas:
         lines += ["", f"qvision − best peer, IDF1: mean {np.mean(held_deltas):+.1f}, worst {min(held_deltas):+.1f}."]
+    drawn = draw_table(rows, "held out draws")
+    if len(drawn) > 2:
+        lines += ["", f"**Held out, {HELD_OUT_DRAWS} more draws of each detector** (TUD-Stadtmitte, seeds 20000 + "
+                  "100·draw + cell; the table above is the first draw, the one issue 24's check reads)", "", *drawn]
     lines += ["", f"![IDF1 per cell](figures/{FIGURE.name})"]
     print("\n".join(lines))
     plot(rows)
