@@ -78,17 +78,16 @@ def held_out_draws(draws: int = HELD_OUT_DRAWS):
 def draw_table(rows: list[dict], split: str, ours: str = "qvision (default)") -> list[str]:
     """Per cell: qvision's margin over each draw's best peer, its mean and worst, and how
     many draws fall short of the issue's bar (1 IDF1 behind the best peer)."""
-    deltas: dict[str, list[float]] = {}
-    idf1: dict[str, list[tuple[float, float]]] = {}
+    idf1: dict[str, list[tuple[float, float]]] = {}  # (ours, the best peer's) per draw
     for (_, cell), (mine, _, best) in against_best_peer(rows, split, ours).items():
-        deltas.setdefault(cell, []).append(100 * (mine["IDF1"] - best["IDF1"]))
         idf1.setdefault(cell, []).append((100 * mine["IDF1"], 100 * best["IDF1"]))
     lines = ["| cell | draws | qvision IDF1, mean | best peer's, mean | ΔIDF1 mean | worst | draws behind by > 1 |",
              "|---|---:|---:|---:|---:|---:|---:|"]
-    for cell, d in deltas.items():
-        pairs = np.array(idf1[cell])
+    for cell, pairs in idf1.items():
+        pairs = np.array(pairs)
+        d = pairs[:, 0] - pairs[:, 1]
         lines.append(f"| {cell} | {len(d)} | {pairs[:, 0].mean():.1f} | {pairs[:, 1].mean():.1f} "
-                     f"| {np.mean(d):+.1f} | {min(d):+.1f} | {sum(x < -1 for x in d)} |")
+                     f"| {d.mean():+.1f} | {d.min():+.1f} | {(d < -1).sum()} |")
     return lines
 
 

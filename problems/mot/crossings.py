@@ -80,14 +80,15 @@ def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
 
 
 def _fit(state, frames, rows, backward: bool):
-    """Position, velocity and whether known at the crossing side of ``rows``, by the line
+    """Position, velocity and ``True`` at the crossing side of ``rows``, by the line
     through all of them (the :data:`CONTEXT` frames on that side; after the crossing the
-    velocity is per backward frame)."""
+    velocity is per backward frame), or ``None`` where they give no motion."""
     if not len(rows):
         return None
     if backward:
         frames, rows = -frames, rows[::-1]
-    return end_motion(state, frames, rows, last=len(rows))
+    motion = end_motion(state, frames, rows, last=len(rows))
+    return motion if motion[2] else None
 
 
 def _mismatch(before, after, gap: int) -> float:
@@ -150,21 +151,20 @@ def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,
         rows = [band[labels[band] == t] for t in (first, second)]
         before = [_fit(state, frames, r[(frames[r] < lo) & (frames[r] >= lo - CONTEXT)], False) for r in rows]
         after = [_fit(state, frames, r[(frames[r] > hi) & (frames[r] <= hi + CONTEXT)], True) for r in rows]
-        before = [side if side is not None and side[2] else None for side in before]
-        after = [side if side is not None and side[2] else None for side in after]
         end = [frames[r][frames[r] < lo].max() if side else None for r, side in zip(rows, before)]
         start = [frames[r][frames[r] > hi].min() if side else None for r, side in zip(rows, after)]
         # a track born inside the crossing (someone stepping out from behind another) or
         # ending there has one side only: the other track's two sides still say which
         # continuation its motion leads to, over a short crossing (one line does not carry
         # across a long one: friends side by side overlap for their whole walk)
-        if not all(before + after) and hi - lo > ONE_SIDED_FRAMES:
+        two_sided = all(before + after)
+        if not two_sided and hi - lo > ONE_SIDED_FRAMES:
             continue
         kept = [_mismatch(before[i], after[i], start[i] - end[i]) for i in (0, 1) if before[i] and after[i]]
         pairs = [i for i in (0, 1) if before[i] and after[1 - i]]
         swap = [_mismatch(before[i], after[1 - i], start[1 - i] - end[i]) for i in pairs]
         allowed = [BASE_TOLERANCE + TOLERANCE_PER_FRAME * (start[1 - i] - end[i]) for i in pairs]
-        needed = margin if all(before + after) else max(margin, ONE_SIDED_MARGIN)
+        needed = margin if two_sided else max(margin, ONE_SIDED_MARGIN)
         if not (kept and swap and all(e < a for e, a in zip(swap, allowed)) and needed * sum(swap) < sum(kept)):
             continue
         later = [np.flatnonzero((labels == t) & (frames > hi)) for t in (first, second)]
