@@ -692,3 +692,32 @@ def test_a_track_that_ends_on_a_double_box_is_rejoined_and_a_crossing_is_not_cut
     frames, boxes = np.r_[t, t[10:14]], np.vstack([a, a[10:14] + 3])
     labels = np.r_[np.zeros(60, int), np.ones(4, int)]
     np.testing.assert_array_equal(trim_shadow_ends(labels, frames, boxes), labels)
+
+
+def test_a_track_cut_off_its_last_double_box_joins_the_track_that_took_the_person_on():
+    """No missed frame between them: the person's track ends on a double box in the very
+    frame where a new track takes them on. Cutting the double leaves a one-frame gap, which
+    the problem never decided, so re-identification must be allowed to join it — else the
+    cut-off piece waits for someone new who turns up near its end (walkers 7103, 40 %
+    misses: that join cost 6.6 IDF1)."""
+    from qvision.problems.mot.duplicates import trim_shadow_ends
+    from qvision.problems.mot.reconnect import DECIDED_GAP
+
+    t = np.arange(70)
+    person = _walker(t, 200, -1.5)
+    double = person[30:31] + np.array([8.0, -12.0, 0, 0])
+    newcomer = _walker(t[56:], person[29, 0] - 10, 0.0)      # stands where the person was
+    frames = np.r_[t[10:30], t[30:31], t[30:], t[56:]]
+    boxes = np.vstack([person[10:30], double, person[30:], newcomer])
+    labels = np.r_[np.zeros(21, int), np.ones(40, int), np.full(14, 2)]
+    untrimmed = labels
+    labels = trim_shadow_ends(untrimmed, frames, boxes)
+    assert labels[20] == -1 and (labels[:20] == 0).all()
+    trimmed = np.where(labels != untrimmed, untrimmed, -1)
+    joined = reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP, trimmed=trimmed)
+    assert joined[0] == joined[21] != joined[61]
+    # without the cut's record the one-frame gap stays the problem's, and the cut-off
+    # piece joins the newcomer
+    old = reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP)
+    old = reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP)
+    assert old[0] == old[61] != old[21]

@@ -121,7 +121,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     side leads to (:func:`~.crossings.repair_crossings`), and ``drop_duplicates`` removes
     tracks that sit on another track's boxes most of their life (a detector firing twice on one person, :func:`~.duplicates.drop_shadow_tracks`)
     and, before re-identification, the few first or last boxes of a track that sit on a
-    longer one (:func:`~.duplicates.trim_shadow_ends`).
+    longer one (:func:`~.duplicates.trim_shadow_ends`); re-identification may join across
+    the gaps those cuts open, however short.
     ``max_age`` is the classical trackers': frames a track
     may go unseen. Pairs scored below ``min_score`` get no coupling. ``split``: a window
     that stops at its time limit is solved again in halves, and ``components`` solves each
@@ -168,11 +169,15 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
             labels = link_tracks(labels, detections.frames, motion, max_age, min_gap=max_gap)
         if hops:
             labels = split_identity_hops(labels, detections.frames, detections.boxes)
+        trimmed = None
         if drop_duplicates:  # a piece cut off its double boxes can then be re-identified
+            untrimmed = labels
             labels = trim_shadow_ends(labels, detections.frames, detections.boxes)
+            trimmed = np.where(labels != untrimmed, untrimmed, -1)
         if reconnect:
             labels = reconnect_fragments(labels, detections.frames, detections.boxes,
-                                         min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon))
+                                         min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon),
+                                         trimmed=trimmed)
         if crossings:
             labels = repair_crossings(labels, detections.frames, detections.boxes)
         if drop_duplicates:
