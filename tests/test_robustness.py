@@ -713,11 +713,9 @@ def test_a_track_cut_off_its_last_double_box_joins_the_track_that_took_the_perso
     untrimmed = labels
     labels = trim_shadow_ends(untrimmed, frames, boxes)
     assert labels[20] == -1 and (labels[:20] == 0).all()
-    trimmed = np.where(labels != untrimmed, untrimmed, -1)
-    joined = reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP, trimmed=trimmed)
+    joined = reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP, untrimmed=untrimmed)
     assert joined[0] == joined[21] != joined[61]
     # without the cut's record the one-frame gap stays the problem's, and the cut-off
     # piece joins the newcomer
-    old = reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP)
     old = reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP)
     assert old[0] == old[61] != old[21]

@@ -169,15 +169,13 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
             labels = link_tracks(labels, detections.frames, motion, max_age, min_gap=max_gap)
         if hops:
             labels = split_identity_hops(labels, detections.frames, detections.boxes)
-        trimmed = None
+        untrimmed = labels
         if drop_duplicates:  # a piece cut off its double boxes can then be re-identified
-            untrimmed = labels
             labels = trim_shadow_ends(labels, detections.frames, detections.boxes)
-            trimmed = np.where(labels != untrimmed, untrimmed, -1)
         if reconnect:
             labels = reconnect_fragments(labels, detections.frames, detections.boxes,
                                          min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon),
-                                         trimmed=trimmed)
+                                         untrimmed=untrimmed)
         if crossings:
             labels = repair_crossings(labels, detections.frames, detections.boxes)
         if drop_duplicates:

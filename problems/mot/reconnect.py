@@ -96,13 +96,13 @@ def at_edge_moving_out(boxes: np.ndarray, velocity: np.ndarray, known: np.ndarra
 
 
 def fragment_links(labels, frames, boxes, *, min_gap: int = 0, horizon: int = DEFAULT_HORIZON,
-                   trimmed=None):
+                   untrimmed=None):
     """Every (earlier, later) pair of tracks that could be one person's: ``ids`` of the
     tracks and ``(T, T)`` arrays of the motion's prediction error in box heights (the mean
     larger of the two directions where both fragments have a velocity), the log size change, the gap
     in frames, how many of the two have a velocity (0–2), and whether the pair is a
     candidate at all (gap in ``(min_gap, horizon]``, or in ``(0, horizon]`` where the
-    earlier one's end or the later one's start was cut off (``trimmed``, see
+    earlier one's end or the later one's start was cut off (``untrimmed``, see
     :func:`reconnect_fragments`); the earlier one not ending at the
     frame's edge moving out, the later one not starting there moving in). ``None``
     without two tracks."""
@@ -123,7 +123,7 @@ def fragment_links(labels, frames, boxes, *, min_gap: int = 0, horizon: int = DE
     tail_pos, tail_vel, tail_known = (np.array(v) for v in zip(*tail))
     head_pos, head_vel, head_known = (np.array(v) for v in zip(*head))
     gap = start[None, :] - end[:, None]                                  # (earlier i, later j)
-    opened_end, opened_start = _cut_ends(trimmed, frames, ids, start, end)
+    opened_end, opened_start = _cut_ends(labels, untrimmed, frames, ids, start, end)
     shortest = np.where(opened_end[:, None] | opened_start[None, :], 0, min_gap)
     candidate = (gap > shortest) & (gap <= horizon)
     # who walked out of the frame is gone, and who walked in is someone new
@@ -145,14 +145,15 @@ def fragment_links(labels, frames, boxes, *, min_gap: int = 0, horizon: int = DE
     return ids, error, size_change, gap, known, candidate
 
 
-def _cut_ends(trimmed, frames, ids, start, end) -> tuple[np.ndarray, np.ndarray]:
-    """Whether each track (``ids``, spanning ``start``-``end``) had rows cut off after its
-    end, and before its start (``trimmed``: the track each row was cut off, −1 for none)."""
-    if trimmed is None:
+def _cut_ends(labels, untrimmed, frames, ids, start, end) -> tuple[np.ndarray, np.ndarray]:
+    """Whether each track (``ids``, spanning ``start``-``end`` in ``labels``) had rows cut
+    off after its end, and before its start: rows it held in ``untrimmed`` that ``labels``
+    leaves unassigned."""
+    if untrimmed is None:
         return np.zeros(len(ids), dtype=bool), np.zeros(len(ids), dtype=bool)
-    trimmed = np.asarray(trimmed, dtype=np.int64)
-    cut = np.flatnonzero(np.isin(trimmed, ids))
-    track = np.searchsorted(ids, trimmed[cut])
+    untrimmed = np.asarray(untrimmed, dtype=np.int64)
+    cut = np.flatnonzero((labels < 0) & np.isin(untrimmed, ids))
+    track = np.searchsorted(ids, untrimmed[cut])
     after = np.bincount(track, frames[cut] > end[track], len(ids)) > 0
     before = np.bincount(track, frames[cut] < start[track], len(ids)) > 0
     return after, before
@@ -160,7 +161,7 @@ def _cut_ends(trimmed, frames, ids, start, end) -> tuple[np.ndarray, np.ndarray]
 
 def reconnect_fragments(labels, frames, boxes, *, min_gap: int = 0,
                         horizon: int = DEFAULT_HORIZON, tolerance: float = 1.0,
-                        trimmed=None) -> np.ndarray:
+                        untrimmed=None) -> np.ndarray:
     """``labels`` with fragments of one person's track joined across gaps of more than
     ``min_gap`` and at most ``horizon`` frames.
 
@@ -177,9 +178,10 @@ def reconnect_fragments(labels, frames, boxes, *, min_gap: int = 0,
     tolerance : float
         Scale of the accepted prediction error (1: :data:`BASE_TOLERANCE` box heights plus
         :data:`TOLERANCE_PER_FRAME` per frame of gap).
-    trimmed : (N,) int array, optional
-        The track each row was cut off by :func:`~.duplicates.trim_shadow_ends`, ``-1`` for
-        rows not cut. A track whose end (start) was cut may join a later (an earlier) one
+    untrimmed : (N,) int array, optional
+        ``labels`` before :func:`~.duplicates.trim_shadow_ends` cut tracks' double ends
+        (rows it held there and ``labels`` leaves at ``-1`` were cut). A track whose end
+        (start) was cut may join a later (an earlier) one
         across any gap, however short: the cut made that gap, so the problem never decided it
         (a person's track ending on a double box in the frame where a new track takes them on).
 
@@ -198,7 +200,7 @@ def reconnect_fragments(labels, frames, boxes, *, min_gap: int = 0,
     True
     """
     labels = np.asarray(labels, dtype=np.int64)
-    links = fragment_links(labels, frames, boxes, min_gap=min_gap, horizon=horizon, trimmed=trimmed)
+    links = fragment_links(labels, frames, boxes, min_gap=min_gap, horizon=horizon, untrimmed=untrimmed)
     if links is None:
         return renumber_by_first_detection(labels)
     ids, error, size_change, gap, known, candidate = links
