@@ -719,3 +719,65 @@ def test_a_track_cut_off_its_last_double_box_joins_the_track_that_took_the_perso
     # piece joins the newcomer
     old = reconnect_fragments(labels, frames, boxes, min_gap=DECIDED_GAP)
     assert old[0] == old[61] != old[21]
+
+
+def _friends_missed_together(seed: int, leaves: bool = False):
+    """Two friends side by side (40 px apart, 1 px a frame, boxes 135 px high with 4 %
+    jitter), both unseen in frames 21-25. Frames, boxes, true labels; with ``leaves`` the
+    left one is not seen after frame 20 at all."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(60)
+    seen = (t <= 20) | (t >= 26)
+    left_t = t[t <= 20] if leaves else t[seen]
+    frames = np.r_[left_t, t[seen]]
+    boxes = np.vstack([_walker(left_t, 300, 1.0, y=130, h=135), _walker(t[seen], 340, 1.0, y=136, h=135)])
+    boxes += rng.normal(0, 0.04 * 135, boxes.shape) * [1, 1, 0.4, 1]
+    truth = np.r_[np.zeros(len(left_t), int), np.ones(seen.sum(), int)]
+    return frames, boxes, truth
+
+
+def test_a_continuation_taken_across_a_shared_miss_goes_back_to_the_track_it_was_taken_from():
+    """The left friend's track ended at the shared miss (longer than Δf_max); the right
+    friend's track ran on along the left one's boxes after it, and the right friend
+    started a new track. The left friend's motion leads to the taken boxes, so they go
+    back on (nearly) every seed; the right friend's pieces are left for re-identification,
+    which then joins them."""
+    from qvision.problems.mot.reconnect import DECIDED_GAP
+    from qvision.problems.mot.takeovers import return_taken_continuations
+
+    back = joined = 0
+    for seed in range(50):
+        frames, boxes, truth = _friends_missed_together(seed)
+        late = frames >= 26
+        taken = truth.copy()
+        taken[late & (truth == 0)] = 1
+        taken[late & (truth == 1)] = 2
+        fixed = return_taken_continuations(taken, frames, boxes)
+        back += bool((fixed[truth == 0] == 0).all() and (fixed[(truth == 1) & ~late] == 1).all()
+                     and (fixed[(truth == 1) & late] == 2).all())
+    assert back >= 48
+
+
+def test_tracks_that_are_right_keep_their_boxes_when_a_friend_leaves():
+    """The left friend leaves at frame 20 for good and the right one walks on after the
+    shared miss: the right track's own motion leads on, 40 px off the left one's, and
+    keeps its boxes on every seed; so do both tracks when both walk on."""
+    from qvision.problems.mot.takeovers import return_taken_continuations
+
+    for seed in range(100):
+        for leaves in (True, False):
+            frames, boxes, truth = _friends_missed_together(seed, leaves)
+            np.testing.assert_array_equal(return_taken_continuations(truth, frames, boxes), truth)
+
+
+def test_the_pipeline_keeps_friends_apart_across_a_shared_miss():
+    """Development crowd 7809 (14 slow walkers, half in groups) under 40 % misses: two
+    friends side by side, both unseen for five frames around frame 122; without the
+    hand-back one track runs on from one to the other (IDF1 86.5, 4 switches)."""
+    from qvision.problems.mot.conditions import clean_walkers
+
+    gt = clean_walkers(7809, people=14, speed=0.003, groups=0.5)
+    detections = degrade(gt, DEVELOPMENT_MATRIX["miss 40%"], seed=10 * 7809 + 1)
+    on = evaluate(gt, track_detections(detections, workers=0, progress=False).result)
+    off = evaluate(gt, track_detections(detections, workers=0, progress=False, takeovers=False).result)
+    assert on["IDSW"] < off["IDSW"] and on["IDF1"] > off["IDF1"] + 0.03

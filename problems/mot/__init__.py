@@ -29,6 +29,7 @@ _HOMES = {
     "DetectorConditions": "conditions", "degrade": "conditions", "DEVELOPMENT_MATRIX": "conditions",
     "reconnect_fragments": "reconnect", "drop_shadow_tracks": "duplicates",
     "repair_crossings": "crossings", "split_identity_hops": "hops",
+    "return_taken_continuations": "takeovers",
 }
 
 
@@ -41,6 +42,6 @@ __all__ = ["FrameAssignmentMOT", "ExclusionFrameAssignmentMOT", "Tracking", "spl
            "write_sample", "NMPSimilarity", "default_nmp", "default_similarity", "similarity_model",
            "split_window", "walker_sequence", "attraction_components", "OnlineTracker", "track_online",
            "DetectorConditions", "degrade", "DEVELOPMENT_MATRIX", "reconnect_fragments",
-           "drop_shadow_tracks", "repair_crossings", "split_identity_hops"]
+           "drop_shadow_tracks", "repair_crossings", "split_identity_hops", "return_taken_continuations"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _HOMES)

@@ -26,7 +26,7 @@ from .motion import to_cxcywh
 from .reconnect import BASE_TOLERANCE, END_DETECTIONS, TOLERANCE_PER_FRAME, end_motion, two_way_errors
 
 __all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN", "ONE_SIDED_FRAMES",
-           "ONE_SIDED_MARGIN"]
+           "ONE_SIDED_MARGIN", "motion_mismatch"]
 
 # Boxes of two tracks overlapping by more than this in a frame are crossing there.
 CROSSING_IOU = 0.3
@@ -91,7 +91,7 @@ def _fit(state, frames, rows, backward: bool):
     return motion if motion[2] else None
 
 
-def _mismatch(before, after, gap: int) -> float:
+def motion_mismatch(before, after, gap: int) -> float:
     """Prediction error in box heights between the end of one piece and the start of
     another ``gap`` frames later: the largest of the forward error, the backward error and
     how far the two velocities part over the gap. One person overtaking another overlaps
@@ -160,9 +160,9 @@ def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,
         two_sided = all(before + after)
         if not two_sided and hi - lo > ONE_SIDED_FRAMES:
             continue
-        kept = [_mismatch(before[i], after[i], start[i] - end[i]) for i in (0, 1) if before[i] and after[i]]
+        kept = [motion_mismatch(before[i], after[i], start[i] - end[i]) for i in (0, 1) if before[i] and after[i]]
         pairs = [i for i in (0, 1) if before[i] and after[1 - i]]
-        swap = [_mismatch(before[i], after[1 - i], start[1 - i] - end[i]) for i in pairs]
+        swap = [motion_mismatch(before[i], after[1 - i], start[1 - i] - end[i]) for i in pairs]
         allowed = [BASE_TOLERANCE + TOLERANCE_PER_FRAME * (start[1 - i] - end[i]) for i in pairs]
         needed = margin if two_sided else max(margin, ONE_SIDED_MARGIN)
         if not (kept and swap and all(e < a for e, a in zip(swap, allowed)) and needed * sum(swap) < sum(kept)):

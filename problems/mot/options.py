@@ -83,6 +83,9 @@ TRACKING = Options("track_detections", {
                         "one person to another)"), "--no-hops"),
     "crossings": Option(Bool(True, doc="let the motion either side of a crossing decide the ids of "
                              "two tracks that cross (off: as the problem gave them)"), "--no-crossings"),
+    "takeovers": Option(Bool(True, doc="give the boxes after a gap in a track back to a track that ended "
+                             "just before, where that track's motion leads to them (one friend's track "
+                             "running on along the other while both are missed)"), "--no-takeovers"),
     "drop_duplicates": Option(Bool(True, doc="drop tracks that sit on another track's boxes most of "
                                    "their life, as a detector's double boxes"), "--keep-duplicates"),
     "fill": Option(Bool(True, doc="add interpolated boxes (confidence -2) in a track's gaps"),

@@ -21,6 +21,7 @@ from .duplicates import drop_shadow_tracks, trim_shadow_ends
 from .reconnect import DECIDED_GAP, reconnect_fragments
 from .defaults import DETECTIONS
 from .crossings import repair_crossings
+from .takeovers import return_taken_continuations
 from .hops import split_identity_hops
 from .motion import auto_horizon, auto_motion_weight, blend_motion, motion_tracker, track_velocities
 from .nmp import NMPSimilarity, default_nmp
@@ -96,7 +97,8 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
                      max_part: int | float = _DEFAULT["max_part"], encoding: str = _DEFAULT["encoding"],
                      link: bool = _DEFAULT["link"], reconnect: bool = _DEFAULT["reconnect"],
                      horizon: int | str = _DEFAULT["horizon"], drop_duplicates: bool = _DEFAULT["drop_duplicates"],
-                     crossings: bool = _DEFAULT["crossings"], hops: bool = _DEFAULT["hops"],
+                     crossings: bool = _DEFAULT["crossings"], takeovers: bool = _DEFAULT["takeovers"],
+                     hops: bool = _DEFAULT["hops"],
                      fill: bool = _DEFAULT["fill"], smooth: int = _DEFAULT["smooth"],
                      workers: int | None = _DEFAULT["workers"], scheduler: str | None = _DEFAULT["scheduler"],
                      progress: bool = _DEFAULT["progress"], **solver_params) -> TrackOutput:
@@ -118,7 +120,10 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
     gaps of more than :data:`~.reconnect.DECIDED_GAP` and up to ``horizon`` frames by their motion (:func:`~.reconnect.reconnect_fragments`;
     ``"auto"``, the default: by :func:`~.motion.auto_horizon`, 30 frames where the motion tracks miss as above, else 40),
     ``crossings`` gives two tracks that cross back the continuations their motion either
-    side leads to (:func:`~.crossings.repair_crossings`), and ``drop_duplicates`` removes
+    side leads to (:func:`~.crossings.repair_crossings`), ``takeovers`` gives the boxes after a
+    gap in a track back to a track that ended just before it where that track's motion leads
+    to them (:func:`~.takeovers.return_taken_continuations`; re-identification then runs
+    again for the tracks it cut), and ``drop_duplicates`` removes
     tracks that sit on another track's boxes most of their life (a detector firing twice on one person, :func:`~.duplicates.drop_shadow_tracks`)
     and, before re-identification, the few first or last boxes of a track that sit on a
     longer one (:func:`~.duplicates.trim_shadow_ends`); re-identification may join across
@@ -176,6 +181,12 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
             labels = reconnect_fragments(labels, detections.frames, detections.boxes,
                                          min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon),
                                          untrimmed=untrimmed)
+        if takeovers:
+            taken = return_taken_continuations(labels, detections.frames, detections.boxes)
+            if reconnect and (taken != labels).any():  # a track cut free may join a later fragment
+                taken = reconnect_fragments(taken, detections.frames, detections.boxes,
+                                            min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon))
+            labels = taken
         if crossings:
             labels = repair_crossings(labels, detections.frames, detections.boxes)
         if drop_duplicates:
