@@ -740,12 +740,11 @@ def test_a_continuation_taken_across_a_shared_miss_goes_back_to_the_track_it_was
     """The left friend's track ended at the shared miss (longer than Δf_max); the right
     friend's track ran on along the left one's boxes after it, and the right friend
     started a new track. The left friend's motion leads to the taken boxes, so they go
-    back on (nearly) every seed; the right friend's pieces are left for re-identification,
-    which then joins them."""
-    from qvision.problems.mot.reconnect import DECIDED_GAP
+    back on (nearly) every seed; the right friend's two pieces are left apart, for
+    re-identification."""
     from qvision.problems.mot.takeovers import return_taken_continuations
 
-    back = joined = 0
+    back = 0
     for seed in range(50):
         frames, boxes, truth = _friends_missed_together(seed)
         late = frames >= 26
