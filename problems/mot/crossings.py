@@ -26,7 +26,7 @@ from .motion import to_cxcywh
 from .reconnect import BASE_TOLERANCE, END_DETECTIONS, TOLERANCE_PER_FRAME, end_motion, two_way_errors
 
 __all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN", "ONE_SIDED_FRAMES",
-           "ONE_SIDED_MARGIN", "motion_mismatch"]
+           "ONE_SIDED_MARGIN", "motion_mismatch", "side_motion"]
 
 # Boxes of two tracks overlapping by more than this in a frame are crossing there.
 CROSSING_IOU = 0.3
@@ -79,7 +79,7 @@ def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
     return np.column_stack([first[starts], second[starts], at[starts], at[ends]])
 
 
-def _fit(state, frames, rows, backward: bool):
+def side_motion(state, frames, rows, backward: bool):
     """Position, velocity and ``True`` at the crossing side of ``rows``, by the line
     through all of them (the :data:`CONTEXT` frames on that side; after the crossing the
     velocity is per backward frame), or ``None`` where they give no motion."""
@@ -149,8 +149,8 @@ def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,
         band = by_frame[np.searchsorted(sorted_frames, lo - CONTEXT):
                         np.searchsorted(sorted_frames, hi + CONTEXT, side="right")]
         rows = [band[labels[band] == t] for t in (first, second)]
-        before = [_fit(state, frames, r[(frames[r] < lo) & (frames[r] >= lo - CONTEXT)], False) for r in rows]
-        after = [_fit(state, frames, r[(frames[r] > hi) & (frames[r] <= hi + CONTEXT)], True) for r in rows]
+        before = [side_motion(state, frames, r[(frames[r] < lo) & (frames[r] >= lo - CONTEXT)], False) for r in rows]
+        after = [side_motion(state, frames, r[(frames[r] > hi) & (frames[r] <= hi + CONTEXT)], True) for r in rows]
         end = [frames[r][frames[r] < lo].max() if side else None for r, side in zip(rows, before)]
         start = [frames[r][frames[r] > hi].min() if side else None for r, side in zip(rows, after)]
         # a track born inside the crossing (someone stepping out from behind another) or

@@ -177,15 +177,16 @@ def track_detections(detections: MOTData, *, solver: str = _DEFAULT["solver"],
         untrimmed = labels
         if drop_duplicates:  # a piece cut off its double boxes can then be re-identified
             labels = trim_shadow_ends(labels, detections.frames, detections.boxes)
+        def reidentify(labels, untrimmed=None):
+            return reconnect_fragments(labels, detections.frames, detections.boxes,
+                                       min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon),
+                                       untrimmed=untrimmed)
         if reconnect:
-            labels = reconnect_fragments(labels, detections.frames, detections.boxes,
-                                         min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon),
-                                         untrimmed=untrimmed)
+            labels = reidentify(labels, untrimmed)
         if takeovers:
             taken = return_taken_continuations(labels, detections.frames, detections.boxes)
             if reconnect and (taken != labels).any():  # a track cut free may join a later fragment
-                taken = reconnect_fragments(taken, detections.frames, detections.boxes,
-                                            min_gap=min(max_gap, DECIDED_GAP), horizon=int(horizon))
+                taken = reidentify(taken)
             labels = taken
         if crossings:
             labels = repair_crossings(labels, detections.frames, detections.boxes)

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .crossings import CONTEXT, ONE_SIDED_MARGIN, motion_mismatch
+from .crossings import CONTEXT, ONE_SIDED_MARGIN, motion_mismatch, side_motion
 from .motion import to_cxcywh
-from .reconnect import BASE_TOLERANCE, END_DETECTIONS, MAX_SIZE_CHANGE, MIN_SIZE, TOLERANCE_PER_FRAME, end_motion
+from .reconnect import BASE_TOLERANCE, END_DETECTIONS, MAX_SIZE_CHANGE, MIN_SIZE, TOLERANCE_PER_FRAME
 
 __all__ = ["return_taken_continuations", "TAKEOVER_MARGIN", "TAKEOVER_WITHIN"]
 
@@ -40,17 +40,13 @@ TAKEOVER_WITHIN = END_DETECTIONS
 
 def _side(state, frames, rows, backward: bool):
     """The motion of ``rows`` (one side of a gap, in frame order) by the line through the
-    boxes in the :data:`~.crossings.CONTEXT` frames next to the gap, or ``None`` with fewer
-    than :data:`~.reconnect.MIN_SIZE` of them or no velocity."""
+    boxes in the :data:`~.crossings.CONTEXT` frames next to the gap, as a crossing's side
+    is read, or ``None`` with fewer than :data:`~.reconnect.MIN_SIZE` of them or no velocity."""
     if backward:
-        rows = rows[frames[rows] < frames[rows[0]] + CONTEXT][::-1]
-        frames = -frames
+        rows = rows[frames[rows] < frames[rows[0]] + CONTEXT]
     else:
         rows = rows[frames[rows] > frames[rows[-1]] - CONTEXT]
-    if len(rows) < MIN_SIZE:
-        return None
-    motion = end_motion(state, frames, rows, last=len(rows))
-    return motion if motion[2] else None
+    return side_motion(state, frames, rows, backward) if len(rows) >= MIN_SIZE else None
 
 
 def _hand_back_forward(labels, frames, state, margin: float, within: int) -> np.ndarray:
@@ -62,14 +58,13 @@ def _hand_back_forward(labels, frames, state, margin: float, within: int) -> np.
     order = on[np.lexsort((frames[on], labels[on]))]
     same = labels[order[1:]] == labels[order[:-1]]
     gap = np.flatnonzero(same & (frames[order[1:]] - frames[order[:-1]] >= 2))
-    ids = np.unique(labels[on])
-    end = np.full(ids.max() + 1, np.iinfo(np.int64).min)
-    np.maximum.at(end, labels[on], frames[on])
-    last_row = np.zeros(len(end), dtype=np.int64)
-    at_end = np.r_[~same, True]
-    last_row[labels[order[at_end]]] = order[at_end]
+    # each track's last row and its frame, kept up to date as boxes are handed back
+    at_end = order[np.r_[~same, True]]
+    last_row = np.zeros(labels[on].max() + 1, dtype=np.int64)
+    end = np.full(len(last_row), np.iinfo(np.int64).min)
+    last_row[labels[at_end]], end[labels[at_end]] = at_end, frames[at_end]
     # only gaps some other track ended shortly before can change; most have none
-    ends = np.sort(end[ids])
+    ends = np.sort(frames[at_end])
     t2_all = frames[order[gap + 1]]
     some = np.searchsorted(ends, t2_all, side="left") - np.searchsorted(ends, t2_all - within, side="left") > 0
     gap = gap[some]
