@@ -19,10 +19,10 @@ import time
 
 import dimod
 import numpy as np
+from _report import machine, write_section
 from dwave.samplers import SimulatedAnnealingSampler
 
 import qvision
-from _report import machine, write_section
 
 SIZES = (200, 500, 1000)
 PARAMS = {"num_reads": 50, "num_sweeps": 500, "beta_range": [0.1, 5.0], "seed": 3}

@@ -13,9 +13,9 @@ import statistics
 import time
 
 import numpy as np
+from _report import machine, write_section
 from tqdm import tqdm
 
-from _report import machine, write_section
 from qvision.problems.kmeans import BalancedKMeans, generate_clusters
 
 LAMBDA = 4.0

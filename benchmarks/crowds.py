@@ -24,10 +24,10 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-
 from _peers import PEERS
 from _report import machine, tracker_benchmark_arguments, write_section
 from robustness import BLENDED, against_best_peer, by_source, run_all
+
 from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
 
 RESULTS = Path(__file__).with_name("results") / "crowds.jsonl"

@@ -45,14 +45,14 @@ import statistics
 import time
 
 import numpy as np
+from _report import machine, write_section
 from tqdm import tqdm
 
 import qvision
-from _report import machine, write_section
 from qvision import BinaryProgram
 from qvision.problems.kmeans import generate_clusters
 from qvision.problems.mot import synthetic_scenario
-from qvision.spaces import injection_options
+from qvision.program.spaces import injection_options
 
 
 def timed(fn, repeats: int):
@@ -170,9 +170,9 @@ def exhaustive_against_gray(n: int, repeats: int) -> dict[str, float]:
 
 
 def lane_decoding(count: int, steps: int, repeats: int) -> dict[str, float]:
-    from qvision.chain import viterbi_many
     from qvision.problems.lanes.generator import drive_many, urban_map
     from qvision.problems.lanes.model import LaneAssignment
+    from qvision.program.chain import viterbi_many
 
     world = urban_map()
     problems = [LaneAssignment(world.lane_map, t.positions)
@@ -280,7 +280,7 @@ del reference, rows, columns, values
 gc.collect()
 # qvision's own part: the same compile and blocks, each block's arrays made as to_bqm makes
 # them, but not handed to dimod
-from qvision.conversions import BQM_COLUMN_TILE
+from qvision.program.conversions import BQM_COLUMN_TILE
 start = time.perf_counter()
 program = BalancedKMeans(data.points, data.sizes).compile()
 blocks, linear_of, _ = program.penalised_blocks(4.0)

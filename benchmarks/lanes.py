@@ -18,17 +18,16 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-
 from _report import machine, write_section
 
 import qvision
 from qvision.bench import append_row, read_rows
 from qvision.problems.lanes.actions import extract_actions
 from qvision.problems.lanes.annotate import action_metrics, annotate_one
+from qvision.problems.lanes.decoding import viterbi
 from qvision.problems.lanes.generator import ACTIONS, drive_many, urban_map
 from qvision.problems.lanes.model import LaneAssignment
 from qvision.problems.lanes.plot import plot_annotations
-from qvision.problems.lanes.decoding import viterbi
 
 RESULTS = Path(__file__).with_name("results") / "lanes.jsonl"
 FIGURE = Path(__file__).with_name("figures") / "lanes_actions.png"

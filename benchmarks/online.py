@@ -14,8 +14,19 @@ import time
 import warnings
 
 from _report import machine, write_section
-from qvision.problems.mot import evaluate, read_mot, sample_sequence, strip_ids, track_detections
-from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, degrade, development_sources
+
+from qvision.problems.mot import (
+    evaluate,
+    read_mot,
+    sample_sequence,
+    strip_ids,
+    track_detections,
+)
+from qvision.problems.mot.conditions import (
+    DEVELOPMENT_MATRIX,
+    degrade,
+    development_sources,
+)
 from qvision.problems.mot.online import track_online
 
 LATENCIES = (10, 30, 60)

@@ -20,10 +20,23 @@ import warnings
 from pathlib import Path
 
 from _peers import FILLS, PEERS, run_peer
-from _report import machine, pyplot, save_plot, tracker_benchmark_arguments, write_section
+from _report import (
+    machine,
+    pyplot,
+    save_plot,
+    tracker_benchmark_arguments,
+    write_section,
+)
+
 from qvision.bench import append_row, read_rows
-from qvision.problems.mot import (evaluate, noisy_detections, read_mot, sample_sequence,
-                                  strip_ids, track_detections)
+from qvision.problems.mot import (
+    evaluate,
+    noisy_detections,
+    read_mot,
+    sample_sequence,
+    strip_ids,
+    track_detections,
+)
 
 RESULTS = Path(__file__).with_name("results") / "peers.jsonl"
 FIGURE = Path(__file__).with_name("figures") / "peers_idf1.png"

@@ -27,13 +27,13 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _report import machine, pyplot, save_plot, write_section
+from repro_kmeans import iris_task
 from tqdm import tqdm
 
 import qvision
-from _report import machine, pyplot, save_plot, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems.kmeans import BalancedKMeans, generate_clusters
-from repro_kmeans import iris_task
 
 RESULTS = Path(__file__).with_name("results") / "posteriors.jsonl"
 FIGURE = Path(__file__).with_name("figures") / "posteriors_calibration.png"

@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from _report import machine, pyplot, save_plot, write_section
+
 from qvision.bench.runner import append_row, read_rows
 
 RESULTS = Path(__file__).with_name("results") / "referee.jsonl"
@@ -107,8 +107,15 @@ def _conditions():
 
 def fusion_row(seed: int, robots: int, recogniser, reliability, settings, temperature, condition=None) -> dict:
     import qvision
-    from qvision.problems.referee.fusion import (RefereeFusion, announce, signal_accuracy, signal_decisions,
-                                                 signal_segments, vote_accuracy, voted_accuracy)
+    from qvision.problems.referee.fusion import (
+        RefereeFusion,
+        announce,
+        signal_accuracy,
+        signal_decisions,
+        signal_segments,
+        vote_accuracy,
+        voted_accuracy,
+    )
     from qvision.problems.referee.streams import generate_stream, observe, step_truth
 
     stream = generate_stream(seed, robots=robots, seconds=60, **(_conditions()[condition] if condition else {}))

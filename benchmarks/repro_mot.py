@@ -16,10 +16,10 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _report import machine, pyplot, write_section
 from tqdm import tqdm
 
 import qvision
-from _report import machine, pyplot, write_section
 from qvision.bench import append_row, read_rows
 from qvision.problems.mot import synthetic_scenario
 

@@ -27,15 +27,25 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from _report import machine, write_section
+
 from qvision.bench import append_row, read_rows
-from qvision.problems.robots import GameSettings, build_costs, generate_game, identify, tracklet_truth
-from qvision.problems.robots.baseline import WINDOWS, greedy_oracle, oracle_deepsort_windows
+from qvision.problems.robots import (
+    GameSettings,
+    build_costs,
+    generate_game,
+    identify,
+    tracklet_truth,
+)
+from qvision.problems.robots.baseline import (
+    WINDOWS,
+    greedy_oracle,
+    oracle_deepsort_windows,
+)
 from qvision.problems.robots.features import TERMS, CostSettings
 from qvision.problems.robots.metrics import MPIRScorer, tracklet_quality
-from qvision.problems.robots.splitting import ceilings
 from qvision.problems.robots.plot import plot_identification
+from qvision.problems.robots.splitting import ceilings
 from qvision.problems.robots.tuning import tune_weights
 
 HERE = Path(__file__).parent

@@ -20,11 +20,17 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from _report import machine, write_section
 from tqdm import tqdm
 
-from _report import machine, write_section
 from qvision.bench import append_row, read_rows
-from qvision.problems.robots import GameSettings, TrackletAssignment, build_costs, generate_game, identify
+from qvision.problems.robots import (
+    GameSettings,
+    TrackletAssignment,
+    build_costs,
+    generate_game,
+    identify,
+)
 from qvision.problems.robots.splitting import cut_at_jersey_changes, split_costs
 from qvision.problems.robots.weights import shipped_weights
 

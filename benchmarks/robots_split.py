@@ -28,16 +28,32 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
-
 from _report import machine, pyplot, save_plot, write_section
 from robots_solve import eq_5_1
+from tqdm import tqdm
+
 from qvision.bench import append_row, read_rows
-from qvision.problems.robots import GameSettings, MPIRScorer, TrackletAssignment, generate_game, identify
-from qvision.problems.robots.baseline import WINDOWS, greedy_oracle, oracle_deepsort_windows, tracker_oracle
+from qvision.problems.robots import (
+    GameSettings,
+    MPIRScorer,
+    TrackletAssignment,
+    generate_game,
+    identify,
+)
+from qvision.problems.robots.baseline import (
+    WINDOWS,
+    greedy_oracle,
+    oracle_deepsort_windows,
+    tracker_oracle,
+)
 from qvision.problems.robots.defaults import CUT_COST
 from qvision.problems.robots.metrics import tracklet_quality
-from qvision.problems.robots.splitting import ceilings, cut_at_jersey_changes, jersey_cuts, split_costs
+from qvision.problems.robots.splitting import (
+    ceilings,
+    cut_at_jersey_changes,
+    jersey_cuts,
+    split_costs,
+)
 from qvision.problems.robots.synthetic import tracklet_truth
 from qvision.problems.robots.weights import shipped_weights
 

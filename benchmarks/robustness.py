@@ -26,12 +26,28 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-
 from _peers import PEERS, run_peer
-from _report import machine, pyplot, save_plot, tracker_benchmark_arguments, write_section
+from _report import (
+    machine,
+    pyplot,
+    save_plot,
+    tracker_benchmark_arguments,
+    write_section,
+)
+
 from qvision.bench import append_row, read_rows
-from qvision.problems.mot import evaluate, read_mot, sample_sequence, strip_ids, track_detections
-from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, degrade, development_sources
+from qvision.problems.mot import (
+    evaluate,
+    read_mot,
+    sample_sequence,
+    strip_ids,
+    track_detections,
+)
+from qvision.problems.mot.conditions import (
+    DEVELOPMENT_MATRIX,
+    degrade,
+    development_sources,
+)
 
 RESULTS = Path(__file__).with_name("results") / "robustness.jsonl"
 FIGURE = Path(__file__).with_name("figures") / "robustness_idf1.png"

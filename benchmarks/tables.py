@@ -10,8 +10,8 @@ import shutil
 from pathlib import Path
 
 from _report import machine, write_section
-from qvision.bench import load_spec, read_rows
-from qvision.bench import write_reports
+
+from qvision.bench import load_spec, read_rows, write_reports
 
 HERE = Path(__file__).parent
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from _report import machine, write_section
 from startup import wall
+
 from qvision.problems.mot import read_mot, sample_sequence, strip_ids, write_mot
 from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, degrade
 

@@ -16,12 +16,17 @@ from __future__ import annotations
 import time
 
 import numpy as np
-
 from _training import TRAINED_ON, training_sequences
+
 from qvision.files import write_text_atomic
 from qvision.problems.mot import read_mot, sample_sequence
 from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
-from qvision.problems.mot.nmp import DEFAULT_NMP_PATH, EDGE_FEATURES, NODE_FEATURES, NMPSimilarity
+from qvision.problems.mot.nmp import (
+    DEFAULT_NMP_PATH,
+    EDGE_FEATURES,
+    NODE_FEATURES,
+    NMPSimilarity,
+)
 
 EPOCHS = 30
 

@@ -10,9 +10,15 @@ generalisation.
 from __future__ import annotations
 
 import numpy as np
-
 from _training import TRAINED_ON, training_sequences
-from qvision.problems.mot import DEFAULT_MODEL_PATH, SimilarityModel, candidate_pairs, read_mot, sample_sequence
+
+from qvision.problems.mot import (
+    DEFAULT_MODEL_PATH,
+    SimilarityModel,
+    candidate_pairs,
+    read_mot,
+    sample_sequence,
+)
 from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, degrade
 from qvision.problems.mot.features import pair_features
 

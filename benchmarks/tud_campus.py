@@ -15,6 +15,7 @@ import warnings
 from pathlib import Path
 
 from _report import machine, write_section
+
 from qvision.problems.mot import evaluate, load_sequence, track_detections, write_sample
 
 RUNS = [

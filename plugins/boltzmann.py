@@ -9,12 +9,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from qvision.errors import ValidationError
-from qvision.hookspecs import hookimpl
 from qvision.lazy import lazy_module
 from qvision.params import Bool, Choice, Float, Int
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.result import Result
+from qvision.plugins_api.solver import PostProcessor
 from qvision.posterior import Posterior
-from qvision.result import Result
-from qvision.solver import PostProcessor
 
 special = lazy_module("scipy.special")
 
@@ -189,7 +189,7 @@ class BoltzmannPostProcessor(PostProcessor):
         spread small), a schedule that ends at ``β = 1/temperature`` (the reads then follow
         ``exp(−objective/T)`` on the feasible states, which is the posterior), and at least
         :data:`SAMPLING_READS` reads unless the caller set the count."""
-        from qvision.annealing import logical_beta_range
+        from qvision.plugins_api.annealing import logical_beta_range
 
         program = solution.program
         cold = 1.0 / temperature

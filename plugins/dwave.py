@@ -18,13 +18,23 @@ from pathlib import Path
 
 import numpy as np
 
-from qvision.errors import EmbeddingError, QvisionError, SolverUnavailableError, ValidationError
-from qvision.budget import BudgetError, ProblemSize, check_annealing_size, magnitude
+from qvision.errors import (
+    EmbeddingError,
+    QvisionError,
+    SolverUnavailableError,
+    ValidationError,
+)
 from qvision.files import write_text_atomic
 from qvision.interrupt import deferred_interrupt
-from qvision.hookspecs import hookimpl
 from qvision.params import Bool, Choice, Float, Int, OneOf, Seq, Typed
-from qvision.solver import Solver
+from qvision.plugins_api.budget import (
+    BudgetError,
+    ProblemSize,
+    check_annealing_size,
+    magnitude,
+)
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.solver import Solver
 
 # Advantage systems are Pegasus P16; Advantage2 systems are Zephyr Z12 (t = 4).
 DEFAULT_TOPOLOGY_SIZE = {"pegasus": 16, "zephyr": 12}
@@ -326,22 +336,9 @@ class DWaveSolver(Solver):
         if emulate is not None:
             beta_range = list(beta_range or emulator_beta_range(bqm))
             child_params["beta_range"] = beta_range
-        target_edges = list(child.edgelist)
-        method = embedding_method
-        if method == "auto":
-            method = ("clique" if coupling_density(len(variables), bqm.num_interactions) >= CLIQUE_DENSITY
-                      and len(variables) > 2 else "minorminer")
-        if embedding is not None:
-            chains, embedding_time, cached, method = _chains_to_embedding(embedding, variables), 0.0, "given", "given"
-        elif method == "clique":
-            start = time.perf_counter()
-            chains = _clique_embedding(variables, self._graph(child, emulate, topology_size), target)
-            embedding_time, cached = time.perf_counter() - start, "busclique"
-        else:
-            key = structure_key(bqm, variables, target)
-            chains, embedding_time, cached = _find_embedding(
-                bqm, variables, target_edges, key, seed=seed,
-                timeout=embedding_timeout, use_cache=cache_embeddings)
+        chains, embedding_time, cached, method = self._embedding(
+            bqm, variables, child, emulate, topology_size, target, embedding, embedding_method,
+            seed=seed, timeout=embedding_timeout, use_cache=cache_embeddings)
         strength = self._chain_strength(chain_strength)
         sampler = FixedEmbeddingComposite(child, chains)
         with deferred_interrupt() as interrupted:  # the emulator's reads end on Ctrl-C
@@ -386,6 +383,27 @@ class DWaveSolver(Solver):
         if emulate is None and "timing" in sampleset.info:
             sampleset.info["qpu_timing"] = dict(sampleset.info.pop("timing"))
         return sampleset
+
+    def _embedding(self, bqm, variables: list, child, emulate, topology_size, target, embedding,
+                   embedding_method: str, *, seed, timeout: float, use_cache: bool):
+        """``(chains, seconds, cache state, method)``: the given embedding, a clique
+        embedding (dense BQMs, busclique) or minorminer's (the rest), cached by structure."""
+        method = embedding_method
+        if method == "auto":
+            method = ("clique" if coupling_density(len(variables), bqm.num_interactions) >= CLIQUE_DENSITY
+                      and len(variables) > 2 else "minorminer")
+        if embedding is not None:
+            chains, embedding_time, cached, method = _chains_to_embedding(embedding, variables), 0.0, "given", "given"
+        elif method == "clique":
+            start = time.perf_counter()
+            chains = _clique_embedding(variables, self._graph(child, emulate, topology_size), target)
+            embedding_time, cached = time.perf_counter() - start, "busclique"
+        else:
+            key = structure_key(bqm, variables, target)
+            chains, embedding_time, cached = _find_embedding(
+                bqm, variables, list(child.edgelist), key, seed=seed,
+                timeout=timeout, use_cache=use_cache)
+        return chains, embedding_time, cached, method
 
     @staticmethod
     def _graph(child, emulate, topology_size):

@@ -6,14 +6,14 @@ import math
 
 import numpy as np
 
-from qvision.budget import ProblemSize, magnitude
 from qvision.errors import StateBudgetError
-from qvision.hookspecs import hookimpl
 from qvision.lazy import lazy_module
 from qvision.params import Bool, Float, Int
+from qvision.plugins_api.budget import ProblemSize, magnitude
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.result import Result
+from qvision.plugins_api.solver import Solver
 from qvision.program import BinaryProgram
-from qvision.result import Result
-from qvision.solver import Solver
 
 special = lazy_module("scipy.special")
 sp = lazy_module("scipy.sparse")
@@ -198,7 +198,7 @@ class _AllStates:
 
 class Enumeration:
     """One exact pass over a program: its feasible space when the problem supplies one,
-    else all ``2**n`` states. Also the :class:`~qvision.result.PartitionFunction` of the
+    else all ``2**n`` states. Also the :class:`~qvision.plugins_api.result.PartitionFunction` of the
     Result, so ``log Z`` at another temperature is one more pass, asked for by whoever
     needs it."""
 

@@ -17,16 +17,16 @@ import math
 
 import numpy as np
 
-from qvision.annealing import ANNEALING_PARAMETERS
-from qvision.budget import BudgetError, ProblemSize, duration, magnitude
 from qvision.errors import UnsupportedProblemError
-from qvision.hookspecs import hookimpl
 from qvision.interrupt import deferred_interrupt, read_progress
 from qvision.moves import MAX_FLIPS
 from qvision.params import Float, Int, Seq
-from qvision.problem import Problem
-from qvision.result import Result
-from qvision.solver import Solver
+from qvision.plugins_api.annealing import ANNEALING_PARAMETERS
+from qvision.plugins_api.budget import BudgetError, ProblemSize, duration, magnitude
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.problem import Problem
+from qvision.plugins_api.result import Result
+from qvision.plugins_api.solver import Solver
 
 # Dense symmetric couplings up to this many variables (8 bytes each: 400 MB at the limit).
 MAX_DENSE_VARIABLES = 7000

@@ -5,8 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from qvision.errors import LicenceError, ValidationError
-from qvision.hookspecs import hookimpl
-from qvision.miqp import ConvexForm, MIQPOutcome, MIQPSolver, quadratic_variable_count
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.miqp import (
+    ConvexForm,
+    MIQPOutcome,
+    MIQPSolver,
+    quadratic_variable_count,
+)
 from qvision.program import BinaryProgram
 
 # The licence that ships with gurobipy on PyPI.

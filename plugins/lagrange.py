@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 
 from qvision.errors import ValidationError
-from qvision.hookspecs import hookimpl
 from qvision.params import Choice, Float, Int
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.solver import PostProcessor
 from qvision.program import BinaryProgram
-from qvision.solver import PostProcessor
-from qvision.sparse import row_entries
+from qvision.program.sparse import row_entries
 
 
 def needed_multipliers(program: BinaryProgram, z: np.ndarray, epsilon: float) -> np.ndarray:

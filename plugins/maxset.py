@@ -9,10 +9,10 @@ from typing import Any
 import numpy as np
 
 from qvision.errors import QvisionError
-from qvision.hookspecs import hookimpl
 from qvision.params import Float, Int
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.solver import PostProcessor
 from qvision.posterior import Posterior
-from qvision.solver import PostProcessor
 
 
 @dataclass

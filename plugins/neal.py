@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from qvision.annealing import ANNEALING_PARAMETERS, AnnealingSolver
-from qvision.hookspecs import hookimpl
 from qvision.params import Float
+from qvision.plugins_api.annealing import ANNEALING_PARAMETERS, AnnealingSolver
+from qvision.plugins_api.hookspecs import hookimpl
 
 # Where on the log-β scale between the hot and the cold end an anneal from a warm start
 # begins: hot enough to leave a local optimum, too cold to forget the start. On TUD-Campus

@@ -7,8 +7,8 @@ random or given states). Any other :class:`dimod.Sampler` registers the same way
 
 from __future__ import annotations
 
-from qvision.hookspecs import hookimpl
-from qvision.dimod_adapter import dimod_solver
+from qvision.ocean.dimod_adapter import dimod_solver
+from qvision.plugins_api.hookspecs import hookimpl
 
 SteepestDescent = dimod_solver("dwave.samplers:SteepestDescentSolver", name="steepest-descent",
                                summary="greedy steepest descent of the penalised BQM (dwave-samplers)")

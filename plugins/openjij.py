@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvision.annealing import ANNEALING_PARAMETERS
-from qvision.budget import ProblemSize, check_annealing_size
-from qvision.hookspecs import hookimpl
 from qvision.interrupt import deferred_interrupt, read_progress
 from qvision.params import Choice, Float, Int, Seq
-from qvision.solver import Solver
+from qvision.plugins_api.annealing import ANNEALING_PARAMETERS
+from qvision.plugins_api.budget import ProblemSize, check_annealing_size
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.solver import Solver
 
 MAX_TROTTER = 10_000
 DEFAULT_TROTTER = 4  # OpenJij's own default number of slices

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvision.hookspecs import hookimpl
-from qvision.result import Result
-from qvision.solver import PostProcessor
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.result import Result
+from qvision.plugins_api.solver import PostProcessor
 
 
 class PolishPostProcessor(PostProcessor):

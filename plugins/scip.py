@@ -18,11 +18,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvision.hookspecs import hookimpl
-from qvision.miqp import ConvexForm, MIQPOutcome, MIQPSolver
 from qvision.params import Choice
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.miqp import ConvexForm, MIQPOutcome, MIQPSolver
 from qvision.program import BinaryProgram
-from qvision.sparse import row_entries
+from qvision.program.sparse import row_entries
 
 
 def _rows(model, x, matrix, rhs, sense):
@@ -73,7 +73,7 @@ class ScipSolver(MIQPSolver):
 
     def solve_form(self, program: BinaryProgram, form: ConvexForm, *, time_limit, mip_gap,
                    threads, seed, formulation, separating, heuristics) -> MIQPOutcome:
-        from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
+        from pyscipopt import SCIP_PARAMSETTING, Model
 
         model = Model()
         model.hideOutput()
@@ -84,30 +84,7 @@ class ScipSolver(MIQPSolver):
         _rows(model, x, program.exclusion_matrix()[needed], np.ones(len(needed)), "<=")
         _rows(model, x, program.implied_matrix, program.implied_rhs, "<=")
 
-        upper = form.quadratic.tocoo()
-        off = upper.row < upper.col
-        rows, cols, weights = upper.row[off], upper.col[off], 2.0 * upper.data[off]
-        diag = form.quadratic.diagonal()
-        if formulation == "epigraph":
-            epigraph = model.addVar(lb=None, ub=None, name="objective")
-            quadratic = quicksum(float(w) * x[i] * x[j] for i, j, w in zip(rows, cols, weights))
-            quadratic += quicksum(float(d) * x[i] * x[i] for i, d in enumerate(diag) if d)
-            linear = quicksum(float(b) * x[i] for i, b in enumerate(form.linear) if b)
-            model.addCons(epigraph >= quadratic + linear)
-            model.setObjective(epigraph, "minimize")
-        else:
-            terms = []
-            for i, j, w in zip(rows.tolist(), cols.tolist(), weights.tolist()):
-                y = model.addVar(lb=0.0, ub=1.0)
-                if w > 0:
-                    model.addCons(y >= x[i] + x[j] - 1)
-                else:
-                    model.addCons(y <= x[i])
-                    model.addCons(y <= x[j])
-                terms.append(w * y)
-            linear = form.linear + diag
-            terms.extend(float(b) * x[i] for i, b in enumerate(linear) if b)
-            model.setObjective(quicksum(terms), "minimize")
+        _objective(model, x, form, formulation)
         model.addObjoffset(form.offset)
         if program.warm_start is not None:  # partial: SCIP completes the auxiliary variables
             start = model.createPartialSol()
@@ -134,6 +111,37 @@ class ScipSolver(MIQPSolver):
         return MIQPOutcome(solutions, model.getStatus(), float(model.getDualbound()),
                            float(model.getSolvingTime()),
                            {"nodes": int(model.getNNodes()), "formulation": formulation})
+
+
+def _objective(model, x: list, form: ConvexForm, formulation: str) -> None:
+    """The convex form's objective on ``model``: as one epigraph row, or linearised with an
+    auxiliary variable per coupling."""
+    from pyscipopt import quicksum
+
+    upper = form.quadratic.tocoo()
+    off = upper.row < upper.col
+    rows, cols, weights = upper.row[off], upper.col[off], 2.0 * upper.data[off]
+    diag = form.quadratic.diagonal()
+    if formulation == "epigraph":
+        epigraph = model.addVar(lb=None, ub=None, name="objective")
+        quadratic = quicksum(float(w) * x[i] * x[j] for i, j, w in zip(rows, cols, weights))
+        quadratic += quicksum(float(d) * x[i] * x[i] for i, d in enumerate(diag) if d)
+        linear = quicksum(float(b) * x[i] for i, b in enumerate(form.linear) if b)
+        model.addCons(epigraph >= quadratic + linear)
+        model.setObjective(epigraph, "minimize")
+    else:
+        terms = []
+        for i, j, w in zip(rows.tolist(), cols.tolist(), weights.tolist()):
+            y = model.addVar(lb=0.0, ub=1.0)
+            if w > 0:
+                model.addCons(y >= x[i] + x[j] - 1)
+            else:
+                model.addCons(y <= x[i])
+                model.addCons(y <= x[j])
+            terms.append(w * y)
+        linear = form.linear + diag
+        terms.extend(float(b) * x[i] for i, b in enumerate(linear) if b)
+        model.setObjective(quicksum(terms), "minimize")
 
 
 @hookimpl

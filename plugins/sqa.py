@@ -6,8 +6,8 @@ path-integral Monte Carlo: the closest offline stand-in for a quantum annealer.
 
 from __future__ import annotations
 
-from qvision.annealing import AnnealingSolver
-from qvision.hookspecs import hookimpl
+from qvision.plugins_api.annealing import AnnealingSolver
+from qvision.plugins_api.hookspecs import hookimpl
 
 
 class SQASolver(AnnealingSolver):

@@ -1,13 +1,18 @@
 """``tabu``: tabu search of the penalised BQM — dwave-samplers' ``TabuSampler`` through the
-generic dimod adapter (:func:`qvision.samplers.dimod_solver`), with qvision's rules for
+generic dimod adapter (:func:`qvision.ocean.samplers.dimod_solver`), with qvision's rules for
 the parameters a run's length depends on and a guard against hopeless runs."""
 
 from __future__ import annotations
 
-from qvision.budget import BudgetError, ProblemSize, check_bqm_memory, duration
-from qvision.hookspecs import hookimpl
+from qvision.ocean.dimod_adapter import dimod_solver
 from qvision.params import Float, Int
-from qvision.dimod_adapter import dimod_solver
+from qvision.plugins_api.budget import (
+    BudgetError,
+    ProblemSize,
+    check_bqm_memory,
+    duration,
+)
+from qvision.plugins_api.hookspecs import hookimpl
 
 # The parameters tabu's length depends on get qvision rules (checked before any work);
 # the rest of TabuSampler's parameters pass through as the sampler takes them.

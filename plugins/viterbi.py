@@ -1,7 +1,7 @@
 """``viterbi``: the exact MAP of any chain-structured problem by dynamic programming.
 
 A family opts in by giving its problems a ``chain()`` method that returns a
-:class:`qvision.chain.Chain` whose candidates are the compiled program's variables, in
+:class:`qvision.program.chain.Chain` whose candidates are the compiled program's variables, in
 order (the lane HMM, the referee-signal fusion). The solver reads only the chain
 (``reads_program = False``): with a ``variable_labels()`` method too, ``qvision.solve``
 compiles no program unless something after the solver reads it. The solver is linear in the chain's
@@ -16,12 +16,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from qvision.chain import Chain
-from qvision.hookspecs import hookimpl
 from qvision.params import Int
+from qvision.plugins_api.hookspecs import hookimpl
+from qvision.plugins_api.result import Result
+from qvision.plugins_api.solver import Solver
 from qvision.program import BinaryProgram
-from qvision.result import Result
-from qvision.solver import Solver
+from qvision.program.chain import Chain
 
 __all__ = ["ChainProblem", "ViterbiSolver", "ChainPartition"]
 

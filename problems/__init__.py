@@ -16,7 +16,7 @@ def __getattr__(name: str):
 
     if importlib.util.find_spec(f"{__name__}.{name}") is not None:  # a family's subpackage
         return importlib.import_module(f"{__name__}.{name}")
-    from qvision.registry import get_problem_class, problem_kinds
+    from qvision.plugins_api.registry import get_problem_class, problem_kinds
 
     for kind in problem_kinds():
         cls = get_problem_class(kind)

@@ -9,7 +9,7 @@
 
 from importlib import metadata as _metadata
 
-from .lazy import lazy_exports
+from qvision.lazy import lazy_exports
 
 try:
     __version__ = _metadata.version("qvision")
@@ -19,16 +19,20 @@ except _metadata.PackageNotFoundError:  # run from a source tree that was never 
 # Where each public name lives. They load on first use (PEP 562), so that `import qvision`,
 # `qvision --version` and `qvision --help` do not pay for dimod and scipy up front.
 _HOMES = {
-    "Resolve": "dispatch", "Posterior": "posterior",
-    "Problem": "problem", "load": "loading", "BinaryProgram": "program",
-    "ProgramBuilder": "builder", "Chain": "chain", "viterbi_many": "chain",
-    "PartitionFunction": "result", "Result": "result", "Solution": "solution",
-    "PostProcessor": "solver", "Solver": "solver", "hookimpl": "hookspecs",
-    "sampler": "samplers", "SolverSampler": "samplers", "dimod_solver": "dimod_adapter",
-    "PenaltyComposite": "composite",
-    "from_bqm": "interchange", "from_cqm": "interchange", "read_program": "interchange",
-    "write_program": "interchange",
-    **{name: "registry" for name in ("get_postprocessor", "get_solver", "postprocessors",
+    "Resolve": "qvision.solving.resolve", "Posterior": "posterior",
+    "Problem": "qvision.plugins_api.problem", "load": "qvision.solving.loading", "BinaryProgram": "program",
+    "ProgramBuilder": "qvision.program.builder", "Chain": "qvision.program.chain",
+    "viterbi_many": "qvision.program.chain",
+    "PartitionFunction": "qvision.plugins_api.result", "Result": "qvision.plugins_api.result",
+    "Solution": "qvision.plugins_api.solution",
+    "PostProcessor": "qvision.plugins_api.solver", "Solver": "qvision.plugins_api.solver",
+    "hookimpl": "qvision.plugins_api.hookspecs",
+    "sampler": "qvision.ocean.samplers", "SolverSampler": "qvision.ocean.samplers",
+    "dimod_solver": "qvision.ocean.dimod_adapter",
+    "PenaltyComposite": "qvision.ocean.composite",
+    "from_bqm": "qvision.program.dimod_models", "from_cqm": "qvision.program.dimod_models",
+    "read_program": "qvision.program.formats", "write_program": "qvision.program.formats",
+    **{name: "qvision.plugins_api.registry" for name in ("get_postprocessor", "get_solver", "postprocessors",
                                      "problem_kinds", "register_plugin", "solvers",
                                      "unregister_plugin")},
     **{name: "errors" for name in (
@@ -41,7 +45,7 @@ _HOMES = {
 
 # Bound now, not lazily: the submodule of the same name would otherwise shadow the function
 # once anything imports it (numpy is all it loads).
-from .solve import solve  # noqa: E402
+from qvision.solving.solve import solve  # noqa: E402
 
 __all__ = [
     "BinaryProgram", "ProgramBuilder", "Chain", "viterbi_many", "Result", "Solution", "Problem", "Solver", "PostProcessor", "Resolve",

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ValidationError
+from qvision.errors import ValidationError
 
 __all__ = ["box_iou", "min_cost_assignment", "BoxKalman", "track_boxes", "to_xywh", "to_cxcywh"]
 

@@ -26,7 +26,12 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import Any
 
-from .errors import MissingDependencyError, SolverUnavailableError, ValidationError, WorkerDiedError
+from qvision.errors import (
+    MissingDependencyError,
+    SolverUnavailableError,
+    ValidationError,
+    WorkerDiedError,
+)
 
 __all__ = ["executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "WorkerDiedError",
            "close_in_workers"]

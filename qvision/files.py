@@ -33,7 +33,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import OutputError, ValidationError
+from qvision.errors import OutputError, ValidationError
 
 __all__ = ["Output", "check_outputs", "image_format", "save_figure", "IMAGE_FORMATS", "check_output_file", "check_output_folder",
            "write_atomic", "write_text_atomic", "read_text", "read_json", "parse_json", "describe_os_error",

@@ -17,7 +17,7 @@ import importlib
 import importlib.util
 import sys
 
-from .errors import MissingDependencyError
+from qvision.errors import MissingDependencyError
 
 __all__ = ["lazy_module", "lazy_exports", "optional_module"]
 
@@ -52,6 +52,12 @@ class _Deferred:
     def __getattr__(self, attribute: str):
         if self._module is None:
             self._module = importlib.import_module(self._name)
+        # From now on the reading module's global names the module itself, so later reads
+        # are plain attribute reads, not a call here each time.
+        names = sys._getframe(1).f_globals
+        for key, value in list(names.items()):
+            if value is self:
+                names[key] = self._module
         return getattr(self._module, attribute)
 
     def __repr__(self) -> str:

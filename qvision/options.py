@@ -30,8 +30,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .errors import UnknownParameterError
-from .params import Bool, Choice, Param, _Reject, resolve_parameters
+from qvision.errors import UnknownParameterError
+from qvision.params import Bool, Choice, Param, _Reject, resolve_parameters
 
 __all__ = ["Option", "Options"]
 

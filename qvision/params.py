@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, UnknownParameterError, ValidationError
+from qvision.errors import ParameterError, UnknownParameterError, ValidationError
 
 __all__ = ["Param", "Int", "Float", "Bool", "Choice", "Seq", "Text", "Typed", "OneOf", "Multipliers",
-           "ParameterError", "resolve_parameters", "parse_assignments"]
+           "ParameterError", "resolve_parameters", "check_given", "parse_assignments"]
 
 _NONE_WORDS = ("none", "null")
 _UNSET = object()  # no default given: an inner declaration (a list item, an alternative)
@@ -354,7 +354,7 @@ class OneOf(Param):
 
 class Multipliers(Param):
     """Penalty multipliers: ``"auto"`` (estimated, then raised while they do not hold; see
-    :mod:`qvision.multipliers`), ``"provable"`` (the bound that makes the feasible optimum
+    :mod:`qvision.solving.multipliers`), ``"provable"`` (the bound that makes the feasible optimum
     the ground state), a number >= 0, one per penalty row, or a mapping by row name.
 
     The per-row length is checked by :meth:`BinaryProgram.multiplier_vector`, which knows
@@ -415,12 +415,21 @@ def resolve_parameters(plugin, params: Mapping[str, Any]) -> dict[str, Any]:
         For a value of the wrong type, out of range, or not one of the choices.
     """
     declared = _declared(plugin)
+    given = check_given(plugin, params, declared)
+    return {key: given[key] if key in given else param.default for key, param in declared.items()}
+
+
+def check_given(plugin, params: Mapping[str, Any], declared: Mapping[str, Param] | None = None
+                ) -> dict[str, Any]:
+    """Only the given ``params`` of ``plugin``, checked and converted (no defaults filled in):
+    what a change to parameters resolved before needs checking. Raises as
+    :func:`resolve_parameters` does."""
+    declared = _declared(plugin) if declared is None else declared
     owner = _describe_owner(plugin)
     for key in params:
         if key not in declared:
             raise UnknownParameterError(owner, key, declared)
-    return {key: param.ensure(params[key], owner, key) if key in params else param.default
-            for key, param in declared.items()}
+    return {key: declared[key].ensure(value, owner, key) for key, value in params.items()}
 
 
 def _error(owner: str, key: str, value: Any, param: Param) -> ParameterError:

@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from .errors import UnsupportedProblemError
-from .program import BinaryProgram
-from .registry import get_solver, hook_implementations
-from .result import Result
-from .solve import solve
+from qvision.errors import UnsupportedProblemError
+from qvision.plugins_api.registry import get_solver, hook_implementations
+from qvision.plugins_api.result import Result
+from qvision.program.binary_program import BinaryProgram
+from qvision.solving.solve import solve
 
 __all__ = ["KnownAnswer", "known_answer_problems", "brute_force_minimum", "check_result",
            "check_solver"]

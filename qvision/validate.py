@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ValidationError
+from qvision.errors import ValidationError
 
 __all__ = ["finite_number", "whole_number", "numeric_array"]
 

@@ -41,7 +41,7 @@ def plugin_registering(cls):
 def fresh_registry():
     """A registry of this test's own (entry points loaded anew): what the test registers
     cannot leak into another, pass or fail."""
-    from qvision.registry import use_registry
+    from qvision.plugins_api.registry import use_registry
 
     with use_registry() as registry:
         yield registry

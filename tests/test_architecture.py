@@ -41,8 +41,7 @@ def string_literals(path: Path) -> list[tuple[int, str]]:
 
 def test_no_core_module_imports_a_family_or_a_plugin():
     for path in sorted((ROOT / "qvision").rglob("*.py")):
-        bad = {m for m in imported_modules(path)
-               if m.startswith(("qvision.problems", "qvision.plugins"))}
+        bad = {m for m in imported_modules(path) if m.split(".")[:2] in (["qvision", "problems"], ["qvision", "plugins"])}
         assert not bad, f"{path.name} imports {sorted(bad)}"
 
 
@@ -50,7 +49,7 @@ def test_no_plugin_imports_another_plugin_and_no_family_imports_a_plugin():
     for path in sorted((ROOT / "plugins").glob("*.py")) + sorted((ROOT / "problems").rglob("*.py")):
         own = f"qvision.plugins.{path.stem}"
         bad = {m for m in imported_modules(path)
-               if m.startswith("qvision.plugins") and not m.startswith(own)}
+               if m.split(".")[:2] == ["qvision", "plugins"] and not m.startswith(own)}
         assert not bad, f"{path.relative_to(ROOT)} imports {sorted(bad)}"
 
 
@@ -97,8 +96,8 @@ def test_no_core_module_names_a_parameter_only_a_plugin_declares():
     # Capabilities are declared (time_limit_parameter, profiles, supplied_arguments), so the
     # core never reads a plugin's parameter by its name. Names with an underscore only: a
     # plain word ("polish", "method") also says other things in a message.
-    from qvision.annealing import ANNEALING_PARAMETERS
-    from qvision.miqp import MIQPSolver
+    from qvision.plugins_api.annealing import ANNEALING_PARAMETERS
+    from qvision.plugins_api.miqp import MIQPSolver
 
     dimod_names = {"num_samples"}  # dimod samplers' own convention, which the adapter reads
     core = set(ANNEALING_PARAMETERS) | set(MIQPSolver.parameters) | {"multipliers"} | dimod_names
@@ -112,85 +111,109 @@ def test_no_core_module_names_a_parameter_only_a_plugin_declares():
             assert not named, f"{path.name}:{line} names {sorted(named)}: {text!r}"
 
 
-# The layers of DESIGN.md, lowest first, covering every core module; a module imports only
-# modules of lower layers or its own, at module level (an import deferred with
-# ``lazy_module("qvision.x")`` counts as one). A function-level import of qvision's own
-# modules would hide a cycle, so there is none, but for the listed exception.
+# The layers of DESIGN.md, lowest first: each name is a module or a folder of qvision/. A
+# module imports only modules of lower layers or of its own, at module level (an import
+# deferred with ``lazy_module("qvision.x")`` counts as one); none imports qvision's own
+# modules inside a function, which would hide a cycle, and there is no cycle at all.
 LAYERS = [
-    {"errors", "lazy", "jsonable", "sparse", "interrupt", "hookspecs", "moves", "posterior", "spaces"},
-    {"boxes"},
-    {"params", "options", "files", "budget", "validate", "executors"},
-    {"evaluation", "penalties"},
-    {"conversions"},
-    {"program"},
-    {"builder", "chain", "result", "slack", "interchange", "deferred"},
-    {"problem", "solver", "solution", "multipliers"},
-    {"registry"},
-    {"annealing", "miqp", "dimod_adapter", "loading", "solver_call"},
-    {"samplers", "composite"},
-    {"dispatch"},
-    {"solve"},
+    {"errors", "lazy", "jsonable", "interrupt", "moves", "posterior"},   # no qvision below them
+    {"params", "options", "files", "validate", "executors", "boxes"},    # declarations, files
+    {"program"},        # the binary program: data, evaluation, builder, slack, formats
+    {"plugins_api"},    # contracts, hooks, the registry, the bases of solver plugins
+    {"solving"},        # the one solve pipeline
+    {"ocean"},          # dimod both ways, a thin layer over the pipeline
     {"__init__", "testing", "bench", "cli"},
 ]
 LAYER_OF = {name: depth for depth, names in enumerate(LAYERS) for name in names}
-DEFERRED = {("solution", "registry"): "a post-processor's accessors are looked up by name"}
 
 
-def _own_modules(node: ast.ImportFrom, package_depth: int) -> list[str]:
-    """The core modules a relative import names (``from .x import y``, ``from . import x``);
-    one within a subpackage (level below its depth) names none."""
-    if node.level < package_depth:
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imported(node: ast.ImportFrom | ast.Import, here: str, is_package: bool) -> list[str]:
+    """The qvision modules an import statement names (relative ones resolved)."""
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names if alias.name.split(".")[0] == "qvision"]
+    if node.level:
+        base = here.split(".")[: len(here.split(".")) - node.level + (1 if is_package else 0)]
+        module = ".".join(base + ([node.module] if node.module else []))
+    else:
+        module = node.module or ""
+    if module.split(".")[0] != "qvision":
         return []
-    if node.module:
-        return [node.module.split(".")[0]]
-    return [a.name for a in node.names if a.name in LAYER_OF] or ["__init__"]
+    names = [f"{module}.{alias.name}" for alias in node.names]
+    submodules = [n for n in names if (ROOT / (n.replace(".", "/") + ".py")).exists()
+                  or (ROOT / n.replace(".", "/") / "__init__.py").exists()]
+    return submodules if len(submodules) == len(names) else [module, *submodules]
 
 
-def _imports(path: Path, package_depth: int) -> tuple[set[str], set[str]]:
-    """(module-level, function-level) core modules that ``path`` imports."""
+def _imports(path: Path) -> tuple[set[str], set[str]]:
+    """(module-level, function-level) qvision modules that ``path`` imports."""
     tree = ast.parse(path.read_text())
-    top = set()
-    for node in tree.body:
-        if isinstance(node, ast.ImportFrom):
-            top.update(_own_modules(node, package_depth))
-    for node in ast.walk(tree):  # lazy_module("qvision.x") stands for an import of x
-        if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_module"
-                and isinstance(node.args[0], ast.Constant) and node.args[0].value.startswith("qvision.")):
-            top.add(node.args[0].value.split(".")[1])
-    inner = set()
-    for function in ast.walk(tree):
-        if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
-            for node in ast.walk(function):
-                if isinstance(node, ast.ImportFrom):
-                    inner.update(_own_modules(node, package_depth))
+    here, is_package = _module_name(path), path.name == "__init__.py"
+    top = {m for node in tree.body if isinstance(node, (ast.Import, ast.ImportFrom))
+           for m in _imported(node, here, is_package)}
+    top |= {node.args[0].value for node in ast.walk(tree)  # lazy_module("qvision.x") is an import of x
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "lazy_module"
+            and isinstance(node.args[0], ast.Constant) and node.args[0].value.startswith("qvision.")}
+    inner = {m for function in ast.walk(tree) if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef))
+             for node in ast.walk(function) if isinstance(node, (ast.Import, ast.ImportFrom))
+             for m in _imported(node, here, is_package)}
     return top, inner
 
 
-def _core_files():
-    """(layer name, path, package depth) of every core module; a subpackage is one name."""
-    for path in sorted((ROOT / "qvision").rglob("*.py")):
-        inside = path.relative_to(ROOT / "qvision").parts
-        yield (inside[0] if len(inside) > 1 else path.stem), path, len(inside)
+def _layer(module: str) -> str:
+    """The layer name of a qvision module: its folder below qvision/, or its own name."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
 
 
 def test_every_core_module_sits_in_a_layer_and_imports_only_downwards():
-    found = {name for name, _, _ in _core_files()}
+    files = sorted((ROOT / "qvision").rglob("*.py"))
+    found = {_layer(_module_name(path)) for path in files}
     assert found == set(LAYER_OF), f"unlayered {sorted(found - set(LAYER_OF))}, gone {sorted(set(LAYER_OF) - found)}"
-    for name, path, depth in _core_files():
-        top, inner = _imports(path, depth)
-        for other in top - {name}:
-            assert LAYER_OF[other] <= LAYER_OF[name], f"{path.name} (layer {LAYER_OF[name]}) imports {other}"
-        for other in inner - {name}:
-            assert (name, other) in DEFERRED, f"{path.name} imports {other} inside a function: a hidden cycle"
+    for path in files:
+        name = _layer(_module_name(path))
+        top, inner = _imports(path)
+        for other in {_layer(m) for m in top} - {name}:
+            assert LAYER_OF[other] <= LAYER_OF[name], f"{path.relative_to(ROOT)} ({name}) imports {other}"
+        assert not inner, f"{path.relative_to(ROOT)} imports {sorted(inner)} inside a function: a hidden cycle"
 
 
-def test_the_layer_check_sees_function_level_deferred_and_upward_imports(tmp_path):
-    planted = tmp_path / "params.py"
-    planted.write_text("from .errors import X\nfrom .registry import Y\nz = lazy_module('qvision.cli')\n"
-                       "def f():\n    from .solve import solve\n    from . import __version__\n")
-    top, inner = _imports(planted, 1)
-    assert top == {"errors", "registry", "cli"} and inner == {"solve", "__init__"}
-    assert LAYER_OF["registry"] > LAYER_OF["params"]
+def test_no_import_cycle_among_the_core_modules():
+    graph = {_module_name(path): {m for m in _imports(path)[0] if m != "qvision"}
+             for path in (ROOT / "qvision").rglob("*.py")}
+    done, path = set(), []
+
+    def visit(module: str) -> None:
+        if module in path:
+            raise AssertionError(f"import cycle: {' -> '.join(path[path.index(module):] + [module])}")
+        if module in done or module not in graph:
+            return
+        path.append(module)
+        for other in sorted(graph[module]):
+            visit(other)
+        path.pop()
+        done.add(module)
+
+    for module in sorted(graph):
+        visit(module)
+
+
+def test_the_layer_check_sees_function_level_deferred_and_upward_imports(tmp_path, monkeypatch):
+    folder = tmp_path / "qvision" / "program"
+    folder.mkdir(parents=True)
+    planted = folder / "planted.py"
+    planted.write_text("from qvision.errors import X\nfrom qvision.solving.run import Y\n"
+                       "z = lazy_module('qvision.cli')\nfrom .builder import W\n"
+                       "def f():\n    from qvision.solving.solve import solve\n")
+    monkeypatch.setitem(globals(), "ROOT", tmp_path)
+    top, inner = _imports(planted)
+    assert top == {"qvision.errors", "qvision.solving.run", "qvision.cli", "qvision.program.builder"}
+    assert inner == {"qvision.solving.solve"}
+    assert LAYER_OF[_layer("qvision.solving.run")] > LAYER_OF[_layer("qvision.program.planted")]
 
 
 def test_every_public_callable_documents_its_parameters_and_shows_an_example():

@@ -11,8 +11,7 @@ from pathlib import Path
 import pytest
 
 import qvision
-from qvision.bench import load_spec, read_rows, run_bench
-from qvision.bench import annotate, write_reports
+from qvision.bench import annotate, load_spec, read_rows, run_bench, write_reports
 
 SPEC = """
 output = "out/rows.jsonl"

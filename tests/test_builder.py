@@ -7,7 +7,7 @@ import scipy.sparse as sp
 
 import qvision
 from qvision import ProgramBuilder, ValidationError
-from qvision.spaces import OneHotProduct
+from qvision.program.spaces import OneHotProduct
 
 
 def _random_blocks(rng, n=7):

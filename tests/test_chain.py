@@ -1,4 +1,4 @@
-"""qvision.chain: dynamic programming checked against enumerating every path, and the
+"""qvision.program.chain: dynamic programming checked against enumerating every path, and the
 compiled program against the chain's own costs; the viterbi solver on any chain problem."""
 
 import itertools
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.chain import Chain
+from qvision.program.chain import Chain
 
 
 def _random_chain(rng, steps=5, forbid=0.2):
@@ -116,7 +116,7 @@ def test_a_chain_that_forbids_every_path_says_so():
 
 @pytest.mark.parametrize("counts", [[3, 3, 3, 3], [2, 5, 1, 4], [6], [1, 1], [4] * 7])
 def test_consecutive_pairs_list_every_transition_block_by_block(counts):
-    from qvision.chain import consecutive_pairs
+    from qvision.program.chain import consecutive_pairs
 
     offsets = np.concatenate([[0], np.cumsum(counts)])
     expected = [(offsets[t] + i, offsets[t + 1] + j) for t in range(len(counts) - 1)
@@ -126,7 +126,7 @@ def test_consecutive_pairs_list_every_transition_block_by_block(counts):
 
 
 def test_many_chains_decode_in_one_batch_as_each_alone():
-    from qvision.chain import viterbi_many
+    from qvision.program.chain import viterbi_many
 
     rng = np.random.default_rng(21)
     chains = [_random_chain(rng, steps=int(rng.integers(1, 9)), forbid=0.3) for _ in range(60)]
@@ -141,7 +141,7 @@ def test_many_chains_decode_in_one_batch_as_each_alone():
 
 
 def test_a_batch_names_the_chain_that_forbids_every_path():
-    from qvision.chain import viterbi_many
+    from qvision.program.chain import viterbi_many
 
     good = Chain.from_blocks([[0.0], [0.0]], [[[1.0]]])
     bad = Chain.from_blocks([[0.0], [0.0]], [[[np.inf]]])
@@ -156,7 +156,7 @@ class _LabelledToyChainProblem(_ToyChainProblem):
 
 
 def test_a_viterbi_solve_builds_no_program_until_something_reads_it():
-    from qvision.deferred import DeferredProgram
+    from qvision.solving.deferred import DeferredProgram
 
     chain = _random_chain(np.random.default_rng(5), steps=6, forbid=0.3)
     unlabelled = qvision.solve(_ToyChainProblem(chain), solver="viterbi")
@@ -178,7 +178,7 @@ def test_a_viterbi_solve_builds_no_program_until_something_reads_it():
 def test_a_deferred_program_compiles_once_and_travels_compiled():
     import pickle
 
-    from qvision.deferred import DeferredProgram
+    from qvision.solving.deferred import DeferredProgram
 
     calls = []
 

@@ -121,7 +121,10 @@ def test_the_bound_holds_and_the_direct_objective_is_the_programs(seed):
     """The lower bound never exceeds the exhaustive optimum (and meets it where attracting
     pairs never conflict); the direct objective of slot labels equals the compiled
     program's objective of the encoded sample, labelling by labelling."""
-    from qvision.problems.mot.components import labelling_objective, objective_lower_bound
+    from qvision.problems.mot.components import (
+        labelling_objective,
+        objective_lower_bound,
+    )
     from qvision.problems.mot.tracking import window_slots
 
     rng = np.random.default_rng(seed)

@@ -19,7 +19,7 @@ import pytest
 import qvision
 from qvision.cli import main
 from qvision.errors import OutputError, ValidationError
-from qvision.files import check_outputs, Output, read_json, write_text_atomic
+from qvision.files import Output, check_outputs, read_json, write_text_atomic
 from qvision.problems.kmeans import BalancedKMeans, generate_clusters
 from qvision.problems.mot import FrameAssignmentMOT
 
@@ -297,7 +297,12 @@ def test_a_wrong_argument_in_python_is_a_validation_error(call, message):
 
 @pytest.mark.slow
 def test_a_long_trajectory_decodes_without_underflow():
-    from qvision.problems.lanes import action_probabilities, drive, path_posterior, urban_map
+    from qvision.problems.lanes import (
+        action_probabilities,
+        drive,
+        path_posterior,
+        urban_map,
+    )
     from qvision.problems.lanes.model import LaneAssignment
 
     world = urban_map((2, 2))

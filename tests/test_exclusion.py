@@ -11,8 +11,12 @@ import pytest
 
 import qvision
 from qvision.errors import UnsupportedProblemError, ValidationError
-from qvision.problems.mot import ExclusionFrameAssignmentMOT, FrameAssignmentMOT, synthetic_scenario
-from qvision.spaces import PartialInjections
+from qvision.problems.mot import (
+    ExclusionFrameAssignmentMOT,
+    FrameAssignmentMOT,
+    synthetic_scenario,
+)
+from qvision.program.spaces import PartialInjections
 
 
 def random_problem(counts, tracks, gap, seed):

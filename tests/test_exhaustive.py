@@ -4,13 +4,12 @@ import math
 
 import numpy as np
 import pytest
+from conftest import all_states
 from scipy.special import logsumexp
 
 import qvision
 from qvision import BinaryProgram
 from qvision.problems.kmeans import generate_clusters
-
-from conftest import all_states
 
 
 @pytest.mark.parametrize("sizes, seed", [((3, 3), 0), ((2, 2, 2), 1), ((2, 3), 2), ((1, 2, 2), 3)])

@@ -7,8 +7,14 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.problems.kmeans import BalancedKMeans, balanced_kmeans, clustering_scores, generate_clusters
-from qvision.problems.kmeans import BalancedPartitions, align_labels
+from qvision.problems.kmeans import (
+    BalancedKMeans,
+    BalancedPartitions,
+    align_labels,
+    balanced_kmeans,
+    clustering_scores,
+    generate_clusters,
+)
 
 
 def eq_7_14(points, labels, sizes):

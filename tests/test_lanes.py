@@ -13,11 +13,20 @@ import pytest
 import qvision
 from qvision.errors import ValidationError
 from qvision.posterior import Posterior
-from qvision.problems.lanes.actions import extract_actions, likely_sequences, ordered_sequence
+from qvision.problems.lanes.actions import (
+    extract_actions,
+    likely_sequences,
+    ordered_sequence,
+)
+from qvision.problems.lanes.decoding import (
+    best_paths,
+    forward_backward,
+    log_partition,
+    viterbi,
+)
 from qvision.problems.lanes.generator import ACTIONS, drive, drive_many, urban_map
 from qvision.problems.lanes.lanemap import LaneMap, read_map, write_map
 from qvision.problems.lanes.model import LaneAssignment
-from qvision.problems.lanes.decoding import best_paths, forward_backward, log_partition, viterbi
 
 WORLD = urban_map()
 
@@ -244,7 +253,7 @@ def test_problem_files_round_trip_and_the_generic_cli_solves_them(tmp_path):
 def test_annealers_end_where_the_programs_energy_resolution_is_resolved():
     """The family states the cost difference to resolve; the annealing schedule's cold end
     makes it a 1 % move (without it, the cap read off the biases ends far hotter)."""
-    from qvision.annealing import logical_beta_range
+    from qvision.plugins_api.annealing import logical_beta_range
 
     program = LaneAssignment.generate(seed=4, steps=20).compile()
     hot, cold = logical_beta_range(program, program.to_bqm(program.multiplier_vector(None)))
@@ -280,7 +289,11 @@ def test_the_annotation_fast_paths_compute_what_they_replace():
     from scipy.signal import savgol_filter
 
     from qvision.problems.lanes import actions
-    from qvision.problems.lanes.model import DEFAULT_WEIGHTS, cached_transitions, transition_weights
+    from qvision.problems.lanes.model import (
+        DEFAULT_WEIGHTS,
+        cached_transitions,
+        transition_weights,
+    )
 
     rng = np.random.default_rng(8)
     for n in (9, 10, 31, 200):  # the fixed Savitzky–Golay operators against scipy's per-call fit

@@ -3,13 +3,12 @@ reported constant) and convexifies, checked by brute force and by eigenvalues.""
 
 import numpy as np
 import pytest
+from conftest import all_states
 
 import qvision
 from qvision import BinaryProgram
-from qvision.miqp import min_eigenvalue, regularise
+from qvision.plugins_api.miqp import min_eigenvalue, regularise
 from qvision.problems.kmeans import generate_clusters
-
-from conftest import all_states
 
 cvxpy = pytest.importorskip("cvxpy")
 
@@ -86,7 +85,7 @@ def test_a_backend_that_caught_ctrl_c_raises_keyboard_interrupt():
     """SCIP and Gurobi catch SIGINT themselves and report it as a status; qvision turns that
     back into KeyboardInterrupt, so a windowed run stops instead of going on to the next window."""
     from qvision import BinaryProgram
-    from qvision.miqp import MIQPOutcome, MIQPSolver
+    from qvision.plugins_api.miqp import MIQPOutcome, MIQPSolver
 
     class Interrupted(MIQPSolver):
         name = "interrupted-test"

@@ -9,7 +9,7 @@ import scipy.sparse as sp
 
 import qvision
 from qvision.problems.mot import FrameAssignmentMOT, synthetic_scenario
-from qvision.spaces import injection_options
+from qvision.program.spaces import injection_options
 
 
 def same_tracks(a, b):
@@ -30,7 +30,7 @@ def test_exact_optimum_on_three_frames_is_the_ground_truth():
 def test_the_feasible_space_is_every_labelling_encoded_and_nothing_else(model, counts):
     # The space is data (a column per detection and label); encode is the reference.
     data = {"detections_per_frame": list(counts), "similarity": [], "num_tracks": 3}
-    problem = qvision.registry.get_problem_class(model).from_dict(data)
+    problem = qvision.plugins_api.registry.get_problem_class(model).from_dict(data)
     program = problem.compile()
     states = np.vstack(list(program.feasible_space.chunks(7)))
     per_frame = [injection_options(c, problem.num_tracks) for c in counts]

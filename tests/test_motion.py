@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from sklearn.metrics import adjusted_rand_score
 
+from qvision.boxes import POSITION_NOISE, VELOCITY_NOISE, BoxKalman, to_cxcywh
 from qvision.problems.mot import MOTData, hungarian_tracker, pair_features
 from qvision.problems.mot.linking import link_tracks
-from qvision.boxes import POSITION_NOISE, VELOCITY_NOISE, BoxKalman, to_cxcywh
 from qvision.problems.mot.motion import motion_tracker, track_velocities
 
 
@@ -251,9 +251,9 @@ def test_default_motion_weight_follows_the_miss_rate():
     automatic weight where 40 % of the boxes are missed (``None`` or ``"auto"``); an
     explicit weight is kept, and a weight out of [0, 1] or a word other than auto is one
     ParameterError."""
+    from qvision.errors import ParameterError
     from qvision.problems.mot import track_detections
     from qvision.problems.mot.defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
-    from qvision.errors import ParameterError
     from qvision.problems.mot.motion import missed_share
     off = dict(workers=0, progress=False)
     clean = _walkers(seed=5, people=3, frames=60, missed=(0, 0))

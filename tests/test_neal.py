@@ -73,7 +73,7 @@ def test_default_multipliers_reach_the_exact_optimum_below_the_provable_bound(se
 
 
 def test_auto_multipliers_rise_until_the_lowest_energy_sample_is_feasible():
-    from qvision.multipliers import GROWTH
+    from qvision.solving.multipliers import GROWTH
 
     problem = generate_clusters((6, 6, 6), seed=4).problem()
     sampled = qvision.solve(problem, "neal", num_reads=20, num_sweeps=200, seed=0)
@@ -86,8 +86,8 @@ def test_auto_multipliers_rise_until_the_lowest_energy_sample_is_feasible():
 
 @pytest.mark.slow
 def test_an_estimate_far_too_small_still_ends_at_the_provable_bound_and_is_feasible():
-    from qvision.multipliers import MAX_ROUNDS
     from qvision.problems.mot import synthetic_scenario
+    from qvision.solving.multipliers import MAX_ROUNDS
 
     # The tracking problem's feasible point (every detection a false positive) implies
     # multipliers near zero, far below what holds the rows.
@@ -110,7 +110,7 @@ def test_schedule_cold_end_is_capped_by_the_objective_scale():
 
     from dwave.samplers.sa.sampler import default_beta_range
 
-    from qvision.annealing import logical_beta_range
+    from qvision.plugins_api.annealing import logical_beta_range
     from qvision.problems.kmeans import generate_clusters
 
     q = np.zeros((6, 6))

@@ -9,9 +9,13 @@ import pytest
 from qvision.errors import MissingDependencyError, ValidationError
 from qvision.problems.mot import MOTData, default_model
 from qvision.problems.mot.features import candidate_pairs, pair_features
+from qvision.problems.mot.nmp import (
+    DEFAULT_NMP_PATH,
+    NMPSimilarity,
+    default_nmp,
+    graph_features,
+)
 from qvision.problems.mot.walkers import walker_sequence
-
-from qvision.problems.mot.nmp import DEFAULT_NMP_PATH, NMPSimilarity, default_nmp, graph_features
 
 try:
     import torch

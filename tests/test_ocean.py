@@ -13,9 +13,14 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.bench import run_bench
-from qvision.bench import load_spec
-from qvision.interchange import from_bqm, from_cqm, read_program, valid_names, write_program
+from qvision.bench import load_spec, run_bench
+from qvision.program.formats import (
+    from_bqm,
+    from_cqm,
+    read_program,
+    valid_names,
+    write_program,
+)
 
 # Parameters that keep each sampler quick and seeded; the solvers qvision.sampler must take.
 SAMPLER_PARAMS = {
@@ -204,7 +209,7 @@ SMALL = {"balanced-kmeans": {"points": 6, "clusters": 2}, "frame-assignment-mot"
 
 
 def test_every_generating_family_has_a_small_instance_here():
-    generating = {k for k in qvision.problem_kinds() if qvision.registry.get_problem_class(k).has_generator()}
+    generating = {k for k in qvision.problem_kinds() if qvision.plugins_api.registry.get_problem_class(k).has_generator()}
     assert generating <= set(SMALL)
 
 
@@ -212,7 +217,7 @@ def test_every_generating_family_has_a_small_instance_here():
 def test_every_family_exports_and_reads_back_with_the_same_optimum(fmt, tmp_path):
     available("scip")
     for kind, params in SMALL.items():
-        program = qvision.registry.get_problem_class(kind).generate(seed=1, **params).compile()
+        program = qvision.plugins_api.registry.get_problem_class(kind).generate(seed=1, **params).compile()
         path, labels = write_program(program, tmp_path / f"{kind}.{fmt}")
         assert labels.exists()
         exact = "exhaustive" if program.num_variables <= 20 else "scip"

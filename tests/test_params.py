@@ -9,9 +9,17 @@ import pytest
 
 import qvision
 from qvision.cli import main
-from qvision.params import Choice, Float, Int, Multipliers, OneOf, Seq, parse_assignments
+from qvision.ocean.dimod_adapter import Passthrough
+from qvision.params import (
+    Choice,
+    Float,
+    Int,
+    Multipliers,
+    OneOf,
+    Seq,
+    parse_assignments,
+)
 from qvision.problems.kmeans import generate_clusters
-from qvision.dimod_adapter import Passthrough
 
 
 def declared(kind):
@@ -21,7 +29,7 @@ def declared(kind):
             for key, param in get(name).declared_parameters().items()]
 
 
-# Parameters a wrapped dimod sampler checks itself (qvision.dimod_adapter.Passthrough) have no
+# Parameters a wrapped dimod sampler checks itself (qvision.ocean.dimod_adapter.Passthrough) have no
 # qvision rule to refuse values by; test_a_value_the_wrapped_sampler_refuses_is_one_line
 # covers them.
 EVERY = [entry for entry in declared("solver") + declared("post-processor")
@@ -165,3 +173,35 @@ def test_a_value_the_wrapped_sampler_refuses_is_one_line(problem, capsys, tmp_pa
     assert main(["solve", str(path), "--solver", "tabu", "--param", "tenure=abc"]) == 2
     err = capsys.readouterr().err
     assert "TabuSampler refused" in err and len(err.strip().splitlines()) == 1
+
+
+def test_solver_parameters_are_checked_once_per_solve_however_many_multiplier_rounds(monkeypatch):
+    """The one check of a solve's parameters is SolverCall.checked: the multiplier rounds,
+    the schedule and the run take the call as it is (before the redesign of issue 53 they
+    were checked three times, and again in every round)."""
+    import qvision.params as params_module
+    import qvision.solving.run as run_module
+
+    checked = []
+    real = params_module.check_given
+
+    def counting(plugin, params, declared=None):
+        checked.append((plugin.name, dict(params)))
+        return real(plugin, params, declared)
+
+    monkeypatch.setattr(params_module, "check_given", counting)
+    monkeypatch.setattr(run_module, "check_given", counting)
+    # Three variables that pay together: the first-order estimate (no single flip from the
+    # feasible point pays) is far too small, so the multipliers rise over several rounds.
+    quadratic = np.zeros((4, 4))
+    quadratic[0, 1] = quadratic[1, 2] = quadratic[0, 2] = -10.0
+    program = qvision.BinaryProgram(["a", "b", "c", "d"], quadratic, [0, 0, 0, 1.0],
+                                    eq_matrix=[[1, 1, 1, 1]], eq_rhs=[1], feasible_point=[0, 0, 0, 1])
+    solution = qvision.solve(program, "neal", num_reads=20, seed=1)
+    assert solution.info["multiplier_rounds"] >= 2 and solution.feasible
+    assert checked == [("neal", {"num_reads": 20, "seed": 1})]
+    checked.clear()  # a post-processor's re-solve checks only what it changes
+    qvision.solve(generate_clusters((3, 3), seed=0).problem(), "neal", num_reads=20, seed=1, post="boltzmann")
+    assert checked[0] == ("neal", {"num_reads": 20, "seed": 1})
+    assert all(name != "neal" or set(params) <= {"num_reads", "beta_range", "num_sweeps", "multipliers"}
+               for name, params in checked[1:]), checked

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.bench import run_bench
-from qvision.bench import load_spec
+from qvision.bench import load_spec, run_bench
 from qvision.problems.kmeans import BalancedKMeans, generate_clusters
 
 

@@ -8,9 +8,8 @@ import pytest
 from scipy.special import logsumexp
 
 import qvision
-from qvision.problems.kmeans import generate_clusters
+from qvision.problems.kmeans import align_labels, generate_clusters
 from qvision.problems.mot import synthetic_scenario
-from qvision.problems.kmeans import align_labels
 
 
 def direct_posterior(points, sizes, sigma):

@@ -8,13 +8,12 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import plugin_registering
 
 import qvision
-from qvision import hookspecs
 from qvision.params import Int
+from qvision.plugins_api import hookspecs
 from qvision.problems.kmeans import BalancedKMeans
-
-from conftest import plugin_registering
 
 
 @pytest.fixture
@@ -29,7 +28,7 @@ def test_built_ins_come_through_entry_points_one_per_family():
     assert groups["kmeans"].startswith("qvision.problems.kmeans")
     assert {"balanced-kmeans", "frame-assignment-mot"} <= set(qvision.problem_kinds())
     assert {"lagrange", "boltzmann", "maxset"} <= set(qvision.postprocessors())
-    assert qvision.registry.plugin_errors() == {}
+    assert qvision.plugins_api.registry.plugin_errors() == {}
 
 
 def test_unknown_solver_lists_valid_names_and_the_closest(problem):
@@ -55,7 +54,7 @@ def test_problem_solver_refuses_a_bare_program(problem):
 
 
 def test_every_hook_is_documented_and_implemented_by_a_built_in():
-    manager = qvision.registry.plugin_manager()
+    manager = qvision.plugins_api.registry.plugin_manager()
     specs = [name for name, fn in inspect.getmembers(hookspecs, inspect.isfunction)
              if name.startswith("register_")]
     assert specs == ["register_commands", "register_known_answers", "register_postprocessors",
@@ -131,7 +130,7 @@ def test_a_misspelt_hook_is_refused_naming_the_plugin_and_the_right_hook():
     message = str(error.value)
     assert "misspelt-plugin" in message and "'register_solver'" in message
     assert "did you mean 'register_solvers'" in message
-    assert qvision.registry.plugin_manager().get_plugin("misspelt-plugin") is None
+    assert qvision.plugins_api.registry.plugin_manager().get_plugin("misspelt-plugin") is None
 
 
 def test_a_run_that_returns_none_is_a_plugin_error_naming_the_solver(problem):
@@ -191,7 +190,7 @@ def test_errors_pickle_with_their_message(error):
 
 
 def test_a_solve_resolves_its_parameters_once(monkeypatch):
-    import qvision.solver as solver_module
+    import qvision.plugins_api.solver as solver_module
 
     calls = []
     real = solver_module.resolve_parameters
@@ -217,7 +216,7 @@ def test_every_declared_profile_passes_its_solvers_own_rules():
 
 
 def test_a_registry_loads_nothing_until_asked_and_a_fresh_one_keeps_what_a_test_adds(fresh_registry):
-    from qvision.registry import Registry, current_registry, use_registry
+    from qvision.plugins_api.registry import Registry, current_registry, use_registry
 
     idle = Registry()
     assert idle._manager is None and not idle.load_errors  # nothing loaded yet
@@ -256,10 +255,10 @@ def test_a_lookup_by_name_loads_only_the_entry_point_of_that_name():
     code = ("import sys, qvision\n"
             "alone = qvision.get_solver('exhaustive'), qvision.get_postprocessor('boltzmann')\n"
             "loaded = sorted(m for m in sys.modules if m.startswith(('qvision.plugins.', 'qvision.problems.')))\n"
-            "full = qvision.solvers() and (qvision.registry.current_registry().table('register_solvers')['exhaustive'],\n"
-            "       qvision.registry.current_registry().table('register_postprocessors')['boltzmann'])\n"
+            "full = qvision.solvers() and (qvision.plugins_api.registry.current_registry().table('register_solvers')['exhaustive'],\n"
+            "       qvision.plugins_api.registry.current_registry().table('register_postprocessors')['boltzmann'])\n"
             "print(loaded, alone == full)\n"
-            "from qvision.registry import Registry, use_registry\n"
+            "from qvision.plugins_api.registry import Registry, use_registry\n"
             "with use_registry(Registry()) as fresh:\n"
             "    cls = qvision.get_solver('balanced-kmeans')\n"
             "    print(cls.name, fresh._manager is not None)\n"

@@ -11,9 +11,22 @@ import pytest
 import qvision
 from qvision.cli import main
 from qvision.errors import MissingDependencyError, ValidationError
-from qvision.problems.robots import (Camera, GameLog, GameSettings, MPIRScorer, TrackletAssignment, Tracklets,
-                                     build_costs, generate_game, greedy_oracle, identify, load_game, save_game,
-                                     solve_windowed, tracklet_truth)
+from qvision.problems.robots import (
+    Camera,
+    GameLog,
+    GameSettings,
+    MPIRScorer,
+    TrackletAssignment,
+    Tracklets,
+    build_costs,
+    generate_game,
+    greedy_oracle,
+    identify,
+    load_game,
+    save_game,
+    solve_windowed,
+    tracklet_truth,
+)
 from qvision.problems.robots.features import _smooth, overlapping_pairs
 from qvision.problems.robots.metrics import box_iou_pairs
 from qvision.problems.robots.weights import EQUAL_WEIGHTS
@@ -482,7 +495,11 @@ def _relabelled(game, tracklet):
 
 
 def test_tracklet_quality_counts_a_planted_swap_by_hand():
-    from qvision.problems.robots.metrics import SWITCH_RUN, match_boxes, tracklet_quality
+    from qvision.problems.robots.metrics import (
+        SWITCH_RUN,
+        match_boxes,
+        tracklet_quality,
+    )
 
     game = generate_game(41, GameSettings(frames=600))
     pure = tracklet_quality(game)
@@ -545,7 +562,12 @@ def test_an_unknown_tracker_is_one_line(tmp_path, capsys):
 
 def test_candidate_cuts_follow_each_overlap_stretch_by_a_direct_loop():
     from qvision.boxes import box_iou
-    from qvision.problems.robots.splitting import CUT_IOU, MIN_PIECE, candidate_cuts, split_game
+    from qvision.problems.robots.splitting import (
+        CUT_IOU,
+        MIN_PIECE,
+        candidate_cuts,
+        split_game,
+    )
 
     game = generate_game(44, GameSettings(frames=300, tracker="motion"))
     t = game.tracklets
@@ -658,7 +680,7 @@ def test_the_default_solve_certifies_its_answer_against_the_whole_optimum(proble
 
 
 def test_a_budget_too_short_to_prove_still_gives_a_valid_answer_and_its_gap():
-    from qvision.miqp import relative_gap
+    from qvision.plugins_api.miqp import relative_gap
     from qvision.problems.robots.pipeline import solve_certified
 
     game = generate_game(3, GameSettings(frames=1500, centre_team=1))

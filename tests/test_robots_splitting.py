@@ -11,8 +11,16 @@ import pytest
 import qvision
 from qvision.cli import main
 from qvision.errors import ValidationError
-from qvision.problems.robots import (GameSettings, MPIRScorer, TrackletAssignment, build_costs, generate_game,
-                                     identify, save_game, tracklet_truth)
+from qvision.problems.robots import (
+    GameSettings,
+    MPIRScorer,
+    TrackletAssignment,
+    build_costs,
+    generate_game,
+    identify,
+    save_game,
+    tracklet_truth,
+)
 from qvision.problems.robots.splitting import jersey_cuts, split_costs
 from qvision.problems.robots.weights import shipped_weights
 
@@ -188,7 +196,11 @@ def test_cli_split_writes_every_piece_and_refuses_a_bad_cut_cost(tmp_path, capsy
 def test_oracle_deepsort_starts_every_robot_right_and_stays_below_its_tracks_ceiling(game):
     """The thesis' baseline: the tracker's first track of each robot carries its true id,
     and no matching of those tracks beats each track on its majority robot."""
-    from qvision.problems.robots.baseline import oracle_deepsort, oracle_deepsort_windows, tracker_oracle
+    from qvision.problems.robots.baseline import (
+        oracle_deepsort,
+        oracle_deepsort_windows,
+        tracker_oracle,
+    )
 
     tracks, robot = oracle_deepsort(game, 300)
     truth = tracklet_truth(tracks)

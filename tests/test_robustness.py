@@ -8,15 +8,20 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
+from qvision.boxes import min_cost_assignment
 from qvision.errors import ValidationError
 from qvision.problems.mot import MOTData, evaluate, track_detections
-from qvision.boxes import min_cost_assignment
-from qvision.problems.mot.conditions import (DEVELOPMENT_MATRIX, DetectorConditions, clean_walkers,
-                                             degrade, random_conditions)
+from qvision.problems.mot.conditions import (
+    DEVELOPMENT_MATRIX,
+    DetectorConditions,
+    clean_walkers,
+    degrade,
+    random_conditions,
+)
+from qvision.problems.mot.crossings import crossing_episodes, repair_crossings
 from qvision.problems.mot.duplicates import SHADOW_IOU, SHADOW_SHARE, drop_shadow_tracks
 from qvision.problems.mot.features import box_iou
 from qvision.problems.mot.online import OnlineTracker, track_online
-from qvision.problems.mot.crossings import crossing_episodes, repair_crossings
 from qvision.problems.mot.reconnect import reconnect_fragments
 
 needs_scip = pytest.mark.skipif(__import__("importlib").util.find_spec("pyscipopt") is None,
@@ -386,7 +391,11 @@ def test_the_default_horizon_follows_the_miss_rate(monkeypatch):
     """Under 40 % independent misses re-identification looks back 30 frames, under 5 % 40,
     and a horizon that is given is used as given (read off what each run passes on)."""
     import qvision.problems.mot.pipeline as pipeline
-    from qvision.problems.mot.defaults import AUTO_MOTION_MISSED, DEFAULT_HORIZON, HIGH_MISS_HORIZON
+    from qvision.problems.mot.defaults import (
+        AUTO_MOTION_MISSED,
+        DEFAULT_HORIZON,
+        HIGH_MISS_HORIZON,
+    )
     from qvision.problems.mot.motion import missed_share, motion_tracker
 
     passed, real = [], pipeline.reconnect_fragments

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import qvision
-from qvision.registry import get_problem_class
+from qvision.plugins_api.registry import get_problem_class
 
 # kind -> (generator parameters of a small instance, solver, solver parameters)
 INSTANCES = {

@@ -6,7 +6,7 @@ from qvision.lazy import lazy_exports
 
 _HOMES = {
     "BalancedKMeansFit": "baseline", "balanced_kmeans": "baseline",
-    "BalancedPartitions": "qvision.spaces",  # a generic space: the compiled program holds it
+    "BalancedPartitions": "qvision.program.spaces",  # a generic space: the compiled program holds it
     "align_labels": "metrics", "clustering_scores": "metrics",
     "BalancedKMeans": "model", "Clustering": "model",
     "ClusteringTask": "synthetic", "generate_clusters": "synthetic",

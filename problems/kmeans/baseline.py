@@ -47,7 +47,8 @@ def balanced_kmeans(points: np.ndarray, sizes, *, max_iter: int = 1000, seed=Non
     sizes = np.asarray(sizes, dtype=np.int64)
     rng = np.random.default_rng(seed)
     if init is None:
-        from sklearn.cluster import kmeans_plusplus  # imported here: sklearn loads slowly
+        # imported here: sklearn loads slowly
+        from sklearn.cluster import kmeans_plusplus
 
         centres, _ = kmeans_plusplus(points, len(sizes),
                                      random_state=int(rng.integers(2**31 - 1)))

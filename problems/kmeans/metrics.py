@@ -23,7 +23,8 @@ def align_labels(labels, reference, num_clusters: int | None = None) -> np.ndarr
 
 def clustering_scores(labels, truth) -> dict[str, float]:
     """Accuracy (identical up to relabelling), point agreement, completeness, ARI and FMI."""
-    from sklearn import metrics  # imported here: sklearn loads slowly, and the CLI lists families
+    # imported here: sklearn loads slowly, and the CLI lists families
+    from sklearn import metrics
 
     labels = np.asarray(labels)
     truth = np.asarray(truth)

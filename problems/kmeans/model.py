@@ -9,12 +9,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial.distance import pdist, squareform
 
-from qvision.budget import ProblemSize
-from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
-from qvision.problem import Problem
+from qvision.plugins_api.budget import ProblemSize
+from qvision.plugins_api.problem import Problem
 from qvision.program import BinaryProgram
-from qvision.spaces import BalancedPartitions
+from qvision.program.builder import ProgramBuilder
+from qvision.program.spaces import BalancedPartitions
 from qvision.validate import whole_number
 
 __all__ = ["BalancedKMeans", "Clustering", "validate_points", "validate_sizes"]

@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 
 from qvision.cli import int_at_least
-from qvision.hookspecs import hookimpl
+from qvision.plugins_api.hookspecs import hookimpl
 
 from .solver import BalancedKMeansSolver
 

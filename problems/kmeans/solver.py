@@ -6,12 +6,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from qvision.budget import BudgetError, ProblemSize, magnitude
 from qvision.interrupt import read_progress
 from qvision.params import Int
+from qvision.plugins_api.budget import BudgetError, ProblemSize, magnitude
+from qvision.plugins_api.result import Result
+from qvision.plugins_api.solver import Solver
 from qvision.program import BinaryProgram
-from qvision.result import Result
-from qvision.solver import Solver
 
 if TYPE_CHECKING:
     from .model import BalancedKMeans

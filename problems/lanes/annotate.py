@@ -21,8 +21,14 @@ import numpy as np
 from qvision.errors import ValidationError
 from qvision.files import read_json, write_text_atomic
 
-from .actions import (action_probabilities, block_sequences, extract_actions, likely_sequences,
-                      ordered_sequence, path_posterior)
+from .actions import (
+    action_probabilities,
+    block_sequences,
+    extract_actions,
+    likely_sequences,
+    ordered_sequence,
+    path_posterior,
+)
 from .generator import ACTIONS, Trajectory
 from .lanemap import LaneMap
 from .model import LaneAssignment
@@ -130,10 +136,10 @@ ANNOTATE_BATCH = 500  # trajectories decoded together by the batched Viterbi
 def annotate_all(lane_map: LaneMap, rows: list[dict], *, progress: bool = True, solver: str = "viterbi",
                  top: int = 3, paths: int = 10, problem_params=None, **solver_params) -> list[Annotated]:
     """:func:`annotate_one` over ``rows``; with ``viterbi`` the paths of a batch of
-    trajectories are decoded at once (:func:`qvision.chain.viterbi_many`), the same paths."""
+    trajectories are decoded at once (:func:`qvision.program.chain.viterbi_many`), the same paths."""
     from tqdm import tqdm
 
-    from qvision.chain import viterbi_many
+    from qvision.program.chain import viterbi_many
 
     out: list[Annotated] = []
     with tqdm(total=len(rows), desc="annotating", unit="trajectory", disable=not progress) as bar:
@@ -168,7 +174,8 @@ def action_metrics(truth: list[np.ndarray], annotated: list[Annotated]) -> dict[
                            "step_accuracy": float(np.mean(y == predicted)),
                            "valid_share": float(np.mean([a.valid for _, a in pairs]))}
     if all(a.probabilities is not None for _, a in pairs):
-        from sklearn.metrics import average_precision_score  # here: 1.4 s of import a run without scores skips
+        # here: 1.4 s of import a run without scores skips
+        from sklearn.metrics import average_precision_score
 
         scores = np.vstack([a.probabilities for _, a in pairs])
         out["average_precision"] = {name: float(average_precision_score(y == c, scores[:, c]))

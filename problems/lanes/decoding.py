@@ -1,4 +1,4 @@
-"""Exact inference on the lane HMM's chain (:class:`qvision.chain.Chain`): Viterbi, the
+"""Exact inference on the lane HMM's chain (:class:`qvision.program.chain.Chain`): Viterbi, the
 N best paths (list Viterbi), forward–backward marginals and the partition function. The
 ``viterbi`` solver (``qvision.plugins.viterbi``) decodes any chain-structured problem,
 this family's among them.

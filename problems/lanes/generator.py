@@ -134,6 +134,36 @@ def _smooth(u: np.ndarray) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(np.pi * u)
 
 
+def _plan_road(world: UrbanMap, rng: np.random.Generator, road: int, lane: int, v: float, offset: float,
+               turn_share: float, lane_change_rate: float):
+    """``(next road, turn, target lane, lane change or None)`` of one road: the turn at its
+    end, the lane that turn needs, and where the change to it begins and how long it takes."""
+    r, lanes = world.roads[road], len(world.roads[0].lanes)
+    options = sorted({(o, turn) for (i, o, _), (_, turn, _) in world.connectors.items() if i == road})
+    turns = [o for o in options if o[1] != "straight"]
+    straight = [o for o in options if o[1] == "straight"]
+    pick = turns if turns and (not straight or rng.random() < turn_share) else straight
+    nxt, turn = pick[int(rng.integers(len(pick)))]
+    target = 0 if turn == "left" else lanes - 1 if turn == "right" else lane
+    if turn == "straight" and lanes > 1 and rng.random() < lane_change_rate:
+        target = lane + 1 if lane == 0 else lane - 1
+    first = (-offset if offset < 0 else 0.0) + 5.0   # where a change may begin on this road
+    change = None
+    if target != lane:
+        span = v * rng.uniform(3.0, 5.0)
+        room = r.length - 8.0 - span - first
+        if room < 0:
+            if turn == "straight":
+                target = lane                      # no time for an optional change
+            elif straight:
+                (nxt, turn), target = straight[0], lane
+            else:                                  # a corner: squeeze the change in
+                span, room = max(r.length - 8.0 - first, 5.0), 0.0
+        if target != lane:
+            change = (first + rng.uniform(0, room), span)
+    return nxt, turn, target, change
+
+
 def drive(world: UrbanMap, rng: np.random.Generator, *, steps: int = 50, dt: float = 0.1,
           noise: float = 0.3, speed: tuple[float, float] = (7.0, 13.0),
           lane_change_rate: float = 0.3, turn_share: float = 0.5) -> Trajectory:
@@ -157,28 +187,8 @@ def drive(world: UrbanMap, rng: np.random.Generator, *, steps: int = 50, dt: flo
     done, offset = 0, -x0                              # arc length where the current leg starts
     while done < steps:
         r = world.roads[road]
-        options = sorted({(o, turn) for (i, o, _), (_, turn, _) in world.connectors.items() if i == road})
-        turns = [o for o in options if o[1] != "straight"]
-        straight = [o for o in options if o[1] == "straight"]
-        pick = turns if turns and (not straight or rng.random() < turn_share) else straight
-        nxt, turn = pick[int(rng.integers(len(pick)))]
-        target = 0 if turn == "left" else lanes - 1 if turn == "right" else lane
-        if turn == "straight" and lanes > 1 and rng.random() < lane_change_rate:
-            target = lane + 1 if lane == 0 else lane - 1
-        first = (-offset if offset < 0 else 0.0) + 5.0   # where a change may begin on this road
-        change = None
-        if target != lane:
-            span = v * rng.uniform(3.0, 5.0)
-            room = r.length - 8.0 - span - first
-            if room < 0:
-                if turn == "straight":
-                    target = lane                      # no time for an optional change
-                elif straight:
-                    (nxt, turn), target = straight[0], lane
-                else:                                  # a corner: squeeze the change in
-                    span, room = max(r.length - 8.0 - first, 5.0), 0.0
-            if target != lane:
-                change = (first + rng.uniform(0, room), span)
+        nxt, turn, target, change = _plan_road(world, rng, road, lane, v, offset, turn_share,
+                                               lane_change_rate)
         here = np.flatnonzero((travel - offset >= 0) & (travel - offset < r.length))
         x = travel[here] - offset
         if change is None:

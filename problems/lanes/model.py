@@ -26,11 +26,11 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from qvision.budget import ProblemSize
-from qvision.chain import Chain, consecutive_pairs
 from qvision.errors import ValidationError
-from qvision.problem import Problem
+from qvision.plugins_api.budget import ProblemSize
+from qvision.plugins_api.problem import Problem
 from qvision.program import BinaryProgram
+from qvision.program.chain import Chain, consecutive_pairs
 from qvision.validate import whole_number
 
 from .defaults import MAX_STEPS
@@ -196,7 +196,7 @@ class LaneAssignment(Problem):
         self._chain: Chain | None = None
 
     def chain(self) -> Chain:
-        """The HMM as a :class:`qvision.chain.Chain` over the program's variables (what the
+        """The HMM as a :class:`qvision.program.chain.Chain` over the program's variables (what the
         ``viterbi`` solver and :mod:`.decoding` read)."""
         if self._chain is None:
             self._chain = Chain(self.offsets, self.unary, self.pair_cost)

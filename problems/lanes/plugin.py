@@ -11,7 +11,7 @@ import numpy as np
 
 from qvision.cli import int_at_least, number_at_least
 from qvision.files import Output, check_outputs, staged_folder
-from qvision.hookspecs import hookimpl
+from qvision.plugins_api.hookspecs import hookimpl
 
 from .defaults import MAX_BLOCKS, MAX_PATHS, MAX_SAMPLES, MAX_STEPS, MAX_TRAJECTORIES
 
@@ -52,7 +52,7 @@ def _generate(args) -> int:
 def _annotate(args) -> int:
     from qvision.files import write_text_atomic
     from qvision.params import parse_assignments
-    from qvision.registry import get_solver
+    from qvision.plugins_api.registry import get_solver
 
     from .annotate import action_metrics, annotate_all, read_trajectories
     from .lanemap import read_map

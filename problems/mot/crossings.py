@@ -23,7 +23,13 @@ import numpy as np
 
 from .features import overlapping_track_pairs
 from .motion import to_cxcywh
-from .reconnect import BASE_TOLERANCE, END_DETECTIONS, TOLERANCE_PER_FRAME, end_motion, two_way_errors
+from .reconnect import (
+    BASE_TOLERANCE,
+    END_DETECTIONS,
+    TOLERANCE_PER_FRAME,
+    end_motion,
+    two_way_errors,
+)
 
 __all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN", "ONE_SIDED_FRAMES",
            "ONE_SIDED_MARGIN", "motion_mismatch", "side_motion"]

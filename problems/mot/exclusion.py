@@ -20,11 +20,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from qvision.budget import ProblemSize
-from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
+from qvision.plugins_api.budget import ProblemSize
 from qvision.program import BinaryProgram
-from qvision.spaces import PartialInjections
+from qvision.program.builder import ProgramBuilder
+from qvision.program.spaces import PartialInjections
 
 from .defaults import DEFAULT_MAX_GAP
 from .model import FrameAssignmentMOT

@@ -8,16 +8,21 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from qvision.budget import ProblemSize
-from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
-from qvision.problem import Problem
+from qvision.plugins_api.budget import ProblemSize
+from qvision.plugins_api.problem import Problem
 from qvision.program import BinaryProgram
-from qvision.spaces import PartialInjections
+from qvision.program.builder import ProgramBuilder
+from qvision.program.spaces import PartialInjections
 from qvision.validate import finite_number, numeric_array, whole_number
 
 from .components import labelling_objective
-from .defaults import DEFAULT_BETA, DEFAULT_MAX_GAP, MAX_GENERATED_DETECTIONS, MAX_GENERATED_FRAMES
+from .defaults import (
+    DEFAULT_BETA,
+    DEFAULT_MAX_GAP,
+    MAX_GENERATED_DETECTIONS,
+    MAX_GENERATED_FRAMES,
+)
 
 __all__ = ["FrameAssignmentMOT", "Tracking", "validate_similarity", "split_interrupted"]
 

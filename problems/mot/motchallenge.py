@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from qvision.files import check_output_file, read_text, write_text_atomic
 from qvision.errors import MissingDependencyError, ValidationError
+from qvision.files import check_output_file, read_text, write_text_atomic
 
 __all__ = ["MOTData", "read_mot", "write_mot", "load_sequence", "sample_sequence",
            "noisy_detections", "strip_ids", "check_unique_ids", "MAX_FRAME_SPAN"]

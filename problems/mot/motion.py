@@ -8,7 +8,12 @@ import numpy as np
 
 from qvision.boxes import BoxKalman, to_cxcywh, to_xywh, track_boxes
 
-from .defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT, DEFAULT_HORIZON, HIGH_MISS_HORIZON
+from .defaults import (
+    AUTO_MOTION_MISSED,
+    AUTO_MOTION_WEIGHT,
+    DEFAULT_HORIZON,
+    HIGH_MISS_HORIZON,
+)
 from .linking import track_spans
 from .motchallenge import MOTData
 

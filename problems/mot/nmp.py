@@ -22,11 +22,10 @@ the next (the development matrix, :mod:`.conditions`).
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import json
 
 import numpy as np
 

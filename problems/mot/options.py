@@ -18,10 +18,25 @@ from typing import Any
 from qvision.options import Option, Options
 from qvision.params import Bool, Choice, Float, Int, OneOf, Param, Text, _Reject
 
-from .defaults import (BASELINE, DEFAULT_BETA, DEFAULT_HORIZON, DEFAULT_HORIZON_CHOICE, DEFAULT_MAX_AGE,
-                       DEFAULT_MAX_GAP, DEFAULT_MAX_PART, DEFAULT_MIN_SCORE, DEFAULT_MOTION_WEIGHT, DEFAULT_SMOOTH,
-                       DEFAULT_SOLVER, DEFAULT_WINDOW, HIGH_MISS_HORIZON, MAX_GAP, MAX_HORIZON, MAX_SMOOTH,
-                       MAX_TRACKS)
+from .defaults import (
+    BASELINE,
+    DEFAULT_BETA,
+    DEFAULT_HORIZON,
+    DEFAULT_HORIZON_CHOICE,
+    DEFAULT_MAX_AGE,
+    DEFAULT_MAX_GAP,
+    DEFAULT_MAX_PART,
+    DEFAULT_MIN_SCORE,
+    DEFAULT_MOTION_WEIGHT,
+    DEFAULT_SMOOTH,
+    DEFAULT_SOLVER,
+    DEFAULT_WINDOW,
+    HIGH_MISS_HORIZON,
+    MAX_GAP,
+    MAX_HORIZON,
+    MAX_SMOOTH,
+    MAX_TRACKS,
+)
 
 __all__ = ["TRACKING", "SimilarityParam", "ENCODING"]
 

@@ -12,22 +12,35 @@ from qvision.errors import ValidationError
 from qvision.files import check_output_folder, staged_folder
 
 from .baseline import hungarian_tracker
+from .crossings import repair_crossings
+from .defaults import DETECTIONS
+from .duplicates import drop_shadow_tracks, trim_shadow_ends
 from .features import SimilarityModel, default_model
 from .filling import fill_gaps
-from .smoothing import smooth_tracks
-from .windows import WindowRecord
-from .linking import link_tracks
-from .duplicates import drop_shadow_tracks, trim_shadow_ends
-from .reconnect import DECIDED_GAP, reconnect_fragments
-from .defaults import DETECTIONS
-from .crossings import repair_crossings
-from .takeovers import return_taken_continuations
 from .hops import split_identity_hops
-from .motion import auto_horizon, auto_motion_weight, blend_motion, motion_tracker, track_velocities
+from .linking import link_tracks
+from .motchallenge import (
+    MOTData,
+    noisy_detections,
+    read_mot,
+    sample_sequence,
+    strip_ids,
+    write_mot,
+)
+from .motion import (
+    auto_horizon,
+    auto_motion_weight,
+    blend_motion,
+    motion_tracker,
+    track_velocities,
+)
 from .nmp import NMPSimilarity, default_nmp
-from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
 from .options import TRACKING
+from .reconnect import DECIDED_GAP, reconnect_fragments
+from .smoothing import smooth_tracks
+from .takeovers import return_taken_continuations
 from .tracking import track
+from .windows import WindowRecord
 
 _DEFAULT = TRACKING.defaults()
 

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from qvision.cli import int_at_least
-from qvision.hookspecs import hookimpl
+from qvision.plugins_api.hookspecs import hookimpl
 
 from .defaults import DEFAULT_MAX_PART, DETECTIONS, FILLED_CONF, MAX_HORIZON
 from .options import TRACKING
@@ -26,7 +26,8 @@ def register_problems(register):
 
 @hookimpl
 def register_solvers(register):
-    from .solver import LinearAssignmentSolver  # light: qvision.solver and qvision.result
+    # light: qvision.plugins_api.solver and qvision.plugins_api.result
+    from .solver import LinearAssignmentSolver
 
     register(LinearAssignmentSolver)
 
@@ -66,7 +67,7 @@ def _track_online(detections, latency: int, options: dict):
 def _track(args) -> int:
     from qvision.files import Output, check_outputs
     from qvision.params import parse_assignments
-    from qvision.registry import get_solver
+    from qvision.plugins_api.registry import get_solver
 
     from .metrics import evaluate
     from .motchallenge import load_sequence, write_mot

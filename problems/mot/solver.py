@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from qvision.plugins_api.result import Result
+from qvision.plugins_api.solver import Solver
 from qvision.program import BinaryProgram
-from qvision.result import Result
-from qvision.solver import Solver
 
 if TYPE_CHECKING:
     from .stitching import TrackStitching

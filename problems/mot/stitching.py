@@ -8,11 +8,10 @@ from typing import Any
 import numpy as np
 
 from qvision.boxes import min_cost_assignment
-
-from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
-from qvision.problem import Problem
+from qvision.plugins_api.problem import Problem
 from qvision.program import BinaryProgram
+from qvision.program.builder import ProgramBuilder
 
 __all__ = ["TrackStitching", "Matching", "stitch"]
 

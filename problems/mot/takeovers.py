@@ -22,7 +22,13 @@ import numpy as np
 
 from .crossings import CONTEXT, ONE_SIDED_MARGIN, motion_mismatch, side_motion
 from .motion import to_cxcywh
-from .reconnect import BASE_TOLERANCE, END_DETECTIONS, MAX_SIZE_CHANGE, MIN_SIZE, TOLERANCE_PER_FRAME
+from .reconnect import (
+    BASE_TOLERANCE,
+    END_DETECTIONS,
+    MAX_SIZE_CHANGE,
+    MIN_SIZE,
+    TOLERANCE_PER_FRAME,
+)
 
 __all__ = ["return_taken_continuations", "TAKEOVER_MARGIN", "TAKEOVER_WITHIN"]
 

@@ -13,13 +13,18 @@ import scipy.sparse as sp
 
 from qvision.errors import ValidationError, WindowError
 
-from .components import attraction_components, cut_unattracted, labelling_objective, objective_lower_bound
+from .components import (
+    attraction_components,
+    cut_unattracted,
+    labelling_objective,
+    objective_lower_bound,
+)
+from .defaults import DEFAULT_MAX_PART, DEFAULT_WINDOW
 from .exclusion import ExclusionFrameAssignmentMOT
 from .linking import track_spans
-from .defaults import DEFAULT_MAX_PART, DEFAULT_WINDOW
 from .model import FrameAssignmentMOT, split_interrupted
-from .stitching import stitch
 from .options import TRACKING
+from .stitching import stitch
 from .windows import PartOutcome, PartSettings, WindowJob, WindowOutcome, WindowRecord
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
@@ -54,7 +59,7 @@ _DEFAULT = TRACKING.defaults()
 def encoding_for(solver: str, encoding: str = "auto") -> str:
     """The encoding a window part gets: ``encoding`` itself, or for ``"auto"``
     ``"exclusion"`` where the solver samples a BQM and ``"thesis"`` otherwise."""
-    from qvision.registry import get_solver
+    from qvision.plugins_api.registry import get_solver
 
     if encoding == "auto":
         return "exclusion" if get_solver(solver).consumes == "bqm" else "thesis"
@@ -143,7 +148,7 @@ def _solve_part(job: WindowJob, members: np.ndarray, frame_of: np.ndarray,
     MIP start (:func:`window_slots`), and a part whose solver returns nothing feasible, or
     stops without a proven optimum at a worse objective, answers with them (``fallback``).
     """
-    from qvision.solve import solve
+    from qvision.solving.solve import solve
 
     settings = job.settings
     frames = frame_of[members] - frame_of[members[0]]
@@ -309,7 +314,7 @@ def _settings(frames, similarity, *, solver, max_gap, tracks, beta, allow_any_sc
               max_part, encoding, warm_start, solver_params):
     """The run's checked inputs: settings shared by every window, frames, pair triples and
     the warm start; every refusal happens here, before a window is planned."""
-    from qvision.registry import get_solver
+    from qvision.plugins_api.registry import get_solver
 
     solver_cls = get_solver(solver)
     solver_cls.resolve_parameters(solver_params)  # fail here, not in every worker

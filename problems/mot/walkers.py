@@ -44,16 +44,9 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
     MOTData
         Rows sorted by frame (first frame 1); ids ``0..people−1`` and ``−1``.
     """
-    if frames < 1 or people < 0:
-        raise ValidationError("frames/people", f"are {frames}/{people}", "use frames >= 1, people >= 0")
-    for name, value in (("drop_rate", drop_rate), ("occlusion", occlusion)):
-        if not 0 <= value <= 1:
-            raise ValidationError(name, f"is {value!r}", "use a share in [0, 1]")
-    if min(speed, stretches, jitter, false_positives, depth, paths) < 0:
-        raise ValidationError("speed/stretches/jitter/false_positives/depth/paths", "has a negative value",
-                              "use values >= 0")
-    if not 0 <= groups <= 1:
-        raise ValidationError("groups", f"is {groups!r}", "use a share of people in [0, 1]")
+    _check_settings(frames, people, drop_rate, occlusion, groups,
+                    speed=speed, stretches=stretches, jitter=jitter, false_positives=false_positives,
+                    depth=depth, paths=paths)
     rng = np.random.default_rng(seed)
     t = np.arange(frames)
     enter = np.where(rng.random(people) < 1 / 3, 0, rng.integers(0, frames, people))
@@ -66,18 +59,7 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
         lines = rng.uniform(0.45, 0.95, paths) * height
         start[:, 1] = lines[rng.integers(0, paths, people)] + rng.normal(0, 0.01 * height, people)
         velocity[:, 1] *= 0.1
-    # person k walks beside person k - 1 (runs of them make groups of 3+); no draw without
-    # groups, so the sequences of every seed stay what they were before groups existed
-    follows = np.flatnonzero(rng.random(people) < groups) if groups > 0 else np.zeros(0, dtype=int)
-    follows = follows[follows > 0]
-    side = rng.choice([-1.0, 1.0], people) if len(follows) else None
-    for k in follows:
-        enter[k], leave[k], velocity[k] = enter[k - 1], leave[k - 1], velocity[k - 1]
-        if k - 1 in follows:
-            side[k] = side[k - 1]  # a group of three or more walks in a row, not on one spot
-        box_width = 0.4 * height * (0.1 + 0.35 * start[k - 1, 1] / height)  # as drawn below
-        start[k] = start[k - 1] + [side[k] * rng.uniform(0.4, 0.9) * box_width,
-                                   rng.normal(0, 0.01 * height)]
+    _walk_in_groups(rng, groups, enter, leave, velocity, start, height)
     drift = rng.normal(0, 0.02 * speed * width, (people, frames, 2)).cumsum(axis=1)
     steps = np.clip(t[None] - enter[:, None], 0, None)
     feet = start[:, None] + velocity[:, None] * steps[..., None] + drift   # (people, frames, 2)
@@ -120,3 +102,32 @@ def walker_sequence(frames: int = 150, people: int = 10, *, width: float = 640.0
     order = np.argsort(all_frames, kind="stable")
     return MOTData(all_frames[order].astype(np.int64), ids[order].astype(np.int64),
                    np.vstack([true, fp])[order], conf[order])
+
+
+def _check_settings(frames: int, people: int, drop_rate: float, occlusion: float, groups: float,
+                    **non_negative: float) -> None:
+    if frames < 1 or people < 0:
+        raise ValidationError("frames/people", f"are {frames}/{people}", "use frames >= 1, people >= 0")
+    for name, value in (("drop_rate", drop_rate), ("occlusion", occlusion)):
+        if not 0 <= value <= 1:
+            raise ValidationError(name, f"is {value!r}", "use a share in [0, 1]")
+    if min(non_negative.values()) < 0:
+        raise ValidationError("/".join(non_negative), "has a negative value", "use values >= 0")
+    if not 0 <= groups <= 1:
+        raise ValidationError("groups", f"is {groups!r}", "use a share of people in [0, 1]")
+
+
+def _walk_in_groups(rng, groups: float, enter, leave, velocity, start, height: float) -> None:
+    """Person k walks beside person k - 1 (runs of them make groups of 3+), in place; no draw
+    without groups, so the sequences of every seed stay what they were before groups existed."""
+    people = len(enter)
+    follows = np.flatnonzero(rng.random(people) < groups) if groups > 0 else np.zeros(0, dtype=int)
+    follows = follows[follows > 0]
+    side = rng.choice([-1.0, 1.0], people) if len(follows) else None
+    for k in follows:
+        enter[k], leave[k], velocity[k] = enter[k - 1], leave[k - 1], velocity[k - 1]
+        if k - 1 in follows:
+            side[k] = side[k - 1]  # a group of three or more walks in a row, not on one spot
+        box_width = 0.4 * height * (0.1 + 0.35 * start[k - 1, 1] / height)  # as drawn below
+        start[k] = start[k - 1] + [side[k] * rng.uniform(0.4, 0.9) * box_width,
+                                   rng.normal(0, 0.01 * height)]

@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from qvision.budget import ProblemSize
-from qvision.chain import Chain
 from qvision.errors import ValidationError
-from qvision.problem import Problem
+from qvision.plugins_api.budget import ProblemSize
+from qvision.plugins_api.problem import Problem
 from qvision.program import BinaryProgram
+from qvision.program.chain import Chain
 from qvision.validate import whole_number
 
 from .signals import DYNAMIC_CLASSES, NUM_CLASSES, STATIC_CLASSES

@@ -27,7 +27,15 @@ from qvision.errors import ValidationError
 
 from .body import SAMPLE_FRAMES, Performer, arm_angles, skeleton
 from .signals import NUM_CLASSES
-from .views import REFEREE, Camera, DetectorSettings, detect, frontal_camera, random_camera, viewpoint_features
+from .views import (
+    REFEREE,
+    Camera,
+    DetectorSettings,
+    detect,
+    frontal_camera,
+    random_camera,
+    viewpoint_features,
+)
 
 __all__ = ["DOMAINS", "DomainSettings", "RefereeSamples", "generate_domain", "PERFORMER_BASE"]
 

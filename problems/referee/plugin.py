@@ -3,11 +3,10 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from qvision.cli import int_at_least, number_at_least
-from qvision.hookspecs import hookimpl
+from qvision.plugins_api.hookspecs import hookimpl
 
 DOMAIN_NAMES = ("synthetic", "studio", "game", "real")  # generator.DOMAINS, without importing it
 MAX_REPEATS = 1000
@@ -71,7 +70,7 @@ def _fuse(args) -> int:
     import qvision
     from qvision.errors import ValidationError
     from qvision.params import parse_assignments
-    from qvision.registry import get_solver
+    from qvision.plugins_api.registry import get_solver
 
     from .folders import load_stream
     from .fusion import RefereeFusion, shipped_fusion, signal_accuracy, voted_accuracy

@@ -19,7 +19,14 @@ from .body import FPS, Performer, arm_angles, skeleton
 from .generator import DOMAINS
 from .recogniser import WINDOW, Recogniser, windows
 from .signals import NUM_CLASSES, REST
-from .views import REFEREE, Camera, DetectorSettings, detect, random_camera, viewpoint_features
+from .views import (
+    REFEREE,
+    Camera,
+    DetectorSettings,
+    detect,
+    random_camera,
+    viewpoint_features,
+)
 
 __all__ = ["HOP", "RefereeStream", "StreamEvidence", "generate_stream", "observe", "step_truth"]
 

@@ -19,9 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from qvision.errors import ValidationError
-
 from qvision.boxes import track_boxes
+from qvision.errors import ValidationError
 
 from .features import field_trajectories
 from .game import Game

@@ -25,7 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from qvision.errors import ValidationError
-from qvision.files import check_output_folder, read_json, read_text, staged_folder, write_text_atomic
+from qvision.files import (
+    check_output_folder,
+    read_json,
+    read_text,
+    staged_folder,
+    write_text_atomic,
+)
 
 __all__ = ["Camera", "GameLog", "Tracklets", "GroundTruth", "Game", "load_game", "save_game",
            "boxes_csv", "TEAMS", "TRACKERS"]

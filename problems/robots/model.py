@@ -8,11 +8,11 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from qvision.budget import ProblemSize
-from qvision.builder import ProgramBuilder
 from qvision.errors import ValidationError
-from qvision.problem import Problem
+from qvision.plugins_api.budget import ProblemSize
+from qvision.plugins_api.problem import Problem
 from qvision.program import BinaryProgram
+from qvision.program.builder import ProgramBuilder
 
 from .features import PAIRWISE_TERMS, TERMS, UNARY_TERMS, CostTerms, overlapping_pairs
 

@@ -10,8 +10,14 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .defaults import (AUTO_BUDGET, AUTO_OVERLAP, AUTO_WINDOW, AUTO_WINDOW_SHARE, SOLVER_SETUP_SECONDS,
-                       SPLIT_UNCUT_SHARE)
+from .defaults import (
+    AUTO_BUDGET,
+    AUTO_OVERLAP,
+    AUTO_WINDOW,
+    AUTO_WINDOW_SHARE,
+    SOLVER_SETUP_SECONDS,
+    SPLIT_UNCUT_SHARE,
+)
 from .features import CostSettings, CostTerms, build_costs, field_trajectories
 from .game import Game
 from .model import TrackletAssignment
@@ -66,7 +72,7 @@ def solve_windowed(problem: TrackletAssignment, solver: str = "scip", *, window:
 def _certified_gap(status, energy: float, bound) -> float | None:
     """The answer's relative gap to the solver's dual bound: 0 when proven optimal, None
     without a bound."""
-    from qvision.miqp import relative_gap
+    from qvision.plugins_api.miqp import relative_gap
 
     return 0.0 if status == "optimal" else relative_gap(energy, bound)
 
@@ -144,6 +150,31 @@ class IdentifyOutput:
         return game if self.pieces is None else self.pieces.game
 
 
+def _shipped(terms, offset):
+    """The shipped weights (renormalised over ``terms`` for an ablation without tuned
+    weights) and offset (``offset`` where given)."""
+    from .weights import shipped_weights
+
+    weights, default_offset = shipped_weights()
+    if terms is not None:
+        weights = {k: v for k, v in weights.items() if k in terms}
+        total = sum(weights.values()) or 1.0
+        weights = {k: v / total for k, v in weights.items()}
+    return weights, default_offset if offset is None else offset
+
+
+def _cut_jerseys(game: Game, costs):
+    """``(game to solve, SplitGame or None)``: the game cut where a jersey turns team."""
+    jersey = cut_at_jersey_changes(game)
+    if not jersey.cuts:
+        return game, None
+    if costs is not None and costs.unary["loc"].shape[1] != jersey.game.tracklets.num_tracklets:
+        raise ValidationError("costs", f"are for {costs.unary['loc'].shape[1]} tracklets, but the jersey "
+                              f"turns team on some: the cut game has {jersey.game.tracklets.num_tracklets}",
+                              "build them for cut_at_jersey_changes(game).game, or pass jersey_cuts=False")
+    return jersey.game, jersey
+
+
 def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, terms=None,
              penalties: bool = True, window: int | str | None = "auto", overlap: int | None = None,
              budget: float = AUTO_BUDGET, costs: CostTerms | None = None, scorer=None, progress=None,
@@ -170,32 +201,17 @@ def identify(game: Game, *, solver: str = "scip", weights=None, offset=None, ter
     import qvision
 
     from .metrics import MPIRScorer
-    from .weights import shipped_weights
 
     if weights is None:
-        weights, default_offset = shipped_weights()
-        if terms is not None:  # an ablation without tuned weights: renormalise what is left
-            weights = {k: v for k, v in weights.items() if k in terms}
-            total = sum(weights.values()) or 1.0
-            weights = {k: v / total for k, v in weights.items()}
-        offset = default_offset if offset is None else offset
+        weights, offset = _shipped(terms, offset)
     params = {**qvision.get_solver(solver).profile("assignment-windows"), **params}
     if split and costs is not None:
         raise ValidationError("costs", "were given with split=True", "let identify compute the costs of the pieces "
                               "(pass settings=CostSettings(...) to change how)")
     if costs is not None and settings is not None:
         raise ValidationError("settings", "were given with costs", "give one: costs already fix their settings")
-    original, jersey = game, None
-    if jersey_cuts:
-        jersey = cut_at_jersey_changes(game)
-        if jersey.cuts:
-            game = jersey.game
-            if costs is not None and costs.unary["loc"].shape[1] != game.tracklets.num_tracklets:
-                raise ValidationError("costs", f"are for {costs.unary['loc'].shape[1]} tracklets, but the jersey "
-                                      f"turns team on some: the cut game has {game.tracklets.num_tracklets}",
-                                      "build them for cut_at_jersey_changes(game).game, or pass jersey_cuts=False")
-        else:
-            jersey = None
+    original = game
+    game, jersey = _cut_jerseys(game, costs) if jersey_cuts else (game, None)
     trajectories = field_trajectories(game, settings) if split else None  # once, for the tracklets and their pieces
     costs = costs or build_costs(game, settings, trajectories=trajectories)
     problem = TrackletAssignment.from_costs(costs, weights, offset, terms=terms, penalties=penalties)

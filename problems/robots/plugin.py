@@ -10,7 +10,7 @@ import numpy as np
 from qvision.cli import int_at_least, number_at_least
 from qvision.errors import ValidationError
 from qvision.files import Output, check_outputs, read_json
-from qvision.hookspecs import hookimpl
+from qvision.plugins_api.hookspecs import hookimpl
 
 from .defaults import AUTO_BUDGET, AUTO_WINDOW, CUT_COST
 from .game import MAX_GAME_FRAMES, TRACKERS
@@ -21,7 +21,8 @@ GAME_FILES = ("game.json", "log.json", "tracklets.csv", "gt.csv")
 
 @hookimpl
 def register_problems(register):
-    from .model import TrackletAssignment  # here, not above: `qvision --help` stays light
+    # here, not above: `qvision --help` stays light
+    from .model import TrackletAssignment
 
     register(TrackletAssignment)
 
@@ -71,7 +72,7 @@ def _solve(args) -> int:
 
     from qvision.errors import LicenceError
     from qvision.params import parse_assignments
-    from qvision.registry import get_solver
+    from qvision.plugins_api.registry import get_solver
 
     from .game import load_game
     from .pipeline import identify
@@ -103,6 +104,12 @@ def _solve(args) -> int:
     finally:
         if progress is not None:
             progress.close()
+    _report(args, game, out)
+    return 0
+
+
+def _report(args, game, out) -> None:
+    """What ``robots solve`` writes and prints of its answer."""
     solved = out.solved_game(game)
     if args.out:
         _write_boxes(Path(args.out), solved, out.robot)
@@ -129,7 +136,6 @@ def _solve(args) -> int:
         print("qvision: the solver stopped at its time limit; the answer is its incumbent"
               + ("" if out.gap is None else f", within {100 * out.gap:.3f} % of the optimum") +
               ". Raise --budget (or --param time_limit=... with --whole) for a proof", file=sys.stderr)
-    return 0
 
 
 def _baseline(args) -> int:

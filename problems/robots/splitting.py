@@ -37,7 +37,13 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .features import CostSettings, CostTerms, build_costs, field_trajectories, overlapping_pairs
+from .features import (
+    CostSettings,
+    CostTerms,
+    build_costs,
+    field_trajectories,
+    overlapping_pairs,
+)
 from .game import Game, Tracklets
 from .metrics import MPIRScorer, box_iou_pairs
 from .synthetic import tracklet_truth

@@ -15,7 +15,15 @@ import numpy as np
 from qvision.boxes import track_boxes
 from qvision.errors import ValidationError
 
-from .game import MAX_GAME_FRAMES, TRACKERS, Camera, Game, GameLog, GroundTruth, Tracklets
+from .game import (
+    MAX_GAME_FRAMES,
+    TRACKERS,
+    Camera,
+    Game,
+    GameLog,
+    GroundTruth,
+    Tracklets,
+)
 
 __all__ = ["GameSettings", "generate_game", "tracklet_truth"]
 
@@ -138,6 +146,9 @@ def _covered_frames(boxes: np.ndarray, depth: np.ndarray, occluders: np.ndarray,
     return out
 
 
+HALF_FIELD = (4.5, 3.0)  # metres from the centre to the touch and goal lines
+
+
 def _intervals(rng, rate_per_min: float, duration: float, length: tuple[float, float], count: int):
     """Random non-overlapping ``(who, start, end)`` intervals for ``count`` actors."""
     rows = []
@@ -163,16 +174,37 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
     frames, fps = int(s.frames), float(s.fps)
     n = 2 * s.robots_per_team
     teams = np.repeat([0, 1], s.robots_per_team)
-    half_x, half_y = 4.5, 3.0
+    half_x, half_y = HALF_FIELD
     camera = Camera.looking_at([0.0, -8.0, 4.5], [0.0, 0.3, 0.0], focal=1150.0)
     duration = frames / fps
     times = np.arange(frames) / fps
 
+    # The random numbers are drawn in one order, the one they always had: a seed names the
+    # same game as before.
     falls = _intervals(rng, s.fall_rate, duration, (2.0, 8.0), n)
     penalties = _intervals(rng, s.penalty_rate, duration, (30.0, 45.0), n)
     fallen = np.column_stack([_active(falls, i, times) for i in range(n)])
     penalised = np.column_stack([_active(penalties, i, times) for i in range(n)])
+    xy = _robot_paths(rng, s, teams, fallen, penalised)
+    ref = _referee_paths(rng, s)
+    detections, gt_rows, next_id = _robot_detections(rng, s, camera, teams, xy, ref, fallen, penalised)
+    false_rows = _false_tracklets(rng, s, camera, ref, next_id)
+    det = np.vstack([detections, np.array(false_rows, dtype=np.float64).reshape(-1, 8)])
+    if s.tracker == "motion":  # forget the ids: the tracker links the frame's boxes itself
+        det = det[np.argsort(det[:, 0], kind="stable")]
+        det[:, 1] = track_boxes(det[:, 0], det[:, 2:6], iou_threshold=TRACKER_IOU, max_age=TRACKER_MAX_AGE)
+    gt = np.asarray(gt_rows, dtype=np.float64).reshape(-1, 6)
+    log = _log(rng, s, xy, teams, times, falls, penalties, penalised, fps)
+    game = Game(Tracklets(det[:, 0], det[:, 1], det[:, 2:6], det[:, 6:8]), log, camera, fps, frames,
+                (2 * half_x, 2 * half_y), GroundTruth(gt[:, 0], gt[:, 1], gt[:, 2:6]),
+                name or f"synthetic-{seed}")
+    return game
 
+
+def _robot_paths(rng, s: GameSettings, teams: np.ndarray, fallen: np.ndarray, penalised: np.ndarray) -> np.ndarray:
+    """Every robot's field position in every frame, ``(frames, robots, 2)``."""
+    frames, fps, n = int(s.frames), float(s.fps), len(teams)
+    half_x, half_y = HALF_FIELD
     # Motion: each robot walks towards its role position, which follows the ball; the two
     # nearest robots of each team go for the ball itself, so play clusters around it.
     side = np.where(teams == 0, -1.0, 1.0)
@@ -216,6 +248,13 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
             pos[i] = [side[i] * rng.uniform(0.5, 2.0), -half_y * rng.choice([-1, 1])]  # re-enters at a sideline
         xy[f] = pos
 
+    return xy
+
+
+def _referee_paths(rng, s: GameSettings) -> np.ndarray:
+    """Every referee's field position in every frame, ``(frames, referees, 2)``."""
+    frames, fps = int(s.frames), float(s.fps)
+    half_x, half_y = HALF_FIELD
     # Referees: slow walks along and across the field.
     ref = np.zeros((frames, s.referees, 2))
     for r in range(s.referees):
@@ -229,6 +268,13 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
             p = p + heading / max(distance, 1e-9) * min(0.5 / fps, distance)
             ref[f, r] = p
 
+    return ref
+
+
+def _robot_detections(rng, s: GameSettings, camera, teams, xy, ref, fallen, penalised):
+    """``(detection rows, ground-truth rows, next tracklet id)``: boxes, occlusion, detection
+    and annotation of the robots."""
+    frames, fps, n = int(s.frames), float(s.fps), len(teams)
     # Images: boxes, occlusion, detection, annotation. The geometry of every frame at once;
     # the loop over frames draws only the random numbers, in the order it always drew them.
     height = np.where(fallen, FALLEN_HEIGHT, ROBOT_HEIGHT)
@@ -278,6 +324,13 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
     detections = np.column_stack([det_frame, det_track, box, np.where(first_team, p_right, 1 - p_right),
                                  np.where(first_team, 1 - p_right, p_right)])
 
+    return detections, gt_rows, next_id
+
+
+def _false_tracklets(rng, s: GameSettings, camera, ref, next_id: int) -> list[tuple]:
+    """Rows of false-positive tracklets, ids from ``next_id`` on."""
+    frames, duration = int(s.frames), int(s.frames) / float(s.fps)
+    half_x, half_y = HALF_FIELD
     # False-positive tracklets: short, anywhere on the field (often at a referee's legs).
     count = rng.poisson(s.false_tracklet_rate * duration)
     false_rows = []
@@ -293,16 +346,7 @@ def generate_game(seed: int | None = 0, settings: GameSettings | None = None, *,
             false_rows.append((f, next_id, *b, p, 1 - p))
         next_id += 1
 
-    det = np.vstack([detections, np.array(false_rows, dtype=np.float64).reshape(-1, 8)])
-    if s.tracker == "motion":  # forget the ids: the tracker links the frame's boxes itself
-        det = det[np.argsort(det[:, 0], kind="stable")]
-        det[:, 1] = track_boxes(det[:, 0], det[:, 2:6], iou_threshold=TRACKER_IOU, max_age=TRACKER_MAX_AGE)
-    gt = np.asarray(gt_rows, dtype=np.float64).reshape(-1, 6)
-    log = _log(rng, s, xy, teams, times, falls, penalties, penalised, fps)
-    game = Game(Tracklets(det[:, 0], det[:, 1], det[:, 2:6], det[:, 6:8]), log, camera, fps, frames,
-                (2 * half_x, 2 * half_y), GroundTruth(gt[:, 0], gt[:, 1], gt[:, 2:6]),
-                name or f"synthetic-{seed}")
-    return game
+    return false_rows
 
 
 def _log(rng, s: GameSettings, xy, teams, times, falls, penalties, penalised, fps) -> GameLog:

@@ -6,9 +6,22 @@ summarises the rows into tables and plots. The CLI and the test kit sit on top o
 sits on top of the registry and :func:`qvision.solve`.
 """
 
-from .report import annotate, format_table, plot_summary, report_paths, summarise, write_reports
-from .runner import append_row, current_rows, read_rows, run_bench, run_pair
-from .spec import BenchSpec, Pair, load_spec
+from qvision.bench.report import (
+           annotate,
+           format_table,
+           plot_summary,
+           report_paths,
+           summarise,
+           write_reports,
+)
+from qvision.bench.runner import (
+           append_row,
+           current_rows,
+           read_rows,
+           run_bench,
+           run_pair,
+)
+from qvision.bench.spec import BenchSpec, Pair, load_spec
 
 __all__ = ["BenchSpec", "Pair", "load_spec", "run_pair", "run_bench", "read_rows", "append_row",
            "current_rows", "annotate", "summarise", "format_table", "plot_summary",

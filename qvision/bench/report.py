@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..files import save_figure, write_atomic, write_text_atomic
+from qvision.files import save_figure, write_atomic, write_text_atomic
 
 __all__ = ["annotate", "summarise", "format_table", "plot_summary", "write_reports", "report_paths"]
 

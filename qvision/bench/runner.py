@@ -24,14 +24,25 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import BenchInterrupted, OutputError, QvisionError, ValidationError, WorkerDiedError
-from ..executors import close_in_workers, executor
-from ..files import describe_os_error, numbered_backup, process_alive, write_text_atomic
-from ..jsonable import jsonable
-from ..interchange import read_program
-from ..registry import get_problem_class
-from ..solve import solve
-from .spec import FILE_KIND, BenchSpec, Pair
+from qvision.bench.spec import FILE_KIND, BenchSpec, Pair
+from qvision.errors import (
+    BenchInterrupted,
+    OutputError,
+    QvisionError,
+    ValidationError,
+    WorkerDiedError,
+)
+from qvision.executors import close_in_workers, executor
+from qvision.files import (
+    describe_os_error,
+    numbered_backup,
+    process_alive,
+    write_text_atomic,
+)
+from qvision.jsonable import jsonable
+from qvision.plugins_api.registry import get_problem_class
+from qvision.program.formats import read_program
+from qvision.solving.solve import solve
 
 __all__ = ["run_pair", "run_bench", "read_rows", "append_row", "current_rows"]
 

@@ -42,11 +42,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
-from ..errors import ValidationError
-from ..files import read_text
-from ..interchange import is_model_file
-from ..registry import get_postprocessor, get_problem_class, get_solver
+from qvision import __version__
+from qvision.errors import ValidationError
+from qvision.files import read_text
+from qvision.plugins_api.registry import (
+    get_postprocessor,
+    get_problem_class,
+    get_solver,
+)
+from qvision.program.formats import is_model_file
 
 if sys.version_info >= (3, 11):
     import tomllib

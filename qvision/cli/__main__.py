@@ -1,0 +1,7 @@
+"""``python -m qvision.cli``."""
+
+import sys
+
+from qvision.cli import main
+
+sys.exit(main())
