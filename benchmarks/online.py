@@ -27,7 +27,7 @@ from qvision.problems.mot.conditions import (
     degrade,
     development_sources,
 )
-from qvision.problems.mot.online import track_online
+from qvision.problems.mot.online_tracker import track_online
 
 LATENCIES = (10, 30, 60)
 

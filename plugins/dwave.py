@@ -165,12 +165,7 @@ def _polished(bqm, sampleset):
 
 CHAIN_BREAK_METHODS = ("majority_vote", "discard", "weighted_random", "minimize_energy")
 # Share of all variable pairs coupled above which 'auto' embeds as a clique: minorminer's
-# heuristic slows down and fails on dense problems, where busclique's native clique
-# embeddings (what DWaveCliqueSampler uses) are found at once. Balanced k-means with 3
-# clusters couples about a third of all pairs: on 45 points (seed 1, pegasus(16) emulated)
-# minorminer took 70 s for chains up to 18 and an answer 125 % above the best known, the
-# clique embedding 5.8 s, chains up to 13, 3.4 % above; at 90 points minorminer found none
-# in 60 s, and the clique refusal says what fits at once. MOT windows couple far fewer.
+# heuristic slows down and fails on dense problems. (measured: docs/guide/defaults.md)
 CLIQUE_DENSITY = 0.3
 
 

@@ -6,17 +6,11 @@ from qvision.params import Float
 from qvision.plugins_api.annealing import ANNEALING_PARAMETERS, AnnealingSolver
 from qvision.plugins_api.hookspecs import hookimpl
 
-# Where on the log-β scale between the hot and the cold end an anneal from a warm start
-# begins: hot enough to leave a local optimum, too cold to forget the start. On TUD-Campus
-# tracking windows (motion-tracker warm start), 0.5 melted the start in 9 of 10 windows
-# and neal kept the warm start; 0.8 improved on it in all of them.
+# Where on the log-β scale between the hot and the cold end an anneal from a warm start begins:
+# hot enough to leave a local optimum, too cold to forget the start. (measured:
+# docs/guide/defaults.md)
 WARM_START_COOLING = 0.8
-# Share of the reads that start from a warm start; the others start from random states on
-# the full schedule. All from the start, neal could not leave it where a better answer
-# lies many single flips away (identities swapped along a track): over 51 development
-# tracking parts (TUD-Campus noisy, walkers) it ended above SCIP's optimum on 14, by 82.8
-# in total; half and half, on 11 by 35.3, and on development sequences its worst IDF1
-# against SCIP went from -13.0 to -2.1.
+# Share of the reads that start from a warm start. (measured: docs/guide/defaults.md)
 WARM_SHARE = 0.5
 
 

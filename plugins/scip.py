@@ -22,14 +22,15 @@ from qvision.params import Choice
 from qvision.plugins_api.hookspecs import hookimpl
 from qvision.plugins_api.miqp import ConvexForm, MIQPOutcome, MIQPSolver
 from qvision.program import BinaryProgram
-from qvision.program.sparse import row_entries
 
 
 def _rows(model, x, matrix, rhs, sense):
     from pyscipopt import quicksum
 
-    for r in range(matrix.shape[0]):
-        columns, values = row_entries(matrix, r)
+    if not matrix.shape[0]:
+        return
+    bounds = matrix.indptr[1:-1]  # every row's entries at once, not a call per row
+    for r, (columns, values) in enumerate(zip(np.split(matrix.indices, bounds), np.split(matrix.data, bounds))):
         lhs = quicksum(float(a) * x[j] for j, a in zip(columns, values))
         model.addCons(lhs == float(rhs[r]) if sense == "==" else lhs <= float(rhs[r]))
 
@@ -37,14 +38,8 @@ def _rows(model, x, matrix, rhs, sense):
 # SCIP's parameter-group settings, as in its setSeparating / setHeuristics.
 SETTINGS = ("default", "aggressive", "fast", "off")
 
-# Many small programs, each with a warm start that is already a good incumbent (tracking
-# windows). The MILP form (one product variable per coupling) took 10.4 s where the
-# quadratic epigraph took 22.7 s over the 108 parts SCIP needed longest for on development
-# sequences (TUD-Campus noisy at drop rates 0.05 and 0.1, seeds 5-8; walkers of 30 people),
-# at the same proven optima. Over the 51 such parts left then, separators and primal
-# heuristics off (the warm start is the incumbent) cut SCIP's time from 8.5 s to 3.3 s
-# (symmetry handling off: 19.6 s); over all development sequences, 8.2 to 6.7 ms/frame on
-# average, 19 to 14 at worst.
+# Many small programs, each with a warm start that is already a good incumbent (tracking windows).
+# (measured: docs/guide/defaults.md)
 WARM_STARTED_PARTS = {"formulation": "linearised", "separating": "off", "heuristics": "off"}
 # Time windows of an assignment with a sparse objective (tracklets to robots): the MILP form
 # closed them about twice as fast as the epigraph form; diagonal terms change nothing there.

@@ -7,7 +7,9 @@ declaration drive the rest: the function's keyword defaults read :meth:`Options.
 the function checks what it is given with :meth:`Options.resolve` (one
 :class:`~qvision.ParameterError` line naming the option and its rule), and the command
 adds its arguments with :meth:`Options.add_arguments` and reads them back with
-:meth:`Options.from_args`. No default or range is written twice.
+:meth:`Options.from_args`; :meth:`Options.config_class` makes the frozen dataclass that
+carries a run's options, and :meth:`Options.signature` the function's signature. No default
+or range is written twice.
 
 >>> import argparse
 >>> from qvision.params import Bool, Int
@@ -21,11 +23,21 @@ adds its arguments with :meth:`Options.add_arguments` and reads them back with
 {'window': 12, 'fill': False}
 >>> options.resolve({"window": 12})
 {'window': 12, 'fill': True}
+>>> Config = options.config_class("Config")
+>>> Config(window=12)
+Config(window=12, fill=True)
+>>> Config(window=1)
+Traceback (most recent call last):
+...
+qvision.errors.ParameterError: function 'demo' parameter window: is 1; use an integer >= 2
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
+import dataclasses
+import inspect
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -100,6 +112,39 @@ class Options:
         if unknown:
             raise UnknownParameterError(owner, unknown[0], declared)
         return {name: declared[name].ensure(value, owner, name) for name, value in values.items()}
+
+    def config_class(self, class_name: str, doc: str | None = None) -> type:
+        """A frozen dataclass with one field per option, defaulting to its declaration; making
+        one checks and converts every field (a :class:`~qvision.ParameterError` naming the
+        option and its rule), and ``config.replace(**changes)`` checks the changes."""
+        declared = self
+
+        def __post_init__(config) -> None:
+            # a declared default is valid by its declaration; every other value is checked
+            given = {name: getattr(config, name) for name, option in declared.options.items()
+                     if getattr(config, name) is not option.param.default}
+            for name, value in declared.check(given).items():
+                object.__setattr__(config, name, value)
+
+        def replace(config, **changes):
+            changed = copy.copy(config)  # valid already: only the changes are checked
+            for name, value in declared.check(changes).items():
+                object.__setattr__(changed, name, value)
+            return changed
+
+        fields = [(name, Any, dataclasses.field(default=option.param.default))
+                  for name, option in self.options.items()]
+        namespace = {"__post_init__": __post_init__, "replace": replace, "options": self,
+                     "__doc__": doc or f"The options of {self.name}, checked (see its Options)."}
+        return dataclasses.make_dataclass(class_name, fields, frozen=True, namespace=namespace)
+
+    def signature(self, leading: list[inspect.Parameter], trailing: list[inspect.Parameter] = ()
+                  ) -> inspect.Signature:
+        """A function's signature: ``leading`` parameters, every option as a keyword with its
+        declared default, then ``trailing`` ones (a ``**kwargs``)."""
+        options = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=option.param.default)
+                   for name, option in self.options.items()]
+        return inspect.Signature([*leading, *options, *trailing])
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         """One argument per option with a flag, its default and rule in the help."""

@@ -238,3 +238,33 @@ def test_every_public_callable_documents_its_parameters_and_shows_an_example():
         if "Examples\n---" not in doc and ">>>" not in doc:
             lacking.append(f"{name}: Examples")
     assert not lacking, lacking
+
+
+def _function_lengths(path: Path):
+    """(name, line, length) of every function, its docstring left out."""
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            documented = isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+                and isinstance(body[0].value.value, str)
+            start = (body[1].lineno if len(body) > 1 else body[0].end_lineno + 1) if documented else body[0].lineno
+            yield node.name, node.lineno, node.end_lineno - start + 1
+
+
+def test_no_module_over_500_lines_and_no_function_over_60():
+    """Small modules with one job each (issue 53): benchmarks aside."""
+    too_long = []
+    for folder in ("qvision", "plugins", "problems"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            lines = len(path.read_text().splitlines())
+            if lines > 500:
+                too_long.append(f"{path.relative_to(ROOT)}: {lines} lines")
+            too_long += [f"{path.relative_to(ROOT)}:{line} {name}: {length} lines"
+                         for name, line, length in _function_lengths(path) if length > 60]
+    assert not too_long, too_long
+
+
+def test_the_length_check_sees_a_long_function(tmp_path):
+    planted = tmp_path / "long.py"
+    planted.write_text('def f():\n    """Doc."""\n' + "    x = 1\n" * 61 + "\ndef g():\n    return 1\n")
+    assert [(name, length) for name, _, length in _function_lengths(planted)] == [("f", 61), ("g", 1)]

@@ -19,10 +19,10 @@ from qvision.problems.mot.conditions import (
     random_conditions,
 )
 from qvision.problems.mot.crossings import crossing_episodes, repair_crossings
-from qvision.problems.mot.duplicates import SHADOW_IOU, SHADOW_SHARE, drop_shadow_tracks
+from qvision.problems.mot.double_boxes import SHADOW_IOU, SHADOW_SHARE, drop_shadow_tracks
 from qvision.problems.mot.features import box_iou
-from qvision.problems.mot.online import OnlineTracker, track_online
-from qvision.problems.mot.reconnect import reconnect_fragments
+from qvision.problems.mot.online_tracker import OnlineTracker, track_online
+from qvision.problems.mot.reidentify import reconnect_fragments
 
 needs_scip = pytest.mark.skipif(__import__("importlib").util.find_spec("pyscipopt") is None,
                                 reason="pyscipopt is not installed")
@@ -390,16 +390,16 @@ def test_a_person_missed_for_long_keeps_one_id():
 def test_the_default_horizon_follows_the_miss_rate(monkeypatch):
     """Under 40 % independent misses re-identification looks back 30 frames, under 5 % 40,
     and a horizon that is given is used as given (read off what each run passes on)."""
-    import qvision.problems.mot.pipeline as pipeline
-    from qvision.problems.mot.defaults import (
+    import qvision.problems.mot.stages as stages
+    from qvision.problems.mot.config import (
         AUTO_MOTION_MISSED,
         DEFAULT_HORIZON,
         HIGH_MISS_HORIZON,
     )
     from qvision.problems.mot.motion import missed_share, motion_tracker
 
-    passed, real = [], pipeline.reconnect_fragments
-    monkeypatch.setattr(pipeline, "reconnect_fragments",
+    passed, real = [], stages.reconnect_fragments
+    monkeypatch.setattr(stages, "reconnect_fragments",
                         lambda *args, **kwargs: passed.append(kwargs["horizon"]) or real(*args, **kwargs))
     gt = clean_walkers(6, people=8, frames=60)
     for rate, expected in ((0.4, HIGH_MISS_HORIZON), (0.05, DEFAULT_HORIZON)):
@@ -528,7 +528,7 @@ def test_a_track_that_hops_to_another_person_is_cut_there():
     was first seen at frames 5-14 and is then missed until frame 20, where A's track
     takes B's boxes. The cut lands on the hop, and re-identification gives B's boxes
     back to B's earlier fragment."""
-    from qvision.problems.mot.hops import split_identity_hops
+    from qvision.problems.mot.velocity_jumps import split_identity_hops
 
     t = np.arange(40)
     a_frames, b_early, b_late = t[:20], t[5:15], t[20:]
@@ -548,7 +548,7 @@ def test_a_track_that_hops_to_another_person_is_cut_there():
 @pytest.mark.parametrize("seed", range(5))
 def test_one_walker_is_never_cut_for_jitter_or_a_slow_turn(seed):
     """10 % box jitter (the matrix's worst) and a turn over 30 frames stay one track."""
-    from qvision.problems.mot.hops import split_identity_hops
+    from qvision.problems.mot.velocity_jumps import split_identity_hops
 
     rng = np.random.default_rng(seed)
     t = np.arange(80)
@@ -657,7 +657,7 @@ def _shadow_ends_by_loops(labels, frames, boxes, longest):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_shadow_ends_match_the_loops(seed):
-    from qvision.problems.mot.duplicates import trim_shadow_ends
+    from qvision.problems.mot.double_boxes import trim_shadow_ends
 
     rng = np.random.default_rng(seed)
     frames = np.sort(rng.integers(0, 25, 90))
@@ -669,8 +669,8 @@ def test_shadow_ends_match_the_loops(seed):
 
 
 def test_a_track_that_ends_on_a_double_box_is_rejoined_and_a_crossing_is_not_cut():
-    from qvision.problems.mot.duplicates import trim_shadow_ends
-    from qvision.problems.mot.reconnect import DECIDED_GAP
+    from qvision.problems.mot.double_boxes import trim_shadow_ends
+    from qvision.problems.mot.reidentify import DECIDED_GAP
 
     # the person, seen from frame 10, is missed in frames 28-29; their track then takes the
     # detector's double boxes in frames 30-32, while a new track picks the person up there
@@ -709,8 +709,8 @@ def test_a_track_cut_off_its_last_double_box_joins_the_track_that_took_the_perso
     the problem never decided, so re-identification must be allowed to join it — else the
     cut-off piece waits for someone new who turns up near its end (walkers 7103, 40 %
     misses: that join cost 6.6 IDF1)."""
-    from qvision.problems.mot.duplicates import trim_shadow_ends
-    from qvision.problems.mot.reconnect import DECIDED_GAP
+    from qvision.problems.mot.double_boxes import trim_shadow_ends
+    from qvision.problems.mot.reidentify import DECIDED_GAP
 
     t = np.arange(70)
     person = _walker(t, 200, -1.5)
@@ -751,7 +751,7 @@ def test_a_continuation_taken_across_a_shared_miss_goes_back_to_the_track_it_was
     started a new track. The left friend's motion leads to the taken boxes, so they go
     back on (nearly) every seed; the right friend's two pieces are left apart, for
     re-identification."""
-    from qvision.problems.mot.takeovers import return_taken_continuations
+    from qvision.problems.mot.hand_backs import return_taken_continuations
 
     back = 0
     for seed in range(50):
@@ -770,7 +770,7 @@ def test_tracks_that_are_right_keep_their_boxes_when_a_friend_leaves():
     """The left friend leaves at frame 20 for good and the right one walks on after the
     shared miss: the right track's own motion leads on, 40 px off the left one's, and
     keeps its boxes on every seed; so do both tracks when both walk on."""
-    from qvision.problems.mot.takeovers import return_taken_continuations
+    from qvision.problems.mot.hand_backs import return_taken_continuations
 
     for seed in range(100):
         for leaves in (True, False):

@@ -1,7 +1,10 @@
-"""The tracking options are declared once (problems/mot/options.py): the Python API's
-defaults, its checks and the command line's flags all come from that declaration."""
+"""The tracking options are declared once (problems/mot/config.py): TrackingConfig, the
+Python API's signature and defaults, its checks, the command line's flags and the manual's
+option table all come from that declaration."""
 
+import ast
 import inspect
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,9 +13,10 @@ import qvision
 from qvision.cli import build_parser, main
 from qvision.params import Bool
 from qvision.problems.mot import MOTData, track_detections
-from qvision.problems.mot.options import TRACKING
-from qvision.problems.mot.tracking import track
+from qvision.problems.mot.config import TRACKING, TrackingConfig, option_table
+from qvision.problems.mot.window_solve import track
 
+ROOT = Path(__file__).resolve().parent.parent
 FLAGGED = [(name, option) for name, option in TRACKING.options.items() if option.flag]
 
 
@@ -28,15 +32,40 @@ def _tiny():
     return MOTData(frames, np.full(6, -1), boxes, np.ones(6))
 
 
-def test_the_functions_defaults_are_the_declared_ones():
-    pipeline = inspect.signature(track_detections).parameters
-    assert set(TRACKING.options) <= set(pipeline)  # every option is a keyword of the API
-    windowed = inspect.signature(track).parameters
-    shared = (set(TRACKING.options) & set(windowed)) - {"warm_start"}  # track's is labels
-    assert len(shared) >= 11
-    for parameters, names in ((pipeline, TRACKING.options), (windowed, shared)):
-        for name in names:
-            assert parameters[name].default == TRACKING.options[name].param.default, name
+def test_the_config_the_signature_and_the_manual_come_from_the_declaration():
+    config = TrackingConfig()
+    declared = {name: option.param.default for name, option in TRACKING.options.items()}
+    assert {f: getattr(config, f) for f in declared} == declared
+    parameters = inspect.signature(track_detections).parameters
+    assert list(parameters)[:2] == ["detections", "config"]
+    assert {name: parameters[name].default for name in declared} == declared
+    table = option_table()
+    for name, option in TRACKING.options.items():
+        assert f"| `{name}` |" in table and option.param.doc in table
+    # the manual includes the table as generated at build time (docs/conf.py)
+    page = (ROOT / "docs" / "families" / "tracking.md").read_text()
+    assert "_generated/tracking_options.md" in page
+
+
+def test_no_function_of_the_family_repeats_the_options_defaults():
+    """Defaults live in the declaration: no signature lists the options again (before the
+    redesign of issue 53 track_detections repeated 29 and track 12)."""
+    options = set(TRACKING.options)
+    for path in sorted((ROOT / "problems" / "mot").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                args = node.args.args[len(node.args.args) - len(node.args.defaults):] + node.args.kwonlyargs
+                repeated = {a.arg for a in args} & options
+                assert len(repeated) < 5, f"{path.name}:{node.lineno} {node.name} repeats {sorted(repeated)}"
+
+
+def test_a_run_at_the_defaults_is_a_run_with_the_default_config():
+    detections = _tiny()
+    plain = track_detections(detections, workers=0, progress=False)
+    configured = track_detections(detections, TrackingConfig(workers=0, progress=False))
+    np.testing.assert_array_equal(plain.labels, configured.labels)
+    with pytest.raises(qvision.ValidationError, match="config"):
+        track_detections(detections, {"window": 20})
 
 
 def test_every_flag_defaults_to_the_declaration_and_reads_its_default_back():

@@ -32,9 +32,9 @@ class BalancedKMeansSolver(Solver):
         "seed": Int(None, low=0, doc="random seed"),
     }
 
-    # One linear sum assignment of points to n slots is O(n³): here 0.7-0.8 s an iteration
-    # at 4000 points (uniform 2-D and clustered 3-D data), 3.5 s at 6000, so about 8 s at
-    # 8000; past that a run of tens of iterations is an hour.
+    # One linear sum assignment of points to n slots is O(n³): here 0.7-0.8 s an iteration at 4000
+    # points (uniform 2-D and clustered 3-D data), 3.5 s at 6000, so about 8 s at 8000. (measured:
+    # docs/guide/defaults.md)
     MAX_POINTS = 8000
 
     @classmethod

@@ -42,10 +42,8 @@ DEFAULT_WEIGHTS = {"stay": 1.0, "successor": 1.0, "predecessor": 0.5, "neighbour
 DEFAULT_ALPHA = 0.001
 DEFAULT_GATE = 5.0
 DEFAULT_SIGMA = 1.0
-# Paths whose costs differ by this many nats (a likelihood ratio of 1.16) should be told
-# apart: annealers end their schedules cold enough for it. The generic cold-end cap reads
-# the emission constant in every linear term as the scale and ends 8x too hot (neal found
-# Viterbi's path on 45-75 % of 50-step development trajectories, seed 77; with this, 20 of 20).
+# Paths whose costs differ by this many nats (a likelihood ratio of 1.16) should be told apart:
+# annealers end their schedules cold enough for it. (measured: docs/guide/defaults.md)
 ENERGY_RESOLUTION = 0.15
 
 

@@ -1,6 +1,11 @@
 """Frame-assignment multi-object tracking (thesis chapter 6): the model, stitching, windowed
 tracking, MOTChallenge files, the learned similarities (logistic and message passing),
-synthetic walkers, metrics and the classical baselines."""
+synthetic walkers, metrics and the classical baselines.
+
+``track_detections`` runs the tracker's named stages (:mod:`.stages`) with one
+:class:`~.config.TrackingConfig`; each repair stage has a module named for what it does
+(``motion_links``, ``velocity_jumps``, ``reidentify``, ``hand_backs``, ``crossings``,
+``double_boxes``), and what they share is in :mod:`.kinematics`."""
 
 # Each public name loads with its submodule on first use (the family's plugin module,
 # which `qvision --help` imports, must not pull in scipy, networkx or torch).
@@ -15,21 +20,22 @@ _HOMES = {
     "evaluate": "metrics",
     "FrameAssignmentMOT": "model", "Tracking": "model", "split_interrupted": "model",
     "NMPSimilarity": "nmp", "default_nmp": "nmp",
-    "TrackOutput": "pipeline", "default_similarity": "pipeline", "similarity_model": "pipeline",
-    "track_detections": "pipeline", "write_sample": "pipeline",
+    "TrackOutput": "tracker", "default_similarity": "similarity_models",
+    "similarity_model": "similarity_models", "track_detections": "tracker", "write_sample": "tracker",
+    "TrackingConfig": "config", "TRACKING": "config", "Tracks": "stages", "STAGES": "stages",
     "MOTData": "motchallenge", "load_sequence": "motchallenge", "noisy_detections": "motchallenge",
     "read_mot": "motchallenge", "sample_sequence": "motchallenge", "strip_ids": "motchallenge",
     "write_mot": "motchallenge",
-    "Matching": "stitching", "TrackStitching": "stitching",
+    "Matching": "window_stitching", "TrackStitching": "window_stitching",
     "SyntheticScenario": "synthetic", "synthetic_scenario": "synthetic",
-    "SequenceTracking": "tracking", "plan_windows": "tracking", "split_window": "tracking",
-    "track": "tracking",
+    "SequenceTracking": "window_solve", "plan_windows": "window_solve", "split_window": "window_solve",
+    "track": "window_solve",
     "walker_sequence": "walkers",
-    "OnlineTracker": "online", "track_online": "online",
+    "OnlineTracker": "online_tracker", "track_online": "online_tracker",
     "DetectorConditions": "conditions", "degrade": "conditions", "DEVELOPMENT_MATRIX": "conditions",
-    "reconnect_fragments": "reconnect", "drop_shadow_tracks": "duplicates",
-    "repair_crossings": "crossings", "split_identity_hops": "hops",
-    "return_taken_continuations": "takeovers",
+    "reconnect_fragments": "reidentify", "drop_shadow_tracks": "double_boxes",
+    "repair_crossings": "crossings", "split_identity_hops": "velocity_jumps",
+    "return_taken_continuations": "hand_backs",
 }
 
 
@@ -42,6 +48,7 @@ __all__ = ["FrameAssignmentMOT", "ExclusionFrameAssignmentMOT", "Tracking", "spl
            "write_sample", "NMPSimilarity", "default_nmp", "default_similarity", "similarity_model",
            "split_window", "walker_sequence", "attraction_components", "OnlineTracker", "track_online",
            "DetectorConditions", "degrade", "DEVELOPMENT_MATRIX", "reconnect_fragments",
-           "drop_shadow_tracks", "repair_crossings", "split_identity_hops", "return_taken_continuations"]
+           "drop_shadow_tracks", "repair_crossings", "split_identity_hops", "return_taken_continuations",
+           "TrackingConfig", "TRACKING", "Tracks", "STAGES"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _HOMES)

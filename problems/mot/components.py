@@ -94,7 +94,7 @@ def _terms(frame_of, similarity, max_gap: int):
 def labelling_objective(labels, frame_of, similarity, beta: float, max_gap: int) -> float:
     """Eq. 6.3–6.6 of per-detection slot labels (``-1``: false positive): ``−2s`` for each
     scored pair within ``max_gap`` frames on the same slot, ``β`` per false positive. Slots
-    are :func:`~.tracking.window_slots`'s: a slot never holds two tracks that close."""
+    are :func:`~.window_solve.window_slots`'s: a slot never holds two tracks that close."""
     labels = np.asarray(labels, dtype=np.int64)
     a, b, s = _terms(frame_of, similarity, max_gap)
     same = (labels[a] == labels[b]) & (labels[a] >= 0)

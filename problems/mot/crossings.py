@@ -6,7 +6,7 @@ walks left and the other right. The swap it then makes is plain once the crossin
 over: each track's motion before the crossing leads to the *other* track after it. Here
 every stretch where two tracks' boxes overlap is such a crossing; a constant-velocity line
 fitted to each track's detections in the frames just before and just after it
-(:mod:`.reconnect`'s fit, through every box there)
+(:mod:`.reidentify`'s fit, through every box there)
 says which continuation each track's motion leads to, in both directions, and the two
 tracks exchange their continuations where the exchanged pairing fits clearly better and
 within the tolerance re-identification uses. Detections inside the crossing go to the
@@ -22,47 +22,29 @@ from __future__ import annotations
 import numpy as np
 
 from .features import overlapping_track_pairs
-from .motion import to_cxcywh
-from .reconnect import (
+from .kinematics import (
     BASE_TOLERANCE,
+    CONTEXT,
     END_DETECTIONS,
+    ONE_SIDED_MARGIN,
     TOLERANCE_PER_FRAME,
-    end_motion,
-    two_way_errors,
+    motion_mismatch,
+    side_motion,
 )
+from .motion import to_cxcywh
 
-__all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN", "ONE_SIDED_FRAMES",
-           "ONE_SIDED_MARGIN", "motion_mismatch", "side_motion"]
+__all__ = ["repair_crossings", "crossing_episodes", "CROSSING_IOU", "SWAP_MARGIN", "ONE_SIDED_FRAMES"]
 
 # Boxes of two tracks overlapping by more than this in a frame are crossing there.
 CROSSING_IOU = 0.3
-# The exchanged pairing must fit this many times better than the kept one: people walking
-# side by side fit both pairings alike, and stay as the problem labelled them. On the
-# development matrix (after the velocity-jump cuts) the mean IDF1 margin over the best peer
-# was +3.27 at 1.0, +3.26 at 1.25, +3.14 at 1.5, +2.81 at 2, +2.55 at 3 and without the
-# repair: 1.0-1.5 are alike there, and 1.5 leaves side-by-side walkers more room.
+# The exchanged pairing must fit this many times better than the kept one: people walking side by
+# side fit both pairings alike, and stay as the problem labelled them. (measured:
+# docs/guide/defaults.md)
 SWAP_MARGIN = 1.5
-# Frames on either side of a crossing whose detections, all of them, give its motion: a
-# line through a fragment's last 8 boxes is what re-identification can have, but a crossing
-# has both tracks on either side, and box jitter on 8 boxes of a slow walker gives a
-# velocity error as large as the walk. On the development matrix (after re-identification)
-# the margin over the best peer was +4.92 IDF1 with the last 8 of 16 frames, +5.24 with
-# every box of 16, +5.32 of 24 and of 32 (worst cell -0.76 in all; crowds +3.4, +3.4, +3.5).
-# Counting how far the two velocities part over the crossing as a third error (issue 24,
-# eighth round) took the matrix to +5.37 and fresh development crowds 7800-7823 from +3.35
-# to +3.49 (worst -7.1 -> -6.6), crowds 7300-7311 unchanged; half its weight changed nothing,
-# adding it to the position error instead of taking the larger lost 0.07 on the matrix.
-CONTEXT = 3 * END_DETECTIONS
 # Where the other track is born or ends inside a crossing (someone stepping out from behind
-# another), one track's two sides decide alone: over crossings of at most ONE_SIDED_FRAMES,
-# with the exchanged pairing fitting ONE_SIDED_MARGIN times better (issue 24, tenth round).
-# Chosen on the development matrix (127 inputs, each against its own best peer): without
-# the rule +4.35 IDF1 on average, 15 inputs behind by more than 2; over any length at
-# margin 1.5 +4.96 (friends side by side swapped over a 67-frame overlap: -7.6 on one);
-# limited to 24 frames at margin 1.5 +5.06, 9 behind; at 2.5 +5.04, 8 behind (the one
-# real sequence's loss, TUD-Campus "everything" -3.3 at 1.5, gone); at 4 +4.96, 9 behind.
+# another), one track's two sides decide alone: over crossings of at most ONE_SIDED_FRAMES.
+# (measured: docs/guide/defaults.md)
 ONE_SIDED_FRAMES = CONTEXT
-ONE_SIDED_MARGIN = 2.5
 
 
 def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
@@ -85,27 +67,8 @@ def crossing_episodes(labels, frames, boxes, *, min_iou: float = CROSSING_IOU):
     return np.column_stack([first[starts], second[starts], at[starts], at[ends]])
 
 
-def side_motion(state, frames, rows, backward: bool):
-    """Position, velocity and ``True`` at the crossing side of ``rows``, by the line
-    through all of them (the :data:`CONTEXT` frames on that side; after the crossing the
-    velocity is per backward frame), or ``None`` where they give no motion."""
-    if not len(rows):
-        return None
-    if backward:
-        frames, rows = -frames, rows[::-1]
-    motion = end_motion(state, frames, rows, last=len(rows))
-    return motion if motion[2] else None
 
 
-def motion_mismatch(before, after, gap: int) -> float:
-    """Prediction error in box heights between the end of one piece and the start of
-    another ``gap`` frames later: the largest of the forward error, the backward error and
-    how far the two velocities part over the gap. One person overtaking another overlaps
-    them for dozens of frames, where both are near either prediction but only one pairing
-    keeps each walker's pace."""
-    (p, v, _), (q, w, _) = before, after
-    parting = np.linalg.norm(v[:2] + w[:2]) * gap  # w is per backward frame: forward it is -w
-    return max(*two_way_errors(p, v, q, w, gap), parting) / max((p[2] + q[2]) / 2, 1e-6)
 
 
 def repair_crossings(labels, frames, boxes, *, min_iou: float = CROSSING_IOU,

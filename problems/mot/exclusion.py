@@ -26,7 +26,7 @@ from qvision.program import BinaryProgram
 from qvision.program.builder import ProgramBuilder
 from qvision.program.spaces import PartialInjections
 
-from .defaults import DEFAULT_MAX_GAP
+from .config import DEFAULT_MAX_GAP
 from .model import FrameAssignmentMOT
 
 __all__ = ["ExclusionFrameAssignmentMOT"]

@@ -18,9 +18,8 @@ from .motchallenge import MOTData
 __all__ = ["FEATURES", "candidate_pairs", "same_frame_pairs", "overlapping_track_pairs", "pairs_in_ranges", "box_iou", "occluded", "pair_features", "SimilarityModel",
            "default_model", "DEFAULT_MODEL_PATH"]
 
-# No detector confidence among them: what a score means differs from detector to detector
-# (all equal, absent, mis-calibrated), and a model that learns one detector's scores breaks
-# on the next (a constant 0.5 read as "false positive" lost 90 IDF1 on the development matrix).
+# No detector confidence among them: what a score means differs from detector to detector (all
+# equal, absent, mis-calibrated). (measured: docs/guide/defaults.md)
 FEATURES = ("iou", "centre_distance", "height_ratio", "frame_gap", "predicted_iou")
 DEFAULT_MODEL_PATH = Path(__file__).with_name("data") / "similarity_logistic.json"
 

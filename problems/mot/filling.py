@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .defaults import FILLED_CONF
+from .config import FILLED_CONF
 from .motchallenge import MOTData
 
 __all__ = ["fill_gaps", "FILLED_CONF"]

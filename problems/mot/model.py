@@ -17,7 +17,7 @@ from qvision.program.spaces import PartialInjections
 from qvision.validate import finite_number, numeric_array, whole_number
 
 from .components import labelling_objective
-from .defaults import (
+from .config import (
     DEFAULT_BETA,
     DEFAULT_MAX_GAP,
     MAX_GENERATED_DETECTIONS,

@@ -8,13 +8,13 @@ import numpy as np
 
 from qvision.boxes import BoxKalman, to_cxcywh, to_xywh, track_boxes
 
-from .defaults import (
+from .config import (
     AUTO_MOTION_MISSED,
     AUTO_MOTION_WEIGHT,
     DEFAULT_HORIZON,
     HIGH_MISS_HORIZON,
 )
-from .linking import track_spans
+from .kinematics import track_spans
 from .motchallenge import MOTData
 
 __all__ = ["BoxKalman", "motion_tracker", "track_velocities", "blend_motion", "missed_share", "auto_motion_weight",
@@ -129,9 +129,9 @@ def missed_share(labels, frames, min_boxes: int = 5) -> float:
 
 def auto_horizon(labels, frames) -> int:
     """The re-identification horizon ``qvision track`` uses by default:
-    :data:`~.defaults.HIGH_MISS_HORIZON` where the motion tracks (``labels``) miss more than
-    :data:`~.defaults.AUTO_MOTION_MISSED` of their frames (:func:`missed_share`), else
-    :data:`~.defaults.DEFAULT_HORIZON`.
+    :data:`~.config.HIGH_MISS_HORIZON` where the motion tracks (``labels``) miss more than
+    :data:`~.config.AUTO_MOTION_MISSED` of their frames (:func:`missed_share`), else
+    :data:`~.config.DEFAULT_HORIZON`.
 
     >>> auto_horizon([0, 0, 0, 0, 0], [1, 2, 3, 4, 5]), auto_horizon([0] * 5, [1, 3, 5, 7, 9])
     (40, 30)
@@ -140,9 +140,9 @@ def auto_horizon(labels, frames) -> int:
 
 
 def auto_motion_weight(labels, frames) -> float:
-    """The motion weight ``qvision track`` uses by default: :data:`~.defaults.AUTO_MOTION_WEIGHT`
+    """The motion weight ``qvision track`` uses by default: :data:`~.config.AUTO_MOTION_WEIGHT`
     where the motion tracks (``labels``) miss more than
-    :data:`~.defaults.AUTO_MOTION_MISSED` of their frames (:func:`missed_share`), else 0.
+    :data:`~.config.AUTO_MOTION_MISSED` of their frames (:func:`missed_share`), else 0.
 
     >>> auto_motion_weight([0, 0, 0, 0, 0], [1, 2, 3, 4, 5]), auto_motion_weight([0] * 5, [1, 3, 5, 7, 9])
     (0.0, 0.3)

@@ -10,7 +10,7 @@ import numpy as np
 
 from qvision.files import save_figure
 
-from .defaults import FILLED_CONF
+from .config import FILLED_CONF
 from .motchallenge import MOTData
 
 __all__ = ["plot_tracks", "tracks_figure", "snapshot_frames"]

@@ -8,8 +8,7 @@ from pathlib import Path
 from qvision.cli import int_at_least
 from qvision.plugins_api.hookspecs import hookimpl
 
-from .defaults import DEFAULT_MAX_PART, DETECTIONS, FILLED_CONF, MAX_HORIZON
-from .options import TRACKING
+from .config import DEFAULT_MAX_PART, DETECTIONS, FILLED_CONF, MAX_HORIZON, TRACKING
 
 
 @hookimpl
@@ -17,7 +16,7 @@ def register_problems(register):
     # Imported here, not above: `qvision --help` loads this module and must stay light.
     from .exclusion import ExclusionFrameAssignmentMOT
     from .model import FrameAssignmentMOT
-    from .stitching import TrackStitching
+    from .window_stitching import TrackStitching
 
     register(FrameAssignmentMOT)
     register(ExclusionFrameAssignmentMOT)
@@ -33,7 +32,7 @@ def register_solvers(register):
 
 
 def _sample(args) -> int:
-    from .pipeline import write_sample
+    from .tracker import write_sample
 
     out = write_sample(args.name, args.out, detections=args.detections, seed=args.seed,
                        force=args.force)
@@ -45,8 +44,8 @@ def _track_online(detections, latency: int, options: dict):
     """``track --online``: the sequence fed frame by frame to an OnlineTracker."""
     import time
 
-    from .online import track_online
-    from .pipeline import TrackOutput, similarity_name
+    from .online_tracker import track_online
+    from .tracker import TrackOutput, similarity_name
 
     if options.get("baseline"):
         from qvision.errors import ValidationError
@@ -64,6 +63,36 @@ def _track_online(detections, latency: int, options: dict):
                        f"{similarity_name(options.get('model'))}, online, latency {latency}")
 
 
+def _report_windows(windows, name: str) -> None:
+    """What the windows' solves did, in a line, and on stderr what the user should know."""
+    if not windows:
+        return
+    statuses = sorted({w.status for w in windows})
+    parts = sum(w.components for w in windows)
+    halved = sum(w.split_reason == "part_size" for w in windows)
+    halved = (f", {halved} of them cut from windows with a part over {DEFAULT_MAX_PART} detections"
+              if halved else "")
+    encodings = "/".join(sorted({w.encoding for w in windows}))
+    print(f"windows: {len(windows)}{halved} ({parts} independent parts, the largest "
+          f"{max(w.largest for w in windows)} detections, {encodings} encoding), statuses: "
+          f"{', '.join(map(str, statuses))}; most per window: "
+          f"{max(w.variables for w in windows)} variables, "
+          f"{max(w.couplings for w in windows)} couplings, "
+          f"{max(w.time for w in windows):.1f} s")
+    split = len({w.split_from for w in windows if w.split_reason == "time_limit"})
+    if split:
+        print(f"qvision: {split} windows stopped at their time limit and were solved again "
+              "in shorter windows", file=sys.stderr)
+    stopped = sum(w.status == "time_limit" for w in windows)
+    fell_back = sum(bool(w.fallback) for w in windows)
+    if stopped:
+        print(f"qvision: {stopped} of {len(windows)} windows stopped at their time limit; their "
+              "answers are the solver's incumbent or the motion-tracker warm start, whichever scored better. "
+              "They were too short to split; a larger --param time_limit=... lets the solver finish", file=sys.stderr)
+    if fell_back:
+        print(f"qvision: {fell_back} of {len(windows)} windows kept the motion-tracker warm start "
+              f"(the {name} answer scored worse)", file=sys.stderr)
+
 def _track(args) -> int:
     from qvision.files import Output, check_outputs
     from qvision.params import parse_assignments
@@ -71,7 +100,7 @@ def _track(args) -> int:
 
     from .metrics import evaluate
     from .motchallenge import load_sequence, write_mot
-    from .pipeline import track_detections
+    from .tracker import track_detections
 
     params = {} if args.baseline else parse_assignments(args.param or [], get_solver(args.solver))
     seq = Path(args.seq)
@@ -101,32 +130,7 @@ def _track(args) -> int:
 
         drawn = plot_tracks(output.result, args.plot, title=f"{Path(args.seq).name}: {name}")
         print(f"plot of {drawn} tracks written to {args.plot}")
-    if output.windows:
-        statuses = sorted({w.status for w in output.windows})
-        parts = sum(w.components for w in output.windows)
-        halved = sum(w.split_reason == "part_size" for w in output.windows)
-        halved = (f", {halved} of them cut from windows with a part over {DEFAULT_MAX_PART} detections"
-                  if halved else "")
-        encodings = "/".join(sorted({w.encoding for w in output.windows}))
-        print(f"windows: {len(output.windows)}{halved} ({parts} independent parts, the largest "
-              f"{max(w.largest for w in output.windows)} detections, {encodings} encoding), statuses: "
-              f"{', '.join(map(str, statuses))}; most per window: "
-              f"{max(w.variables for w in output.windows)} variables, "
-              f"{max(w.couplings for w in output.windows)} couplings, "
-              f"{max(w.time for w in output.windows):.1f} s")
-        split = len({w.split_from for w in output.windows if w.split_reason == "time_limit"})
-        if split:
-            print(f"qvision: {split} windows stopped at their time limit and were solved again "
-                  "in shorter windows", file=sys.stderr)
-        stopped = sum(w.status == "time_limit" for w in output.windows)
-        fell_back = sum(bool(w.fallback) for w in output.windows)
-        if stopped:
-            print(f"qvision: {stopped} of {len(output.windows)} windows stopped at their time limit; their "
-                  "answers are the solver's incumbent or the motion-tracker warm start, whichever scored better. "
-                  "They were too short to split; a larger --param time_limit=... lets the solver finish", file=sys.stderr)
-        if fell_back:
-            print(f"qvision: {fell_back} of {len(output.windows)} windows kept the motion-tracker warm start "
-                  f"(the {name} answer scored worse)", file=sys.stderr)
+    _report_windows(output.windows, name)
     if len(detections) and not len(output.result):
         print(f"qvision: all {len(detections)} detections were judged false positives: none has a "
               f"partner within --max-gap {args.max_gap} frames to link to; pass --beta 0.1 (a cost "
@@ -172,7 +176,7 @@ def _stitching_case(seed: int):
 
     from qvision.testing import KnownAnswer
 
-    from .stitching import TrackStitching
+    from .window_stitching import TrackStitching
 
     rng = np.random.default_rng(seed)
     earlier, later = rng.integers(-1, 4, 14), rng.integers(-1, 3, 14)

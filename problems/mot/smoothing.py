@@ -15,8 +15,8 @@ import numpy as np
 
 from qvision.validate import whole_number
 
+from .kinematics import window_lines
 from .motchallenge import MOTData
-from .windowed import window_lines
 
 __all__ = ["smooth_tracks"]
 

@@ -9,7 +9,7 @@ from qvision.plugins_api.solver import Solver
 from qvision.program import BinaryProgram
 
 if TYPE_CHECKING:
-    from .stitching import TrackStitching
+    from .window_stitching import TrackStitching
 
 
 class LinearAssignmentSolver(Solver):

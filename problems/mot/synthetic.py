@@ -8,7 +8,7 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .defaults import DEFAULT_BETA, DEFAULT_MAX_GAP
+from .config import DEFAULT_BETA, DEFAULT_MAX_GAP
 from .model import FrameAssignmentMOT
 
 __all__ = ["SyntheticScenario", "synthetic_scenario"]

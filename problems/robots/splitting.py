@@ -51,24 +51,15 @@ from .synthetic import tracklet_truth
 __all__ = ["CUT_IOU", "MIN_PIECE", "JERSEY_CHANGE", "SplitGame", "candidate_cuts", "jersey_cuts", "split_game",
            "cut_at_jersey_changes", "split_costs", "ceilings"]
 
-# The overlap that makes a candidate cut: on development games 41-45 (1500 frames, both
-# trackers), 0.2 kept most of what 0.1 adds to the ceiling (80.2 against 80.3 on seed 42)
-# with a third of the cuts, and the cut program solved two to four times faster.
+# The overlap that makes a candidate cut (measured: docs/guide/defaults.md).
 CUT_IOU = 0.2
 # Boxes every piece keeps at least (one second at 30 fps): a piece of a few boxes carries no
-# evidence of its own, and a candidate every few frames, where two boxes flicker in and out
-# of overlap, only adds variables. On development games 41-45 (1500 frames, one of each
-# kind, both trackers) at cut cost 0.1: 30 kept both gains on tracker-made tracklets
-# (+5.3, +8.8) with 8-30 candidates per game where 1 gave 60-180, and lowered no game; 1
-# and 10 lowered a pure game by 1.2-1.3, as did cut cost 0.05.
+# evidence of its own, and a candidate every few frames, where two boxes flicker in and out of
+# overlap. (measured: docs/guide/defaults.md)
 MIN_PIECE = 30
-# How far a tracklet's mean jersey probability must move, between its boxes before a point
-# and after it, for jersey_cuts to cut there (the two sides must also favour different
-# teams). On development games 41-45 and 50-69 (1500 frames, tracker-made tracklets) 0.25
-# cut 60 tracklets and raised MPIR by 2.0 on average (+10.5 at most, -0.3 at worst); on
-# their pure tracklets it found no point, nor at 0.15. With the jersey noise made to drift
-# (AR(1), 0.15 standard deviation, 0.97 from frame to frame) the two-team rule kept false
-# points on pure tracklets to 0-2 per game.
+# How far a tracklet's mean jersey probability must move, between its boxes before a point and
+# after it, for jersey_cuts to cut there (the two sides must also favour different teams).
+# (measured: docs/guide/defaults.md)
 JERSEY_CHANGE = 0.25
 
 

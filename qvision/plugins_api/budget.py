@@ -14,9 +14,9 @@ from qvision.errors import BudgetError
 __all__ = ["ProblemSize", "BudgetError", "magnitude", "duration", "check_annealing_size", "annealing_seconds",
            "check_bqm_memory"]
 
-# Simulated annealing visits about this many variables-or-couplings a second on one core of
-# these machines (dwave-samplers, 900 variables and 270,000 couplings: 0.31 s a read of 2000
-# sweeps); dimod keeps each coupling twice, at about 16 bytes a side.
+# Simulated annealing visits about this many variables-or-couplings a second on one core of these
+# machines (dwave-samplers, 900 variables and 270,000 couplings: 0.31 s a read of 2000 sweeps).
+# (measured: docs/guide/defaults.md)
 ANNEALING_VISITS_PER_SECOND = 1.5e9
 BQM_BYTES_PER_COUPLING = 32
 MAX_BQM_BYTES = 8 * 2**30

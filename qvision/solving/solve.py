@@ -95,7 +95,7 @@ def solve(problem: Problem | BinaryProgram, solver: str, *,
     chain = _post_chain(post, post_params)
     program, declared, compile_time = _compiled(problem, call)
     solution = Solution(declared, program, run_solver(program, declared, _first_call(call, chain, program)))
-    resolve = Resolve.bound(call, program, declared)
+    resolve = Resolve.bound(call, program, declared) if chain else None
     for post_cls, options in chain:
         solution = post_cls().run(solution, resolve, **options)
         resolve.preceding.append((post_cls, options))

@@ -19,22 +19,19 @@ from .components import (
     labelling_objective,
     objective_lower_bound,
 )
-from .defaults import DEFAULT_MAX_PART, DEFAULT_WINDOW
+from .config import DEFAULT_MAX_PART, DEFAULT_WINDOW, TRACKING, TrackingConfig
 from .exclusion import ExclusionFrameAssignmentMOT
-from .linking import track_spans
+from .kinematics import track_spans
 from .model import FrameAssignmentMOT, split_interrupted
-from .options import TRACKING
-from .stitching import stitch
-from .windows import PartOutcome, PartSettings, WindowJob, WindowOutcome, WindowRecord
+from .window_jobs import PartOutcome, PartSettings, WindowJob, WindowOutcome, WindowRecord
+from .window_stitching import stitch
 
 __all__ = ["SequenceTracking", "plan_windows", "split_window", "track", "window_slots",
            "WINDOW_TIME_LIMIT", "WindowError", "DEFAULT_WINDOW", "DEFAULT_MAX_PART",
            "SOLVER_PROFILE", "ENCODINGS", "encoding_for"]
 
-# Seconds per window for solvers that take a time limit, unless the caller gives one. A
-# window that stops there is split in two (see ``track``): hardness, not size, makes the
-# slow windows (on synthetic crowds of 20 walkers, one window of 34 took SCIP 15.7 s and
-# the rest at most 2.1 s, windows of the same size among them), and halves close quickly.
+# Seconds per window for solvers that take a time limit, unless the caller gives one. (measured:
+# docs/guide/defaults.md)
 WINDOW_TIME_LIMIT = 10.0
 # Seconds of window solving done in this process before the rest go to a pool (workers=None):
 # a pool costs 0.1-0.3 s to start and feed here, more than a 180-frame sequence takes to solve.
@@ -46,14 +43,8 @@ SPARE_TRACKS = 1
 # many small programs, each warm-started by the motion tracker (see the solver's own
 # declaration, e.g. plugins/scip.py).
 SOLVER_PROFILE = "warm-started-parts"
-# How a window part becomes a binary program. The thesis' one-hot rows with dummy variables
-# suit MIQP solvers (SCIP's relaxation is tight); samplers get the exclusion encoding, whose
-# moves pass through feasible states (:mod:`.exclusion`): over the 51 development parts
-# SCIP needed longest for, neal ended above SCIP's optimum on 11 (35.3 in total) in the
-# thesis encoding and on none in the exclusion encoding, with its per-exclusion provable
-# multipliers in 3.6 s (48.9 s in the thesis encoding).
+# How a window part becomes a binary program. (measured: docs/guide/defaults.md)
 ENCODINGS = {"thesis": FrameAssignmentMOT, "exclusion": ExclusionFrameAssignmentMOT}
-_DEFAULT = TRACKING.defaults()
 
 
 def encoding_for(solver: str, encoding: str = "auto") -> str:
@@ -77,7 +68,7 @@ class SequenceTracking:
     Attributes
     ----------
     labels : (N,) int array — global track of every detection, ``-1`` for a false positive.
-    windows : list of :class:`~.windows.WindowRecord` — per window its frames, size, solver
+    windows : list of :class:`~.window_jobs.WindowRecord` — per window its frames, size, solver
         status and time, parts, encoding (:data:`ENCODINGS`) and where it was split from.
     """
 
@@ -230,13 +221,8 @@ def _solve_window(job: WindowJob) -> WindowOutcome:
         gap=max(gaps) if gaps else None)
 
 
-def track(frames, similarity, *, solver: str = _DEFAULT["solver"], window: int = _DEFAULT["window"],
-          max_gap: int = _DEFAULT["max_gap"], tracks: int | None = _DEFAULT["tracks"],
-          beta: float = _DEFAULT["beta"], allow_any_scores: bool = False,
-          workers: int | None = _DEFAULT["workers"], scheduler: str | None = _DEFAULT["scheduler"],
-          progress: bool = _DEFAULT["progress"], warm_start=None, split: bool = _DEFAULT["split"],
-          components: bool = _DEFAULT["components"], max_part: int | float = _DEFAULT["max_part"],
-          encoding: str = _DEFAULT["encoding"], **solver_params) -> SequenceTracking:
+def track(frames, similarity, config: TrackingConfig | None = None, *, warm_start=None,
+          allow_any_scores: bool = False, **options) -> SequenceTracking:
     """Track a sequence in overlapping windows.
 
     Parameters
@@ -245,37 +231,35 @@ def track(frames, similarity, *, solver: str = _DEFAULT["solver"], window: int =
         Frame of every detection, sorted.
     similarity : (m, 3) array of (a, b, score) or sparse (N, N)
         Pair scores over global detection indices.
-    solver : str
-        Any registered solver; ``**solver_params`` go to it.
-    window : int
-        Frames per window.
-    max_gap : int
-        ``Δf_max``; neighbouring windows overlap by this many frames.
-    tracks : int, optional
-        Real tracks per window; default: the densest frame's detections plus one. With
-        ``components`` a cap: each part gets its own densest frame's detections plus one.
-    workers, scheduler
-        Where windows run (see :func:`qvision.executors.executor`); ``workers=0`` in-process.
-        By default (``None``, no scheduler) windows are solved in-process until they have
-        taken :data:`SERIAL_SECONDS`, and the rest in a pool of all cores.
+    config : TrackingConfig, optional
+        The run's options (:class:`~.config.TrackingConfig`); ``**options`` change some of
+        them by name, and any other name is a parameter of the solver. This reads
+        ``solver``, ``window``, ``max_gap`` (``Δf_max``; neighbouring windows overlap by
+        this many frames), ``tracks`` (real tracks per window; default the densest frame's
+        detections plus one, with ``components`` a cap on each part's), ``beta``,
+        ``workers`` and ``scheduler`` (where windows run, see
+        :func:`qvision.executors.executor`; ``workers=0`` in-process; by default windows
+        are solved in-process until they have taken :data:`SERIAL_SECONDS`, and the rest in
+        a pool of all cores), ``progress``, ``split``, ``components``, ``max_part`` and
+        ``encoding`` (below).
     warm_start : (N,) int array, optional
         Another tracker's labels (``-1``: none); a window that ends without a proven optimum
         keeps whichever of the solver's incumbent and this start scores better, so a time
         limit never leaves a window empty (:func:`window_slots`).
-    split : bool
+    split (option)
         A window that stops at its time limit is solved again as two overlapping halves
         (:func:`split_window`), recursively, so the solver's budget sets the window sizes
         where the problem is hard; only a window too short to split keeps its time-limited
         answer. Its records say ``split_from`` (the frames of the window it came from).
-    components : bool
+    components (option)
         Solve each window as its independent parts (:mod:`.components`: detections joined
         by attracting pairs), which gives the same optimum with enough tracks and far
         smaller problems; ``False`` solves every window as one problem, as the thesis does.
-    max_part : int
+    max_part (option)
         With ``components``, a window whose largest part has more detections than this is
         solved as two overlapping halves instead, recursively (records: ``split_from``), as
         long as it can be split: the solver's time grows steeply with a part's size.
-    encoding : {"auto", "thesis", "exclusion"}
+    encoding (option)
         How parts become binary programs (:data:`ENCODINGS`, :func:`encoding_for`): by
         default the exclusion encoding for samplers (whose default multipliers are then its
         per-exclusion proof, one round) and the thesis' otherwise.
@@ -293,36 +277,35 @@ def track(frames, similarity, *, solver: str = _DEFAULT["solver"], window: int =
     :data:`SOLVER_PROFILE`. Windows without detections are skipped: tracks end before the
     gap and new ones start after it.
     """
-    # The scalar options checked by their one declaration (options.py); warm_start here is
-    # labels, not the pipeline's switch, and is checked in _settings.
-    TRACKING.check({name: value for name, value in locals().items()
-                    if name in TRACKING.options and name != "warm_start"}, function="track")
-    settings, frames, triples, warm_start = _settings(
-        frames, similarity, solver=solver, max_gap=max_gap, tracks=tracks, beta=beta,
-        allow_any_scores=allow_any_scores, components=components, max_part=max_part,
-        encoding=encoding, warm_start=warm_start, solver_params=solver_params)
-    planner = _Planner(frames, triples, warm_start, settings, max_part)
-    plan = plan_windows(planner.num_frames, window, max_gap) if len(frames) else []
+    given = {name: value for name, value in options.items() if name in TRACKING.options and name != "warm_start"}
+    solver_params = {name: value for name, value in options.items() if name not in given}
+    TRACKING.check(given, function="track")  # refusals name this function
+    config = (config or TrackingConfig()).replace(**given) if given else (config or TrackingConfig())
+    settings, frames, triples, warm_start = _settings(frames, similarity, config, allow_any_scores,
+                                                      warm_start, solver_params)
+    planner = _Planner(frames, triples, warm_start, settings, config.max_part)
+    plan = plan_windows(planner.num_frames, config.window, config.max_gap) if len(frames) else []
     pending = [job for lo, hi in plan for job in planner.sized_jobs(lo, hi)]
-    solved = _solve_jobs(pending, planner, split=split, workers=workers, scheduler=scheduler,
-                         progress=progress)
+    solved = _solve_jobs(pending, planner, split=config.split, workers=config.workers,
+                         scheduler=config.scheduler, progress=config.progress)
     labels, records = _stitch(solved, planner)
-    return SequenceTracking(split_interrupted(labels, frames, max_gap), records)
+    return SequenceTracking(split_interrupted(labels, frames, config.max_gap), records)
 
 
-def _settings(frames, similarity, *, solver, max_gap, tracks, beta, allow_any_scores, components,
-              max_part, encoding, warm_start, solver_params):
+def _settings(frames, similarity, config: TrackingConfig, allow_any_scores: bool, warm_start,
+              solver_params: dict):
     """The run's checked inputs: settings shared by every window, frames, pair triples and
     the warm start; every refusal happens here, before a window is planned."""
     from qvision.plugins_api.registry import get_solver
 
+    solver = config.solver
     solver_cls = get_solver(solver)
     solver_cls.resolve_parameters(solver_params)  # fail here, not in every worker
     limit = solver_cls.time_limit_parameter
     if limit is not None and limit not in solver_params:
         solver_params = {**solver_params, limit: WINDOW_TIME_LIMIT}
     solver_params = {**solver_cls.profile(SOLVER_PROFILE), **solver_params}
-    encoding = encoding_for(solver, encoding)
+    encoding = encoding_for(solver, config.encoding)
     # A solver that cannot take the encoding's problems says so here, not in every worker.
     solver_cls.check_problem(ENCODINGS[encoding]([1], np.zeros((0, 3)), 1))
     frames = np.asarray(getattr(frames, "frames", frames), dtype=np.int64)
@@ -335,8 +318,8 @@ def _settings(frames, similarity, *, solver, max_gap, tracks, beta, allow_any_sc
         if warm_start.shape != (n,):
             raise ValidationError("warm_start", f"has shape {warm_start.shape}, expected ({n},)",
                                   "give one label per detection (-1 for none)")
-    settings = PartSettings(solver, solver_params, encoding, tracks, max_gap, beta, allow_any_scores,
-                            components)
+    settings = PartSettings(solver, solver_params, encoding, config.tracks, config.max_gap, config.beta,
+                            allow_any_scores, config.components)
     return settings, frames, triples, warm_start
 
 

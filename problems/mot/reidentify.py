@@ -15,71 +15,29 @@ import numpy as np
 
 from qvision.boxes import min_cost_assignment
 
-from .defaults import DEFAULT_HORIZON
-from .linking import renumber_by_first_detection
+from .config import DEFAULT_HORIZON
+from .kinematics import (
+    BASE_TOLERANCE,
+    MAX_SIZE_CHANGE,
+    MIN_SIZE,
+    TOLERANCE_PER_FRAME,
+    end_motion,
+    renumber_by_first_detection,
+    two_way_errors,
+)
 from .motion import to_cxcywh
 
-__all__ = ["reconnect_fragments", "fragment_links", "end_motion", "two_way_errors", "at_edge_moving_out",
-           "DECIDED_GAP"]
-# Gaps of up to this many frames are left as the problem and the hop cuts decided them; the
-# pipeline re-examines longer ones by motion even within ``Δf_max``, where noisy boxes
-# (jitter, a detector's double box taking a person's track for a frame) make the problem
-# start a new track. On the development matrix (after smoothing) 1 gained 1.4 IDF1 under
-# 10 % jitter and 2.1 with 35 % misses and near false positives (mean margin over the best
-# peer +4.62 -> +4.77, no cell down by more than 0.7); 0 undid hop cuts and lost 9.7 on
-# TUD-Campus tracker output; Δf_max (3) is where it was.
+__all__ = ["reconnect_fragments", "fragment_links", "at_edge_moving_out", "DECIDED_GAP"]
+# Gaps of up to this many frames are left as the problem and the hop cuts decided them. (measured:
+# docs/guide/defaults.md)
 DECIDED_GAP = 1
-# Detections at each end a fragment's velocity is fitted on.
-END_DETECTIONS = 8
-# Tolerance of the prediction, in box heights: a base for the box noise and the spread of
-# an unknown walk per frame of gap (people turn, stop, speed up). First chosen on tracks
-# before reconnection (19 cells x 3 sources): (0.35, 0.03) joined 3 wrong pairs for each
-# right one; (0.2, 0.0075) gained 2.3 IDF1. Chosen again with the horizon on the whole
-# pipeline's tracks of the development matrix and crowds 7300-7311 (151 inputs, every
-# join labelled by the truth; base 0.2-0.5 x per frame 0.003-0.01 x horizon 30-50): a
-# wider base joins more right pairs after short gaps (jitter, misses), faster growth
-# more wrong ones after long gaps. Base 0.3 with the horizon at 40 took the matrix's
-# margin over the best peer from +4.65 to +4.92 IDF1 (worst cell -1.48 -> -0.76); its
-# neighbours (0.25-0.35 x 0.005-0.0075) were within 0.3 of it.
-BASE_TOLERANCE = 0.3
-TOLERANCE_PER_FRAME = 0.0075
-# Largest change of box height (log ratio) across a gap.
-MAX_SIZE_CHANGE = 0.3
 # A box within this share of the frame's size of its edge is at the edge: a fragment that
 # ends there moving out has left the scene, one that starts there moving in has entered it.
 EDGE = 0.02
-# Fragments shorter than this are not joined: their motion is unknown, and near-person
-# false positives form such fragments.
-MIN_SIZE = 3
 
 
-def end_motion(state: np.ndarray, frames: np.ndarray, rows: np.ndarray,
-               last: int = END_DETECTIONS) -> tuple[np.ndarray, np.ndarray, bool]:
-    """Position ``(cx, cy, h)`` at the end of ``rows`` (in frame order, ending at the end
-    of interest), its velocity per frame by least squares through the ``last`` of them,
-    and whether it is known."""
-    rows = rows[-last:]
-    t = frames[rows].astype(float)
-    x = state[rows][:, [0, 1, 3]]
-    if len(rows) < 2 or t[-1] == t[0]:
-        return x[-1], np.zeros(3), False
-    tc = t - t.mean()
-    velocity = (tc[:, None] * (x - x.mean(0))).sum(0) / (tc ** 2).sum()
-    at_end = x.mean(0) + velocity * (t[-1] - t.mean())
-    return at_end, velocity, True
 
 
-def two_way_errors(tail_pos, tail_vel, head_pos, head_vel, gap):
-    """Distances (pixels) between where an earlier piece's end motion leads after ``gap``
-    frames and where a later piece starts, and between where the later piece's start
-    motion leads back and where the earlier one ends. Positions ``(..., ≥2)`` (cx, cy
-    first); ``head_vel`` is per *backward* frame (:func:`end_motion` on reversed time).
-    Arrays broadcast, so pairs of many pieces are one call."""
-    gap = np.asarray(gap)[..., None]
-    forward = tail_pos[..., :2] + tail_vel[..., :2] * gap
-    backward = head_pos[..., :2] + head_vel[..., :2] * gap
-    return (np.linalg.norm(forward - head_pos[..., :2], axis=-1),
-            np.linalg.norm(backward - tail_pos[..., :2], axis=-1))
 
 
 def at_edge_moving_out(boxes: np.ndarray, velocity: np.ndarray, known: np.ndarray,
@@ -179,7 +137,7 @@ def reconnect_fragments(labels, frames, boxes, *, min_gap: int = 0,
         Scale of the accepted prediction error (1: :data:`BASE_TOLERANCE` box heights plus
         :data:`TOLERANCE_PER_FRAME` per frame of gap).
     untrimmed : (N,) int array, optional
-        ``labels`` before :func:`~.duplicates.trim_shadow_ends` cut tracks' double ends
+        ``labels`` before :func:`~.double_boxes.trim_shadow_ends` cut tracks' double ends
         (rows it held there and ``labels`` leaves at ``-1`` were cut). A track whose end
         (start) was cut may join a later (an earlier) one
         across any gap, however short: the cut made that gap, so the problem never decided it

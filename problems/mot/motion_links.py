@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["link_tracks", "renumber_by_first_detection", "track_spans"]
+from .kinematics import renumber_by_first_detection, track_spans
+
+__all__ = ["link_tracks"]
 
 
 def link_tracks(labels, frames, reference, max_age: int, min_gap: int = 0) -> np.ndarray:
@@ -57,35 +59,5 @@ def link_tracks(labels, frames, reference, max_age: int, min_gap: int = 0) -> np
     return renumber_by_first_detection(out)
 
 
-def renumber_by_first_detection(labels) -> np.ndarray:
-    """Tracks numbered ``0..`` in the order of their first detection (``-1`` stays).
-
-    >>> renumber_by_first_detection([5, -1, 2, 5, 9]).tolist()
-    [0, -1, 1, 0, 2]
-    """
-    out = np.asarray(labels, dtype=np.int64).copy()
-    on = out >= 0
-    if not on.any():
-        return out
-    ids, first_index, inverse = np.unique(out[on], return_index=True, return_inverse=True)
-    rank = np.empty(len(ids), dtype=np.int64)
-    rank[np.argsort(first_index)] = np.arange(len(ids))
-    out[on] = rank[inverse.reshape(-1)]
-    return out
 
 
-def track_spans(labels, frames) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(ids, first, last)``: every track's id and its first and last frame (``-1`` left out).
-
-    >>> [a.tolist() for a in track_spans([3, -1, 3, 5], [1, 2, 7, 4])]
-    [[3, 5], [1, 4], [7, 4]]
-    """
-    labels = np.asarray(labels, dtype=np.int64)
-    frames = np.asarray(frames, dtype=np.int64)
-    on = labels >= 0
-    ids, track = np.unique(labels[on], return_inverse=True)
-    first = np.full(len(ids), np.iinfo(np.int64).max)
-    last = np.full(len(ids), np.iinfo(np.int64).min)
-    np.minimum.at(first, track, frames[on])
-    np.maximum.at(last, track, frames[on])
-    return ids, first, last

@@ -20,30 +20,15 @@ __all__ = ["drop_shadow_tracks", "trim_shadow_ends", "SHADOW_IOU", "SHADOW_SHARE
 
 # A box overlapping another track's box of its frame by more than this sits on it.
 SHADOW_IOU = 0.3
-# A track whose boxes sit on one longer track in more than this share of its frames is a
-# duplicate of that track. On the development matrix (tracks after re-identification), 0.8
-# gained 2.3 IDF1 in the duplicates cell and lost at most 0.9 elsewhere (people walking side
-# by side on TUD-Campus); 0.6 gained 4.0 there but lost 1.7 elsewhere.
+# A track whose boxes sit on one longer track in more than this share of its frames is a duplicate
+# of that track. (measured: docs/guide/defaults.md)
 SHADOW_SHARE = 0.8
-# A track that sits on another but keeps to one side of it, its centre more than this many
-# box widths off the other's on average (and by more than three standard errors) over at
-# least BESIDE_FRAMES frames, is a person walking beside the other, not a double box. On
-# fresh development crowds (seeds 7800-7823, base and 40 % misses: 48 runs, against the
-# best of five peers) the share rule alone dropped 10 friends of 38-125 boxes (worst
-# sequence -16.7 IDF1 behind the best peer); this keeps them (worst -7.1, mean margin
-# +2.65 -> +3.35) and leaves the development matrix as it was (+5.32, worst cell -0.76; every double track it drops there
-# is 5 boxes or shorter). Offsets 0.1-0.2 and 8-15 frames were within 0.15 of this on the
-# fresh crowds; 0.2 loses 0.1 there, under 15 frames loses 0.16 in the duplicates cell.
+# A track that sits on another but keeps to one side of it. (measured: docs/guide/defaults.md)
 BESIDE_OFFSET = 0.15
 BESIDE_FRAMES = 15
-# Longest run of boxes at a track's start or end that sits on a longer track's own first
-# or last boxes and is cut off as a double box (:func:`trim_shadow_ends`). On the
-# development matrix (after smoothing) 5 gave the duplicates cell 87.6 -> 89.1 IDF1 and
-# the mean margin over the best peer +4.77 -> +4.82, costing at most 0.3 in a cell. Cutting
-# runs on any part of a longer track gained more there (91.0) but cost 1.2 under occlusion
-# bursts (a person's last boxes before vanishing behind another) and 7 IDF1 on held-out
-# TUD-Stadtmitte with 35 % misses and near false positives, where it was seen (disclosed
-# in benchmarks/README.md): a double box hands a person over at another track's end.
+# Longest run of boxes at a track's start or end that sits on a longer track's own first or last
+# boxes and is cut off as a double box (:func:`trim_shadow_ends`). (measured:
+# docs/guide/defaults.md)
 SHADOW_END = 5
 
 
@@ -112,7 +97,7 @@ def trim_shadow_ends(labels, frames, boxes, *, min_iou: float = SHADOW_IOU,
     A detector's double box on a person lets two tracks run side by side for a few frames:
     the person's track ends on the double box while a new track takes the person on, or
     a track of double boxes takes the person over. Cutting the doubled ends leaves a short
-    gap between the person's two pieces, which re-identification (:mod:`.reconnect`)
+    gap between the person's two pieces, which re-identification (:mod:`.reidentify`)
     joins by their motion. Of two tracks on each other, the shorter one's boxes are taken
     for the doubles; a track is never cut away whole, and boxes on the middle of another
     track (a person passing in front of one who then vanishes) are left.

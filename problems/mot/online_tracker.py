@@ -2,9 +2,9 @@
 
 :class:`OnlineTracker` keeps the frames it has not yet given out and a short history of the
 ones it has. Every ``refresh`` frames it solves that sliding window as ``qvision track``
-solves a sequence (:func:`~.pipeline.track_detections`: similarity, windowed problem,
+solves a sequence (:func:`~.tracker.track_detections`: similarity, windowed problem,
 linking, re-identification) and ties the window's tracks to the ids already given out by
-the history's detections (a linear sum assignment, :class:`~.stitching.TrackStitching`).
+the history's detections (a linear sum assignment, :class:`~.window_stitching.TrackStitching`).
 A frame is given out once ``latency`` later frames have arrived, with the ids of the
 latest solve, which saw at least ``latency − refresh + 1`` frames after it; ids given out
 never change. Boxes missed inside a track are filled as the offline tracker fills them,
@@ -19,18 +19,15 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .defaults import DEFAULT_MAX_GAP, FILLED_CONF
+from .config import FILLED_CONF, TRACKING, TrackingConfig
 from .motchallenge import MOTData
 
 __all__ = ["OnlineTracker", "track_online", "DEFAULT_LATENCY"]
 
 DEFAULT_LATENCY = 30  # frames: 1.2 s at 25 fps
-# Frames of given-out history each solve sees before the frames still open: enough for
-# the similarity's gap and for a fragment's motion at its end (re-identification). 60, not
-# 30, since the motion weight follows the miss rate (issue 24, sixth round): on
-# benchmarks/online.py's development inputs, walkers 7101 under misses of 35 % went from
-# 85.4 to 91.8 IDF1 at latency 30 (offline 92.3), the others within 0.6 of 30's, none
-# below the offline tracker's.
+# Frames of given-out history each solve sees before the frames still open: enough for the
+# similarity's gap and for a fragment's motion at its end (re-identification). (measured:
+# docs/guide/defaults.md)
 HISTORY = 60
 
 
@@ -50,7 +47,7 @@ class OnlineTracker:
     history : int
         Given-out frames each solve keeps as context.
     **options
-        For :func:`~.pipeline.track_detections` (``solver``, ``model``, ``max_gap``, ...).
+        For :func:`~.tracker.track_detections` (``solver``, ``model``, ``max_gap``, ...).
 
     Examples
     --------
@@ -74,8 +71,10 @@ class OnlineTracker:
                                   f"use 1 to latency + 1 = {latency + 1} frames between solves")
         self.latency, self.refresh, self.history = int(latency), int(refresh), int(history)
         # each solve is read for its labels only: no boxes filled or smoothed there
-        self.options = {"progress": False, "workers": 0, **options, "fill": False, "smooth": 0}
-        self.max_gap = int(self.options.get("max_gap", DEFAULT_MAX_GAP))
+        given = {name: value for name, value in options.items() if name in TRACKING.options}
+        self.config = TrackingConfig(**{"progress": False, "workers": 0, **given, "fill": False, "smooth": 0})
+        self.solver_params = {name: value for name, value in options.items() if name not in given}
+        self.max_gap = self.config.max_gap
         self._frames: list[np.ndarray] = []
         self._boxes: list[np.ndarray] = []
         self._conf: list[np.ndarray] = []
@@ -136,8 +135,8 @@ class OnlineTracker:
         return self._frames[0], self._boxes[0], self._conf[0]
 
     def _solve(self) -> None:
-        from .pipeline import track_detections
-        from .stitching import stitch
+        from .tracker import track_detections
+        from .window_stitching import stitch
 
         frames, boxes, conf = self._all()
         lo = self._next_out - self.history
@@ -149,7 +148,7 @@ class OnlineTracker:
             self._labels = {}
             return
         window = MOTData(frames[members], np.full(len(members), -1), boxes[members], conf[members])
-        labels = track_detections(window, **self.options).labels
+        labels = track_detections(window, self.config, **self.solver_params).labels
         old = np.array([self._given.get(int(g), -1) for g in members])
         given = frames[members] < self._next_out
         # the solve's tracks that continue given-out ids keep them (one to one); the rest are new

@@ -20,25 +20,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from .crossings import CONTEXT, ONE_SIDED_MARGIN, motion_mismatch, side_motion
-from .motion import to_cxcywh
-from .reconnect import (
+from .kinematics import (
     BASE_TOLERANCE,
+    CONTEXT,
     END_DETECTIONS,
     MAX_SIZE_CHANGE,
     MIN_SIZE,
+    ONE_SIDED_MARGIN,
     TOLERANCE_PER_FRAME,
+    motion_mismatch,
+    side_motion,
 )
+from .motion import to_cxcywh
 
 __all__ = ["return_taken_continuations", "TAKEOVER_MARGIN", "TAKEOVER_WITHIN"]
 
-# How many times better the ended track's motion must fit the boxes after the gap than the
-# track's own motion before it: one track's two sides against another's, as a crossing
-# with one side missing (:data:`~.crossings.ONE_SIDED_MARGIN`). On the development inputs
-# (issue 24, twelfth round: the matrix, crowds 7300-7311 and 7800-7811, street walkers
-# 7900-7911; 187 inputs, each against its own best peer) the matrix went from +5.38 IDF1
-# without hand-backs to +5.56 at 1.5 (two inputs down by 5 and 9: friends under jitter
-# handed about), +5.67 at 2.5 and +5.44 at 4; crowds 7800-7811 +3.91 -> +5.04, +4.97, +4.84.
+# How many times better the ended track's motion must fit the boxes after the gap than the track's
+# own motion before it: one track's two sides against another's. (measured:
+# docs/guide/defaults.md)
 TAKEOVER_MARGIN = ONE_SIDED_MARGIN
 # Frames before the boxes after a gap within which a track must have ended to claim them.
 TAKEOVER_WITHIN = END_DETECTIONS
@@ -47,7 +46,7 @@ TAKEOVER_WITHIN = END_DETECTIONS
 def _side(state, frames, rows, backward: bool):
     """The motion of ``rows`` (one side of a gap, in frame order) by the line through the
     boxes in the :data:`~.crossings.CONTEXT` frames next to the gap, as a crossing's side
-    is read, or ``None`` with fewer than :data:`~.reconnect.MIN_SIZE` of them or no velocity."""
+    is read, or ``None`` with fewer than :data:`~.reidentify.MIN_SIZE` of them or no velocity."""
     if backward:
         rows = rows[frames[rows] < frames[rows[0]] + CONTEXT]
     else:

@@ -6,28 +6,21 @@ for a frame or two, so every pair feature allows it. A person's velocity changes
 (walkers turn and stop over many frames), so a track whose constant-velocity line over its
 last few detections before a frame and over its first few after it differ by more than a
 walker changes in that time has joined two people there. Cutting it leaves two fragments;
-re-identification (:mod:`.reconnect`) then joins each to the fragment its motion continues.
+re-identification (:mod:`.reidentify`) then joins each to the fragment its motion continues.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .linking import renumber_by_first_detection
+from .kinematics import END_DETECTIONS, renumber_by_first_detection, window_lines
 from .motion import to_cxcywh
-from .reconnect import END_DETECTIONS
-from .windowed import window_lines
 
 __all__ = ["split_identity_hops", "velocity_jumps", "MAX_VELOCITY_CHANGE", "MIN_FIT"]
 
-# Largest change of velocity (box heights per frame) between the lines through the
-# detections before and after a frame that one person makes: walkers move 0.01-0.05 h per
-# frame, and lines through eight detections with 10 % box jitter differ by up to 0.07 on
-# one walker turning round in 30 frames (tests). On the development matrix (tracks before
-# re-identification, 21 cells x 5 sources + TUD-Campus tracker output) 0.05 cut people
-# apart under jitter (mean IDF1 margin over the best peer +1.1, jitter 10 % -26), 0.07
-# gave +2.7, 0.09 +2.8 (worst cell -6.7, tracker output 52.8 -> 62.8: one cut at 0.094),
-# 0.10 and 0.12 +2.3 to +2.7 without that cut, and none +2.2.
+# Largest change of velocity (box heights per frame) between the lines through the detections
+# before and after a frame that one person makes: walkers move 0.01-0.05 h per frame. (measured:
+# docs/guide/defaults.md)
 MAX_VELOCITY_CHANGE = 0.09
 # Detections each line is fitted on at least.
 MIN_FIT = 4

@@ -1,10 +1,15 @@
-"""The tracking options, declared once: :func:`~.pipeline.track_detections` and
-:func:`~.tracking.track` read their defaults here and check their values here, and
-``qvision track`` builds its flags from here (a light module: ``--help`` loads no solver).
+"""The tracking family's options and defaults, declared once.
 
->>> TRACKING.defaults()["max_gap"] == DEFAULT_MAX_GAP
+:data:`TRACKING` declares every option of ``qvision track`` (its default, rule and doc);
+:class:`TrackingConfig`, the value a tracking run carries, is made from it, and so are the
+command's flags, :func:`~.tracker.track_detections`' signature, its checks and the manual's
+option table (:func:`option_table`). How each default was chosen, on which development
+data, is in the manual (``docs/guide/defaults.md``). A light module: the CLI's
+``--help`` reads it without loading the solvers, the similarity models or scipy.
+
+>>> TrackingConfig().max_gap == DEFAULT_MAX_GAP
 True
->>> TRACKING.check({"window": 1})
+>>> TrackingConfig(window=1)
 Traceback (most recent call last):
 ...
 qvision.errors.ParameterError: function 'track_detections' parameter window: is 1; use an integer >= 2
@@ -18,27 +23,43 @@ from typing import Any
 from qvision.options import Option, Options
 from qvision.params import Bool, Choice, Float, Int, OneOf, Param, Text, _Reject
 
-from .defaults import (
-    BASELINE,
-    DEFAULT_BETA,
-    DEFAULT_HORIZON,
-    DEFAULT_HORIZON_CHOICE,
-    DEFAULT_MAX_AGE,
-    DEFAULT_MAX_GAP,
-    DEFAULT_MAX_PART,
-    DEFAULT_MIN_SCORE,
-    DEFAULT_MOTION_WEIGHT,
-    DEFAULT_SMOOTH,
-    DEFAULT_SOLVER,
-    DEFAULT_WINDOW,
-    HIGH_MISS_HORIZON,
-    MAX_GAP,
-    MAX_HORIZON,
-    MAX_SMOOTH,
-    MAX_TRACKS,
-)
+__all__ = ["TRACKING", "TrackingConfig", "option_table", "SimilarityParam", "ENCODING",
+           "DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
+           "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
+           "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "HIGH_MISS_HORIZON",
+           "DEFAULT_HORIZON_CHOICE", "MAX_HORIZON", "DEFAULT_SMOOTH", "MAX_SMOOTH", "DEFAULT_BETA",
+           "DEFAULT_SOLVER", "DEFAULT_MOTION_WEIGHT", "AUTO_MOTION_MISSED", "AUTO_MOTION_WEIGHT"]
 
-__all__ = ["TRACKING", "SimilarityParam", "ENCODING"]
+# Chosen on the development matrix and crowds (benchmarks/robustness.py, crowds.py); what
+# was measured for each: docs/guide/defaults.md.
+DEFAULT_MAX_GAP = 3             # Δf_max: as good as 5 in 1/3.7 of the time; longer gaps re-identify
+DEFAULT_BETA = -0.1             # the thesis' objective per false positive (a small reward)
+DEFAULT_SOLVER = "scip"
+DEFAULT_WINDOW = 30             # frames: better than 10, 20 or the whole sequence on development sets
+DEFAULT_MAX_PART = 20           # detections: SCIP's time grows steeply above it, accuracy does not
+DEFAULT_MAX_AGE = 10            # the classical trackers' own default, independent of --max-gap
+DEFAULT_MIN_SCORE = -0.9        # pairs below it (p < 0.05) get no coupling: SCIP 2-3x faster
+DEFAULT_HORIZON = 40            # frames a person may go unseen and be re-identified by motion
+HIGH_MISS_HORIZON = 30          # ... where the detector misses so often a longer gap is someone else
+DEFAULT_HORIZON_CHOICE = "auto"
+DEFAULT_SMOOTH = 4              # frames either side a box's line is fitted on (jitter averaged out)
+DEFAULT_MOTION_WEIGHT = "auto"  # the weight follows the detector's miss rate (None means the same)
+AUTO_MOTION_MISSED = 0.28       # the missed share between the two groups development inputs fall in
+AUTO_MOTION_WEIGHT = 0.3        # the motion tracker's weight above it, unscaled by match margins
+# Confidence written on a filled box: -1 is MOTChallenge's "no score", seen on real detections.
+FILLED_CONF = -2.0
+
+# Budgets on the size knobs (the CLI's and the generator's): beyond them a window is
+# millions of couplings, not a tracking problem.
+MAX_GAP = 1000
+MAX_TRACKS = 1000
+MAX_HORIZON = 100_000
+MAX_SMOOTH = 10_000
+MAX_GENERATED_FRAMES = 10_000
+MAX_GENERATED_DETECTIONS = 1000
+
+BASELINE = Choice(None, ("motion", "hungarian"), doc="a classical tracker instead of the QUBO one")
+DETECTIONS = Choice("test", ("test", "gt-noise"), doc="where the sample's detections come from")
 
 
 class SimilarityParam(Param):
@@ -83,8 +104,9 @@ TRACKING = Options("track_detections", {
     "motion_weight": Option(OneOf(DEFAULT_MOTION_WEIGHT, Float(low=0.0, high=1.0), Choice("auto", ("auto",)),
                                   optional=True, doc="weight of the motion tracker's tracks in every pair score, "
                                   "scaled by how clearly it matched each box (0: the similarity "
-                                  "alone, 1: the motion tracker's answer; auto, the default: 0.3 "
-                                  "unscaled where its tracks miss over 0.28 of their frames, else 0)"),
+                                  "alone, 1: the motion tracker's answer; auto, the default: "
+                                  f"{AUTO_MOTION_WEIGHT} unscaled where its tracks miss over "
+                                  f"{AUTO_MOTION_MISSED} of their frames, else 0)"),
                             "--motion-weight"),
     "link": Option(Bool(True, doc="join tracks across gaps longer than max_gap by the motion tracker"),
                    "--no-link"),
@@ -92,8 +114,8 @@ TRACKING = Options("track_detections", {
                              "their motion"), "--no-reconnect"),
     "horizon": Option(OneOf(DEFAULT_HORIZON_CHOICE, Int(low=1, high=MAX_HORIZON), Choice("auto", ("auto",)),
                             doc="longest gap (frames) a fragment is re-identified across (auto, the default: "
-                            f"{HIGH_MISS_HORIZON} where the motion tracks miss over 0.28 of their frames, else "
-                            f"{DEFAULT_HORIZON})"), "--horizon"),
+                            f"{HIGH_MISS_HORIZON} where the motion tracks miss over {AUTO_MOTION_MISSED} of "
+                            f"their frames, else {DEFAULT_HORIZON})"), "--horizon"),
     "hops": Option(Bool(True, doc="cut tracks where their velocity jumps (a track running on from "
                         "one person to another)"), "--no-hops"),
     "crossings": Option(Bool(True, doc="let the motion either side of a crossing decide the ids of "
@@ -129,3 +151,26 @@ TRACKING = Options("track_detections", {
     "scheduler": Option(Text(None, doc="Dask scheduler address or 'local'"), "--scheduler"),
     "progress": Option(Bool(True, doc="show a progress bar")),
 })
+
+TrackingConfig = TRACKING.config_class("TrackingConfig", doc="""Every option of a tracking run,
+checked: one field per option of :data:`TRACKING`, with its declared default.
+
+``TrackingConfig(window=20)`` checks every field (a :class:`~qvision.ParameterError` naming
+the option and its rule); ``config.replace(fill=False)`` is a checked copy. The manual's
+option table lists the fields (:func:`option_table`).
+""")
+TrackingConfig.__module__ = __name__
+
+
+def option_table() -> str:
+    """The options as a Markdown table (option, flag, default, what it does), for the manual.
+
+    >>> option_table().splitlines()[2].startswith("| `solver` | `--solver` | `scip` |")
+    True
+    """
+    rows = ["| option | flag | default | what it does |", "|---|---|---|---|"]
+    for name, option in TRACKING.options.items():
+        param = option.param
+        flag = f"`{option.flag}`" if option.flag else "(Python only)"
+        rows.append(f"| `{name}` | {flag} | `{param.default}` | {param.doc}; {param.rule()} |")
+    return "\n".join(rows)
