@@ -36,3 +36,21 @@ HAVE_SCIP = importlib.util.find_spec("pyscipopt") is not None
 HAVE_TRACKEVAL = importlib.util.find_spec("trackeval") is not None
 """
 doctest_test_doctest_blocks = ""
+
+# Tables generated from the one declaration of each set of options, so the manual can never
+# list another default than the code (problems/mot/config.py).
+exclude_patterns.append("_generated")
+
+
+def _write_generated(app) -> None:
+    from pathlib import Path
+
+    from qvision.problems.mot.config import option_table
+
+    folder = Path(app.srcdir) / "_generated"
+    folder.mkdir(exist_ok=True)
+    (folder / "tracking_options.md").write_text(option_table() + "\n")
+
+
+def setup(app):
+    app.connect("builder-inited", _write_generated)

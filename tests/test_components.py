@@ -9,7 +9,7 @@ from sklearn.metrics import adjusted_rand_score
 import qvision
 from qvision.problems.mot import FrameAssignmentMOT, synthetic_scenario, track
 from qvision.problems.mot.components import attraction_components
-from qvision.problems.mot.tracking import split_window
+from qvision.problems.mot.window_solve import split_window
 
 
 def random_pairs(rng, frame_of, density=0.5):
@@ -125,7 +125,7 @@ def test_the_bound_holds_and_the_direct_objective_is_the_programs(seed):
         labelling_objective,
         objective_lower_bound,
     )
-    from qvision.problems.mot.tracking import window_slots
+    from qvision.problems.mot.window_solve import window_slots
 
     rng = np.random.default_rng(seed)
     counts = np.array([2, 1, 2, 2, 1])

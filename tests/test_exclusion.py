@@ -130,7 +130,7 @@ def test_neal_on_the_exclusion_encoding_finds_the_exact_optimum(seed):
 
 
 def test_feasible_anneal_refuses_the_exclusion_encoding_before_any_window():
-    from qvision.problems.mot.tracking import track
+    from qvision.problems.mot.window_solve import track
 
     problem = ExclusionFrameAssignmentMOT.generate(frames=3, detections=2, seed=1)
     with pytest.raises(qvision.QvisionError, match="feasible"):
@@ -143,7 +143,7 @@ def test_feasible_anneal_refuses_the_exclusion_encoding_before_any_window():
 
 
 def test_track_picks_the_encoding_by_solver_and_refuses_an_unknown_one():
-    from qvision.problems.mot.tracking import encoding_for, track
+    from qvision.problems.mot.window_solve import encoding_for, track
 
     assert encoding_for("neal") == "exclusion" and encoding_for("scip") == "thesis"
     assert encoding_for("neal", "thesis") == "thesis"
@@ -155,7 +155,7 @@ def test_track_picks_the_encoding_by_solver_and_refuses_an_unknown_one():
 
 @pytest.mark.needs("pyscipopt")
 def test_track_solves_parts_in_either_encoding_to_the_same_optimum():
-    from qvision.problems.mot.tracking import track
+    from qvision.problems.mot.window_solve import track
 
     scenario = synthetic_scenario(12, 3, sigma=0.2, max_gap=2, num_tracks=4, seed=5)
     problem = scenario.problem

@@ -7,8 +7,8 @@ from sklearn.metrics import adjusted_rand_score
 
 from qvision.boxes import POSITION_NOISE, VELOCITY_NOISE, BoxKalman, to_cxcywh
 from qvision.problems.mot import MOTData, hungarian_tracker, pair_features
-from qvision.problems.mot.linking import link_tracks
 from qvision.problems.mot.motion import motion_tracker, track_velocities
+from qvision.problems.mot.motion_links import link_tracks
 
 
 def _walkers(seed=0, frames=40, people=4, speed=12.0, missed=(10, 16)):
@@ -134,7 +134,7 @@ def test_neal_starts_from_the_warm_start():
     above it from a random start."""
     from qvision import solve
     from qvision.problems.mot import FrameAssignmentMOT, synthetic_scenario
-    from qvision.problems.mot.tracking import window_slots
+    from qvision.problems.mot.window_solve import window_slots
 
     scenario = synthetic_scenario(12, 4, sigma=0.2, max_gap=3, seed=2)
     p = scenario.problem
@@ -154,7 +154,7 @@ def test_neal_starts_its_warm_share_of_reads_from_the_warm_start():
     read or two, and the others, from random states, end above it."""
     from qvision import solve
     from qvision.problems.mot import FrameAssignmentMOT, synthetic_scenario
-    from qvision.problems.mot.tracking import window_slots
+    from qvision.problems.mot.window_solve import window_slots
 
     scenario = synthetic_scenario(12, 4, sigma=0.2, max_gap=3, seed=2)
     p = scenario.problem
@@ -253,7 +253,7 @@ def test_default_motion_weight_follows_the_miss_rate():
     ParameterError."""
     from qvision.errors import ParameterError
     from qvision.problems.mot import track_detections
-    from qvision.problems.mot.defaults import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
+    from qvision.problems.mot.config import AUTO_MOTION_MISSED, AUTO_MOTION_WEIGHT
     from qvision.problems.mot.motion import missed_share
     off = dict(workers=0, progress=False)
     clean = _walkers(seed=5, people=3, frames=60, missed=(0, 0))

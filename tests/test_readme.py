@@ -1,5 +1,5 @@
-"""README.md as a new user reads it: every Python block runs as written, and the quick
-shell commands give what the text says."""
+"""README.md and the manual's pages as a new user reads them: every Python block runs as
+written, every command of the README runs, and the shell commands give what the text says."""
 
 import json
 import re
@@ -9,18 +9,46 @@ from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
 BLOCKS = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+PAGES = [README, *sorted((ROOT / "docs").rglob("*.md"))]
+PAGE_BLOCKS = [(page.relative_to(ROOT), k, block) for page in PAGES
+               for k, block in enumerate(re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S))]
 
 
-def test_the_readme_has_python_examples():
-    assert len(BLOCKS) >= 3
+def test_the_readme_is_a_quickstart_with_python_examples():
+    assert len(README.read_text().splitlines()) <= 250
+    assert BLOCKS and len(PAGE_BLOCKS) >= 8
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_every_python_block_runs_as_written(index, tmp_path, monkeypatch):
+@pytest.mark.parametrize("page, index, block", PAGE_BLOCKS, ids=[f"{p}-{k + 1}" for p, k, _ in PAGE_BLOCKS])
+def test_every_python_block_runs_as_written(page, index, block, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    exec(compile(BLOCKS[index], f"README.md python block {index + 1}", "exec"), {})
+    exec(compile(block, f"{page} python block {index + 1}", "exec"), {})
+
+
+def readme_commands() -> list[str]:
+    """Every ``qvision`` command of the README's shell blocks, comments cut off."""
+    lines = [line.split("  #")[0].strip() for block in re.findall(r"```bash\n(.*?)```", README.read_text(), re.S)
+             for line in block.splitlines()]
+    return [line for line in lines if line.startswith("qvision ")]
+
+
+@pytest.mark.slow
+@pytest.mark.needs("pyscipopt", "trackeval", "motmetrics")
+def test_every_command_of_the_readme_runs_as_written(tmp_path, monkeypatch):
+    """In order, in one folder, as a new user would type them (the TOML block is the spec
+    the bench command names; the first Python block writes problem.json)."""
+    monkeypatch.chdir(tmp_path)
+    exec(compile(BLOCKS[0], "README.md python block 1", "exec"), {})
+    (tmp_path / "spec.toml").write_text(re.findall(r"```toml\n(.*?)```", README.read_text(), re.S)[0])
+    commands = readme_commands()
+    assert {"demo", "solve", "bench", "sample", "track"} <= {c.split()[1] for c in commands}
+    for command in commands:
+        done = qvision(*command.split()[1:], cwd=tmp_path)
+        assert done.returncode == 0 and "Traceback" not in done.stderr, (command, done.stderr[-2000:])
+    assert (tmp_path / "tracks.txt").stat().st_size > 0 and (tmp_path / "results" / "tour.jsonl").exists()
 
 
 def qvision(*args, cwd):

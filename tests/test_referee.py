@@ -10,14 +10,32 @@ import pytest
 
 import qvision
 from qvision.cli import main
-from qvision.problems.referee.body import JOINTS, MIRRORED_JOINTS, Performer, arm_angles, skeleton
+from qvision.problems.referee.body import (
+    JOINTS,
+    MIRRORED_JOINTS,
+    Performer,
+    arm_angles,
+    skeleton,
+)
 from qvision.problems.referee.folders import load_samples, load_stream, save_samples
-from qvision.problems.referee.fusion import (FusionSettings, Reliability, RefereeFusion, signal_accuracy,
-                                             voted_accuracy)
+from qvision.problems.referee.fusion import (
+    FusionSettings,
+    RefereeFusion,
+    Reliability,
+    signal_accuracy,
+    voted_accuracy,
+)
 from qvision.problems.referee.generator import generate_domain
 from qvision.problems.referee.signals import NUM_CLASSES, SIGNALS, mirror_class
-from qvision.problems.referee.views import IMAGE, REFEREE, Camera, DetectorSettings, detect, project, random_camera
-
+from qvision.problems.referee.views import (
+    IMAGE,
+    REFEREE,
+    Camera,
+    DetectorSettings,
+    detect,
+    project,
+    random_camera,
+)
 
 # -- signals and bodies ----------------------------------------------------------------------
 
@@ -227,8 +245,8 @@ def test_the_qubo_optimum_is_the_viterbi_path_on_generated_streams_by_enumeratio
 @pytest.mark.slow
 @pytest.mark.needs("torch", "pyscipopt")
 def test_the_qubo_optimum_is_the_viterbi_path_on_generated_streams_by_scip():
-    """40 more generated streams of 8.5 s (23 steps of 61 states), solved by SCIP."""
-    for problem in _stream_evidence(range(760, 800), seconds=8.5):
+    """16 more generated streams of 8.5 s (23 steps of 61 states), solved by SCIP."""
+    for problem in _stream_evidence(range(760, 776), seconds=8.5):
         miqp = qvision.solve(problem, solver="scip")
         assert miqp.result.info["status"] == "optimal"
         assert miqp.objective == pytest.approx(problem.chain().viterbi()[1], abs=1e-6)

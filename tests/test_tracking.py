@@ -5,15 +5,28 @@ import sys
 
 import numpy as np
 import pytest
+from sklearn.metrics import adjusted_rand_score
 
 import qvision
-from qvision.problems.mot import synthetic_scenario
-from qvision.problems.mot import (MOTData, SimilarityModel, TrackStitching, candidate_pairs,
-                                  default_model, evaluate, hungarian_tracker, noisy_detections,
-                                  plan_windows, read_mot, sample_sequence, strip_ids, track,
-                                  write_mot)
-from qvision.problems.mot.tracking import split_window
-from sklearn.metrics import adjusted_rand_score
+import qvision.params
+from qvision.problems.mot import (
+    MOTData,
+    SimilarityModel,
+    TrackStitching,
+    candidate_pairs,
+    default_model,
+    evaluate,
+    hungarian_tracker,
+    noisy_detections,
+    plan_windows,
+    read_mot,
+    sample_sequence,
+    strip_ids,
+    synthetic_scenario,
+    track,
+    write_mot,
+)
+from qvision.problems.mot.window_solve import split_window
 
 # The real sequences ship in the motmetrics wheel; the metrics are TrackEval's (extra "eval").
 needs_sample = pytest.mark.skipif(
@@ -165,7 +178,7 @@ def test_window_slots_never_merge_or_link_tracks():
     """Another tracker's ids become slots that ``encode`` accepts; no slot holds two tracks
     closer than the gap, and every output track lies inside one input track."""
     from qvision.problems.mot import FrameAssignmentMOT
-    from qvision.problems.mot.tracking import window_slots
+    from qvision.problems.mot.window_solve import window_slots
 
     rng = np.random.default_rng(0)
     for _ in range(30):
@@ -194,7 +207,7 @@ def test_a_window_never_answers_worse_than_its_warm_start():
     start; SCIP given time proves an optimum no worse than it."""
     pytest.importorskip("pyscipopt")
     from qvision.problems.mot import FrameAssignmentMOT
-    from qvision.problems.mot.tracking import window_slots
+    from qvision.problems.mot.window_solve import window_slots
 
     scenario = synthetic_scenario(24, 4, sigma=0.3, max_gap=3, seed=4)
     p = scenario.problem
@@ -264,26 +277,51 @@ def test_windows_that_stop_at_their_limit_are_split_until_they_cannot_be():
 @pytest.mark.slow
 @needs_sample
 @needs_trackeval
-def test_cli_windows_at_their_time_limit_keep_the_warm_start(tmp_path):
-    """Windows stopped at once say so and answer with the motion tracker's tracks (the IDF1
-    of that baseline), not with an empty tracking; --no-warm-start shows the difference."""
-    pytest.importorskip("pyscipopt")
+class _StoppedAtOnce(qvision.Solver):
+    """A MIQP solver stopped by its time limit before its first incumbent, every time: the
+    status a slow machine or a hard window gives, injected, so the verdict never depends
+    on how fast this machine solves a window."""
+
+    name, consumes, summary = "stopped-at-once", "program", "stops before any incumbent (test)"
+    time_limit_parameter = "time_limit"
+    parameters = {"time_limit": qvision.params.Float(1.0, low=0, doc="ignored: it always stops")}
+
+    def run(self, program, *, time_limit):
+        return qvision.Result.from_samples(program, np.zeros((0, program.num_variables)),
+                                           info={"status": "time_limit"})
+
+
+def test_cli_windows_at_their_time_limit_keep_the_warm_start(tmp_path, capsys):
+    """Windows stopped at their time limit say so and answer with the motion tracker's
+    tracks (the IDF1 of that baseline), not with an empty tracking; --no-warm-start shows
+    the difference."""
+    from qvision.cli import main
+
+    class Plugin:
+        @qvision.hookimpl
+        def register_solvers(self, register):
+            register(_StoppedAtOnce)
+
     seq = tmp_path / "TUD-Campus"
-    run = lambda *args: subprocess.run([sys.executable, "-m", "qvision.cli", *args],  # noqa: E731
-                                       capture_output=True, text=True, timeout=600)
-    assert run("sample", "TUD-Campus", "--out", str(seq)).returncode == 0
+    assert main(["sample", "TUD-Campus", "--out", str(seq)]) == 0
+    plugin = Plugin()
+    qvision.register_plugin(plugin, "stopped-at-once-test")
     idf1 = {}
-    for name, args in [("stopped", ["--param", "time_limit=0.001"]),
-                       ("cold", ["--param", "time_limit=0.001", "--no-warm-start"]),
-                       ("motion", ["--baseline", "motion"])]:
-        done = run("track", str(seq), "--workers", "0", *args)
-        assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
-        line = done.stdout.strip().splitlines()[-1].split()
-        idf1[name] = dict(zip(line[::2], map(float, line[1::2])))["IDF1"]
-        if name != "motion":
-            assert "windows stopped at their time limit" in done.stderr
-        if name == "stopped":
-            assert "kept the motion-tracker warm start" in done.stderr
+    try:
+        for name, args in [("stopped", ["--solver", "stopped-at-once"]),
+                           ("cold", ["--solver", "stopped-at-once", "--no-warm-start"]),
+                           ("motion", ["--baseline", "motion"])]:
+            capsys.readouterr()
+            assert main(["track", str(seq), "--workers", "0", *args]) == 0
+            out, err = capsys.readouterr()
+            line = out.strip().splitlines()[-1].split()
+            idf1[name] = dict(zip(line[::2], map(float, line[1::2])))["IDF1"]
+            if name != "motion":
+                assert "windows stopped at their time limit" in err and "Traceback" not in err
+            if name == "stopped":
+                assert "kept the motion-tracker warm start" in err
+    finally:
+        qvision.unregister_plugin(plugin)
     assert idf1["stopped"] >= idf1["motion"] - 1e-9
     assert idf1["cold"] < idf1["stopped"]
 
@@ -370,8 +408,13 @@ def test_cli_motion_baseline_beats_iou_on_noisy_ground_truth_and_bad_min_score(t
     """On TUD-Campus with a quarter of the boxes dropped (seed 7, not a benchmark seed) the
     motion tracker keeps people through missed stretches, where the IoU tracker loses them;
     a --min-score outside [-1, 1] is one line and exit code 2."""
-    from qvision.problems.mot import evaluate, noisy_detections, read_mot, sample_sequence
-    from qvision.problems.mot.pipeline import track_detections
+    from qvision.problems.mot import (
+        evaluate,
+        noisy_detections,
+        read_mot,
+        sample_sequence,
+    )
+    from qvision.problems.mot.tracker import track_detections
 
     gt = read_mot(sample_sequence("TUD-Campus")["gt"])
     detections = noisy_detections(gt, drop_rate=0.25, seed=7)
@@ -397,7 +440,11 @@ def test_motion_evidence_keeps_people_apart_where_they_pass_each_other_unseen_in
     whose weight follows the miss rate, uses it here. Weight 0, the similarity alone, swaps
     them (IDF1 70 where 0.3 gets 92)."""
     from qvision.problems.mot import evaluate, track_detections
-    from qvision.problems.mot.conditions import DEVELOPMENT_MATRIX, clean_walkers, degrade
+    from qvision.problems.mot.conditions import (
+        DEVELOPMENT_MATRIX,
+        clean_walkers,
+        degrade,
+    )
     gt = clean_walkers(7310, frames=180, people=12, speed=0.003, paths=2, groups=0.4)
     detections = degrade(gt, DEVELOPMENT_MATRIX["miss 40%"], seed=73101)
     scores = {weight: evaluate(gt, track_detections(detections, motion_weight=weight, workers=0,
