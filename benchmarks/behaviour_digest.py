@@ -138,6 +138,17 @@ def commands(folder: Path, quick: bool) -> dict[str, str]:
     cli("lanes", "generate", "--out", lanes, "--trajectories", "40", "--seed", "3", "--force")
     target = folder / "lanes.json"
     out["lanes annotate"] = _file_digest(target, cli("lanes", "annotate", lanes, "--out", target, "--force"), folder)
+    spec = folder / "spec.toml"  # the README tour's bench: rows without their timings
+    spec.write_text('output = "bench/rows.jsonl"\n[[problems]]\nkind = "balanced-kmeans"\nseeds = [0, 1, 2]\n'
+                    'grid = { points = [12], clusters = [3] }\n[[solvers]]\nname = "neal"\n'
+                    'params = { num_reads = 200, seed = 1 }\n[[solvers]]\nname = "exhaustive"\n')
+    rows = folder / "bench" / "rows.jsonl"
+    rows.unlink(missing_ok=True)
+    done = subprocess.run([sys.executable, "-m", "qvision.cli", "bench", "spec.toml", "--workers", "0"],
+                          capture_output=True, text=True, timeout=1800, cwd=folder)
+    kept = sorted(json.dumps(_clean({k: v for k, v in json.loads(line).items() if k not in ("version", "pid")}),
+                             sort_keys=True) for line in rows.read_text().splitlines()) if rows.exists() else []
+    out["bench rows"] = _digest([done.returncode, kept])
     stream = folder / "stream"
     cli("referee", "generate", "--out", stream, "--stream", "--seed", "4", "--force")
     done = cli("referee", "fuse", stream)

@@ -65,8 +65,8 @@ def kmeans_solve() -> Callable[[], object]:
 
 
 def tud_campus_track() -> Callable[[], object]:
+    from qvision.problems.mot import track_detections
     from qvision.problems.mot.motchallenge import read_mot, sample_sequence, strip_ids
-    from qvision.problems.mot.tracker import track_detections
 
     detections = strip_ids(read_mot(sample_sequence("TUD-Campus")["test"], clip=True))
     return lambda: track_detections(detections, workers=0, progress=False)

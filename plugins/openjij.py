@@ -31,7 +31,7 @@ class OpenJijSolver(Solver):
     extra = "openjij"
     sample_count_parameter = "num_reads"
     # Not declared a temperature schedule: for SQA, beta_range's end is a fixed β, so the
-    # dispatcher's schedule and boltzmann's resample would mean something else there.
+    # solve pipeline's schedule and boltzmann's resample would mean something else there.
     parameters = {
         "method": Choice("sa", ("sa", "sqa"), doc="classical (sa) or path-integral (sqa) annealing"),
         **ANNEALING_PARAMETERS,

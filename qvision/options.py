@@ -30,6 +30,10 @@ Config(window=12, fill=True)
 Traceback (most recent call last):
 ...
 qvision.errors.ParameterError: function 'demo' parameter window: is 1; use an integer >= 2
+>>> Config(windw=12)  # doctest: +ELLIPSIS
+Traceback (most recent call last):
+...
+qvision.errors.UnknownParameterError: unknown parameter 'windw' of function 'demo' (did you mean 'window'?)...
 """
 
 from __future__ import annotations
@@ -136,7 +140,16 @@ class Options:
                   for name, option in self.options.items()]
         namespace = {"__post_init__": __post_init__, "replace": replace, "options": self,
                      "__doc__": doc or f"The options of {self.name}, checked (see its Options)."}
-        return dataclasses.make_dataclass(class_name, fields, frozen=True, namespace=namespace)
+        cls = dataclasses.make_dataclass(class_name, fields, frozen=True, namespace=namespace)
+        made = cls.__init__
+
+        def __init__(config, *args, **values) -> None:
+            unknown = {name: value for name, value in values.items() if name not in declared.options}
+            declared.check(unknown)  # a misspelt option: one line with the closest name
+            made(config, *args, **values)
+
+        cls.__init__ = __init__
+        return cls
 
     def signature(self, leading: list[inspect.Parameter], trailing: list[inspect.Parameter] = ()
                   ) -> inspect.Signature:

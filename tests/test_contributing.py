@@ -106,7 +106,7 @@ def test_solve_with_the_new_solver_and_post_processor_from_the_shell(site, tmp_p
         if solver == "exhaustive":
             assert distinct["count"] == 56  # every feasible answer, C(8, 3)
         else:
-            assert out["info"]["multipliers"] > 0  # the dispatcher built the BQM
+            assert out["info"]["multipliers"] > 0  # the solve pipeline built the BQM
 
 
 @pytest.mark.slow

@@ -127,6 +127,6 @@ def test_schedule_cold_end_is_capped_by_the_objective_scale():
     kmeans = generate_clusters((6, 6, 6), seed=0).problem().compile()
     kbqm = kmeans.to_bqm(5.0)
     np.testing.assert_allclose(logical_beta_range(kmeans, kbqm), default_beta_range(kbqm))
-    # And the dispatcher hands it to the sampler when no beta_range is given.
+    # And the solve pipeline hands it to the sampler when no beta_range is given.
     sol = qvision.solve(program, "neal", num_reads=10, num_sweeps=10, seed=0)
     assert sol.info["beta_range"] == pytest.approx(ours)

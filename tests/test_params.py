@@ -201,7 +201,8 @@ def test_solver_parameters_are_checked_once_per_solve_however_many_multiplier_ro
     assert solution.info["multiplier_rounds"] >= 2 and solution.feasible
     assert checked == [("neal", {"num_reads": 20, "seed": 1})]
     checked.clear()  # a post-processor's re-solve checks only what it changes
-    qvision.solve(generate_clusters((3, 3), seed=0).problem(), "neal", num_reads=20, seed=1, post="boltzmann")
+    with pytest.warns(UserWarning, match="unreliable"):  # 20 reads are few for a posterior
+        qvision.solve(generate_clusters((3, 3), seed=0).problem(), "neal", num_reads=20, seed=1, post="boltzmann")
     assert checked[0] == ("neal", {"num_reads": 20, "seed": 1})
     assert all(name != "neal" or set(params) <= {"num_reads", "beta_range", "num_sweeps", "multipliers"}
                for name, params in checked[1:]), checked

@@ -123,3 +123,17 @@ def test_the_track_function_names_itself_in_its_refusals():
         track(np.zeros(2, dtype=int), np.zeros((0, 3)), window=1, workers=0, progress=False)
     with pytest.raises(qvision.UnknownNameError, match="windw"):
         TRACKING.check({"windw": 3})
+
+
+def test_a_hurried_users_config_gets_one_line_each():
+    with pytest.raises(qvision.UnknownNameError, match="did you mean 'window'"):
+        TrackingConfig(windw=20)
+    with pytest.raises(qvision.ParameterError, match="parameter fill"):
+        TrackingConfig().replace(fill="yes")
+    with pytest.raises(qvision.UnknownNameError, match="did you mean 'smooth'"):
+        TrackingConfig().replace(smoth=3)
+    config = TrackingConfig(window=12, workers=0)
+    assert config.replace(fill=False).window == 12 and config.fill  # a copy; the original stays
+    import pickle
+
+    assert pickle.loads(pickle.dumps(config)) == config  # it travels to a worker as it is

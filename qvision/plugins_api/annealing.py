@@ -23,7 +23,7 @@ dimod = lazy_module("dimod")
 __all__ = ["AnnealingSolver", "ANNEALING_PARAMETERS", "logical_beta_range", "warm_start_beta_range",
            "schedule_parameters", "WARM_START_ARGUMENTS"]
 
-# Keywords of AnnealingSolver.run that carry a warm start: the dispatcher passes them to a
+# Keywords of AnnealingSolver.run that carry a warm start: the solve pipeline passes them to a
 # solver that declares takes_initial_states, never to one that does not.
 WARM_START_ARGUMENTS = frozenset({"initial_state", "start_beta_range"})
 

@@ -91,7 +91,7 @@ def _check_solver(cls) -> str:
         raise PluginError("consumes 'problem' but declares no problem_types")
     if getattr(cls, "parameters_on_demand", False):
         return cls.name  # read from the wrapped sampler when first asked for, not here
-    # Keywords the dispatcher supplies (a warm start) are taken by run without a declaration.
+    # Keywords the solve pipeline supplies (a warm start) are taken by run without a declaration.
     _check_parameters(cls, cls.run_parameters(),
                       ignored=frozenset(cls.supplied_arguments) - cls.run_parameters())
     return cls.name

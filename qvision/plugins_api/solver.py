@@ -1,7 +1,7 @@
 """The solver and post-processor contracts.
 
 A solver is a class with a ``run`` method and a ``parameters`` declaration
-(:mod:`qvision.params`). It declares what it consumes, and the dispatcher
+(:mod:`qvision.params`). It declares what it consumes, and the solve pipeline
 (:func:`qvision.solve`) hands it exactly that:
 
 * ``"bqm"`` — ``run(bqm, **params)`` gets the penalised :class:`dimod.BinaryQuadraticModel`
@@ -12,7 +12,7 @@ A solver is a class with a ``run`` method and a ``parameters`` declaration
   (classical baselines) and returns a :class:`~qvision.Result`.
 
 Capabilities are declared, never inferred from names: ``supports_multipliers`` (a program
-solver that uses penalty multipliers; every ``bqm`` solver does, since the dispatcher builds
+solver that uses penalty multipliers; every ``bqm`` solver does, since the solve pipeline builds
 its BQM), ``exact_partition_function`` (its Result carries a
 :class:`~qvision.plugins_api.result.PartitionFunction`) and ``sample_count_parameter`` (the parameter
 that sets how many samples come back).
@@ -148,7 +148,7 @@ class Solver(_Plugin, abc.ABC):
     # Where on the log-β scale (0 hot, 1 cold) reads from a warm start begin their anneal
     # (``start_beta_range``); None: on the whole schedule.
     warm_start_cooling: ClassVar[float | None] = None
-    # Keywords ``run`` takes that the dispatcher supplies rather than the user (a warm
+    # Keywords ``run`` takes that the solve pipeline supplies rather than the user (a warm
     # start); they are not declared parameters, and the registry does not ask for them.
     supplied_arguments: ClassVar[frozenset[str]] = frozenset()
     # The declared parameter that bounds the run's wall time in seconds, if any, so that a
@@ -161,7 +161,7 @@ class Solver(_Plugin, abc.ABC):
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         if getattr(cls, "consumes", None) == "bqm":
-            cls.supports_multipliers = True  # the dispatcher builds the BQM from them
+            cls.supports_multipliers = True  # the solve pipeline builds the BQM from them
 
     @abc.abstractmethod
     def run(self, model: dimod.BinaryQuadraticModel | BinaryProgram | Problem, *args: Any,

@@ -126,7 +126,7 @@ def _sample_bqm(cls: type[Solver], program: BinaryProgram, call: SolverCall) -> 
 
 def _as_result(cls: type[Solver], returned: Any, program: BinaryProgram) -> Result:
     """What ``cls.run`` returned as a Result: a Result itself, or a dimod SampleSet."""
-    if isinstance(returned, Result) and cls.consumes != "bqm":
+    if isinstance(returned, Result):
         return returned
     if isinstance(returned, dimod.SampleSet):
         return Result.from_sampleset(returned, program)
