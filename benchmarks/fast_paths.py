@@ -280,7 +280,7 @@ del reference, rows, columns, values
 gc.collect()
 # qvision's own part: the same compile and blocks, each block's arrays made as to_bqm makes
 # them, but not handed to dimod
-from qvision.program.conversions import BQM_COLUMN_TILE
+from qvision.program.penalties import BQM_COLUMN_TILE
 start = time.perf_counter()
 program = BalancedKMeans(data.points, data.sizes).compile()
 blocks, linear_of, _ = program.penalised_blocks(4.0)

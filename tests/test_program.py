@@ -219,11 +219,10 @@ def test_warm_start_is_checked_and_kept():
 
 @pytest.mark.parametrize("upper", [True, False])
 def test_a_bqm_streamed_in_small_blocks_and_tiles_has_the_direct_energies(rng, monkeypatch, upper):
-    import qvision.program.conversions
     import qvision.program.penalties
 
     monkeypatch.setattr(qvision.program.penalties, "PENALISED_BLOCK_ENTRIES", 5)  # many row blocks
-    monkeypatch.setattr(qvision.program.conversions, "BQM_COLUMN_TILE", 2)       # many column tiles
+    monkeypatch.setattr(qvision.program.penalties, "BQM_COLUMN_TILE", 2)       # many column tiles
     program, q, b, g, d, pairs = random_program(rng)
     if upper:  # the families' form, kept without folding Q + Qᵀ
         folded = np.triu(q + q.T, 1)

@@ -11,29 +11,44 @@ DESIGN.md::
 Everything that takes samples takes a matrix of them (one sample per row) and is one
 sparse matrix product, never a Python loop over samples or variables.
 
-This module holds the data and its checks; the methods come from one module per job:
-:mod:`qvision.program.evaluation` (objective, violations, feasibility), :mod:`qvision.program.penalties`
-(penalty, energy, provable and first-order multipliers) and :mod:`qvision.program.conversions`
-(BQM, CQM). Families assemble programs with :class:`qvision.program.builder.ProgramBuilder`; the
-keyword constructor is the plain data form that readers of stored programs use.
+This module holds the one class: its data and checks, what it says of samples, and its
+penalties; the provable and first-order multipliers, the penalised form and the dimod views
+are implemented in :mod:`qvision.program.penalties`, which its methods call. Families assemble
+programs with :class:`qvision.program.builder.ProgramBuilder`; the keyword constructor is the
+plain data form that readers of stored programs use.
 """
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Sequence
+from collections.abc import Hashable, Mapping, Sequence
+from typing import TYPE_CHECKING, Union
 
 import numpy as np
 
 from qvision.errors import ValidationError
 from qvision.lazy import lazy_module
-from qvision.program.conversions import ProgramConversions
-from qvision.program.evaluation import ProgramEvaluation, columns_of
-from qvision.program.penalties import Multipliers, ProgramPenalties
+from qvision.program import penalties
 from qvision.program.spaces import FeasibleSpace
+
+if TYPE_CHECKING:
+    import dimod
 
 sp = lazy_module("scipy.sparse")
 
 __all__ = ["BinaryProgram", "Multipliers", "columns_of"]
+
+Multipliers = Union[float, Sequence[float], np.ndarray, Mapping[str, float], None]
+
+
+def columns_of(variables: Sequence[Hashable], labels: Sequence[Hashable], field: str) -> np.ndarray:
+    """Where each of ``variables`` sits among ``labels`` (columns of samples so labelled);
+    a variable missing from ``labels`` is a :class:`ValidationError` naming ``field``."""
+    position = {v: k for k, v in enumerate(labels)}
+    try:
+        return np.fromiter((position[v] for v in variables), dtype=np.int64, count=len(variables))
+    except KeyError as missing:
+        raise ValidationError(field, f"lack variable {missing.args[0]!r}",
+                              "give a value for every variable of the program") from None
 
 
 def _as_csr(matrix, shape: tuple[int, int], field: str) -> sp.csr_matrix:
@@ -118,7 +133,7 @@ def _rows(matrix, rhs, names, n: int, kind: str):
             _names(names, count, kind, f"{kind}_names"))
 
 
-class BinaryProgram(ProgramConversions, ProgramPenalties, ProgramEvaluation):
+class BinaryProgram:
     """A binary quadratic program with named linear constraints.
 
     Parameters
@@ -278,3 +293,203 @@ class BinaryProgram(ProgramConversions, ProgramPenalties, ProgramEvaluation):
         return (f"BinaryProgram({self.num_variables} variables, {self.couplings.nnz} couplings, "
                 f"{len(self.eq_names)} equality rows, {len(self.ineq_names)} inequality rows, "
                 f"{len(self.exclusion_names)} exclusions)")
+
+    # ------------------------------------------------------------------ samples
+    @property
+    def num_variables(self) -> int:
+        return len(self.variables)
+
+    def as_samples(self, samples) -> np.ndarray:
+        """Check and convert samples to a ``(m, n)`` float matrix of zeros and ones."""
+        z = np.asarray(samples, dtype=np.float64)
+        if z.ndim == 1:
+            z = z[None, :]
+        if z.ndim != 2 or z.shape[1] != self.num_variables:
+            raise ValidationError("samples", f"have shape {np.shape(samples)}, expected "
+                                  f"(m, {self.num_variables})", "give one column per variable")
+        if not np.all((z == 0) | (z == 1)):
+            raise ValidationError("samples", "contain values other than 0 and 1",
+                                  "pass binary samples (spin samples: (s + 1) / 2)")
+        return z
+
+    def objective(self, samples, *, validate: bool = True) -> np.ndarray:
+        """``zᵀQz + bᵀz + c`` for every row of ``samples``.
+
+        ``validate=False`` skips the shape and 0/1 checks, for callers (exact enumeration)
+        whose states are binary by construction.
+        """
+        z = self.as_samples(samples) if validate else np.asarray(samples, dtype=np.float64)
+        return np.einsum("ij,ij->i", z @ self.couplings, z) + z @ self.linear + self.offset
+
+    def marginal_objective(self, z: np.ndarray) -> np.ndarray:
+        """``m_k``: the objective change of switching variable ``k`` on, given the rest of ``z``."""
+        z = np.asarray(z, dtype=np.float64)
+        return self.couplings @ z + self.couplings.T @ z + self.linear
+
+    def objective_bounds(self) -> tuple[float, float]:
+        """Cheap lower and upper bounds of the objective over all ``2**n`` states."""
+        c = self.couplings.data
+        b = self.linear
+        low = self.offset + b[b < 0].sum() + c[c < 0].sum()
+        high = self.offset + b[b > 0].sum() + c[c > 0].sum()
+        return float(low), float(high)
+
+    def residuals(self, samples) -> np.ndarray:
+        """``G z − d`` for every sample, shape ``(m, r)``."""
+        z = self.as_samples(samples)
+        return z @ self._eq_matrix_t - self.eq_rhs
+
+    def exclusion_products(self, samples) -> np.ndarray:
+        """``z_i z_j`` of every exclusion pair for every sample, shape ``(m, q)``."""
+        z = self.as_samples(samples)
+        return z[:, self.exclusions[:, 0]] * z[:, self.exclusions[:, 1]]
+
+    def exclusion_matrix(self) -> sp.csr_matrix:
+        """Exclusions as linear rows ``z_i + z_j <= 1`` (equivalent on binaries), ``(q, n)``."""
+        q = len(self.exclusions)
+        return sp.csr_matrix((np.ones(2 * q), (np.repeat(np.arange(q), 2), self.exclusions.ravel())),
+                             shape=(q, self.num_variables))
+
+    def exclusions_outside_implied(self) -> np.ndarray:
+        """Indices of the exclusions that no implied clique row (0/1 coefficients, right-hand
+        side 1) already contains: a MIQP model that has the implied rows needs only these."""
+        c = self.implied_matrix
+        clique = (self.implied_rhs == 1) & (np.diff(c.indptr) == np.asarray((c == 1).sum(axis=1)).ravel())
+        if not len(self.exclusions) or not clique.any():
+            return np.arange(len(self.exclusions))
+        rows = c[clique]
+        together = (rows.T @ rows).tocsr()  # (n, n): how many clique rows hold both variables
+        i, j = self.exclusions[:, 0], self.exclusions[:, 1]
+        return np.flatnonzero(np.asarray(together[i, j]).ravel() == 0)
+
+    def violations(self, samples) -> np.ndarray:
+        """Amount by which each sample violates each row, shape ``(m, rows)``.
+
+        Columns follow :attr:`constraint_names`: ``|G z − d|`` for equality rows,
+        ``max(0, A z − e)`` for inequality rows and ``z_i z_j`` for exclusions.
+        """
+        z = self.as_samples(samples)
+        ineq = np.maximum(0.0, z @ self.ineq_matrix.T - self.ineq_rhs)
+        return np.hstack([np.abs(self.residuals(z)), ineq, self.exclusion_products(z)])
+
+    def is_feasible(self, samples, atol: float = 1e-9) -> np.ndarray:
+        """Boolean mask of the samples that satisfy every constraint row."""
+        return np.all(self.violations(samples) <= atol, axis=1)
+
+    def reorder(self, samples, labels: Sequence[Hashable]) -> np.ndarray:
+        """Columns of ``samples`` (labelled by ``labels``) rearranged into program order.
+
+        Labels that are not program variables (slack or auxiliary variables a sampler
+        added) are dropped; a program variable missing from ``labels`` is an error.
+        """
+        return np.asarray(samples)[:, columns_of(self.variables, labels, "samples")]
+
+    # ------------------------------------------------------------------ penalties
+    def multiplier_vector(self, multipliers: Multipliers = None) -> np.ndarray:
+        """One multiplier per penalty row (see :attr:`penalty_rows`).
+
+        ``multipliers`` may be a scalar (the same for every row), a sequence with one value
+        per penalty row, or a mapping from row name to value. ``None`` takes
+        :meth:`provable_multipliers`.
+        """
+        count = len(self.penalty_rows)
+        if multipliers is None:
+            return self.provable_multipliers()
+        if isinstance(multipliers, Mapping):
+            unknown = set(multipliers) - set(self.penalty_rows)
+            missing = [n for n in self.penalty_rows if n not in multipliers]
+            if unknown or missing:
+                raise ValidationError(
+                    "multipliers", f"mapping names unknown rows {sorted(unknown)[:5]} or "
+                    f"misses rows {missing[:5]}", "give one value for every penalty row")
+            values = np.array([multipliers[n] for n in self.penalty_rows], dtype=np.float64)
+        else:
+            values = np.asarray(multipliers, dtype=np.float64).reshape(-1)
+            if values.size == 1:
+                values = np.full(count, float(values[0]))
+            elif values.size != count:
+                raise ValidationError("multipliers", f"has {values.size} values for {count} "
+                                      "penalty rows", "give a scalar or one value per row")
+        if not np.all(np.isfinite(values)) or np.any(values < 0):
+            raise ValidationError("multipliers", "must be finite and non-negative",
+                                  "a penalty multiplier below zero rewards violations")
+        return values
+
+    def penalty(self, samples, multipliers: Multipliers = None) -> np.ndarray:
+        """``Σ_i λ_i (G_i z − d_i)² + Σ_e λ_e z_i z_j`` for every sample."""
+        z = self.as_samples(samples)
+        lam = self.multiplier_vector(multipliers)
+        r = len(self.eq_names)
+        return self.residuals(z)**2 @ lam[:r] + self.exclusion_products(z) @ lam[r:]
+
+    def energy(self, samples, multipliers: Multipliers = None) -> np.ndarray:
+        """Penalised energy, exactly what :meth:`to_bqm` assigns to each sample."""
+        return self.objective(samples) + self.penalty(samples, multipliers)
+
+    @property
+    def has_row_multipliers(self) -> bool:
+        """Whether the problem proves multipliers row by row (``row_multipliers``)."""
+        return self.row_multipliers is not None
+
+    def provable_multipliers(self) -> np.ndarray:
+        """One multiplier per penalty row under which the feasible optimum is the ground
+        state: :meth:`default_multiplier`, lowered row by row where the problem proves a
+        smaller one (``row_multipliers``)."""
+        lam = np.full(len(self.penalty_rows), self.default_multiplier())
+        if self.row_multipliers is not None:
+            lam = np.minimum(lam, self.row_multipliers)
+        return lam
+
+    def default_multiplier(self) -> float:
+        """A multiplier that provably makes the feasible optimum the ground state: above the
+        gap between a feasible point's objective (or the objective's upper bound) and a
+        lower bound, or the problem's own tighter ``multiplier_bound``; the proof is
+        :func:`qvision.program.penalties.default_multiplier`'s.
+
+        Raises
+        ------
+        ValidationError
+            If a row has non-integer coefficients, where the argument does not hold.
+        """
+        return penalties.default_multiplier(self)
+
+    def first_order_multipliers(self, z: np.ndarray, epsilon: float = 0.01) -> np.ndarray:
+        """Per penalty row, multipliers under which no single flip away from the feasible
+        ``z`` lowers the energy (thesis 7.3.5, eq. 6.14; see
+        :func:`qvision.program.penalties.first_order_multipliers`)."""
+        return penalties.first_order_multipliers(self, z, epsilon)
+
+    def penalised_form(self, multipliers: Multipliers = None
+                       ) -> tuple[sp.csr_matrix, np.ndarray, float]:
+        """``(couplings, linear, offset)`` of :meth:`energy` as one quadratic form.
+
+        ``couplings`` is strictly upper triangular; this is the matrix form of
+        :meth:`to_bqm`, for code that evaluates energies without building a BQM.
+        Inequality rows carry no penalty (as in :meth:`energy`).
+        """
+        return penalties.penalised_form(self, multipliers)
+
+    def penalised_blocks(self, multipliers: Multipliers = None, entries: int | None = None):
+        """:meth:`penalised_form` a block of rows at a time: ``(blocks, linear, offset)``,
+        ``blocks`` yielding ``(first_row, couplings of the rows from there)`` and ``linear()``
+        complete once they are all read. Each block holds about ``entries`` couplings, so a
+        consumer that streams them (:meth:`to_bqm`) never holds ``Gᵀ Λ G`` whole: at 2000
+        k-means points its full product would be 16M entries beside an 8M-coupling BQM."""
+        return penalties.penalised_blocks(self, multipliers, entries)
+
+    def to_bqm(self, multipliers: Multipliers = None) -> "dimod.BinaryQuadraticModel":
+        """The penalised program as a :class:`dimod.BinaryQuadraticModel`.
+
+        Its energy is :meth:`energy`. The objective's couplings and the constraint matrix
+        are compiled once; each call only forms ``Gᵀ diag(λ) G`` and adds it, so a loop
+        over multipliers (Lagrangian tuning) costs a few sparse products per step.
+        """
+        return penalties.to_bqm(self, multipliers)
+
+    def objective_bqm(self) -> "dimod.BinaryQuadraticModel":
+        """The objective alone (no penalty) as a :class:`dimod.BinaryQuadraticModel`."""
+        return penalties.objective_bqm(self)
+
+    def to_cqm(self) -> "dimod.ConstrainedQuadraticModel":
+        """The program as a :class:`dimod.ConstrainedQuadraticModel` (no penalties)."""
+        return penalties.to_cqm(self)
