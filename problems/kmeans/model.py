@@ -30,8 +30,13 @@ MAX_GENERATED_POINTS = 100_000
 def validate_points(points, field: str = "points") -> np.ndarray:
     """Points as a finite ``(n_points, n_features)`` float array, or a clear error."""
     try:
+        if np.iscomplexobj(points):  # a cast would drop the imaginary parts with a warning only
+            raise ValidationError(field, "holds complex numbers", "pass real coordinates (e.g. "
+                                  "np.column_stack([z.real, z.imag]) for points in the plane)")
         array = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError) as error:
+        if isinstance(error, ValidationError):
+            raise
         raise ValidationError(field, "is not a numeric array",
                               "pass an (n_points, n_features) array of numbers") from None
     if array.size == 0:

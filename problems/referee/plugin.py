@@ -12,6 +12,7 @@ DOMAIN_NAMES = ("synthetic", "studio", "game", "real")  # generator.DOMAINS, wit
 MAX_REPEATS = 1000
 MAX_ROBOTS = 50
 MAX_SECONDS = 3600.0
+STREAM_ROBOTS, STREAM_SECONDS, DATASET_REPEATS = 5, 60.0, 2  # what generate writes unless told
 
 
 @hookimpl
@@ -26,20 +27,27 @@ def _generate(args) -> int:
 
     from .folders import save_samples, save_stream
 
+    # a flag of the other kind of output would be ignored: refused instead
+    for flag, value, kind in (("--robots", args.robots, "streams"), ("--seconds", args.seconds, "streams"),
+                              ("--repeats", args.repeats, "datasets")):
+        if value is not None and (kind == "streams") != args.stream:
+            fix = "add --stream" if kind == "streams" else "leave it out with --stream"
+            raise ValidationError(flag, f"applies to {kind}", f"{fix}, or drop {flag}")
     if args.stream:
         if args.domain != "real":
             raise ValidationError("--domain", "applies to datasets", "leave it out with --stream "
                                   "(a stream is seen with the real domain's people and detector)")
         from .streams import generate_stream
 
-        stream = generate_stream(args.seed, robots=args.robots, seconds=args.seconds)
+        stream = generate_stream(args.seed, robots=STREAM_ROBOTS if args.robots is None else args.robots,
+                                 seconds=STREAM_SECONDS if args.seconds is None else args.seconds)
         save_stream(stream, args.out, force=args.force, seed=args.seed)
         signals = int((np.diff(np.r_[0, stream.labels]) != 0).sum() // 2)
         print(f"wrote {args.out}: {stream.labels.size} frames, {stream.num_robots} robots, about {signals} signals")
         return 0
     from .generator import generate_domain
 
-    samples = generate_domain(args.domain, seed=args.seed, repeats=args.repeats)
+    samples = generate_domain(args.domain, seed=args.seed, repeats=DATASET_REPEATS if args.repeats is None else args.repeats)
     save_samples(samples, args.out, force=args.force)
     print(f"wrote {args.out}: {len(samples)} {args.domain} samples of "
           f"{len(set(samples.label.tolist()))} classes, {int(samples.hard.sum())} hard views")
@@ -114,10 +122,12 @@ def register_commands(cli):
     gen.add_argument("--domain", choices=DOMAIN_NAMES, default="real", help="which domain's samples")
     gen.add_argument("--seed", type=int_at_least(0), default=0)
     gen.add_argument("--repeats", type=int_at_least(1, MAX_REPEATS, why="each repeat is 14 classes per performer"),
-                     default=2, help="performances of every class per performer")
+                     help=f"performances of every class per performer (datasets; default {DATASET_REPEATS})")
     gen.add_argument("--stream", action="store_true", help="a referee stream seen by several robots instead")
-    gen.add_argument("--robots", type=int_at_least(1, MAX_ROBOTS, why="each robot is a full video"), default=5)
-    gen.add_argument("--seconds", type=number_at_least(2.0, high=MAX_SECONDS), default=60.0)
+    gen.add_argument("--robots", type=int_at_least(1, MAX_ROBOTS, why="each robot is a full video"),
+                     help=f"robots that see the stream (streams; default {STREAM_ROBOTS})")
+    gen.add_argument("--seconds", type=number_at_least(2.0, high=MAX_SECONDS),
+                     help=f"length of the stream (streams; default {STREAM_SECONDS:g} s)")
     gen.add_argument("--force", action="store_true", help="replace an existing --out folder")
     rec = sub.add_parser("recognise", help="score the recogniser on a dataset folder (full, easy, hard)")
     rec.add_argument("folder")

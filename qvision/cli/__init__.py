@@ -176,6 +176,17 @@ def _cmd_problems(args) -> int:
     return 0
 
 
+def _post_names(text: str | None) -> list[str]:
+    """``--post a,b`` as names; an empty name (``--post ,``, ``a,,b``) is refused, not skipped."""
+    if text is None:
+        return []
+    names = [name.strip() for name in text.split(",")]
+    if not all(names):
+        raise ValidationError("--post", f"is {text!r}, which holds an empty name",
+                              "give post-processor names separated by commas (`qvision solvers --parameters`)")
+    return names
+
+
 def _post_params(pairs: Sequence[str], post: list[str]) -> dict[str, dict]:
     grouped: dict[str, list[str]] = {}
     for pair in pairs:
@@ -184,13 +195,16 @@ def _post_params(pairs: Sequence[str], post: list[str]) -> dict[str, dict]:
             raise ValidationError("--post-param", f"{pair!r} names no post-processor",
                                   "write --post-param NAME.KEY=VALUE, NAME one of the --post names")
         grouped.setdefault(name, []).append(rest)
+    if grouped and not post:
+        raise ValidationError("--post-param", f"names {sorted(grouped)[0]!r}, but no --post was given",
+                              f"add --post {sorted(grouped)[0]} (its parameters apply only where it runs)")
     return {name: parse_assignments(items, get_postprocessor(name), "--post-param")
             for name, items in grouped.items()}
 
 
 def _cmd_solve(args) -> int:
     params = parse_assignments(args.param or [], get_solver(args.solver))
-    post = [p.strip() for p in (args.post or "").split(",") if p.strip()]
+    post = _post_names(args.post)
     post_params = _post_params(args.post_param or [], post)
     problem = _load_model(args.file)
     solution = solve(problem, solver=args.solver, post=post, post_params=post_params, **params)
@@ -259,12 +273,17 @@ def _cmd_export(args) -> int:
     from pathlib import Path
 
     source = Path(args.file)
+    if args.out is not None and not args.out.strip():
+        raise ValidationError("--out", "is empty", "give --out a file path, or leave it out for the default name")
     out = Path(args.out) if args.out else source.with_suffix(f".{args.to}")
     labels = out.with_name(out.name + LABELS_SUFFIX)
     check_outputs([Output("--out", out), Output("--out", labels)], inputs=[source], force=args.force)
     model = _load_model(args.file)
     program = model.compile() if isinstance(model, Problem) else model
     multipliers = None
+    if args.multipliers is not None and args.to != "bqm":
+        raise ValidationError("--multipliers", f"were given for a {args.to} file, which keeps the "
+                              "constraints as rows and has no penalty", "leave them out, or use --to bqm")
     if args.multipliers is not None:
         try:
             multipliers = MULTIPLIERS.parse(args.multipliers)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ast
 import json
+import math
 import re
 import tempfile
 from pathlib import Path
@@ -45,6 +46,9 @@ LABELS_SUFFIX = ".labels.json"  # the mapping written beside an exported model
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _LP_SENSE = re.compile(r"^\s*(min|max)", re.IGNORECASE | re.MULTILINE)
 _EXPONENT_LIKE = re.compile(r"[eE]")  # LP readers may read "e1x" as a number; dimod.lp refuses any e
+# LP sections a binary program cannot hold, which dimod.lp would drop without a word.
+_LP_UNSUPPORTED = re.compile(r"^\s*(sos[12]?|semi-continuous|semis?|pwl|general constraints?)\s*$",
+                             re.IGNORECASE | re.MULTILINE)
 
 
 # ---------------------------------------------------------------------- names
@@ -142,6 +146,41 @@ def _format_of(path: Path, given: str | None) -> str:
                               "model format", f"use one of {', '.join(MODEL_FORMATS)}") from None
 
 
+def _read_coo(path: Path):
+    """A COO QUBO: a ``u v weight`` line per term, ``#`` starting a comment (``# vartype=SPIN``
+    says the terms are Ising ones). Any other line, and a weight that is not a finite number,
+    is refused with its line number (dimod's reader skips such lines without a word)."""
+    import dimod
+
+    vartype, terms = dimod.BINARY, []
+    for number, line in enumerate(path.read_text().splitlines(), 1):
+        text, _, comment = line.partition("#")
+        if "vartype" in comment.replace(" ", "").lower() and "spin" in comment.lower():
+            vartype = dimod.SPIN
+        parts = text.split()
+        if not parts:
+            continue
+        try:
+            u, v, weight = int(parts[0]), int(parts[1]), float(parts[2])
+            if len(parts) != 3 or u < 0 or v < 0:
+                raise ValueError
+        except (ValueError, IndexError):
+            raise ValidationError("model file", f"{path} line {number} is {text.strip()!r}, not "
+                                  "'u v weight' (two variable indices and a number)",
+                                  "write one term a line, e.g. '0 1 -2.5'") from None
+        if not math.isfinite(weight):
+            raise ValidationError("model file", f"{path} line {number} has the weight {parts[2]!r}",
+                                  "give finite weights")
+        terms.append((u, v, weight))
+    bqm = dimod.BinaryQuadraticModel(vartype)
+    for u, v, weight in terms:
+        if u == v:
+            bqm.add_linear(u, weight)
+        else:
+            bqm.add_quadratic(u, v, weight)
+    return bqm if vartype is dimod.BINARY else bqm.change_vartype(dimod.BINARY, inplace=False)
+
+
 def _read_json_qubo(path: Path):
     import dimod
 
@@ -234,6 +273,11 @@ def read_program(path: str | Path, *, format: str | None = None, reader: str = "
             if not _LP_SENSE.search(text):  # dimod.lp reads any text, even none, as a model
                 raise ValidationError("model file", f"{path} has no objective section (Minimize or "
                                       "Maximize)", "give an LP file in the CPLEX LP format")
+            unsupported = _LP_UNSUPPORTED.search(text)
+            if unsupported:
+                raise ValidationError("model file", f"{path} has a {unsupported.group(1)!r} section, which a "
+                                      "binary program cannot hold (it would be dropped)",
+                                      "write those constraints as linear rows over binary variables")
             program = from_cqm(dimod.lp.loads(text))
         elif kind == "cqm":
             with open(path, "rb") as handle:
@@ -242,10 +286,7 @@ def read_program(path: str | Path, *, format: str | None = None, reader: str = "
             with open(path, "rb") as handle:
                 program = from_bqm(dimod.BinaryQuadraticModel.from_file(handle))
         elif kind == "coo":
-            from dimod.serialization import coo
-
-            with open(path) as handle:
-                program = from_bqm(coo.load(handle, vartype=dimod.BINARY))
+            program = from_bqm(_read_coo(path))
         else:
             program = from_bqm(_read_json_qubo(path))
     except ValidationError:
@@ -305,6 +346,9 @@ def write_program(program: BinaryProgram, path: str | Path, *, format: str | Non
     if kind not in ("lp", "mps", "cqm", "bqm"):
         raise ValidationError("format", f"is {kind!r}, which qvision reads but does not write",
                               "write lp, mps, cqm or bqm")
+    if multipliers is not None and kind != "bqm":  # a constrained model keeps its rows, no penalty
+        raise ValidationError("multipliers", f"were given for a {kind} file, which keeps the constraints "
+                              "as rows and has no penalty", "leave them out, or write a bqm file")
     renamed, mapping = _renamed(program)
     labels = path.with_name(path.name + LABELS_SUFFIX)
     if kind == "lp":

@@ -23,6 +23,8 @@ sp = lazy_module("scipy.sparse")
 __all__ = ["read_with_scip"]
 
 _NOT_BINARY = "qvision solves binary programs"
+# SCIP's handlers of quadratic constraints (the objective's epigraph row, exclusions).
+QUADRATIC_KINDS = ("quadratic", "nonlinear")
 
 
 def read_with_scip(path: Path) -> BinaryProgram:
@@ -102,6 +104,11 @@ class _Reading:
         return lhs, rhs, terms, list(merged.values()), squares
 
     def _take(self, cons) -> None:
+        kind = cons.getConshdlrName()
+        if not (cons.isLinear() or kind in QUADRATIC_KINDS):  # SOS, indicator, and the like
+            raise ValidationError("model file", f"constraint {cons.name!r} of {self.path} is a {kind} "
+                                  "constraint, which a binary program cannot hold",
+                                  "write it as linear rows over binary variables")
         lhs, rhs, terms, bilinear, squares = self._terms(cons)
         aux = [name for name in terms if name in self.epigraph]
         if aux:  # SCIP's "objective >= quadratic form" row

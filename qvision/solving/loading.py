@@ -6,6 +6,7 @@ itself (:meth:`~qvision.Problem.to_json`), and this module finds the class that 
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 
 from qvision.errors import QvisionError, ValidationError
@@ -50,9 +51,9 @@ def load(source: str | Path) -> Problem:
     path = Path(text) if len(text) < 4096 and "\n" not in text else None
     fix = "give the file written by problem.to_json(path)"
     is_json = text.lstrip().startswith("{")
-    if path is not None and (path.exists() or not is_json):
+    if path is not None and (_exists(path) or not is_json):
         text = read_text(path, "problem file", fix)  # a folder, a FIFO, not UTF-8: one line each
-    where = path if path is not None and path.is_file() else "the problem JSON"
+    where = path if path is not None and _exists(path) and path.is_file() else "the problem JSON"
     document = parse_json(text, "problem file", where, "write it with problem.to_json(path)")
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise ValidationError("problem file", f"{where} lacks \"format\": \"{FORMAT}\"",
@@ -71,10 +72,32 @@ def load(source: str | Path) -> Problem:
         raise ValidationError("problem file", f"{where} has no \"data\" object",
                               "write it with problem.to_json(path)")
     try:
-        return cls.from_dict(data)
+        problem = cls.from_dict(data)
     except (ValueError, TypeError, KeyError) as error:
         if isinstance(error, QvisionError):
             raise
         raise ValidationError("problem file", f"{where} holds malformed {cls.kind} data "
                               f"({type(error).__name__}: {error})",
                               "write it with problem.to_json(path)") from None
+    _refuse_unknown_keys(data, problem, where)
+    return problem
+
+
+def _exists(path: Path) -> bool:
+    """Whether ``path`` names a file; a JSON text too long to be a file name names none."""
+    try:
+        return path.exists()
+    except OSError:
+        return False
+
+
+def _refuse_unknown_keys(data: dict, problem: Problem, where) -> None:
+    """A key the family does not write is one it does not read: a misspelt ``"bta"`` would
+    otherwise run with the default ``beta``, without a word."""
+    known = set(problem.to_dict())
+    unknown = sorted(set(data) - known)
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], sorted(known), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValidationError("problem file", f"{where} has the {problem.kind} key {unknown[0]!r}{hint}, "
+                              "which the family does not read", f"use its keys: {', '.join(sorted(known))}")
