@@ -7,6 +7,8 @@ import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
+from qvision.progress import progress_bar
+
 __all__ = ["deferred_interrupt", "read_progress"]
 
 
@@ -39,10 +41,7 @@ def read_progress(total: int, name: str) -> Iterator[Callable[[], None]]:
     """A progress bar of a sampler's reads, on a terminal and in the main process only
     (bench and track workers report through their own bars); yields the per-read tick."""
     import multiprocessing
-
-    from tqdm import tqdm
-
     quiet = multiprocessing.parent_process() is not None
-    with tqdm(total=total, desc=f"{name} reads", unit="read", leave=False,
+    with progress_bar(total=total, desc=f"{name} reads", unit="read", leave=False,
               disable=True if quiet else None, mininterval=0.5) as bar:
         yield lambda count=1: bar.update(count) and None

@@ -116,7 +116,7 @@ def test_no_core_module_names_a_parameter_only_a_plugin_declares():
 # deferred with ``lazy_module("qvision.x")`` counts as one); none imports qvision's own
 # modules inside a function, which would hide a cycle, and there is no cycle at all.
 LAYERS = [
-    {"errors", "lazy", "jsonable", "interrupt", "moves", "posterior"},   # no qvision below them
+    {"errors", "lazy", "jsonable", "progress", "interrupt", "moves", "posterior"},  # no qvision below them
     {"params", "options", "files", "validate", "executors", "boxes"},    # declarations, files
     {"program"},        # the binary program: data, evaluation, builder, slack, formats
     {"plugins_api"},    # contracts, hooks, the registry, the bases of solver plugins

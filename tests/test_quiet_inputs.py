@@ -74,3 +74,37 @@ def test_a_flag_of_the_other_kind_of_referee_output_is_refused(args, flag, tmp_p
 def test_complex_coordinates_are_refused_not_cut_to_their_real_part():
     with pytest.raises(qvision.ValidationError, match="complex"):
         BalancedKMeans(np.array([[1 + 2j, 0], [0, 1], [3, 1], [4, 4]]), sizes=(2, 2))
+
+
+def test_a_missing_extra_is_one_line_before_any_size_check_or_compile(monkeypatch, problem_file, capsys):
+    """Without dwave-system the emulated QPU's size check would import it (a traceback of
+    its own); the missing extra is named first, with the install that brings it."""
+    dwave = qvision.get_solver("dwave")
+    monkeypatch.setattr(dwave, "missing_module", classmethod(lambda cls: "dwave.system"))
+
+    def never(*args, **kwargs):
+        raise AssertionError("the size check ran before the extra was checked")
+
+    monkeypatch.setattr(dwave, "check_size", classmethod(never))
+    with pytest.raises(qvision.MissingDependencyError, match=r"qvision\[dwave\]"):
+        qvision.solve(qvision.load(str(problem_file)), "dwave", emulate="pegasus")
+    assert main(["solve", str(problem_file), "--solver", "dwave", "--param", "emulate=pegasus"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "qvision[dwave]" in err and err.count("\n") == 0
+
+
+def test_a_progress_bar_writes_two_lines_to_a_log(tmp_path):
+    """Where stderr is a file or a pipe (a log, CI), a bar is its first and last line only,
+    however much work it counts (before: a line every 0.1 s, 16 KB on a long run)."""
+    import re
+    import subprocess
+    import sys
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text('output = "rows.jsonl"\n[[problems]]\nkind = "balanced-kmeans"\nseeds = [0, 1, 2, 3, 4, 5]\n'
+                    'grid = { points = [8], clusters = [2] }\n[[solvers]]\nname = "exhaustive"\n')
+    done = subprocess.run([sys.executable, "-m", "qvision.cli", "bench", str(spec), "--workers", "0"],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    lines = [line for line in re.split(r"[\r\n]", done.stderr) if "bench:" in line and "%" in line]
+    assert 1 <= len(lines) <= 2, lines

@@ -137,12 +137,11 @@ def annotate_all(lane_map: LaneMap, rows: list[dict], *, progress: bool = True, 
                  top: int = 3, paths: int = 10, problem_params=None, **solver_params) -> list[Annotated]:
     """:func:`annotate_one` over ``rows``; with ``viterbi`` the paths of a batch of
     trajectories are decoded at once (:func:`qvision.program.chain.viterbi_many`), the same paths."""
-    from tqdm import tqdm
-
     from qvision.program.chain import viterbi_many
+    from qvision.progress import progress_bar
 
     out: list[Annotated] = []
-    with tqdm(total=len(rows), desc="annotating", unit="trajectory", disable=not progress) as bar:
+    with progress_bar(total=len(rows), desc="annotating", unit="trajectory", disable=not progress) as bar:
         if solver != "viterbi":
             for row in rows:
                 out.append(annotate_one(lane_map, row, solver=solver, top=top, paths=paths,

@@ -234,8 +234,8 @@ def drive_many(world: UrbanMap, count: int, *, seed: int | None = None, progress
                **kwargs) -> list[Trajectory]:
     """``count`` trajectories from one seeded generator (see :func:`drive`); ``progress``
     shows a bar on a terminal."""
-    from tqdm import tqdm
+    from qvision.progress import progress_bar
 
     rng = np.random.default_rng(seed)
-    return [drive(world, rng, **kwargs) for _ in tqdm(range(count), desc="trajectories", unit="trajectory",
+    return [drive(world, rng, **kwargs) for _ in progress_bar(range(count), desc="trajectories", unit="trajectory",
                                                        leave=False, disable=None if progress else True)]

@@ -248,8 +248,8 @@ class NMPSimilarity:
         order_rng = np.random.default_rng(seed)
         epoch_range = range(epochs)
         if progress:
-            from tqdm import tqdm
-            epoch_range = tqdm(epoch_range, desc="training NMP", unit="epoch")
+            from qvision.progress import progress_bar
+            epoch_range = progress_bar(epoch_range, desc="training NMP", unit="epoch")
         for _ in epoch_range:
             for index in order_rng.permutation(len(tensors)):
                 nodes, edges, a, b, y = tensors[index]

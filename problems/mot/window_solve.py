@@ -379,13 +379,12 @@ def _solve_jobs(pending: list[WindowJob], planner: _Planner, *, split: bool, wor
     (``split``). By default (``workers=None``, no scheduler) windows run in this process until
     they have taken :data:`SERIAL_SECONDS`, and the rest in a pool: starting one costs more
     than a short sequence takes to solve."""
-    from tqdm import tqdm
-
     from qvision.executors import SerialExecutor, executor
+    from qvision.progress import progress_bar
 
     solved: list[tuple[WindowJob, WindowOutcome]] = []
     serial_budget = SERIAL_SECONDS if workers is None and scheduler is None else 0.0
-    with tqdm(total=len(pending), desc=f"windows ({planner.settings.solver})", unit="window",
+    with progress_bar(total=len(pending), desc=f"windows ({planner.settings.solver})", unit="window",
               disable=not progress) as bar, ExitStack() as stack:
         pool, spent = None, 0.0
         while pending:  # rounds: the windows of a round, then the halves of those that stopped

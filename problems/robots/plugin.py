@@ -68,11 +68,10 @@ def _write_boxes(path: Path, game, robot: np.ndarray) -> None:
 
 
 def _solve(args) -> int:
-    from tqdm import tqdm
-
     from qvision.errors import LicenceError
     from qvision.params import parse_assignments
     from qvision.plugins_api.registry import get_solver
+    from qvision.progress import progress_bar
 
     from .game import load_game
     from .pipeline import identify
@@ -90,7 +89,7 @@ def _solve(args) -> int:
     progress = None
     if window is not None:
         windows = game.num_frames // (args.window or AUTO_WINDOW) + 1
-        progress = tqdm(total=windows, desc="windows", unit="window", leave=False, disable=None)
+        progress = progress_bar(total=windows, desc="windows", unit="window", leave=False, disable=None)
     try:
         out = identify(game, solver=args.solver, weights=weights, offset=offset, window=window,
                        overlap=args.overlap, budget=args.budget, progress=progress, split=args.split,

@@ -95,9 +95,8 @@ def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, opti
         import nevergrad as ng
     except ImportError:
         raise MissingDependencyError("weight tuning", "nevergrad", extra="tune") from None
-    from tqdm import tqdm
-
     from qvision.executors import executor
+    from qvision.progress import progress_bar
 
     terms = tuple(terms)
     if not terms or set(terms) - set(TERMS):
@@ -122,7 +121,7 @@ def tune_weights(games: list[Game], *, terms=TERMS, penalties: bool = True, opti
         family = ng.families.DifferentialEvolution(popsize=particles)
     search = family(parametrization=parametrization, budget=particles * iterations, num_workers=particles)
     best, best_candidate, history = -np.inf, None, []
-    with executor(workers) as pool, tqdm(total=particles * iterations, desc=f"{optimiser} evaluations",
+    with executor(workers) as pool, progress_bar(total=particles * iterations, desc=f"{optimiser} evaluations",
                                          unit="eval", disable=not progress, leave=False) as bar:
         for _ in range(iterations):
             asked = [search.ask() for _ in range(particles)]

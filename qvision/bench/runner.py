@@ -42,6 +42,7 @@ from qvision.files import (
 from qvision.jsonable import jsonable
 from qvision.plugins_api.registry import get_problem_class
 from qvision.program.formats import read_program
+from qvision.progress import progress_bar
 from qvision.solving.solve import solve
 
 __all__ = ["run_pair", "run_bench", "read_rows", "append_row", "current_rows"]
@@ -242,8 +243,6 @@ def _exclusive(output: Path):
 
 
 def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[dict[str, Any]]:
-    from tqdm import tqdm
-
 
     written = []
     pairs = spec.pairs()
@@ -260,7 +259,7 @@ def _run_locked(spec: BenchSpec, workers, scheduler, progress, fresh) -> list[di
         if progress:
             print(f"bench: {len(pairs)} pairs, {len(pairs) - len(todo)} recorded, {len(todo)} to run "
                   "(the bar shows the time left)", file=sys.stderr)
-        with tqdm(total=len(pairs), initial=len(pairs) - len(todo), desc="bench", unit="pair",
+        with progress_bar(total=len(pairs), initial=len(pairs) - len(todo), desc="bench", unit="pair",
                   disable=not progress, leave=False) as bar:
             for pair, row in pool.map_unordered(run_pair, todo):
                 if isinstance(row, WorkerDiedError):

@@ -61,10 +61,13 @@ class SolverCall:
 
     @classmethod
     def checked(cls, solver: str | type[Solver], params: Mapping[str, Any]) -> "SolverCall":
-        """``params`` of ``solver`` (a name or a class) checked against its declarations: a
-        wrong name, type or value is one :class:`~qvision.QvisionError` line, before any work."""
+        """``params`` of ``solver`` (a name or a class) checked against its declarations, and
+        the solver's extra checked installed: a wrong name, type or value, or a missing
+        extra, is one :class:`~qvision.QvisionError` line, before any work."""
         solver_cls = get_solver(solver) if isinstance(solver, str) else solver
-        return cls(solver_cls, dict(params), solver_cls.resolve_parameters(params))
+        resolved = solver_cls.resolve_parameters(params)
+        solver_cls.require()  # before a size check that may need the extra's own modules
+        return cls(solver_cls, dict(params), resolved)
 
     def updated(self, changes: Mapping[str, Any]) -> "SolverCall":
         """The same call with ``changes`` to its parameters; only those are checked."""
@@ -82,8 +85,7 @@ class SolverCall:
 def run_solver(program: BinaryProgram, problem, call: SolverCall) -> Result:
     """Run ``call`` on a compiled ``program`` (and the ``problem`` it came from, or ``None``)."""
     cls = call.solver
-    cls.check_problem(problem)
-    cls.require()
+    cls.check_problem(problem)  # its extra was checked with its parameters (SolverCall.checked)
     start = time.perf_counter()
     if cls.consumes == "bqm":
         result = _sample_bqm(cls, program, call)
