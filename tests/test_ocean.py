@@ -414,3 +414,22 @@ def test_a_dense_problem_gets_a_clique_embedding_and_one_too_large_is_refused_at
     chain = qvision.sampler("dwave", **SAMPLER_PARAMS["dwave"]).sample(sparse)
     assert chain.info["embedding_method"] == "minorminer"
     assert chain.first.energy == pytest.approx(dimod.ExactSolver().sample(sparse).first.energy)
+
+
+def test_the_composites_cqm_samples_flag_feasibility_as_dimod_checks_it():
+    """A CQM's energy is its objective, so a read that breaks a constraint can be lowest:
+    every read's ``is_feasible`` agrees with dimod's own check, and the best feasible read
+    is dimod's exact optimum (issue 54: the guide's example printed an infeasible .first)."""
+    from dwave.samplers import SimulatedAnnealingSampler
+
+    cqm = dimod.ConstrainedQuadraticModel()
+    x = list(dimod.Binaries(["x0", "x1", "x2"]))
+    cqm.set_objective(-x[0] - 2 * x[1] - 3 * x[2])
+    cqm.add_constraint(x[0] + x[1] + x[2] == 1, label="one")
+    cqm.add_constraint(2 * x[1] + 3 * x[2] <= 2, label="budget")
+    sampleset = qvision.PenaltyComposite(SimulatedAnnealingSampler()).sample_cqm(cqm, num_reads=50, seed=0)
+    for row in sampleset.data(fields=["sample", "is_feasible"]):
+        assert bool(row.is_feasible) == cqm.check_feasible(row.sample)
+    exact = dimod.ExactCQMSolver().sample_cqm(cqm).filter(lambda row: row.is_feasible).first
+    best = sampleset.filter(lambda row: row.is_feasible).first
+    assert best.energy == pytest.approx(exact.energy) and dict(best.sample) == dict(exact.sample)

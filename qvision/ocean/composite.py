@@ -15,7 +15,8 @@ warm start where it takes ``initial_states``. A user puts it around any sampler:
 >>> x = list(dimod.Binaries(["a", "b", "c"]))
 >>> cqm.set_objective(-1 * x[0] - 2 * x[1] - 3 * x[2])
 >>> _ = cqm.add_constraint(x[0] + x[1] + x[2] == 1, label="one")
->>> best = PenaltyComposite(SimulatedAnnealingSampler()).sample_cqm(cqm, num_reads=20, seed=1).first
+>>> sampleset = PenaltyComposite(SimulatedAnnealingSampler()).sample_cqm(cqm, num_reads=20, seed=1)
+>>> best = sampleset.filter(lambda row: row.is_feasible).first  # energy is the objective: filter
 >>> {v: int(s) for v, s in best.sample.items()}, float(best.energy)
 ({'a': 0, 'b': 0, 'c': 1}, -3.0)
 """
@@ -50,7 +51,9 @@ class PenaltyComposite(dimod.ComposedSampler):
     ``sample_program(program, multipliers="auto", **parameters)`` returns a
     :class:`~qvision.Result` (objective, feasibility, multiplier rounds in ``info``);
     ``sample_cqm(cqm, ...)`` and ``sample(bqm, ...)`` return a :class:`dimod.SampleSet`
-    over the model's own variables, with ``is_feasible`` and ``objective`` vectors.
+    over the model's own variables, with ``is_feasible`` and ``objective`` vectors. A CQM's
+    energy is its objective (dimod's rule), so the lowest read may break a constraint:
+    ``sampleset.filter(lambda row: row.is_feasible).first`` is the best feasible one.
 
     Examples
     --------
