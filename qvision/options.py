@@ -131,10 +131,7 @@ class Options:
                 object.__setattr__(config, name, value)
 
         def replace(config, **changes):
-            changed = copy.copy(config)  # valid already: only the changes are checked
-            for name, value in declared.check(changes).items():
-                object.__setattr__(changed, name, value)
-            return changed
+            return declared.changed(config, changes)
 
         fields = [(name, Any, dataclasses.field(default=option.param.default))
                   for name, option in self.options.items()]
@@ -150,6 +147,14 @@ class Options:
 
         cls.__init__ = __init__
         return cls
+
+    def changed(self, config, changes: Mapping[str, Any], function: str | None = None):
+        """A copy of ``config`` (made by :meth:`config_class`) with ``changes``, only they
+        checked: the config is valid already (refusals name ``function``, as :meth:`check`)."""
+        changed = copy.copy(config)
+        for name, value in self.check(changes, function).items():
+            object.__setattr__(changed, name, value)
+        return changed
 
     def signature(self, leading: list[inspect.Parameter], trailing: list[inspect.Parameter] = ()
                   ) -> inspect.Signature:

@@ -20,10 +20,11 @@ from __future__ import annotations
 import os
 from typing import Any
 
+from qvision.errors import ValidationError
 from qvision.options import Option, Options
 from qvision.params import Bool, Choice, Float, Int, OneOf, Param, Text, _Reject
 
-__all__ = ["TRACKING", "TrackingConfig", "option_table", "SimilarityParam", "ENCODING",
+__all__ = ["TRACKING", "TrackingConfig", "tracking_options", "option_table", "SimilarityParam", "ENCODING",
            "DEFAULT_MAX_GAP", "DEFAULT_WINDOW", "DEFAULT_MAX_PART", "DEFAULT_MAX_AGE",
            "DEFAULT_MIN_SCORE", "FILLED_CONF", "BASELINE", "DETECTIONS", "MAX_GAP", "MAX_TRACKS",
            "MAX_GENERATED_FRAMES", "MAX_GENERATED_DETECTIONS", "DEFAULT_HORIZON", "HIGH_MISS_HORIZON",
@@ -160,6 +161,24 @@ the option and its rule); ``config.replace(fill=False)`` is a checked copy. The 
 option table lists the fields (:func:`option_table`).
 """)
 TrackingConfig.__module__ = __name__
+
+
+def tracking_options(options: dict[str, Any], config: TrackingConfig | None = None,
+                     function: str | None = None) -> tuple[TrackingConfig, dict[str, Any]]:
+    """``(config, solver parameters)`` from keyword arguments: the names :data:`TRACKING`
+    declares change ``config`` (default :class:`TrackingConfig`), checked, refusals naming
+    ``function``; every other name is a parameter of the windows' solver.
+
+    >>> config, solver_params = tracking_options({"window": 12, "num_reads": 50})
+    >>> config.window, solver_params
+    (12, {'num_reads': 50})
+    """
+    if config is not None and not isinstance(config, TrackingConfig):
+        raise ValidationError("config", f"is {type(config).__name__}", "give a TrackingConfig, or options by name")
+    given = {name: value for name, value in options.items() if name in TRACKING.options}
+    solver_params = {name: value for name, value in options.items() if name not in given}
+    base = TrackingConfig() if config is None else config
+    return (TRACKING.changed(base, given, function) if given else base), solver_params
 
 
 def option_table() -> str:

@@ -19,7 +19,7 @@ import numpy as np
 
 from qvision.errors import ValidationError
 
-from .config import FILLED_CONF, TRACKING, TrackingConfig
+from .config import FILLED_CONF, TrackingConfig, tracking_options
 from .motchallenge import MOTData
 
 __all__ = ["OnlineTracker", "track_online", "DEFAULT_LATENCY"]
@@ -71,9 +71,8 @@ class OnlineTracker:
                                   f"use 1 to latency + 1 = {latency + 1} frames between solves")
         self.latency, self.refresh, self.history = int(latency), int(refresh), int(history)
         # each solve is read for its labels only: no boxes filled or smoothed there
-        given = {name: value for name, value in options.items() if name in TRACKING.options}
-        self.config = TrackingConfig(**{"progress": False, "workers": 0, **given, "fill": False, "smooth": 0})
-        self.solver_params = {name: value for name, value in options.items() if name not in given}
+        config, self.solver_params = tracking_options(options, TrackingConfig(progress=False, workers=0))
+        self.config = config.replace(fill=False, smooth=0)
         self.max_gap = self.config.max_gap
         self._frames: list[np.ndarray] = []
         self._boxes: list[np.ndarray] = []

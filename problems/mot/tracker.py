@@ -12,7 +12,7 @@ import numpy as np
 from qvision.errors import ValidationError
 from qvision.files import check_output_folder, staged_folder
 
-from .config import DETECTIONS, TRACKING, TrackingConfig
+from .config import DETECTIONS, TRACKING, TrackingConfig, tracking_options
 from .motchallenge import MOTData, noisy_detections, read_mot, sample_sequence, strip_ids, write_mot
 from .similarity_models import default_similarity, similarity_model, similarity_name
 from .stages import Tracks, run_stages
@@ -79,7 +79,7 @@ def track_detections(detections: MOTData, config: TrackingConfig | None = None, 
     -------
     TrackOutput
     """
-    config, solver_params = _config(config, options)
+    config, solver_params = tracking_options(options, config)
     start = time.perf_counter()
     tracking = run_stages(Tracks(detections, solver_params=solver_params), config, until="double boxes")
     seconds = time.perf_counter() - start
@@ -88,16 +88,6 @@ def track_detections(detections: MOTData, config: TrackingConfig | None = None, 
     return TrackOutput(tracking.result, seconds, hi - lo + 1, list(tracking.windows),
                        None if config.baseline is not None else similarity_name(config.model),
                        tracking.labels, float(tracking.motion_weight or 0.0))
-
-
-def _config(config: TrackingConfig | None, options: dict) -> tuple[TrackingConfig, dict]:
-    """The run's checked options, and the rest: the windows' solver's parameters."""
-    given = {name: value for name, value in options.items() if name in TRACKING.options}
-    solver_params = {name: value for name, value in options.items() if name not in TRACKING.options}
-    if config is not None and not isinstance(config, TrackingConfig):
-        raise ValidationError("config", f"is {type(config).__name__}", "give a TrackingConfig, or options by name")
-    base = TrackingConfig() if config is None else config
-    return base.replace(**given) if given else base, solver_params
 
 
 track_detections.__signature__ = TRACKING.signature(

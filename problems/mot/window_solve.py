@@ -19,7 +19,7 @@ from .components import (
     labelling_objective,
     objective_lower_bound,
 )
-from .config import DEFAULT_MAX_PART, DEFAULT_WINDOW, TRACKING, TrackingConfig
+from .config import DEFAULT_MAX_PART, DEFAULT_WINDOW, TrackingConfig, tracking_options
 from .exclusion import ExclusionFrameAssignmentMOT
 from .kinematics import track_spans
 from .model import FrameAssignmentMOT, split_interrupted
@@ -277,10 +277,7 @@ def track(frames, similarity, config: TrackingConfig | None = None, *, warm_star
     :data:`SOLVER_PROFILE`. Windows without detections are skipped: tracks end before the
     gap and new ones start after it.
     """
-    given = {name: value for name, value in options.items() if name in TRACKING.options and name != "warm_start"}
-    solver_params = {name: value for name, value in options.items() if name not in given}
-    TRACKING.check(given, function="track")  # refusals name this function
-    config = (config or TrackingConfig()).replace(**given) if given else (config or TrackingConfig())
+    config, solver_params = tracking_options(options, config, function="track")
     settings, frames, triples, warm_start = _settings(frames, similarity, config, allow_any_scores,
                                                       warm_start, solver_params)
     planner = _Planner(frames, triples, warm_start, settings, config.max_part)

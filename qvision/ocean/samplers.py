@@ -23,13 +23,13 @@ from typing import Any
 import dimod
 import numpy as np
 
-from qvision.errors import PluginError, UnsupportedProblemError, ValidationError
+from qvision.errors import UnsupportedProblemError, ValidationError
 from qvision.plugins_api.budget import ProblemSize
 from qvision.plugins_api.registry import get_solver
 from qvision.plugins_api.solver import Solver
 from qvision.program.binary_program import columns_of
 from qvision.program.formats import from_bqm
-from qvision.solving.run import SolverCall, run_solver
+from qvision.solving.run import SolverCall, bqm_answer, run_solver
 
 __all__ = ["sampler", "SolverSampler"]
 
@@ -141,23 +141,14 @@ class SolverSampler(dimod.Sampler):
 
     def run_bqm(self, bqm, params: dict[str, Any], warm_start=None, start_range=None) -> "dimod.SampleSet":
         """A ``bqm`` solver's own run on a BINARY ``bqm``, its parameters and size checked first."""
-        cls = self.solver
-        resolved = cls.resolve_parameters(params)
-        resolved.pop("multipliers", None)
-        cls.check_size(ProblemSize(bqm.num_variables, bqm.num_interactions), resolved)
-        cls.require()
-        run = {k: v for k, v in resolved.items() if k in cls.run_parameters()}
-        if cls.takes_initial_states and warm_start is not None:
+        call = SolverCall.checked(self.solver, params)
+        call.solver.check_size(ProblemSize(bqm.num_variables, bqm.num_interactions), call.resolved)
+        run = call.run_parameters()
+        if call.solver.takes_initial_states and warm_start is not None:
             run["initial_state"] = warm_start
             if start_range is not None:
                 run["start_beta_range"] = start_range
-        returned = cls().run(bqm, **run)
-        if hasattr(returned, "to_sampleset"):  # a qvision Result
-            returned = returned.to_sampleset()
-        if not isinstance(returned, dimod.SampleSet):
-            raise PluginError(f"solver {cls.name!r} ({cls.__module__}) returned "
-                              f"{type(returned).__name__} from run; it must return a dimod.SampleSet")
-        return returned
+        return bqm_answer(call.solver, call.solver().run(bqm, **run))
 
 
 # dimod's names for a warm start, which SolverSampler turns into the solver's own.

@@ -31,7 +31,7 @@ from qvision.solving.multipliers import (
 
 dimod = lazy_module("dimod")  # a MIQP or exact solve never pays for it
 
-__all__ = ["SolverCall", "run_solver"]
+__all__ = ["SolverCall", "run_solver", "bqm_answer"]
 
 
 @dataclass(frozen=True)
@@ -118,21 +118,28 @@ def _sample_bqm(cls: type[Solver], program: BinaryProgram, call: SolverCall) -> 
         if added.pop("initial_states", None) is not None:
             run["initial_state"] = part.warm_start
         run.update(added)
-        returned = cls().run(bqm, **run)
-        if isinstance(returned, Result):  # the one form a bqm solver's answer is read from
-            returned = returned.to_sampleset()
-        return _as_result(cls, returned, part)
+        return Result.from_sampleset(bqm_answer(cls, cls().run(bqm, **run)), part)
 
     return sample_penalised(program, requested_multipliers(call.resolved), sample)
 
 
+def bqm_answer(cls: type[Solver], returned: Any) -> "dimod.SampleSet":
+    """What a ``bqm`` solver's ``run`` returned, as the SampleSet it must be (a qvision
+    Result is taken as its SampleSet)."""
+    if isinstance(returned, Result):
+        returned = returned.to_sampleset()
+    if not isinstance(returned, dimod.SampleSet):
+        raise PluginError(f"solver {cls.name!r} ({cls.__module__}) returned {type(returned).__name__} "
+                          "from run; it must return a dimod.SampleSet")
+    return returned
+
+
 def _as_result(cls: type[Solver], returned: Any, program: BinaryProgram) -> Result:
-    """What ``cls.run`` returned as a Result: a Result itself, or a dimod SampleSet."""
+    """What a ``program`` or ``problem`` solver's ``run`` returned, as a Result: a Result
+    itself, or a dimod SampleSet of the program's variables."""
     if isinstance(returned, Result):
         return returned
     if isinstance(returned, dimod.SampleSet):
         return Result.from_sampleset(returned, program)
-    kind = "a dimod.SampleSet" if cls.consumes == "bqm" else \
-        "a qvision.Result (or a dimod.SampleSet of the program's variables)"
     raise PluginError(f"solver {cls.name!r} ({cls.__module__}) returned {type(returned).__name__} "
-                      f"from run; it must return {kind}")
+                      "from run; it must return a qvision.Result (or a dimod.SampleSet of the program's variables)")
