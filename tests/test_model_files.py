@@ -46,6 +46,14 @@ def test_a_coo_line_that_is_not_a_finite_term_is_refused_with_its_number(line, s
     assert err.count("\n") == 0 and "line 3" in err
 
 
+@pytest.mark.parametrize("text", ["", "\n\n", "# vartype=BINARY\n"])
+def test_a_coo_file_without_a_term_is_refused_not_solved_as_an_empty_model(text, tmp_path):
+    path = tmp_path / "model.coo"
+    path.write_text(text)
+    with pytest.raises(qvision.ValidationError, match="holds no 'u v weight' term"):
+        qvision.read_program(path)
+
+
 @pytest.mark.parametrize("vartype", [dimod.BINARY, dimod.SPIN])
 def test_a_coo_file_reads_back_every_states_energy(vartype, tmp_path):
     """Against dimod's own model: every state's energy, the file written by dimod itself."""

@@ -172,6 +172,8 @@ def _read_coo(path: Path):
             raise ValidationError("model file", f"{path} line {number} has the weight {parts[2]!r}",
                                   "give finite weights")
         terms.append((u, v, weight))
+    if not terms:  # an empty or cut-off file, not a model whose optimum is 0
+        raise ValidationError("model file", f"{path} holds no 'u v weight' term", "give a COO file with its terms")
     bqm = dimod.BinaryQuadraticModel(vartype)
     for u, v, weight in terms:
         if u == v:
